@@ -142,6 +142,7 @@ def _build_parser() -> argparse.ArgumentParser:
     check.add_argument("scenario", help="path to the scenario .toml file")
     check.add_argument("--format", default="table", help="table or json")
     check.set_defaults(run=_run_check)
+    _add_sweep_parser(commands)
     return parser
 
 
@@ -512,6 +513,82 @@ def _run_design(args) -> int:
         print(json.dumps(jsonable(data), indent=2, allow_nan=False))
     else:
         print(_design_table(result, args, data["note"]))
+    return 0
+
+
+# -- sweep --------------------------------------------------------------------------------
+def _add_sweep_parser(commands) -> None:
+    sweep = commands.add_parser(
+        "sweep", help="sweep uncertainty extremes into a resumable Parquet store",
+        description="raclab sweep SPEC.toml --out DIR runs every scenario of a sweep spec "
+        "(schema: docs/sweep.md) into DIR, resuming where an interrupted run stopped; "
+        "raclab sweep summary DIR summarizes a sweep directory.")
+    sweep.add_argument("spec", metavar="SPEC.toml | summary",
+                       help="the sweep spec to run, or 'summary' followed by a directory")
+    sweep.add_argument("directory", nargs="?", default=None, metavar="DIR",
+                       help="with 'summary': the sweep directory")
+    sweep.add_argument("--out", default=None, help="result directory (created; resumed)")
+    sweep.add_argument("--workers", type=_count, default=None,
+                       help="local threads (default: all cores); with --dask-local, threads "
+                       "per worker")
+    sweep.add_argument("--chunk-size", type=_count, default=None,
+                       help="scenarios per chunk, the unit of work and of what an interruption "
+                       "can lose (default 1000)")
+    sweep.add_argument("--scheduler", default=None,
+                       help="run on the Dask cluster at this address (tcp://HOST:PORT)")
+    sweep.add_argument("--dask-local", type=_count, default=None, metavar="N",
+                       help="run on an embedded Dask LocalCluster of N worker processes")
+    sweep.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                       help="progress bar on stderr (default: when stderr is a terminal)")
+    sweep.add_argument("--format", default="table", help="summary: table or json")
+    sweep.add_argument("--pareto-rows", type=_count, default=10,
+                       help="summary: Pareto-front rows to print (default 10)")
+    sweep.set_defaults(run=_run_sweep)
+
+
+def _count(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, received {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, received {text!r}")
+    return value
+
+
+def _run_sweep(args) -> int:
+    from . import sweep
+
+    if args.spec == "summary":
+        if args.directory is None:
+            raise _UsageError("sweep summary: expected a sweep directory, received none")
+        fmt = _checked_format(args.format, ("table", "json"))
+        summary = sweep.summarize(args.directory)
+        if fmt == "json":
+            print(json.dumps(jsonable(summary.to_dict()), indent=2, allow_nan=False))
+        else:
+            print(summary.to_text(pareto_rows=args.pareto_rows))
+        return 0
+    if args.directory is not None:
+        raise _UsageError(f"sweep: unexpected argument {args.directory!r} (the result "
+                          "directory goes after --out)")
+    if args.out is None:
+        raise _UsageError("sweep: expected --out DIR, the result directory")
+    spec = sweep.load_sweep(args.spec)
+    try:
+        run = sweep.run_sweep(spec, args.out, workers=args.workers,
+                              chunk_size=args.chunk_size or sweep.DEFAULT_CHUNK_SIZE,
+                              scheduler=args.scheduler, dask_local=args.dask_local,
+                              progress=args.progress)
+    except KeyboardInterrupt:
+        stored = sweep.ResultStore(args.out, spec).done_ids().size
+        print(f"\nraclab: interrupted: {stored} of {spec.size} scenarios stored in {args.out}; "
+              "rerun the same command to resume", file=sys.stderr)
+        return 130
+    print(f"sweep {spec.name}: {run.already_done + run.computed} of {run.scenario_count} "
+          f"scenarios stored in {run.directory} ({run.computed} run now in "
+          f"{run.wall_time_s:.2f} s, {run.backend}, {run.already_done} already there); "
+          f"summarize with: raclab sweep summary {run.directory}")
     return 0
 
 

@@ -64,7 +64,7 @@ DIVERGENCE_LIMIT = 1.0e6
 _SMALLEST_FROZEN_GAIN = 1.0e-8
 
 _INPUTS = ("a", "am", "bm", "tau1", "tau2", "dt", "t_final", "gamma", "sigma",
-           "k_lower", "k_upper", "u_max")
+           "k_lower", "k_upper", "u_max", "disturbance_amplitude", "disturbance_frequency_rad_s")
 
 
 # -- compiled simulation ----------------------------------------------------------------
@@ -78,15 +78,18 @@ def _clamp(value, lower, upper):
 
 
 @numba.njit(cache=True, fastmath=False)
-def benchmark_signals(dt, t_final):
-    """Reference r(t) and disturbance d(t) at t = step·dt, step = 0 .. int(t_final/dt) − 1."""
+def benchmark_signals(dt, t_final, disturbance_amplitude=0.05, disturbance_frequency=8.0):
+    """Reference r(t) and disturbance d(t) at t = step·dt, step = 0 .. int(t_final/dt) − 1.
+
+    d(t) = amplitude·sin(frequency·t); the defaults are the spec's 0.05·sin(8t).
+    """
     steps = int(t_final / dt)
     r = np.empty(steps)
     d = np.empty(steps)
     for step in range(steps):
         t = step * dt
         r[step] = 1.0 + 0.30 * math.sin(0.50 * t) + 0.15 * math.sin(1.70 * t)
-        d[step] = 0.05 * math.sin(8.0 * t)
+        d[step] = disturbance_amplitude * math.sin(disturbance_frequency * t)
     return r, d
 
 
@@ -171,11 +174,12 @@ def _simulate_kernel(a, am, bm, tau1, tau2, gamma, sigma, k_lower, k_upper, u_ma
     return metrics, diverged_at_s
 
 
-def simulate_batch(a, am, bm, tau1, tau2, gamma, sigma, k_lower, k_upper, u_max, dt, t_final):
+def simulate_batch(a, am, bm, tau1, tau2, gamma, sigma, k_lower, k_upper, u_max, dt, t_final,
+                   disturbance_amplitude=None, disturbance_frequency_rad_s=None):
     """Simulate a batch of benchmark scenarios in parallel (forward Euler, all states 0).
 
-    The signals r(t) and d(t) are computed once for each distinct (dt, t_final) of the
-    batch and shared by its scenarios.
+    The signals r(t) and d(t) are computed once for each distinct (dt, t_final, disturbance)
+    of the batch and shared by its scenarios.
 
     Parameters
     ----------
@@ -183,6 +187,8 @@ def simulate_batch(a, am, bm, tau1, tau2, gamma, sigma, k_lower, k_upper, u_max,
         1-D float64 arrays of one common length, one entry per scenario. ``k_lower`` and
         ``k_upper`` bound both estimates; ``u_max`` bounds |u|. Nothing is validated here:
         :func:`run` is the checked entry point.
+    disturbance_amplitude, disturbance_frequency_rad_s : ndarray, optional
+        d(t) = amplitude·sin(frequency·t) per scenario; the spec's 0.05 and 8 rad/s by default.
 
     Returns
     -------
@@ -193,12 +199,18 @@ def simulate_batch(a, am, bm, tau1, tau2, gamma, sigma, k_lower, k_upper, u_max,
         Time at which a state became non-finite or |x| exceeded :data:`DIVERGENCE_LIMIT`;
         NaN for a scenario that ran to ``t_final``.
     """
-    pairs, group = np.unique(np.column_stack([dt, t_final]), axis=0, return_inverse=True)
-    steps = max(int(t / h) for h, t in pairs)
+    if disturbance_amplitude is None:
+        disturbance_amplitude = np.full(dt.shape, 0.05)
+    if disturbance_frequency_rad_s is None:
+        disturbance_frequency_rad_s = np.full(dt.shape, 8.0)
+    pairs, group = np.unique(np.column_stack([dt, t_final, disturbance_amplitude,
+                                              disturbance_frequency_rad_s]),
+                             axis=0, return_inverse=True)
+    steps = max(int(t / h) for h, t, _, _ in pairs)
     references = np.zeros((len(pairs), steps))
     disturbances = np.zeros((len(pairs), steps))
-    for g, (h, t) in enumerate(pairs):
-        r, d = benchmark_signals(h, t)
+    for g, (h, t, amplitude, frequency) in enumerate(pairs):
+        r, d = benchmark_signals(h, t, amplitude, frequency)
         references[g, :r.size] = r
         disturbances[g, :d.size] = d
     return _simulate_kernel(a, am, bm, tau1, tau2, gamma, sigma, k_lower, k_upper, u_max, dt,
@@ -258,6 +270,8 @@ class ActuatorPolesTable:
         Divergence time in seconds; NaN exactly when ``status`` is ``"ok"``.
     a, am, bm, tau1, tau2, dt, t_final, gamma, sigma, k_lower, k_upper, u_max : ndarray
         The inputs of each scenario after broadcasting.
+    disturbance_amplitude, disturbance_frequency_rad_s : ndarray
+        The input disturbance d(t) = amplitude·sin(frequency·t) of each scenario.
     """
 
     case: np.ndarray
@@ -285,6 +299,8 @@ class ActuatorPolesTable:
     k_lower: np.ndarray
     k_upper: np.ndarray
     u_max: np.ndarray
+    disturbance_amplitude: np.ndarray
+    disturbance_frequency_rad_s: np.ndarray
 
     def __post_init__(self):
         size = None
@@ -327,13 +343,8 @@ class ActuatorPolesTable:
 
     def to_dataframe(self):
         """The table as a pandas DataFrame, one row per scenario."""
-        try:
-            import pandas
-        except ImportError:
-            raise ImportError(
-                "ActuatorPolesTable.to_dataframe() needs pandas; install it with "
-                "pip install 'raclab[pandas]'"
-            ) from None
+        import pandas  # a dependency, imported here because only tables need it
+
         return pandas.DataFrame({name: getattr(self, name) for name in self.columns})
 
     def to_csv(self) -> str:
@@ -357,7 +368,8 @@ class ActuatorPolesTable:
 
 # -- entry points --------------------------------------------------------------------------
 def run(*, a=1.0, am=2.0, bm=2.0, tau1=0.05, tau2=0.02, dt=5.0e-4, t_final=20.0, gamma=8.0,
-        sigma=0.15, k_bounds=(0.0, 10.0), u_max=30.0, names=None) -> ActuatorPolesTable:
+        sigma=0.15, k_bounds=(0.0, 10.0), u_max=30.0, disturbance_amplitude=0.05,
+        disturbance_frequency_rad_s=8.0, names=None) -> ActuatorPolesTable:
     """Simulate the actuator-poles benchmark and freeze each loop at its largest gain.
 
     Every numeric argument is a scalar or an array; together they broadcast (numpy rules)
@@ -380,6 +392,8 @@ def run(*, a=1.0, am=2.0, bm=2.0, tau1=0.05, tau2=0.02, dt=5.0e-4, t_final=20.0,
         Projection box [lower, upper] shared by k and kr, lower < upper.
     u_max : float or array_like
         Control saturation |u| <= u_max, > 0.
+    disturbance_amplitude, disturbance_frequency_rad_s : float or array_like
+        The input disturbance d(t) = amplitude·sin(frequency·t); frequency >= 0.
     names : sequence of str, optional
         One name per scenario; ``"scenario_0"``, ``"scenario_1"``, ... by default.
 
@@ -396,7 +410,9 @@ def run(*, a=1.0, am=2.0, bm=2.0, tau1=0.05, tau2=0.02, dt=5.0e-4, t_final=20.0,
     """
     given = {name: numeric_array(name, value) for name, value in
              (("a", a), ("am", am), ("bm", bm), ("tau1", tau1), ("tau2", tau2), ("dt", dt),
-              ("t_final", t_final), ("gamma", gamma), ("sigma", sigma), ("u_max", u_max))}
+              ("t_final", t_final), ("gamma", gamma), ("sigma", sigma), ("u_max", u_max),
+              ("disturbance_amplitude", disturbance_amplitude),
+              ("disturbance_frequency_rad_s", disturbance_frequency_rad_s))}
     bounds = numeric_array("k_bounds", k_bounds)
     if bounds.ndim == 0 or bounds.shape[-1] != 2:
         raise invalid_value("k_bounds", "a (lower, upper) pair, or an array of pairs with a "
@@ -407,7 +423,7 @@ def run(*, a=1.0, am=2.0, bm=2.0, tau1=0.05, tau2=0.02, dt=5.0e-4, t_final=20.0,
     require("t_final", given["t_final"] > 0.0, "a horizon > 0 s", given["t_final"])
     for name in ("tau1", "tau2", "u_max"):
         require(name, given[name] > 0.0, "values > 0", given[name])
-    for name in ("gamma", "sigma"):
+    for name in ("gamma", "sigma", "disturbance_frequency_rad_s"):
         require(name, given[name] >= 0.0, "values >= 0", given[name])
     require("k_bounds", given["k_lower"] < given["k_upper"], "lower < upper", bounds)
 
@@ -420,7 +436,7 @@ def run(*, a=1.0, am=2.0, bm=2.0, tau1=0.05, tau2=0.02, dt=5.0e-4, t_final=20.0,
 
     metrics, diverged_at_s = simulate_batch(*(columns[name] for name in (
         "a", "am", "bm", "tau1", "tau2", "gamma", "sigma", "k_lower", "k_upper", "u_max",
-        "dt", "t_final")))
+        "dt", "t_final", "disturbance_amplitude", "disturbance_frequency_rad_s")))
     simulation = dict(zip(SIMULATION_COLUMNS, metrics.T))
 
     frozen_gain = np.maximum(simulation["max_k"], _SMALLEST_FROZEN_GAIN)
@@ -483,12 +499,22 @@ def _names(names, size: int) -> np.ndarray:
 # -- the same benchmark through the general engine -----------------------------------------
 def adaptive_loop(*, gamma: float = 8.0, sigma: float = 0.15, a: float = 1.0, am: float = 2.0,
                   bm: float = 2.0, tau1: float = 0.05, tau2: float = 0.02,
-                  k_bounds=(0.0, 10.0), u_max: float = 30.0):
+                  k_bounds=(0.0, 10.0), u_max: float = 30.0, disturbance_amplitude: float = 0.05,
+                  disturbance_frequency_rad_s: float = 8.0, delay_s: float = 0.0):
     """The benchmark as a general ``AdaptiveLoop``; ``simulate`` then gives this module's
-    figures (forward Euler, same order of updates) and a trace for the frozen trajectory."""
+    figures (forward Euler, same order of updates) and a trace for the frozen trajectory.
+
+    ``delay_s`` adds a transport delay after the actuator poles, which the dedicated kernel
+    of :func:`run` does not model.
+    """
     from ..laws import BoxProjection, GradientLaw, SigmaModification
-    from ..loops import Actuator, AdaptiveLoop, FirstOrderLag, Plant, ReferenceModel, StateFeedback
+    from ..loops import (Actuator, AdaptiveLoop, FirstOrderLag, Plant, ReferenceModel,
+                         StateFeedback, TransportDelay)
     from ..signals import Sinusoids
+
+    dynamics = (FirstOrderLag(tau1), FirstOrderLag(tau2))
+    if delay_s > 0.0:
+        dynamics += (TransportDelay(delay_s),)
 
     return AdaptiveLoop(
         plant=Plant([[-a]], [1.0]),
@@ -496,7 +522,7 @@ def adaptive_loop(*, gamma: float = 8.0, sigma: float = 0.15, a: float = 1.0, am
         controller=StateFeedback(),
         law=GradientLaw(gamma, "output", modifications=(
             SigmaModification(sigma), BoxProjection(k_bounds[0], k_bounds[1]))),
-        actuator=Actuator((FirstOrderLag(tau1), FirstOrderLag(tau2)), u_max=u_max),
+        actuator=Actuator(dynamics, u_max=u_max),
         reference=Sinusoids((0.30, 0.15), (0.50, 1.70), offset=1.0),
-        input_disturbance=Sinusoids((0.05,), (8.0,)),
+        input_disturbance=Sinusoids((disturbance_amplitude,), (disturbance_frequency_rad_s,)),
     )

@@ -1,0 +1,243 @@
+"""What a sweep found: divergence, worst cases, certificates met, and the Pareto front.
+
+Spec section 17: "Do not tune adaptation gain from tracking error alone". The Pareto front
+is therefore taken over three objectives at once — RMS tracking error (lower is better),
+RMS control (lower) and the worst frozen phase margin (higher) — among the scenarios that
+ran to the end; a scenario is on the front when no other is at least as good in all three
+and better in one.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._format import jsonable
+from .store import read_results
+
+__all__ = ["SweepSummary", "WorstCase", "summarize", "pareto_front", "DEFAULT_REQUIREMENTS"]
+
+#: The frequency-domain requirements of ``raclab check`` (raclab.workflow), used when the
+#: sweep names none.
+DEFAULT_REQUIREMENTS = {"pm_min_deg": 45.0, "gm_min_db": 6.0, "rho_max": 1.0}
+
+# metric stem -> whether larger is worse; the stems take the frozen suffixes below
+_SIMULATION = {"rms_error": True, "max_error": True, "rms_control": True,
+               "max_abs_control": True, "saturated_fraction": True,
+               "parameter_rate_rms": True, "parameter_rate_max": True, "max_k": True,
+               "max_kr": True}
+_FROZEN = {"phase_margin_deg": False, "gain_margin_db": False, "delay_margin_s": False,
+           "peak_sensitivity": True, "small_gain_index": True}
+_SUFFIXES = ("_at_max_k", "_final")
+# requirement -> (frozen stem, is the requirement a maximum?)
+_REQUIREMENTS = {"pm_min_deg": ("phase_margin_deg", False), "gm_min_db": ("gain_margin_db", False),
+                 "rho_max": ("small_gain_index", True), "ms_max": ("peak_sensitivity", True),
+                 "delay_margin_min_s": ("delay_margin_s", False),
+                 "rms_error_max": ("rms_error", True)}
+
+
+@dataclass(frozen=True)
+class WorstCase:
+    """The worst value of one metric over the scenarios that ran to the end."""
+
+    metric: str
+    value: float
+    scenario_id: int
+    parameters: dict
+
+    def to_dict(self) -> dict:
+        return dict(self.__dict__)
+
+
+@dataclass(frozen=True)
+class SweepSummary:
+    """Summary of a sweep directory (see :func:`summarize`).
+
+    Attributes
+    ----------
+    name : str
+    scenario_count, stored : int
+        Scenarios of the spec, and rows in the store (fewer while a sweep is unfinished).
+    diverged : int
+    diverged_ranges : dict
+        Swept parameter -> (min, max) over the diverged scenarios: where divergence lives.
+    worst : tuple of WorstCase
+    requirements : dict
+        The certificate requirements applied, and which column each was read from.
+    meeting_fraction : dict
+        Requirement -> fraction of stored scenarios meeting it; ``"all"`` for all at once
+        (a diverged scenario, or one whose frozen loop is unstable, meets none).
+    pareto : pandas.DataFrame
+        The Pareto-front rows: ``scenario_id``, the swept parameters and the objectives.
+    parameters : tuple of str
+    """
+
+    name: str
+    scenario_count: int
+    stored: int
+    diverged: int
+    diverged_ranges: dict
+    worst: tuple
+    requirements: dict
+    meeting_fraction: dict
+    pareto: object
+    parameters: tuple
+
+    @property
+    def diverged_fraction(self) -> float:
+        return self.diverged / self.stored if self.stored else math.nan
+
+    def to_dict(self) -> dict:
+        return {"name": self.name, "scenario_count": self.scenario_count, "stored": self.stored,
+                "diverged": self.diverged, "diverged_fraction": self.diverged_fraction,
+                "diverged_ranges": {k: list(v) for k, v in self.diverged_ranges.items()},
+                "worst": [w.to_dict() for w in self.worst],
+                "requirements": self.requirements, "meeting_fraction": self.meeting_fraction,
+                "pareto": jsonable(self.pareto.to_dict("records")),
+                "parameters": list(self.parameters)}
+
+    def to_text(self, pareto_rows: int = 10) -> str:
+        """A plain-text report: counts, worst cases, certificates, Pareto front (its first
+        ``pareto_rows`` rows by RMS error)."""
+        lines = [f"sweep {self.name}: {self.stored} of {self.scenario_count} scenarios stored"
+                 + ("" if self.stored == self.scenario_count else " (unfinished: rerun to resume)"),
+                 f"diverged: {self.diverged} ({_percent(self.diverged_fraction)})"]
+        for name, (low, high) in self.diverged_ranges.items():
+            lines.append(f"  diverged for {name} in [{low:.6g}, {high:.6g}]")
+        lines.append("")
+        lines.append("worst cases (scenarios that ran to the end):")
+        width = max((len(w.metric) for w in self.worst), default=6)
+        for w in self.worst:
+            where = ", ".join(f"{k}={_short(v)}" for k, v in w.parameters.items())
+            lines.append(f"  {w.metric:<{width}}  {w.value:>12.6g}  scenario {w.scenario_id}"
+                         f" ({where})")
+        lines.append("")
+        lines.append("certificate requirements met:")
+        for key, spec in self.requirements.items():
+            lines.append(f"  {key} = {spec['value']:g} ({spec['column']}): "
+                         f"{_percent(self.meeting_fraction[key])}")
+        lines.append(f"  all of them: {_percent(self.meeting_fraction['all'])}")
+        lines.append("")
+        shown = self.pareto.sort_values("rms_error").head(pareto_rows)
+        lines.append(f"Pareto front of rms_error, rms_control and {self._pm_column()}: "
+                     f"{len(self.pareto)} scenarios"
+                     + (f", the {len(shown)} of lowest rms_error shown:"
+                        if len(shown) < len(self.pareto) else ":"))
+        lines.append(shown.to_string(index=False, float_format=lambda v: f"{v:.6g}")
+                     if len(shown) else "  (none)")
+        return "\n".join(lines)
+
+    def _pm_column(self) -> str:
+        columns = [c for c in self.pareto.columns if "phase_margin" in c]
+        return columns[0] if columns else "phase margin"
+
+
+def summarize(directory) -> SweepSummary:
+    """Summarize a sweep directory, complete or not (see :class:`SweepSummary`)."""
+    frame, manifest = read_results(directory)
+    spec = manifest["spec"]
+    parameters = tuple(spec["axes"])
+    stored = len(frame)
+    ok = frame[frame["status"] == "ok"] if stored else frame
+    diverged = frame[frame["status"] != "ok"] if stored else frame
+    ranges = {name: (float(diverged[name].min()), float(diverged[name].max()))
+              for name in parameters if len(diverged)}
+
+    candidates = list(_SIMULATION.items()) + [
+        (c, True) for c in frame.columns if c.startswith("max_abs_") and c not in _SIMULATION]
+    for stem, larger_is_worse in _FROZEN.items():
+        candidates += [(f"{stem}{s}", larger_is_worse) for s in _SUFFIXES]
+        candidates.append((f"worst_{stem}", larger_is_worse))
+    worst = []
+    for column, larger_is_worse in candidates:
+        if column not in ok.columns or not len(ok):
+            continue
+        values = ok[column].to_numpy(dtype=float)
+        ranked = np.where(np.isnan(values), -np.inf if larger_is_worse else np.inf, values)
+        i = int(np.argmax(ranked) if larger_is_worse else np.argmin(ranked))
+        if np.isfinite(ranked[i]):
+            row = ok.iloc[i]
+            worst.append(WorstCase(column, float(values[i]), int(row["scenario_id"]),
+                                   {name: row[name].item() for name in parameters}))
+
+    requirements = dict(spec.get("requirements") or DEFAULT_REQUIREMENTS)
+    applied, meeting = {}, {}
+    every = np.array(frame["status"] == "ok", dtype=bool) if stored else np.zeros(0, dtype=bool)
+    stable = _frozen_stable(frame)
+    every &= stable
+    for key, value in requirements.items():
+        stem, is_max = _REQUIREMENTS[key]
+        column = _column(frame, stem)
+        if column is None:
+            continue
+        values = frame[column].to_numpy(dtype=float)
+        met = (values <= value) if is_max else (values >= value)
+        met = met & (frame["status"] == "ok").to_numpy() & stable
+        applied[key] = {"value": value, "column": column}
+        meeting[key] = float(met.mean()) if stored else math.nan
+        every &= met
+    meeting["all"] = float(every.mean()) if stored else math.nan
+
+    pm = _column(frame, "phase_margin_deg")
+    objectives = ["rms_error", "rms_control"] + ([pm] if pm else [])
+    front = ok.iloc[pareto_front(ok[objectives].to_numpy(dtype=float),
+                                 maximize=[False, False, True][:len(objectives)])]
+    front = front[["scenario_id", *parameters, *objectives]].reset_index(drop=True)
+    return SweepSummary(name=spec.get("name", "sweep"), scenario_count=manifest["scenario_count"],
+                        stored=stored, diverged=len(diverged), diverged_ranges=ranges,
+                        worst=tuple(worst), requirements=applied, meeting_fraction=meeting,
+                        pareto=front, parameters=parameters)
+
+
+def pareto_front(values, maximize) -> np.ndarray:
+    """Indices (ascending) of the non-dominated rows of ``values`` (rows: points).
+
+    ``maximize`` says per column whether larger is better. A row with a NaN objective is
+    never on the front. Points are visited in lexicographic order of the minimized
+    objectives, so a point can only be dominated by one visited before it, and each is
+    compared with the front found so far.
+    """
+    values = np.asarray(values, dtype=float)
+    if values.ndim != 2 or values.shape[0] == 0:
+        return np.zeros(0, dtype=np.int64)
+    costs = np.where(np.asarray(maximize, dtype=bool), -values, values)
+    usable = np.flatnonzero(~np.isnan(costs).any(axis=1))
+    order = usable[np.lexsort(costs[usable].T[::-1])]
+    front: list[int] = []
+    for i in order:
+        if front:
+            members = costs[front]
+            dominated = np.all(members <= costs[i], axis=1) & np.any(members < costs[i], axis=1)
+            duplicate = np.all(members == costs[i], axis=1)
+            if dominated.any() or duplicate.any():
+                continue
+        front.append(int(i))
+    return np.sort(np.array(front, dtype=np.int64))
+
+
+def _column(frame, stem: str):
+    """The most demanding column of a frozen figure: along the run, else at one instant."""
+    for column in (f"worst_{stem}", stem, f"{stem}_at_max_k", f"{stem}_final"):
+        if column in frame.columns:
+            return column
+    return None
+
+
+def _frozen_stable(frame) -> np.ndarray:
+    stable = np.ones(len(frame), dtype=bool)
+    for column in ("frozen_stable_at_max_k", "frozen_stable_final"):
+        if column in frame.columns:
+            stable &= frame[column].to_numpy(dtype=bool)
+    if "first_frozen_unstable_at_s" in frame.columns:
+        stable &= np.isnan(frame["first_frozen_unstable_at_s"].to_numpy(dtype=float))
+    return stable
+
+
+def _percent(fraction: float) -> str:
+    return "n/a" if math.isnan(fraction) else f"{100.0 * fraction:.2f} %"
+
+
+def _short(value) -> str:
+    return f"{value:.6g}" if isinstance(value, float) else str(value)

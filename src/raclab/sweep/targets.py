@@ -1,0 +1,181 @@
+"""Running one chunk of a sweep: parameter rows in, result rows out.
+
+:func:`evaluate` is a pure function of the spec and the rows, and every scenario's figures
+depend on that scenario alone (batches only share signal tables and compiled kernels), so
+a chunk gives the same numbers, bit for bit, whatever chunk, process or machine runs it.
+
+Routes:
+
+* the benchmark through its dedicated kernel (:func:`raclab.benchmarks.actuator_poles.run`),
+  with the exact frozen loop at the largest gain k reached;
+* the benchmark through the general engine when the spec needs what that kernel lacks (a
+  transport delay, or frozen analysis along each run); ``max_k`` is then max |k̂|, the same
+  as the kernel's whenever k̂ stays >= 0 (a lower bound >= 0, the default 0);
+* a TOML scenario through the general engine, frozen at the final θ̂ and along the run.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..benchmarks import actuator_poles
+from ..frozen import frozen_trajectory, small_gain_indices
+from ..margins import loop_margins
+from ..simulate import METRICS, simulate
+from .spec import SweepSpec
+
+__all__ = ["evaluate", "FROZEN_COLUMNS", "ALONG_RUN_COLUMNS"]
+
+#: Frozen-loop figures kept per scenario, with a suffix saying where the loop was frozen.
+FROZEN_COLUMNS = ("phase_margin_deg", "gain_margin_db", "delay_margin_s", "peak_sensitivity",
+                  "small_gain_index", "frozen_stable")
+
+#: The worst frozen figures along a run (from :class:`raclab.frozen.FrozenSummary`).
+ALONG_RUN_COLUMNS = ("worst_phase_margin_deg", "worst_gain_margin_db", "worst_delay_margin_s",
+                     "worst_peak_sensitivity", "worst_small_gain_index", "crossover_min_rad_s",
+                     "crossover_max_rad_s", "first_frozen_unstable_at_s")
+
+
+def evaluate(spec: SweepSpec, rows):
+    """Run the scenarios of ``rows`` (a slice of ``spec.scenarios()``); one result row each.
+
+    Returns a pandas DataFrame: the columns of ``rows`` (``scenario_id`` and the swept
+    parameters), then ``status``, ``diverged_at_s`` and the metrics.
+    """
+    import pandas
+
+    if len(rows) == 0:
+        raise ValueError("evaluate needs at least one row")
+    if spec.benchmark is not None and not _needs_general_engine(spec):
+        results = _benchmark_kernel(spec, rows)
+    else:
+        results = _general_engine(spec, rows)
+    out = rows.reset_index(drop=True).copy()
+    for name, column in results.items():
+        out[name] = column
+    return pandas.DataFrame(out)
+
+
+def _needs_general_engine(spec: SweepSpec) -> bool:
+    delayed = spec.base.get("delay_s", 0.0) > 0.0 or "delay_s" in spec.parameter_names
+    return delayed or spec.frozen_along_run
+
+
+# -- the benchmark's dedicated kernel ------------------------------------------------------
+def _benchmark_kernel(spec: SweepSpec, rows) -> dict:
+    params = _benchmark_columns(spec, rows)
+    del params["delay_s"]
+    k_bounds = np.column_stack([params.pop("k_lower"), params.pop("k_upper")])
+    table = actuator_poles.run(**params, k_bounds=k_bounds)
+    out = {"status": table.status, "diverged_at_s": table.diverged_at_s}
+    for name in actuator_poles.SIMULATION_COLUMNS:
+        out[name] = getattr(table, name)
+    # the table carries PM, GM and ρ; the delay margin, Ms and stability need the margins
+    # again (about 7 µs a loop, next to 250 µs of simulation)
+    gain = np.maximum(table.max_k, 1.0e-8)
+    margins = loop_margins(actuator_poles.frozen_loop(gain, params["a"], params["tau1"],
+                                                      params["tau2"]))
+    out.update(_frozen(margins, table.small_gain_index_at_max_k, "_at_max_k"))
+    return out
+
+
+def _benchmark_columns(spec: SweepSpec, rows) -> dict:
+    records = rows.to_dict("records")
+    values = [spec.benchmark_parameters(record) for record in records]
+    return {name: np.array([v[name] for v in values], dtype=float) for name in values[0]}
+
+
+# -- the general engine --------------------------------------------------------------------
+def _general_engine(spec: SweepSpec, rows) -> dict:
+    records = rows.to_dict("records")
+    if spec.benchmark is not None:
+        cases = [_benchmark_case(spec, record) for record in records]
+    else:
+        cases = [_scenario_case(spec, record) for record in records]
+    columns: dict = {}
+    # one batch per simulation setting; the loops of a sweep share their structure
+    groups: dict = {}
+    for i, (_, settings) in enumerate(cases):
+        groups.setdefault(settings, []).append(i)
+    for settings, members in groups.items():
+        t_final, dt, method, bound = settings
+        loops = [cases[i][0] for i in members]
+        record_points = spec.frozen_points if spec.frozen_along_run else 1
+        result = simulate(loops, t_final=t_final, dt=dt, method=method,
+                          record_points=record_points, divergence_bound=bound)
+        for j, i in enumerate(members):
+            for name, value in _scenario_row(spec, loops[j], result, j).items():
+                columns.setdefault(name, [None] * len(cases))[i] = value
+    return {name: np.array(values) for name, values in columns.items()}
+
+
+def _benchmark_case(spec: SweepSpec, record):
+    p = spec.benchmark_parameters(record)
+    loop = actuator_poles.adaptive_loop(
+        gamma=p["gamma"], sigma=p["sigma"], a=p["a"], am=p["am"], bm=p["bm"], tau1=p["tau1"],
+        tau2=p["tau2"], k_bounds=(p["k_lower"], p["k_upper"]), u_max=p["u_max"],
+        disturbance_amplitude=p["disturbance_amplitude"],
+        disturbance_frequency_rad_s=p["disturbance_frequency_rad_s"], delay_s=p["delay_s"])
+    return loop, (p["t_final"], p["dt"], "euler", actuator_poles.DIVERGENCE_LIMIT)
+
+
+def _scenario_case(spec: SweepSpec, record):
+    from ..config import parse_scenario
+
+    scenario = parse_scenario(spec.scenario_mapping(record), source="scenario")
+    s = scenario.simulation
+    return scenario.loop, (s.t_final, s.dt, s.method, s.divergence_bound)
+
+
+def _scenario_row(spec: SweepSpec, loop, result, j: int) -> dict:
+    row = {"status": str(result.status[j]), "diverged_at_s": float(result.diverged_at_s[j])}
+    benchmark = spec.benchmark is not None
+    names = ("k", "kr") if benchmark else result.parameter_names  # the kernel's names
+    for name in METRICS:
+        row[name] = float(result.metrics[name][j])
+    for i, name in enumerate(names):
+        row[f"max_{name}" if benchmark else f"max_abs_{name}"] = float(result.theta_max_abs[j, i])
+        row[f"final_{name}"] = float(result.theta_final[j, i])
+    # frozen where the benchmark freezes it (largest k), else at the final estimate
+    theta = result.theta_final[j].copy()
+    if benchmark:
+        theta[0] = max(result.theta_max_abs[j, 0], 1.0e-8)
+    if np.all(np.isfinite(theta)):
+        margins = loop_margins(loop.frozen_loop(theta[None, :]))
+        frozen = _frozen(margins, small_gain_indices(loop, theta), "_at_max_k" if benchmark
+                         else "_final")
+        row.update({name: value[0].item() for name, value in frozen.items()})
+    else:
+        row.update(_frozen_missing("_at_max_k" if benchmark else "_final"))
+    if spec.frozen_along_run:
+        row.update(_along_run(loop, result, j))
+    return row
+
+
+def _along_run(loop, result, j: int) -> dict:
+    if not np.any(np.all(np.isfinite(result.theta_hat[j]), axis=1)):
+        return {name: math.nan for name in ALONG_RUN_COLUMNS}
+    summary = frozen_trajectory(loop, result, index=j).summary()
+    values = summary.to_dict()
+    unstable = values["first_frozen_unstable_at_s"]
+    values["first_frozen_unstable_at_s"] = math.nan if unstable is None else unstable
+    return {name: float(values[name]) for name in ALONG_RUN_COLUMNS}
+
+
+def _frozen(margins, small_gain, suffix: str) -> dict:
+    return {
+        f"phase_margin_deg{suffix}": np.asarray(margins.phase_margin_deg, dtype=float),
+        f"gain_margin_db{suffix}": np.asarray(margins.gain_margin_db, dtype=float),
+        f"delay_margin_s{suffix}": np.asarray(margins.delay_margin_s, dtype=float),
+        f"peak_sensitivity{suffix}": np.asarray(margins.peak_sensitivity, dtype=float),
+        f"small_gain_index{suffix}": np.asarray(small_gain, dtype=float),
+        f"frozen_stable{suffix}": np.asarray(margins.closed_loop_stable, dtype=bool),
+    }
+
+
+def _frozen_missing(suffix: str) -> dict:
+    out = {f"{name}{suffix}": math.nan for name in FROZEN_COLUMNS}
+    out[f"frozen_stable{suffix}"] = False
+    return out
