@@ -60,11 +60,21 @@ def console_commands() -> list[tuple[str, str]]:
     return pairs
 
 
+@pytest.fixture(scope="module")
+def workdir(tmp_path_factory):
+    """One directory for all the examples, in order (a sweep, then its summary), with the
+    repository's examples at hand: nothing is written into the checkout."""
+    path = tmp_path_factory.mktemp("readme")
+    (path / "examples").symlink_to(ROOT / "examples")
+    return path
+
+
 @pytest.mark.parametrize("command, shown", console_commands())
-def test_cli_examples_run_and_print_what_is_shown(command, shown):
+def test_cli_examples_run_and_print_what_is_shown(command, shown, workdir):
     """Every `$ raclab` example runs; where output is shown, it is what the command prints."""
     argv = shlex.split(command)[1:]
-    done = subprocess.run([sys.executable, "-m", "raclab", *argv], capture_output=True, text=True)
+    done = subprocess.run([sys.executable, "-m", "raclab", *argv], capture_output=True, text=True,
+                          cwd=workdir)
     if "error:" in shown:
         assert done.returncode == 2 and done.stderr.strip() == shown.strip()
     else:

@@ -141,6 +141,27 @@ def test_kill_9_loses_at_most_the_chunk_in_flight(tmp_path):
     pandas.testing.assert_frame_equal(resumed, reference, check_exact=True)
 
 
+def test_ctrl_c_exits_130_saying_what_is_stored(tmp_path):
+    """SIGINT (Ctrl-C) stops `raclab sweep` with status 130 and one line on what is stored."""
+    spec_path = tmp_path / "spec.toml"
+    spec_path.write_text('benchmark = "actuator-poles"\n[base]\nt_final = 5.0\n'
+                         '[axes.delay_s]\nvalues = [0.0, 0.002]\n'
+                         '[axes.gamma]\nrange = [1.0, 30.0]\nsamples = 60\n')
+    out = tmp_path / "out"
+    process = subprocess.Popen([sys.executable, "-m", "raclab", "sweep", str(spec_path), "--out",
+                                str(out), "--chunk-size", "4"], stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not list(out.glob("chunk-*.parquet")):
+        time.sleep(0.02)
+    process.send_signal(signal.SIGINT)
+    _, err = process.communicate(timeout=120)
+    stored = len(read_results(out)[0])
+    assert process.returncode == 130
+    assert err.strip() == (f"raclab: interrupted: {stored} of 120 scenarios stored in {out}; "
+                           "rerun the same command to resume")
+
+
 def test_delay_axis_runs_the_general_engine_with_the_same_figures(tmp_path):
     """With a delay axis the general engine runs; at zero delay it gives the kernel's figures."""
     spec = parse_sweep({"benchmark": "actuator-poles", "base": {"t_final": 2.0},

@@ -140,7 +140,7 @@ def _run_dask(spec, store, chunks, scheduler, dask_local, workers, bar) -> list[
         # one numba thread per worker unless told otherwise: the processes share the cores
         threads = workers or 1
         cluster = LocalCluster(n_workers=dask_local, threads_per_worker=1, processes=True,
-                               host="127.0.0.1", dashboard_address=None,
+                               host="127.0.0.1", dashboard_address=":0",  # any free port
                                env={"NUMBA_NUM_THREADS": str(threads)})
         address = cluster
     else:

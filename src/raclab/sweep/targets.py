@@ -24,7 +24,7 @@ from ..benchmarks import actuator_poles
 from ..frozen import frozen_trajectory, small_gain_indices
 from ..margins import loop_margins
 from ..simulate import METRICS, simulate
-from .spec import SweepSpec
+from .spec import BENCHMARK_PARAMETERS, SweepSpec
 
 __all__ = ["evaluate", "FROZEN_COLUMNS", "ALONG_RUN_COLUMNS"]
 
@@ -82,9 +82,14 @@ def _benchmark_kernel(spec: SweepSpec, rows) -> dict:
 
 
 def _benchmark_columns(spec: SweepSpec, rows) -> dict:
-    records = rows.to_dict("records")
-    values = [spec.benchmark_parameters(record) for record in records]
-    return {name: np.array([v[name] for v in values], dtype=float) for name in values[0]}
+    """Every benchmark parameter as a column: swept, else the base override, else the default."""
+    columns = {}
+    for name, (default, _, _) in BENCHMARK_PARAMETERS.items():
+        if name in spec.parameter_names:
+            columns[name] = rows[name].to_numpy(dtype=float)
+        else:
+            columns[name] = np.full(len(rows), float(spec.base.get(name, default)))
+    return columns
 
 
 # -- the general engine --------------------------------------------------------------------
