@@ -172,7 +172,7 @@ def test_scenario_axes_are_dotted_key_paths(tmp_path):
 
 @pytest.mark.parametrize("axis, key", [
     ("law.gamm", "axes.law.gamm = 1.0: invalid scenario: law: unknown key"),
-    ("lw.gamma", "axes.lw.gamma"),       # no such table
+    ("lw.gamma", "axes.lw.gamma = 1.0: invalid scenario: scenario: unknown top-level key 'lw'"),
     ("actuator.dynamics.3.wn", "axes.actuator.dynamics.3.wn"),  # no such element
 ])
 def test_bad_scenario_paths_are_refused_before_running(tmp_path, axis, key):
@@ -232,3 +232,17 @@ def test_sampled_values_stay_inside_their_range():
     assert np.all((values >= 1.0) & (values <= 1000.0)) and not np.any(np.isnan(values))
     # log-uniform: about half the points below the geometric middle
     assert abs(np.mean(values < math.sqrt(1000.0)) - 0.5) <= 0.01
+
+
+def test_a_signal_written_as_a_number_can_become_a_swept_table(tmp_path):
+    """[base.noise] turns `noise = 0` (or no noise) into a noise table whose keys are axes."""
+    from pathlib import Path
+
+    example = Path(__file__).parents[1] / "examples" / "rohrs_sinusoid.toml"
+    spec = _spec(f'scenario = "{example}"\n[base.noise]\ntype = "noise"\nbandwidth_rad_s = 100.0\n'
+                 '[axes.noise.std]\nvalues = [0.01, 0.1]\n[axes.noise.seed]\nvalues = [1, 2]\n',
+                 tmp_path)
+    row = spec.scenarios().to_dict("records")[3]  # as evaluate reads rows
+    mapping = spec.scenario_mapping(row)
+    assert mapping["noise"] == {"type": "noise", "bandwidth_rad_s": 100.0, "std": 0.1, "seed": 2}
+    assert isinstance(mapping["noise"]["seed"], int)  # an integer axis stays integer

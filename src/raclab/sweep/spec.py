@@ -326,24 +326,32 @@ def _check_benchmark_value(where: str, name: str, value) -> None:
 
 
 def _check_scenario(spec: SweepSpec) -> None:
+    """Build the scenario at every axis's two ends (the other axes at their first value), so
+    that a bad key or value is known, and blamed on its axis, before anything runs."""
     from ..config import parse_scenario
 
-    base_only = copy.deepcopy(spec.scenario)
-    for path, value in spec.base.items():
-        _set_path(base_only, path, value, f"base.{path}")
-    trials = [("base", base_only)]
-    # every axis at both ends with the others at their first value: what a bad key or
-    # value does is then known, and blamed on its axis, before anything runs
-    first = {axis.name: (axis.values[0] if not axis.sampled else axis.low) for axis in spec.axes}
-    for axis in spec.axes:
-        for value in _extremes(axis):
-            trials.append((f"axes.{axis.name} = {value!r}",
-                           spec.scenario_mapping({**first, axis.name: value})))
-    for label, mapping in trials:
+    def error_of(mapping):
         try:
             parse_scenario(mapping, source="scenario")
         except RaclabError as error:
-            raise type(error)(f"{label}: invalid scenario: {error}") from None
+            return error
+        return None
+
+    first = {axis.name: (axis.values[0] if not axis.sampled else axis.low) for axis in spec.axes}
+    base_only = copy.deepcopy(spec.scenario)
+    for path, value in spec.base.items():
+        _set_path(base_only, path, value, f"base.{path}")
+    # the base alone may be incomplete until the axes fill it in (a noise table whose std
+    # is swept): it is to blame only when the axes do not repair it
+    error = error_of(base_only)
+    if error is not None and error_of(spec.scenario_mapping(first)) is not None:
+        raise type(error)(f"base: invalid scenario: {error}") from None
+    for axis in spec.axes:
+        for value in _extremes(axis):
+            error = error_of(spec.scenario_mapping({**first, axis.name: value}))
+            if error is not None:
+                raise type(error)(f"axes.{axis.name} = {value!r}: invalid scenario: "
+                                  f"{error}") from None
 
 
 def _extremes(axis: Axis) -> tuple:
@@ -442,12 +450,15 @@ def _set_path(mapping: dict, path: str, value, label: str) -> None:
             if not key.isdigit() or int(key) >= len(node):
                 raise invalid_value(label, f"an index below {len(node)} into '{where}'", key)
             node = node[int(key)]
-        elif isinstance(node, dict) and isinstance(node.get(key), (dict, list)):
+        elif isinstance(node, dict):
+            if not isinstance(node.get(key), (dict, list)):
+                # a table the file leaves out or writes as a number (noise = 0.0) becomes
+                # a table; parse_scenario then checks it like any other
+                node[key] = {}
             node = node[key]
         else:
-            present = ", ".join(sorted(node)) if isinstance(node, dict) else "none"
-            raise invalid_value(label, f"a key path of the scenario (no table or array '{key}' "
-                                f"in {where}; there: {present})", path)
+            raise invalid_value(label, f"a key path of the scenario ('{where}' is not a table)",
+                                path)
     last = keys[-1]
     if isinstance(node, list):
         if not last.isdigit() or int(last) >= len(node):
