@@ -180,6 +180,26 @@ def test_delay_axis_runs_the_general_engine_with_the_same_figures(tmp_path):
             < undelayed["phase_margin_deg_at_max_k"].to_numpy()).all()
 
 
+def test_sampling_period_axis_runs_sampled_data_control(tmp_path):
+    """A sample_period_s axis: T_s = dt is the continuous run; a longer T_s costs margin."""
+    spec = parse_sweep({"benchmark": "actuator-poles", "base": {"t_final": 2.0},
+                        "axes": {"sample_period_s": {"values": [5e-4, 0.01, 0.05]}}})
+    frame = evaluate(spec, spec.scenarios())
+    kernel = actuator_poles.run(t_final=2.0)
+    assert frame["rms_error"].iloc[0] == kernel.rms_error[0]
+    assert frame["max_k"].iloc[0] == kernel.max_k[0]
+    # the frozen loop carries the ZOH as the delay T_s/2: at the run's own max k, the delay
+    # margin left is the continuous loop's minus T_s/2 (the same crossover)
+    from raclab.margins import loop_margins
+
+    for _, row in frame.iterrows():
+        loop = actuator_poles.frozen_loop(row["max_k"], 1.0, 0.05, 0.02)[0]
+        continuous = loop_margins(loop).delay_margin_s
+        assert row["delay_margin_s_at_max_k"] == pytest.approx(
+            continuous - row["sample_period_s"] / 2, rel=1e-9)
+    assert frame["phase_margin_deg_at_max_k"].is_monotonic_decreasing
+
+
 def test_along_run_frozen_columns(tmp_path):
     """[frozen] along_run adds the worst frozen figures over the recorded instants of each run."""
     from raclab.frozen import frozen_trajectory

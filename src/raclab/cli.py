@@ -6,6 +6,7 @@ import argparse
 import json
 import math
 import sys
+from pathlib import Path
 
 import numpy as np
 
@@ -77,6 +78,7 @@ def _build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--trajectory", action="store_true",
                        help="actuator-poles: also freeze the loop along each run and report the "
                        "worst frozen margins and when they occur")
+    _add_report_options(bench, "actuator-poles: ")
     bench.set_defaults(run=_run_benchmark)
 
     sim = commands.add_parser("simulate", help="simulate a scenario file (TOML)",
@@ -86,6 +88,7 @@ def _build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--format", default="table", help="table, csv or json")
     sim.add_argument("--trajectory", action="store_true",
                      help="also report the frozen margins along the run")
+    _add_report_options(sim)
     sim.set_defaults(run=_run_simulate)
 
     margins = commands.add_parser("margins", help="exact margins of a loop L(s)",
@@ -141,6 +144,7 @@ def _build_parser() -> argparse.ArgumentParser:
         "when every criterion passes, 1 when one fails, 2 for bad input.")
     check.add_argument("scenario", help="path to the scenario .toml file")
     check.add_argument("--format", default="table", help="table or json")
+    _add_report_options(check)
     check.set_defaults(run=_run_check)
     _add_sweep_parser(commands)
     return parser
@@ -175,6 +179,70 @@ def _checked_format(value: str, allowed: tuple[str, ...]) -> str:
     return value
 
 
+# -- reports: --report FILE.html and --save-figures DIR (raclab.report) ----------------------
+def _add_report_options(parser, prefix: str = "") -> None:
+    parser.add_argument("--report", type=_report_file, default=None, metavar="FILE.html",
+                        help=f"{prefix}also write a self-contained HTML report (figures inline, "
+                        "no network resources)")
+    parser.add_argument("--save-figures", type=_figure_directory, default=None, metavar="DIR",
+                        help=f"{prefix}also save the report's figures to DIR as PNG and SVG "
+                        "(created when missing)")
+
+
+def _report_file(text: str) -> Path:
+    # checked before any work is done, so a typo costs no simulation
+    path = Path(text)
+    if path.suffix.lower() not in (".html", ".htm"):
+        raise argparse.ArgumentTypeError(f"expected a file name ending in .html, received {text!r}")
+    if path.is_dir():
+        raise argparse.ArgumentTypeError(f"expected a file, received the directory {text!r}")
+    if not path.parent.is_dir():
+        raise argparse.ArgumentTypeError(f"expected a file in an existing directory, received "
+                                         f"{text!r} ({str(path.parent)!r} is not a directory)")
+    return path
+
+
+def _figure_directory(text: str) -> Path:
+    path = Path(text)
+    existing = path
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir():
+        raise argparse.ArgumentTypeError(f"expected a directory (or one that can be made), "
+                                         f"received {text!r} ({str(existing)!r} is a file)")
+    return path
+
+
+def _reports():
+    from . import report  # imported when a report is asked for: it draws with matplotlib
+
+    return report
+
+
+def _write_report(args, build) -> None:
+    """Build the report (``build()``) and write what --report/--save-figures ask for.
+
+    Called before the command prints, so a failure leaves stdout empty; the command's own
+    output and exit status are the same with or without these options.
+    """
+    if args.report is None and args.save_figures is None:
+        return
+    try:
+        report = build()
+    except ImportError as error:  # matplotlib missing from a minimal install
+        raise invalid_value("--report", "matplotlib installed (pip install 'matplotlib>=3.7')",
+                            str(error)) from None
+    for option, target, write in (("--report", args.report, report.write),
+                                  ("--save-figures", args.save_figures, report.save_figures)):
+        if target is None:
+            continue
+        try:
+            write(target)
+        except OSError as error:
+            raise invalid_value(option, "a path raclab can write", f"{str(target)!r} "
+                                f"({error.strerror or error})") from None
+
+
 # -- benchmark --------------------------------------------------------------------------------
 def _run_benchmark(args) -> int:
     from .benchmarks import actuator_poles
@@ -183,6 +251,9 @@ def _run_benchmark(args) -> int:
         raise invalid_value("benchmark", " or ".join(BENCHMARKS), args.name)
     fmt = _checked_format(args.format, FORMATS)
     if args.name == "rohrs":
+        if args.report is not None or args.save_figures is not None:
+            raise invalid_value("--report/--save-figures", "the actuator-poles benchmark (rohrs "
+                                "has no report)", args.name)
         return _run_rohrs(args, fmt)
     shared = dict(a=args.a, am=args.am, bm=args.bm, tau1=args.tau1, tau2=args.tau2,
                   dt=5e-4 if args.dt is None else args.dt,
@@ -199,6 +270,7 @@ def _run_benchmark(args) -> int:
         names = [f"gamma={g:g};sigma={s:g}" for g, s in zip(gamma, sigma)]
         table = actuator_poles.run(**shared, gamma=gamma, sigma=sigma, names=names)
     trajectories = _benchmark_trajectories(table) if args.trajectory else None
+    _write_report(args, lambda: _reports().benchmark_report(table))
     if fmt == "csv":
         sys.stdout.write(table.to_csv())
         if trajectories:
@@ -317,6 +389,7 @@ def _run_simulate(args) -> int:
     result = scenario.simulate()
     summary = result.summary(0)
     trajectory = frozen_trajectory(scenario.loop, result).summary() if args.trajectory else None
+    _write_report(args, lambda: _reports().simulation_report(scenario, result))
     if fmt == "json":
         data = {"name": scenario.name, "summary": summary}
         if trajectory is not None:
@@ -443,7 +516,9 @@ def _run_check(args) -> int:
     from .workflow import check
 
     fmt = _checked_format(args.format, ("table", "json"))
-    verdict = check(load_scenario(args.scenario))
+    scenario = load_scenario(args.scenario)
+    verdict = check(scenario)
+    _write_report(args, lambda: _reports().check_report(scenario, verdict))
     if fmt == "json":
         print(json.dumps(verdict.to_dict(), indent=2, allow_nan=False))
     else:
@@ -543,6 +618,7 @@ def _add_sweep_parser(commands) -> None:
     sweep.add_argument("--format", default="table", help="summary: table or json")
     sweep.add_argument("--pareto-rows", type=_count, default=10,
                        help="summary: Pareto-front rows to print (default 10)")
+    _add_report_options(sweep, "summary, or after a run: ")
     sweep.set_defaults(run=_run_sweep)
 
 
@@ -564,6 +640,7 @@ def _run_sweep(args) -> int:
             raise _UsageError("sweep summary: expected a sweep directory, received none")
         fmt = _checked_format(args.format, ("table", "json"))
         summary = sweep.summarize(args.directory)
+        _write_report(args, lambda: _reports().sweep_report(args.directory))
         if fmt == "json":
             print(json.dumps(jsonable(summary.to_dict()), indent=2, allow_nan=False))
         else:
@@ -585,6 +662,7 @@ def _run_sweep(args) -> int:
         print(f"\nraclab: interrupted: {stored} of {spec.size} scenarios stored in {args.out}; "
               "rerun the same command to resume", file=sys.stderr)
         return 130
+    _write_report(args, lambda: _reports().sweep_report(run.directory))
     print(f"sweep {spec.name}: {run.already_done + run.computed} of {run.scenario_count} "
           f"scenarios stored in {run.directory} ({run.computed} run now in "
           f"{run.wall_time_s:.2f} s, {run.backend}, {run.already_done} already there); "

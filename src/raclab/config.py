@@ -29,7 +29,7 @@ from .loops import (REGRESSOR_TERMS, Actuator, AdaptiveLoop, FirstOrderLag, Outp
                     StateFeedback, StateSpaceDynamics, TransportDelay)
 from .signals import (BandLimitedNoise, Constant, Sampled, Signal, Sinusoids, SquareWave, Step,
                       Sum)
-from .simulate import SimResult, check_step, simulate as _simulate
+from .simulate import SimResult, check_sample_period, check_step, simulate as _simulate
 
 __all__ = ["Scenario", "SimulationSettings", "load_scenario", "parse_scenario",
            "SIGNAL_TYPES", "MODIFICATION_TYPES", "DYNAMICS_TYPES", "CONTROLLER_TYPES"]
@@ -194,6 +194,7 @@ def parse_scenario(mapping, source: str = "<dict>") -> Scenario:
     plant = _plant("plant", mapping["plant"])
     reference_model = _reference_model("reference_model", mapping["reference_model"])
     controller = _controller("controller", mapping["controller"], plant)
+    sampling = _sampling("controller", mapping["controller"])
     law, law_paths = _law("law", mapping["law"])
     actuator = _actuator("actuator", mapping.get("actuator", {}))
     sensor = _sensor("sensor", mapping.get("sensor", {}))
@@ -202,10 +203,13 @@ def parse_scenario(mapping, source: str = "<dict>") -> Scenario:
     # AdaptiveLoop checks the parts against each other; its field names become key paths
     loop = _build("", AdaptiveLoop, plant=plant, reference_model=reference_model,
                   controller=controller, law=law, actuator=actuator, sensor=sensor,
-                  **signals, **initial,
-                  rename={"gamma": "law.gamma", **law_paths})
+                  **signals, **initial, **sampling,
+                  rename={"gamma": "law.gamma", "sample_period_s": "controller.sample_period_s",
+                          **law_paths})
     # refuse at load time a step the simulator would refuse (too long for the fastest mode)
     check_step(loop, settings.dt, settings.method, "simulation.dt")
+    # and a sampling period that is not a whole number of steps
+    check_sample_period(loop, settings.dt, "controller.sample_period_s")
     requirements = _requirements("requirements",
                                  _table("requirements", mapping.get("requirements", {}),
                                         "[requirements]"))
@@ -299,12 +303,25 @@ def _controller(path, value, plant: Plant):
                                 f"{_quoted(CONTROLLER_TYPES)})")
     kind = _choice(f"{path}.type", table["type"], CONTROLLER_TYPES)
     if kind == "output":
-        _check_keys(path, table, ("type",), (), "an 'output' [controller]")
+        _check_keys(path, table, ("type",), ("sample_period_s",), "an 'output' [controller]")
         return OutputFeedback()
-    _check_keys(path, table, ("type",), ("regressor", "linear_map"), "a 'state' [controller]")
+    _check_keys(path, table, ("type",), ("regressor", "linear_map", "sample_period_s"),
+                "a 'state' [controller]")
     if "regressor" not in table and "linear_map" not in table:
         return StateFeedback(plant.regressor)  # cancel the plant's matched uncertainty
     return StateFeedback(_regressor(path, table))
+
+
+def _sampling(path, table) -> dict:
+    """``sample_period_s`` of the [controller] table as AdaptiveLoop's keyword (none: continuous)."""
+    if "sample_period_s" not in table:
+        return {}
+    where = f"{path}.sample_period_s"
+    period = _number(where, table["sample_period_s"])
+    if period <= 0:
+        raise invalid_value(where, "a sampling period > 0 s (leave the key out for a continuous "
+                            "controller)", period)
+    return {"sample_period_s": period}
 
 
 def _law(path, value) -> tuple[GradientLaw, dict]:

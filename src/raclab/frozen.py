@@ -7,6 +7,12 @@ loop L0 and the unmodeled dynamics written as a multiplicative error 1 + Δm = G
 exact when there is no delay; with a delay, |Δm| <= |G − 1| + |G|·|W_τ| (W_τ the delay
 cover of ``neglected_delay``) and ρ is the sum of the two exact peaks, a conservative bound.
 
+τ is ``loop.unmodeled_delay_s``: the transport delays and, for a sampled-data controller
+(``sample_period_s = T_s``), the zero-order hold as its half-sample delay e^{-sT_s/2}. The
+ZOH belongs to the true loop, not to the continuous design model L0, so it is unmodeled
+dynamics here and in the frozen margins. The exact ZOH is not rational; the half-sample
+delay is its standard approximation, good below the Nyquist frequency π/T_s.
+
 These are diagnostics, not a proof: the time-varying loop can misbehave while every frozen
 loop is stable (spec section 5).
 """
@@ -90,9 +96,26 @@ class FrozenTrajectory:
         out["summary"] = self.summary().to_dict()
         return out
 
+    def _repr_html_(self) -> str:
+        """Notebook display: the summary (worst figures and when) as an HTML table."""
+        from ._html import table
+
+        return table(self.summary().to_dict(), caption=f"FrozenTrajectory: {self.t.size} frozen "
+                     "loops along the run (worst values and their times)")
+
+    def plot(self, *, requirements=None, ax=None):
+        """PM, GM, delay margin, Ms and ρ against t (:func:`raclab.plotting.frozen_margins`)."""
+        from . import plotting
+
+        return plotting.frozen_margins(self, requirements=requirements, ax=ax)
+
 
 def small_gain_indices(loop: AdaptiveLoop, theta) -> np.ndarray:
-    """ρ(θ̄) = sup|T0(θ̄)·Δm| for a stack of θ̄ (rows), as described in the module docstring."""
+    """ρ(θ̄) = sup|T0(θ̄)·Δm| for a stack of θ̄ (rows), as described in the module docstring.
+
+    The delay in Δm is ``loop.unmodeled_delay_s``, which includes the half-sample delay
+    T_s/2 standing for the ZOH of a sampled controller.
+    """
     theta = np.atleast_2d(np.asarray(theta, dtype=float))
     t0 = complementary_sensitivity(loop.frozen_loop(theta, true=False))
     unmodeled = loop.unmodeled()

@@ -14,6 +14,12 @@ Controller structures fix ω and so the meaning of θ̂:
 Each structure builds its frozen loop L(s; θ̄) = P(s)·C(s, θ̄), broken at the plant input
 in negative feedback, with the unmodeled dynamics (``true=True``) or without (the nominal
 L0), for ``loop_margins``.
+
+A loop with ``sample_period_s = T_s`` runs its controller as a sampled-data controller
+(sample, compute, zero-order hold; see ``raclab.simulate``). The adaptive law is designed for
+the continuous loop, so the ZOH is unmodeled dynamics: the true frozen loop carries it as
+its standard half-sample delay approximation e^{-s·T_s/2} (``sampling_delay_s``, part of
+``unmodeled_delay_s``).
 """
 
 from __future__ import annotations
@@ -448,6 +454,11 @@ class AdaptiveLoop:
         Initial estimates (zeros by default).
     x0 : array_like, optional
         Initial plant state (zeros by default).
+    sample_period_s : float, optional
+        T_s of a sampled-data controller (seconds, finite, > 0): the controller samples the
+        measurement at t_k = k·T_s, forms e, ω, u and one Euler step of the adaptive law
+        over T_s, and holds u and θ̂ until the next sample (zero-order hold). ``None`` (the
+        default) is the continuous controller. The simulation step dt must divide T_s.
     """
 
     plant: Plant
@@ -462,6 +473,7 @@ class AdaptiveLoop:
     noise: Signal = 0.0
     theta0: tuple[float, ...] | None = None
     x0: tuple[float, ...] | None = None
+    sample_period_s: float | None = None
 
     def __post_init__(self):
         for name, kind in (("plant", Plant), ("reference_model", ReferenceModel),
@@ -499,6 +511,15 @@ class AdaptiveLoop:
             raise invalid_value("x0", f"{n} finite values", self.x0)
         object.__setattr__(self, "x0", tuple(x0.tolist()))
         self.law.check_size(q)
+        period = self.sample_period_s
+        if period is not None:
+            if isinstance(period, bool) or not isinstance(period, numbers.Real):
+                raise invalid_type("sample_period_s", "None (a continuous controller) or a "
+                                   "sampling period in seconds", period)
+            if not math.isfinite(period) or period <= 0:
+                raise invalid_value("sample_period_s", "None (a continuous controller) or a "
+                                    "finite sampling period > 0 s", period)
+            object.__setattr__(self, "sample_period_s", float(period))
         if self.law.Q is not None and self.law.Q.shape[0] != self.reference_model.order:
             raise invalid_value("law.Q", f"a {self.reference_model.order}x{self.reference_model.order} "
                                 "matrix (the reference model's order)", f"shape {self.law.Q.shape}")
@@ -523,8 +544,20 @@ class AdaptiveLoop:
         return self.actuator.rational() * self.sensor.rational()
 
     @property
+    def sampling_delay_s(self) -> float:
+        """T_s/2: the delay that stands for the zero-order hold of a sampled controller.
+
+        The exact ZOH, (1 − e^{-sT_s})/(sT_s) = e^{-sT_s/2}·sinc(ωT_s/2), is not rational;
+        its phase is that of e^{-sT_s/2} below the Nyquist frequency π/T_s, and the sinc
+        gain (<= 1) and the aliasing of the sampler are left out. 0 for a continuous loop.
+        """
+        return 0.0 if self.sample_period_s is None else 0.5 * self.sample_period_s
+
+    @property
     def unmodeled_delay_s(self) -> float:
-        return self.actuator.delay_s + self.sensor.delay_s
+        """Total delay of the true loop that the design model leaves out: the actuator's and
+        the sensor's transport delays, plus the ZOH's ``sampling_delay_s``."""
+        return self.actuator.delay_s + self.sensor.delay_s + self.sampling_delay_s
 
     def frozen_controller(self, theta) -> np.ndarray:
         """C(θ̄): static for both structures, in negative feedback at the plant input.
@@ -541,7 +574,9 @@ class AdaptiveLoop:
         """L(s; θ̄) broken at the plant input, for one θ̄ or a stack of them (a batch).
 
         With ``true`` the unmodeled dynamics (and delay) are included; without, it is the
-        nominal L0 the adaptive law was designed for.
+        nominal L0 the adaptive law was designed for. The delay of the true loop includes,
+        for a sampled controller, the ZOH as the half-sample delay e^{-s·T_s/2} (an
+        approximation: see ``sampling_delay_s``).
         """
         theta = np.asarray(theta, dtype=float)
         single = theta.ndim == 1
@@ -563,6 +598,7 @@ class AdaptiveLoop:
             loop = TransferFunction(self.frozen_controller(theta) * base.num[None, :], base.den)
         if true:
             loop = loop * self.unmodeled()
+            # transport delays and, for a sampled controller, the ZOH's half sample
             loop = TransferFunction(loop.num, loop.den, np.full(loop.batch_size, self.unmodeled_delay_s))
         return loop[0] if single else loop
 

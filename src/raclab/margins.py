@@ -422,6 +422,24 @@ class LoopMargins:
         out["gain_margin_lower_db"] = self.gain_margin_lower_db
         return out
 
+    def _repr_html_(self) -> str:
+        """Notebook display: every field (``to_dict``) as an HTML table."""
+        from ._html import table
+
+        state = "stable" if self.closed_loop_stable else "UNSTABLE (figures are crossings)"
+        return table(self.to_dict(), caption=f"LoopMargins: closed loop {state}")
+
+    def plot(self, loop: TransferFunction, *, kind: str = "bode", ax=None):
+        """Draw ``loop`` (the L these margins are of) annotated with them: ``kind="bode"``
+        (:func:`raclab.plotting.bode`) or ``"nyquist"`` (:func:`raclab.plotting.nyquist`)."""
+        from . import plotting
+
+        if kind == "bode":
+            return plotting.bode(loop, margins=self, ax=ax)
+        if kind == "nyquist":
+            return plotting.nyquist(loop, margins=self, ax=ax)
+        raise invalid_value("kind", "'bode' or 'nyquist'", kind)
+
 
 _SCALARS = [f.name for f in fields(LoopMargins)
             if f.name not in ("gain_crossovers_rad_s", "phase_margins_deg",
@@ -507,6 +525,24 @@ class LoopMarginsBatch:
         out["disk_gain_interval"] = [[lo, hi] for lo, hi in zip(
             self.disk_gain_interval_low.tolist(), self.disk_gain_interval_high.tolist())]
         return out
+
+    def _repr_html_(self) -> str:
+        """Notebook display: the scalar fields, one row per loop (the first rows of a large
+        batch)."""
+        from ._html import MAX_ROWS, table
+
+        rows = [{"loop": i, **{name: getattr(self, name)[i] for name in _SCALARS}}
+                for i in range(min(len(self), MAX_ROWS))]
+        return table(rows, caption=f"LoopMarginsBatch: {len(self)} frozen loops, "
+                     f"{int(np.sum(~self.closed_loop_stable))} unstable", max_rows=MAX_ROWS,
+                     total_rows=len(self))
+
+    def plot(self, x=None, *, xlabel: str = "loop", requirements=None, ax=None):
+        """PM, GM, delay margin and Ms against ``x`` (one value per loop, e.g. the gain k):
+        :func:`raclab.plotting.margin_family`."""
+        from . import plotting
+
+        return plotting.margin_family(self, x, xlabel=xlabel, requirements=requirements, ax=ax)
 
 
 def _ragged(padded: np.ndarray, counts: np.ndarray) -> list[np.ndarray]:

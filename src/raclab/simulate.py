@@ -13,6 +13,22 @@ arrays and runs them in one numba call, in parallel over scenarios. Each step:
 6. metrics, a decimated trace, and the divergence check (non-finite, or beyond ``bound``).
 
 A diverged scenario stops with status ``diverged`` and its time; the others go on.
+
+Sampled-data controllers (``AdaptiveLoop.sample_period_s = T_s``; ``None`` is continuous).
+T_s must be an integer multiple N of dt (to 1e-9 relative; it is then taken as N·dt). At the
+sample instants t_k = k·T_s (the steps k·N) the controller samples the measurement and the
+signals, forms e, ω and u = sat(rate_limit(θ̂_kᵀω_k)) — the rate limit then allows
+|u_k − u_{k−1}| <= rate_limit·T_s — and the rate θ̂'(t_k) of its law, modifications and
+smooth projection included. u_k, ω_k and θ̂_k are held (zero-order hold) over [t_k, t_{k+1});
+at t_{k+1} the discrete law θ̂_{k+1} = θ̂_k + T_s·θ̂'(t_k), then the box projection, takes
+effect (a run that ends inside an interval ends with θ̂_k, the estimate in effect). The
+plant, the unmodeled dynamics, the delay buffers, the reference model and the
+metrics go on at every step dt (Euler, or RK4 whose stages hold u); metrics and trace see
+the held u, θ̂ and θ̂'(t_k) (so δu = (θ̂_k − θ̄)ᵀω_k) and the tracking error of the moment.
+With N = 1 the Euler run is the continuous Euler run, bit for bit: the continuous step
+already forms u and θ̂' from the states at the step's start and moves θ̂ by dt·θ̂' at its
+end, which is the discrete law over T_s = dt. (RK4 with N = 1 is not the continuous RK4
+run: its stages hold u and θ̂, as a sampled controller does.)
 """
 
 from __future__ import annotations
@@ -29,7 +45,7 @@ from .laws import LAW_FIELDS
 from .loops import (REGRESSOR_TERMS, AdaptiveLoop, FirstOrderLag, SecondOrderMode,
                     StateSpaceDynamics, TransportDelay)
 
-__all__ = ["SimResult", "simulate", "check_step", "METRICS"]
+__all__ = ["SimResult", "simulate", "check_step", "check_sample_period", "METRICS"]
 
 METRICS = ("rms_error", "max_error", "rms_control", "max_abs_control", "saturated_fraction",
            "parameter_rate_rms", "parameter_rate_max", "delta_u_rms", "delta_u_max")
@@ -175,10 +191,13 @@ def _theta_rate(s, t_off, q, omega, eps, F, gamma_at, law_at, ds):
 
 @njit(**_JIT)
 def _stage(s, n, na, ns, nm, q, r, d_in, d_out, noise, u_in, y_in, use_u_buffer, use_y_buffer,
-           u_lo, u_hi, F, I, o, ds, omega, phi, phi_p):
+           u_lo, u_hi, control, u_hold, F, I, o, ds, omega, phi, phi_p):
     """Rates of the packed state s = [x, z_a, z_s, x_m, θ̂] into ``ds``, ω into ``omega``.
 
     ``F`` and ``I`` hold the scenario's parameters at the offsets ``o`` (see _LAYOUT).
+    Without ``control`` (between the samples of a sampled controller, and in its RK4 stages)
+    the controller is not evaluated: u = ``u_hold``, and ``omega`` and the θ̂ entries of
+    ``ds`` are left as they are (they hold the last sample's values).
     Returns (u, u_command, e_norm, y_true).
     """
     (oA, oBL, oBd, oC, oTS, p, oPM, rp, oCM, rc, oAP, Ea, oSP, Es, oAm, oBm, oCm, oLaw, oG,
@@ -202,25 +221,32 @@ def _stage(s, n, na, ns, nm, q, r, d_in, d_out, noise, u_in, y_in, use_u_buffer,
             e_norm += e_i * e_i
             if lyapunov:
                 eps += e_i * F[oPB + i]
-            omega[i] = -s[i]
         e_norm = math.sqrt(e_norm)
-        omega[n] = r
-        _regressor(s, n, I, iCC, ncc, F, oCM, rc, phi, False)
-        for i in range(q - n - 1):
-            omega[n + 1 + i] = -phi[i]
+        if control:
+            for i in range(n):
+                omega[i] = -s[i]
+            omega[n] = r
+            _regressor(s, n, I, iCC, ncc, F, oCM, rc, phi, False)
+            for i in range(q - n - 1):
+                omega[n + 1 + i] = -phi[i]
     else:  # output feedback (Rohrs form)
         ym = 0.0
         for i in range(nm):
             ym += F[oCm + i] * s[m0 + i]
         eps = y_meas - ym
         e_norm = abs(eps)
-        omega[0] = r
-        omega[1] = y_meas
-    u_command = 0.0
-    for i in range(q):
-        u_command += s[t_off + i] * omega[i]
-    # saturation, and the rate limit's window around the previous step's u
-    u = min(min(u_max, u_hi), max(max(-u_max, u_lo), u_command))
+        if control:
+            omega[0] = r
+            omega[1] = y_meas
+    if control:
+        u_command = 0.0
+        for i in range(q):
+            u_command += s[t_off + i] * omega[i]
+        # saturation, and the rate limit's window around the previous update's u
+        u = min(min(u_max, u_hi), max(max(-u_max, u_lo), u_command))
+    else:
+        u_command = u_hold
+        u = u_hold
     u_drive = u_in if use_u_buffer else u
     u_act = _chain(I, iAK, iAO, Ea, F, oAP, s, a0, u_drive, ds, True)
     # plant: x' = A x + BΛ(u_a + θ*ᵀφ(x)) + B d_in, summed in this order
@@ -241,7 +267,8 @@ def _stage(s, n, na, ns, nm, q, r, d_in, d_out, noise, u_in, y_in, use_u_buffer,
         for j in range(nm):
             acc += F[oAm + i * nm + j] * s[m0 + j]
         ds[m0 + i] = acc + F[oBm + i] * r
-    _theta_rate(s, t_off, q, omega, eps, F, oG, oLaw, ds)
+    if control:
+        _theta_rate(s, t_off, q, omega, eps, F, oG, oLaw, ds)
     return u, u_command, e_norm, y_true
 
 
@@ -257,19 +284,26 @@ def _put(F, at, values):
 @njit(**_JIT)
 def _run_one(s0, n, na, ns, nm, q, A, BL, Bd, C, theta_star, plant_codes, plant_map, ctrl_codes,
              ctrl_map, a_kinds, a_off, a_par, s_kinds, s_off, s_par, Am, Bm, Cm, law, gamma, PB,
-             u_max, kind, lyapunov, sig, dt, steps, rk4, u_delay, y_delay, rate_limit, lower,
-             upper, theta_bar, bound, record_every, trace, metrics):
-    """One scenario; returns the divergence time (NaN if none)."""
+             u_max, kind, lyapunov, sig, dt, steps, rk4, sample_steps, u_delay, y_delay,
+             rate_limit, lower, upper, theta_bar, bound, record_every, trace, metrics):
+    """One scenario; returns the divergence time (NaN if none).
+
+    ``sample_steps`` is N of a sampled controller (T_s = N·dt), 0 for a continuous one.
+    """
     s = s0.copy()
     size = s.shape[0]
     t_off = n + na + ns + nm
+    sampled = sample_steps > 0
+    period = sample_steps * dt if sampled else dt  # the controller's update interval
+    # the states the integrator moves: θ̂ of a sampled controller moves by its discrete law
+    moved = t_off if sampled else size
     u_buffer = np.zeros(max(u_delay, 1))
     y_buffer = np.zeros(max(y_delay, 1))
     ds = np.empty(size)
     k2 = np.empty(size)
     k3 = np.empty(size)
     k4 = np.empty(size)
-    trial = np.empty(size)
+    trial = s0.copy()  # its θ̂ entries are read only by stages that evaluate the controller
     omega = np.empty(q)
     stage_omega = np.empty(q)
     phi = np.empty(max(q - n - 1, 0))
@@ -327,16 +361,24 @@ def _run_one(s0, n, na, ns, nm, q, A, BL, Bd, C, theta_star, plant_codes, plant_
     du_max = 0.0
     diverged = np.nan
     done = 0
+    u_cmd = 0.0
+    phase = 0  # steps since the controller's last update (always 0 when continuous)
     for step in range(steps):
         u_in = u_buffer[step % u_delay] if u_delay > 0 else 0.0
         y_in = y_buffer[step % y_delay] if y_delay > 0 else 0.0
-        # a rate-limited command moves at most rate_limit·dt per step
-        u_lo = u_prev - rate_limit * dt if rate_limit < math.inf else -math.inf
-        u_hi = u_prev + rate_limit * dt if rate_limit < math.inf else math.inf
+        # a rate-limited command moves at most rate_limit·period per controller update
+        u_lo = u_prev - rate_limit * period if rate_limit < math.inf else -math.inf
+        u_hi = u_prev + rate_limit * period if rate_limit < math.inf else math.inf
         g = 2 * step
-        u, u_cmd, e_norm, y_true = _stage(
+        control = phase == 0
+        # last: the step that ends a sample interval (every step when continuous)
+        last = phase + 1 >= sample_steps
+        u, u_new, e_norm, y_true = _stage(
             s, n, na, ns, nm, q, sig[g, 0], sig[g, 1], sig[g, 2], sig[g, 3], u_in, y_in,
-            u_delay > 0, y_delay > 0, u_lo, u_hi, F, I, o, ds, omega, phi, phi_p)
+            u_delay > 0, y_delay > 0, u_lo, u_hi, control, u_prev, F, I, o, ds, omega, phi,
+            phi_p)
+        if control:
+            u_cmd = u_new
         u_prev = u
         if u_delay > 0:
             u_buffer[step % u_delay] = u
@@ -377,23 +419,29 @@ def _run_one(s0, n, na, ns, nm, q, A, BL, Bd, C, theta_star, plant_codes, plant_
                 target = k2 if stage == 0 else (k3 if stage == 1 else k4)
                 weight = 0.5 if stage < 2 else 1.0
                 h = g + 1 if stage < 2 else g + 2
-                for i in range(size):
+                for i in range(moved):
                     trial[i] = s[i] + weight * dt * previous[i]
                 _stage(trial, n, na, ns, nm, q, sig[h, 0], sig[h, 1], sig[h, 2], sig[h, 3], u_in,
-                       y_in, u_delay > 0, y_delay > 0, u_lo, u_hi, F, I, o, target, stage_omega,
-                       phi, phi_p)
-            for i in range(size):
+                       y_in, u_delay > 0, y_delay > 0, u_lo, u_hi, not sampled, u, F, I, o,
+                       target, stage_omega, phi, phi_p)
+            for i in range(moved):
                 s[i] += dt / 6.0 * (ds[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
         else:
-            for i in range(size):
+            for i in range(moved):
                 s[i] += dt * ds[i]
-        for i in range(q):
-            v = s[t_off + i]
-            v = v if v < upper[i] else upper[i]
-            v = v if v > lower[i] else lower[i]
-            s[t_off + i] = v
-            if abs(v) > metrics[k_metrics + i]:
-                metrics[k_metrics + i] = abs(v)
+        if sampled and last:
+            # the discrete law, θ̂_{k+1} = θ̂_k + T_s·θ̂'(t_k): ds still holds the sample's rate
+            for i in range(q):
+                s[t_off + i] += period * ds[t_off + i]
+        if last:
+            for i in range(q):
+                v = s[t_off + i]
+                v = v if v < upper[i] else upper[i]
+                v = v if v > lower[i] else lower[i]
+                s[t_off + i] = v
+                if abs(v) > metrics[k_metrics + i]:
+                    metrics[k_metrics + i] = abs(v)
+        phase = 0 if last else phase + 1
         done = step + 1
         finite = True
         for i in range(size):
@@ -421,8 +469,8 @@ def _run_one(s0, n, na, ns, nm, q, A, BL, Bd, C, theta_star, plant_codes, plant_
 @njit(parallel=True, **_JIT)
 def _run_batch(s0, dims, A, BL, Bd, C, theta_star, plant_codes, plant_map, ctrl_codes, ctrl_map,
                a_kinds, a_off, a_par, s_kinds, s_off, s_par, Am, Bm, Cm, law, gamma, PB, u_max,
-               kind, lyapunov, signals, group, dt, steps, rk4, u_delay, y_delay, rate_limit,
-               lower, upper, theta_bar, bound, record_every, traces, metrics):
+               kind, lyapunov, signals, group, dt, steps, rk4, sample_steps, u_delay, y_delay,
+               rate_limit, lower, upper, theta_bar, bound, record_every, traces, metrics):
     n, na, ns, nm, q = dims[0], dims[1], dims[2], dims[3], dims[4]
     diverged = np.empty(s0.shape[0])
     for b in prange(s0.shape[0]):
@@ -430,8 +478,9 @@ def _run_batch(s0, dims, A, BL, Bd, C, theta_star, plant_codes, plant_map, ctrl_
             s0[b], n, na, ns, nm, q, A[b], BL[b], Bd[b], C[b], theta_star[b], plant_codes,
             plant_map[b], ctrl_codes, ctrl_map[b], a_kinds, a_off, a_par[b], s_kinds, s_off,
             s_par[b], Am[b], Bm[b], Cm[b], law[b], gamma[b], PB[b], u_max[b], kind, lyapunov,
-            signals[group[b]], dt, steps, rk4, u_delay[b], y_delay[b], rate_limit[b], lower[b],
-            upper[b], theta_bar[b], bound, record_every, traces[b], metrics[b])
+            signals[group[b]], dt, steps, rk4, sample_steps[b], u_delay[b], y_delay[b],
+            rate_limit[b], lower[b], upper[b], theta_bar[b], bound, record_every, traces[b],
+            metrics[b])
     return diverged
 
 
@@ -520,6 +569,30 @@ class SimResult:
         return {"t": self.t.tolist(), "summaries": [self.summary(i) for i in range(len(self))],
                 "parameter_names": list(self.parameter_names), "dt": self.dt, "method": self.method}
 
+    def _repr_html_(self) -> str:
+        """Notebook display: ``summary(i)`` as an HTML table, one row per scenario."""
+        from ._html import MAX_ROWS, table
+
+        rows = [{"scenario": i, **self.summary(i)} for i in range(min(len(self), MAX_ROWS))]
+        return table(rows, caption=f"SimResult: {len(self)} scenario(s), {self.t.size} samples, "
+                     f"{self.method}, dt = {self.dt:g} s", max_rows=MAX_ROWS,
+                     total_rows=len(self))
+
+    def plot(self, index: int = 0, *, kind: str = "response", loop=None, ax=None):
+        """Draw scenario ``index`` with :mod:`raclab.plotting` and return the Figure.
+
+        ``kind="response"``: x, x_m, e and u (``time_response``; ``loop`` gives the
+        saturation limit); ``kind="parameters"``: θ̂(t) (``parameter_trajectories``;
+        ``loop`` gives the projection bounds).
+        """
+        from . import plotting
+
+        if kind == "response":
+            return plotting.time_response(self, index, loop=loop, ax=ax)
+        if kind == "parameters":
+            return plotting.parameter_trajectories(self, index, loop=loop, ax=ax)
+        raise invalid_value("kind", "'response' or 'parameters'", kind)
+
 
 # ---------------------------------------------------------------------------------------
 # packing and the entry point
@@ -587,7 +660,9 @@ def simulate(loops, *, t_final: float, dt: float, method: str = "euler",
     loops : AdaptiveLoop or sequence of AdaptiveLoop
     t_final, dt : float
         Horizon and fixed step in seconds; int(t_final/dt) steps run. dt is checked
-        against the fastest mode of the loop.
+        against the fastest mode of the loop, and must divide the ``sample_period_s`` of a
+        sampled controller (see the module docstring; a batch may mix sampling periods and
+        continuous controllers).
     method : str
         ``"euler"`` (the spec's forward Euler, update order as its listing) or ``"rk4"``.
     record_points : int
@@ -616,6 +691,10 @@ def simulate(loops, *, t_final: float, dt: float, method: str = "euler",
                                 "regressors, controller and error form)", "a different structure")
     for i, loop in enumerate(batch):
         check_step(loop, dt, method, f"loops[{i}]" if len(batch) > 1 else "dt")
+    # N of each sampled controller (T_s = N·dt), 0 when continuous; a batch may mix them
+    sampling = np.array([check_sample_period(loop, dt, f"loops[{i}].sample_period_s"
+                                             if len(batch) > 1 else "sample_period_s")
+                         for i, loop in enumerate(batch)], dtype=np.int64)
 
     first = batch[0]
     n, nm, q = first.plant.order, first.reference_model.order, first.parameter_count
@@ -661,7 +740,7 @@ def simulate(loops, *, t_final: float, dt: float, method: str = "euler",
         np.array([c[0] for c in compiled_laws]), stack(lambda loop: loop.law.gamma_matrix(q)),
         stack(lambda loop: loop.lyapunov_pb() if loop.law.error == "lyapunov" else np.zeros(n)),
         stack(lambda loop: loop.actuator.u_max), 0 if first.controller.kind == "state" else 1,
-        first.law.error == "lyapunov", signals, group, float(dt), steps, method == "rk4",
+        first.law.error == "lyapunov", signals, group, float(dt), steps, method == "rk4", sampling,
         np.array([_delay_steps(loop.actuator.delay_s, dt) for loop in batch], dtype=np.int64),
         np.array([_delay_steps(loop.sensor.delay_s, dt) for loop in batch], dtype=np.int64),
         stack(lambda loop: loop.actuator.rate_limit),
@@ -679,6 +758,22 @@ def simulate(loops, *, t_final: float, dt: float, method: str = "euler",
 
 def _delay_steps(seconds: float, dt: float) -> int:
     return int(round(seconds / dt))
+
+
+def check_sample_period(loop: AdaptiveLoop, dt: float, name: str = "sample_period_s") -> int:
+    """N = T_s/dt of a sampled controller (0 for a continuous one), refusing a T_s that is
+    not an integer multiple of dt (to 1e-9 relative) with a message naming ``name`` and the
+    nearest valid sampling periods."""
+    period = loop.sample_period_s
+    if period is None:
+        return 0
+    ratio = period / dt
+    steps = int(round(ratio))
+    if steps >= 1 and abs(period - steps * dt) <= 1e-9 * period:
+        return steps
+    nearest = sorted({max(1, math.floor(ratio)), max(1, math.ceil(ratio))})
+    listing = " or ".join(f"{k * dt:.12g} s" for k in nearest)
+    raise invalid_value(name, f"an integer multiple of dt = {dt:g} s (nearest: {listing})", period)
 
 
 def _signals(batch, dt: float, steps: int):
@@ -715,6 +810,10 @@ def check_step(loop: AdaptiveLoop, dt: float, method: str, name: str) -> None:
     raclab asks for half of that (1/|λ| for a real mode). A mode that is not stable (the
     plant's, before adaptation) only needs dt <= 1/|λ|. RK4: dt <= 2.5/|λ|, inside its
     stability region (2.78/|λ| on the real axis).
+
+    The check is the same for a sampled controller: dt is the step of the plant, unmodeled
+    dynamics and reference model, which are integrated at dt whatever T_s (the discrete
+    closed loop's own stability is the loop's property, reported by the run, not refused).
     """
     modes = _modes(loop)
     modes = modes[np.abs(modes) > 0]

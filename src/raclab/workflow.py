@@ -213,6 +213,18 @@ class Verdict:
                      "time-varying loop (spec sections 5 and 10).")
         return "\n".join(lines)
 
+    def _repr_html_(self) -> str:
+        """Notebook display: the verdict banner and the criteria with their hints."""
+        from .report import verdict_html
+
+        return verdict_html(self)
+
+    def plot(self, *, ax=None):
+        """Each numeric criterion relative to its bound (:func:`raclab.plotting.verdict_overview`)."""
+        from . import plotting
+
+        return plotting.verdict_overview(self, ax=ax)
+
 
 def _row(cells, widths) -> str:
     wrapped = [textwrap.wrap(str(cell), w) or [""] for cell, w in zip(cells, widths)]

@@ -365,6 +365,22 @@ class ActuatorPolesTable:
         """:meth:`to_dict` as strict JSON: NaN becomes null, ±inf ``"infinity"``/``"-infinity"``."""
         return json.dumps(jsonable(self.to_dict()), indent=indent, allow_nan=False)
 
+    def _repr_html_(self) -> str:
+        """Notebook display: the listing's columns and the status, one row per scenario."""
+        from .._html import MAX_ROWS, table
+
+        names = CSV_COLUMNS + ("status", "diverged_at_s")
+        rows = [{name: getattr(self, name)[i].item() for name in names}
+                for i in range(min(len(self), MAX_ROWS))]
+        return table(rows, caption=f"actuator-poles benchmark: {len(self)} scenario(s)",
+                     max_rows=MAX_ROWS, total_rows=len(self))
+
+    def plot(self, *, ax=None):
+        """The cases side by side (:func:`raclab.plotting.benchmark_summary`)."""
+        from .. import plotting
+
+        return plotting.benchmark_summary(self, ax=ax)
+
 
 # -- entry points --------------------------------------------------------------------------
 def run(*, a=1.0, am=2.0, bm=2.0, tau1=0.05, tau2=0.02, dt=5.0e-4, t_final=20.0, gamma=8.0,
@@ -500,12 +516,14 @@ def _names(names, size: int) -> np.ndarray:
 def adaptive_loop(*, gamma: float = 8.0, sigma: float = 0.15, a: float = 1.0, am: float = 2.0,
                   bm: float = 2.0, tau1: float = 0.05, tau2: float = 0.02,
                   k_bounds=(0.0, 10.0), u_max: float = 30.0, disturbance_amplitude: float = 0.05,
-                  disturbance_frequency_rad_s: float = 8.0, delay_s: float = 0.0):
+                  disturbance_frequency_rad_s: float = 8.0, delay_s: float = 0.0,
+                  sample_period_s: float | None = None):
     """The benchmark as a general ``AdaptiveLoop``; ``simulate`` then gives this module's
     figures (forward Euler, same order of updates) and a trace for the frozen trajectory.
 
-    ``delay_s`` adds a transport delay after the actuator poles, which the dedicated kernel
-    of :func:`run` does not model.
+    ``delay_s`` adds a transport delay after the actuator poles and ``sample_period_s`` makes
+    the controller sampled-data (zero-order hold), which the dedicated kernel of :func:`run`
+    does not model.
     """
     from ..laws import BoxProjection, GradientLaw, SigmaModification
     from ..loops import (Actuator, AdaptiveLoop, FirstOrderLag, Plant, ReferenceModel,
@@ -525,4 +543,5 @@ def adaptive_loop(*, gamma: float = 8.0, sigma: float = 0.15, a: float = 1.0, am
         actuator=Actuator(dynamics, u_max=u_max),
         reference=Sinusoids((0.30, 0.15), (0.50, 1.70), offset=1.0),
         input_disturbance=Sinusoids((disturbance_amplitude,), (disturbance_frequency_rad_s,)),
+        sample_period_s=sample_period_s,
     )

@@ -11,7 +11,7 @@ prod(grid sizes) × samples scenarios, numbered ``scenario_id`` = 0, 1, ... in a
 
 For the benchmark, parameters are the keyword arguments of
 :func:`raclab.benchmarks.actuator_poles.run` (``k_bounds`` split into ``k_lower`` and
-``k_upper``) plus ``delay_s``; for a scenario, a parameter is the dotted path of a key of
+``k_upper``) plus ``delay_s`` and ``sample_period_s``; for a scenario, a parameter is the dotted path of a key of
 its TOML file, list entries by index: ``law.gamma``, ``actuator.dynamics.0.wn``,
 ``law.modifications.1.sigma``, ``simulation.dt``.
 
@@ -56,6 +56,7 @@ BENCHMARK_PARAMETERS = {
     "disturbance_amplitude": (0.05, lambda v: True, "a real number"),
     "disturbance_frequency_rad_s": (8.0, lambda v: v >= 0, "a frequency >= 0 rad/s"),
     "delay_s": (0.0, lambda v: v >= 0, "a delay >= 0 s"),
+    "sample_period_s": (0.0, lambda v: v >= 0, "a sampling period >= 0 s (0: continuous)"),
 }
 
 #: Frozen analysis along each run: off by default for the benchmark (whose frozen loop

@@ -84,6 +84,7 @@ class SweepSummary:
     meeting_fraction: dict
     pareto: object
     parameters: tuple
+    directory: str = ""
 
     @property
     def diverged_fraction(self) -> float:
@@ -96,7 +97,7 @@ class SweepSummary:
                 "worst": [w.to_dict() for w in self.worst],
                 "requirements": self.requirements, "meeting_fraction": self.meeting_fraction,
                 "pareto": jsonable(self.pareto.to_dict("records")),
-                "parameters": list(self.parameters)}
+                "parameters": list(self.parameters), "directory": self.directory}
 
     def to_text(self, pareto_rows: int = 10) -> str:
         """A plain-text report: counts, worst cases, certificates, Pareto front (its first
@@ -128,6 +129,47 @@ class SweepSummary:
         lines.append(shown.to_string(index=False, float_format=lambda v: f"{v:.6g}")
                      if len(shown) else "  (none)")
         return "\n".join(lines)
+
+    def _repr_html_(self) -> str:
+        """Notebook display: counts, worst cases and certificates as HTML tables."""
+        from .._html import table
+
+        counts = {"stored": self.stored, "scenarios": self.scenario_count,
+                  "diverged": self.diverged, "diverged fraction": self.diverged_fraction,
+                  **{f"met: {k}": v for k, v in self.meeting_fraction.items()}}
+        worst = [{"metric": w.metric, "value": w.value, "scenario_id": w.scenario_id,
+                  **w.parameters} for w in self.worst]
+        return (table(counts, caption=f"sweep {self.name}")
+                + table(worst, caption="worst cases (ran to the end)")
+                + table(self.pareto.sort_values("rms_error"), caption=f"Pareto front "
+                        f"({len(self.pareto)} scenarios)", max_rows=20,
+                        total_rows=len(self.pareto)))
+
+    def plot(self, kind: str = "pareto", *, x: str | None = None, y: str | None = None,
+             metric: str | None = None, ax=None):
+        """Draw the sweep with :mod:`raclab.plotting` (reads the rows from the directory).
+
+        ``kind``: ``"pareto"`` (:func:`~raclab.plotting.sweep_pareto`), ``"scatter"``
+        (``metric`` against the swept ``x``), ``"heatmap"`` (the worst ``metric`` over ``x``
+        and ``y``) or ``"diverged"`` (the diverged region over ``x`` and ``y``). ``x`` and
+        ``y`` default to the first two swept parameters, ``metric`` to ``rms_error``.
+        """
+        from .. import plotting
+        from ..errors import invalid_value
+
+        frame, _ = read_results(self.directory)
+        x = x or self.parameters[0]
+        y = y or (self.parameters[1] if len(self.parameters) > 1 else "rms_error")
+        metric = metric or "rms_error"
+        if kind == "pareto":
+            return plotting.sweep_pareto(frame, self, ax=ax)
+        if kind == "scatter":
+            return plotting.sweep_scatter(frame, x, metric, ax=ax)
+        if kind == "heatmap":
+            return plotting.sweep_heatmap(frame, x, y, metric, ax=ax)
+        if kind == "diverged":
+            return plotting.diverged_region(frame, x, y, ax=ax)
+        raise invalid_value("kind", "'pareto', 'scatter', 'heatmap' or 'diverged'", kind)
 
     def _pm_column(self) -> str:
         columns = [c for c in self.pareto.columns if "phase_margin" in c]
@@ -188,7 +230,7 @@ def summarize(directory) -> SweepSummary:
     return SweepSummary(name=spec.get("name", "sweep"), scenario_count=manifest["scenario_count"],
                         stored=stored, diverged=len(diverged), diverged_ranges=ranges,
                         worst=tuple(worst), requirements=applied, meeting_fraction=meeting,
-                        pareto=front, parameters=parameters)
+                        pareto=front, parameters=parameters, directory=str(directory))
 
 
 def pareto_front(values, maximize) -> np.ndarray:

@@ -9,7 +9,7 @@ Routes:
 * the benchmark through its dedicated kernel (:func:`raclab.benchmarks.actuator_poles.run`),
   with the exact frozen loop at the largest gain k reached;
 * the benchmark through the general engine when the spec needs what that kernel lacks (a
-  transport delay, or frozen analysis along each run); ``max_k`` is then max |k̂|, the same
+  transport delay, sampled-data control, or frozen analysis along each run); ``max_k`` is then max |k̂|, the same
   as the kernel's whenever k̂ stays >= 0 (a lower bound >= 0, the default 0);
 * a TOML scenario through the general engine, frozen at the final θ̂ and along the run.
 """
@@ -59,14 +59,15 @@ def evaluate(spec: SweepSpec, rows):
 
 
 def _needs_general_engine(spec: SweepSpec) -> bool:
-    delayed = spec.base.get("delay_s", 0.0) > 0.0 or "delay_s" in spec.parameter_names
-    return delayed or spec.frozen_along_run
+    beyond_kernel = [name for name in ("delay_s", "sample_period_s")
+                     if spec.base.get(name, 0.0) > 0.0 or name in spec.parameter_names]
+    return bool(beyond_kernel) or spec.frozen_along_run
 
 
 # -- the benchmark's dedicated kernel ------------------------------------------------------
 def _benchmark_kernel(spec: SweepSpec, rows) -> dict:
     params = _benchmark_columns(spec, rows)
-    del params["delay_s"]
+    del params["delay_s"], params["sample_period_s"]
     k_bounds = np.column_stack([params.pop("k_lower"), params.pop("k_upper")])
     table = actuator_poles.run(**params, k_bounds=k_bounds)
     out = {"status": table.status, "diverged_at_s": table.diverged_at_s}
@@ -122,7 +123,8 @@ def _benchmark_case(spec: SweepSpec, record):
         gamma=p["gamma"], sigma=p["sigma"], a=p["a"], am=p["am"], bm=p["bm"], tau1=p["tau1"],
         tau2=p["tau2"], k_bounds=(p["k_lower"], p["k_upper"]), u_max=p["u_max"],
         disturbance_amplitude=p["disturbance_amplitude"],
-        disturbance_frequency_rad_s=p["disturbance_frequency_rad_s"], delay_s=p["delay_s"])
+        disturbance_frequency_rad_s=p["disturbance_frequency_rad_s"], delay_s=p["delay_s"],
+        sample_period_s=p["sample_period_s"] or None)
     return loop, (p["t_final"], p["dt"], "euler", actuator_poles.DIVERGENCE_LIMIT)
 
 
