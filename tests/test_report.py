@@ -275,3 +275,17 @@ def test_builder_rejects_bad_input():
         section.table([1, 2])
     with pytest.raises(InvalidTypeError, match="^verdict:"):
         verdict_html("FAIL")
+
+
+def test_loop_table_says_whether_the_controller_is_sampled():
+    """The parameters table names a sampled controller's T_s and its frozen ZOH delay."""
+    import dataclasses
+
+    from raclab.report import _loop_rows
+
+    loop = actuator_poles.adaptive_loop()
+    rows = {row["part"]: row["value"] for row in _loop_rows(loop)}
+    assert rows["controller"].endswith("continuous")
+    sampled = dataclasses.replace(loop, sample_period_s=0.005)
+    rows = {row["part"]: row["value"] for row in _loop_rows(sampled)}
+    assert "sampled every T_s = 0.005 s with a zero-order hold" in rows["controller"]

@@ -81,6 +81,20 @@ def test_results_identical_whatever_the_chunking_and_threads(tmp_path):
     pandas.testing.assert_frame_equal(a, b, check_exact=True)
 
 
+def test_scenario_sweep_identical_whatever_the_chunking(tmp_path):
+    """A scenario sweep with frozen analysis along the run: chunks of 1 or 6, same bits."""
+    spec = parse_sweep({"scenario": str(EXAMPLES / "rohrs_sinusoid.toml"),
+                        "base": {"simulation": {"t_final": 1.0}},
+                        "axes": {"law": {"gamma": {"range": [0.5, 3.0], "samples": 6}}},
+                        "frozen": {"points": 10}})
+    run_sweep(spec, tmp_path / "a", chunk_size=1)
+    run_sweep(spec, tmp_path / "b", chunk_size=6)
+    a, _ = read_results(tmp_path / "a")
+    b, _ = read_results(tmp_path / "b")
+    assert "worst_phase_margin_deg" in a.columns
+    pandas.testing.assert_frame_equal(a, b, check_exact=True)
+
+
 def test_resume_computes_only_the_missing_rows(tmp_path):
     """Chunks deleted (as if never written) are recomputed; nothing is duplicated or changed."""
     spec = parse_sweep(SMALL)

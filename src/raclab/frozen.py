@@ -70,6 +70,20 @@ class FrozenTrajectory:
     gain_crossover_rad_s: np.ndarray
     closed_loop_stable: np.ndarray
 
+    @classmethod
+    def from_margins(cls, t, theta_hat, margins, small_gain_index) -> "FrozenTrajectory":
+        """The trajectory of instants ``t`` from the first ``len(t)`` members of a
+        ``loop_margins`` batch of their frozen loops and of their small-gain indices (what
+        :func:`frozen_trajectory` computes; a longer batch may hold other loops after them)."""
+        n = len(t)
+        return cls(t=t, theta_hat=theta_hat, phase_margin_deg=margins.phase_margin_deg[:n],
+                   gain_margin_db=margins.gain_margin_db[:n],
+                   delay_margin_s=margins.delay_margin_s[:n],
+                   peak_sensitivity=margins.peak_sensitivity[:n],
+                   small_gain_index=np.asarray(small_gain_index)[:n],
+                   gain_crossover_rad_s=margins.phase_margin_frequency_rad_s[:n],
+                   closed_loop_stable=margins.closed_loop_stable[:n])
+
     def summary(self) -> FrozenSummary:
         def worst(values, lowest: bool):
             finite = np.where(np.isnan(values), np.inf if lowest else -np.inf, values)
@@ -162,10 +176,5 @@ def frozen_trajectory(loop: AdaptiveLoop, result: SimResult, *, every: int = 1,
     if theta.shape[1] != loop.parameter_count:
         raise invalid_value("loop", f"the loop simulated in result ({theta.shape[1]} parameters)",
                             f"a loop with {loop.parameter_count}")
-    margins = loop_margins(loop.frozen_loop(theta))
-    return FrozenTrajectory(
-        t=t, theta_hat=theta, phase_margin_deg=margins.phase_margin_deg,
-        gain_margin_db=margins.gain_margin_db, delay_margin_s=margins.delay_margin_s,
-        peak_sensitivity=margins.peak_sensitivity, small_gain_index=small_gain_indices(loop, theta),
-        gain_crossover_rad_s=margins.phase_margin_frequency_rad_s,
-        closed_loop_stable=margins.closed_loop_stable)
+    return FrozenTrajectory.from_margins(t, theta, loop_margins(loop.frozen_loop(theta)),
+                                         small_gain_indices(loop, theta))

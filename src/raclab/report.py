@@ -494,7 +494,10 @@ def _loop_rows(loop) -> list[dict]:
         ("reference model A_m, B_m", f"{loop.reference_model.A.tolist()}, "
                                      f"{loop.reference_model.B.ravel().tolist()}"),
         ("controller", f"{loop.controller.kind} feedback, θ = "
-                       f"[{', '.join(loop.parameter_names)}]"),
+                       f"[{', '.join(loop.parameter_names)}], "
+                       + ("continuous" if loop.sample_period_s is None else
+                          f"sampled every T_s = {format_value(loop.sample_period_s)} s with a "
+                          "zero-order hold (frozen as the delay T_s/2)")),
         ("θ̂(0)", format_value(list(loop.theta0))),
         ("adaptive law", f"γ = {format_value(gamma)}, error {law.error}"),
         ("modifications", "; ".join(repr(m) for m in law.modifications) or "none"),

@@ -21,7 +21,7 @@ import math
 import numpy as np
 
 from ..benchmarks import actuator_poles
-from ..frozen import frozen_trajectory, small_gain_indices
+from ..frozen import FrozenTrajectory, small_gain_indices
 from ..margins import loop_margins
 from ..simulate import METRICS, simulate
 from .spec import BENCHMARK_PARAMETERS, SweepSpec
@@ -145,26 +145,37 @@ def _scenario_row(spec: SweepSpec, loop, result, j: int) -> dict:
     for i, name in enumerate(names):
         row[f"max_{name}" if benchmark else f"max_abs_{name}"] = float(result.theta_max_abs[j, i])
         row[f"final_{name}"] = float(result.theta_final[j, i])
-    # frozen where the benchmark freezes it (largest k), else at the final estimate
-    theta = result.theta_final[j].copy()
+    # frozen where the benchmark freezes it (largest k), else at the final estimate; the
+    # instants along the run go into the same batch of frozen loops
+    suffix = "_at_max_k" if benchmark else "_final"
+    point = result.theta_final[j].copy()
     if benchmark:
-        theta[0] = max(result.theta_max_abs[j, 0], 1.0e-8)
-    if np.all(np.isfinite(theta)):
-        margins = loop_margins(loop.frozen_loop(theta[None, :]))
-        frozen = _frozen(margins, small_gain_indices(loop, theta), "_at_max_k" if benchmark
-                         else "_final")
-        row.update({name: value[0].item() for name, value in frozen.items()})
-    else:
-        row.update(_frozen_missing("_at_max_k" if benchmark else "_final"))
+        point[0] = max(result.theta_max_abs[j, 0], 1.0e-8)
+    instants = np.zeros(0)
+    theta = np.zeros((0, point.size))
     if spec.frozen_along_run:
-        row.update(_along_run(loop, result, j))
+        recorded = np.all(np.isfinite(result.theta_hat[j]), axis=1)  # a diverged run stops
+        instants, theta = result.t[recorded], result.theta_hat[j][recorded]
+    usable = np.all(np.isfinite(point))
+    stack = np.vstack([theta, point[None, :]]) if usable else theta
+    if len(stack):
+        margins = loop_margins(loop.frozen_loop(stack))
+        rho = np.atleast_1d(small_gain_indices(loop, stack))
+    if usable:
+        frozen = _frozen(margins, rho, suffix)
+        row.update({name: value[-1].item() for name, value in frozen.items()})
+    else:
+        row.update(_frozen_missing(suffix))
+    if spec.frozen_along_run:
+        if len(theta):
+            along = FrozenTrajectory.from_margins(instants, theta, margins, rho)
+            row.update(_along_run(along.summary()))
+        else:
+            row.update({name: math.nan for name in ALONG_RUN_COLUMNS})
     return row
 
 
-def _along_run(loop, result, j: int) -> dict:
-    if not np.any(np.all(np.isfinite(result.theta_hat[j]), axis=1)):
-        return {name: math.nan for name in ALONG_RUN_COLUMNS}
-    summary = frozen_trajectory(loop, result, index=j).summary()
+def _along_run(summary) -> dict:
     values = summary.to_dict()
     unstable = values["first_frozen_unstable_at_s"]
     values["first_frozen_unstable_at_s"] = math.nan if unstable is None else unstable
