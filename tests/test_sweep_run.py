@@ -125,26 +125,32 @@ def test_another_spec_into_the_same_directory_is_refused(tmp_path):
         run_sweep(parse_sweep(SMALL), tmp_path / "plain")
 
 
-def test_kill_9_loses_at_most_the_chunk_in_flight(tmp_path):
-    """A sweep killed with SIGKILL keeps its finished chunks; rerunning completes it exactly."""
+def _interruptible_sweep(tmp_path, chunks: int, **popen):
+    """`raclab sweep` in a subprocess, returned once ``chunks`` chunk files exist; the general
+    engine (a delay axis) makes each chunk take long enough to be caught half way."""
     spec_path = tmp_path / "spec.toml"
-    # the general engine (a delay axis) makes each chunk take long enough to be caught
     spec_path.write_text('benchmark = "actuator-poles"\n[base]\nt_final = 5.0\n'
                          '[axes.delay_s]\nvalues = [0.0, 0.002]\n'
                          '[axes.gamma]\nrange = [1.0, 30.0]\nsamples = 60\n')
     out = tmp_path / "out"
     process = subprocess.Popen([sys.executable, "-m", "raclab", "sweep", str(spec_path), "--out",
-                                str(out), "--chunk-size", "4"], stdout=subprocess.DEVNULL,
-                               stderr=subprocess.PIPE)
+                                str(out), "--chunk-size", "4"], **popen)
     deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and len(list(out.glob("chunk-*.parquet"))) < 2:
+    while time.monotonic() < deadline and len(list(out.glob("chunk-*.parquet"))) < chunks:
         time.sleep(0.02)
+    return process, spec_path, out
+
+
+def test_kill_9_loses_at_most_the_chunk_in_flight(tmp_path):
+    """A sweep killed with SIGKILL keeps its finished chunks; rerunning completes it exactly."""
+    from raclab.sweep import load_sweep
+
+    process, spec_path, out = _interruptible_sweep(tmp_path, 2, stdout=subprocess.DEVNULL,
+                                                   stderr=subprocess.DEVNULL)
     process.send_signal(signal.SIGKILL)
     process.wait()
     kept, _ = read_results(out)
     assert 0 < len(kept) < 120, "the sweep should have been caught half way"
-    from raclab.sweep import load_sweep
-
     spec = load_sweep(spec_path)
     again = run_sweep(spec, out, chunk_size=50)
     assert again.already_done == len(kept) and again.complete
@@ -157,17 +163,8 @@ def test_kill_9_loses_at_most_the_chunk_in_flight(tmp_path):
 
 def test_ctrl_c_exits_130_saying_what_is_stored(tmp_path):
     """SIGINT (Ctrl-C) stops `raclab sweep` with status 130 and one line on what is stored."""
-    spec_path = tmp_path / "spec.toml"
-    spec_path.write_text('benchmark = "actuator-poles"\n[base]\nt_final = 5.0\n'
-                         '[axes.delay_s]\nvalues = [0.0, 0.002]\n'
-                         '[axes.gamma]\nrange = [1.0, 30.0]\nsamples = 60\n')
-    out = tmp_path / "out"
-    process = subprocess.Popen([sys.executable, "-m", "raclab", "sweep", str(spec_path), "--out",
-                                str(out), "--chunk-size", "4"], stdout=subprocess.PIPE,
-                               stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and not list(out.glob("chunk-*.parquet")):
-        time.sleep(0.02)
+    process, _, out = _interruptible_sweep(tmp_path, 1, stdout=subprocess.PIPE,
+                                           stderr=subprocess.PIPE, text=True)
     process.send_signal(signal.SIGINT)
     _, err = process.communicate(timeout=120)
     stored = len(read_results(out)[0])

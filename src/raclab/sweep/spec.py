@@ -66,7 +66,12 @@ FROZEN_DEFAULTS = {"points": 100}
 _AXIS_KEYS = ("values", "range", "points", "samples", "corners", "log")
 _TOP_KEYS = ("benchmark", "scenario", "name", "base", "axes", "sampling", "frozen",
              "requirements")
-_REQUIREMENT_KEYS = ("pm_min_deg", "gm_min_db", "rho_max", "ms_max", "delay_margin_min_s")
+#: Certificate requirements a sweep may name: name -> (the figure it bounds, whether it is an
+#: upper bound). The summary reads the figure from its most demanding column.
+REQUIREMENTS = {"pm_min_deg": ("phase_margin_deg", False), "gm_min_db": ("gain_margin_db", False),
+                "rho_max": ("small_gain_index", True), "ms_max": ("peak_sensitivity", True),
+                "delay_margin_min_s": ("delay_margin_s", False),
+                "rms_error_max": ("rms_error", True)}
 
 
 @dataclass(frozen=True)
@@ -283,7 +288,7 @@ def parse_sweep(mapping, source: str = "<dict>", directory=".") -> SweepSpec:
         raise invalid_value("frozen.points", "an integer >= 2", points)
 
     requirements = _table("requirements", mapping.get("requirements", {}))
-    _known("requirements", requirements, _REQUIREMENT_KEYS, "[requirements]")
+    _known("requirements", requirements, tuple(REQUIREMENTS), "[requirements]")
     for key, value in requirements.items():
         if not _is_number(value) or not math.isfinite(value):
             raise invalid_value(f"requirements.{key}", "a finite number", value)

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._format import jsonable
+from .spec import REQUIREMENTS
 from .store import read_results
 
 __all__ = ["SweepSummary", "WorstCase", "summarize", "pareto_front", "DEFAULT_REQUIREMENTS"]
@@ -31,11 +32,6 @@ _SIMULATION = {"rms_error": True, "max_error": True, "rms_control": True,
 _FROZEN = {"phase_margin_deg": False, "gain_margin_db": False, "delay_margin_s": False,
            "peak_sensitivity": True, "small_gain_index": True}
 _SUFFIXES = ("_at_max_k", "_final")
-# requirement -> (frozen stem, is the requirement a maximum?)
-_REQUIREMENTS = {"pm_min_deg": ("phase_margin_deg", False), "gm_min_db": ("gain_margin_db", False),
-                 "rho_max": ("small_gain_index", True), "ms_max": ("peak_sensitivity", True),
-                 "delay_margin_min_s": ("delay_margin_s", False),
-                 "rms_error_max": ("rms_error", True)}
 
 
 @dataclass(frozen=True)
@@ -210,7 +206,7 @@ def summarize(directory) -> SweepSummary:
     stable = _frozen_stable(frame)
     every &= stable
     for key, value in requirements.items():
-        stem, is_max = _REQUIREMENTS[key]
+        stem, is_max = REQUIREMENTS[key]
         column = _column(frame, stem)
         if column is None:
             continue
