@@ -1,7 +1,7 @@
 """Frozen loops per second: raclab's batched loop_margins against python-control.
 
 The loop is the spec's L(s; k) = k/((s+1)(1+0.05s)(1+0.02s)) over 10,000 values of k.
-Prints both rates, the speed-up and the largest phase-margin difference (degrees), and
+Prints both rates, the rate on the same loops with a 2.5 ms delay, the speed-up and the largest phase-margin difference (degrees), and
 the wall time of `raclab benchmark`. Run: python benchmarks/margins_throughput.py
 """
 
@@ -18,6 +18,7 @@ import raclab
 
 N_LOOPS = 10_000
 N_CONTROL = 1_000  # python-control is timed on a subset; its rate is per loop
+DELAY_S = 0.0025  # the delayed variant of the same loops: L(s; k)·e^{-sτ}
 
 
 def main() -> None:
@@ -31,6 +32,15 @@ def main() -> None:
         ours = raclab.loop_margins(loops)
         runs.append(time.perf_counter() - start)
     ours_rate = N_LOOPS / min(runs)
+
+    delayed = raclab.TransferFunction(loops.num, loops.den, np.full(N_LOOPS, DELAY_S))
+    raclab.loop_margins(delayed[:10])
+    delayed_runs = []
+    for _ in range(3):
+        start = time.perf_counter()
+        raclab.loop_margins(delayed)
+        delayed_runs.append(time.perf_counter() - start)
+    delayed_rate = N_LOOPS / min(delayed_runs)
 
     subset = np.linspace(0, N_LOOPS - 1, N_CONTROL).astype(int)
     base = plant.to_control()
@@ -47,6 +57,8 @@ def main() -> None:
     print(f"loops: {N_LOOPS} values of k on k/((s+1)(1+0.05s)(1+0.02s)), k in [0.1, 60]")
     print(f"raclab.loop_margins (batched, all fields): {ours_rate:12,.0f} loops/s "
           f"({min(runs) * 1e3:.1f} ms for {N_LOOPS})")
+    print(f"raclab.loop_margins, delay {DELAY_S:g} s:     {delayed_rate:12,.0f} delayed loops/s "
+          f"({min(delayed_runs) * 1e3:.1f} ms for {N_LOOPS})")
     print(f"control.stability_margins (one by one):    {control_rate:12,.0f} loops/s")
     print(f"speed-up: {ours_rate / control_rate:.0f}x")
     print(f"largest phase-margin difference: {difference:.3e} deg "

@@ -405,6 +405,25 @@ def test_benchmark_bandwidths_at_k_ten(actuator_loop):
     assert bandwidth_separation(actuator_loop, [10.0, 0.0], required_ratio=5.0).separated is False
 
 
+def test_sampled_loop_refusal_names_the_zoh(actuator_loop):
+    """A sampled controller is refused with true=True, and the message says that its delay
+    is the ZOH's T_s/2, not a transport delay of the actuator."""
+    sampled = dataclasses.replace(actuator_loop, sample_period_s=0.005)
+    with pytest.raises(InvalidValueError) as caught:
+        closed_loop_matrices(sampled, [1.0, 0.0])
+    message = str(caught.value)
+    assert "delay from the zero-order hold of the sampled controller (T_s = 0.005 s, " \
+        "ZOH ≈ delay T_s/2 = 0.0025 s)" in message
+    assert "transport delay" not in message  # the actuator has none
+    assert "received 'a delay of 0.0025 s'" in message
+    both = dataclasses.replace(sampled, actuator=Actuator((FirstOrderLag(0.05), TransportDelay(0.01))))
+    with pytest.raises(InvalidValueError, match=r"no transport delay \(0\.01 s\) and no delay "
+                       r"from the zero-order hold"):
+        closed_loop_matrices(both, [1.0, 0.0])
+    # without the unmodeled dynamics there is no delay and no refusal
+    assert closed_loop_matrices(sampled, [1.0, 0.0], true=False) == pytest.approx(np.array([[-2.0]]))
+
+
 def test_delay_limited_unmodeled_bandwidth_and_bracketed_crossing(actuator_loop):
     """With a 0.1 s delay ω_unmodeled = 1/0.1 = 10 rad/s and ω_cl agrees with a dense grid."""
     delayed = dataclasses.replace(actuator_loop, actuator=Actuator((FirstOrderLag(0.05), TransportDelay(0.1))))

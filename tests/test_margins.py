@@ -7,7 +7,7 @@ import math
 import control
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 import raclab
@@ -448,3 +448,173 @@ def test_bad_input():
         loop_margins(TransferFunction([1, 0], [1, 1], 0.1))
     with pytest.raises(ValueError, match="crossover_floor"):
         loop_margins(TransferFunction([1], [1, 1], 0.1), crossover_floor=0.0)
+
+
+# -- the compiled delayed path against a slow reference ------------------------------------------
+def _reference_branch_angles(omega, roots):
+    y = omega[..., None] - roots.imag
+    right = roots.real > 0.0
+    left_branch = np.arctan2(y, np.where(right, 1.0, np.maximum(-roots.real, 0.0)))
+    right_branch = np.pi - np.arctan2(y, np.where(right, roots.real, 1.0))
+    return np.sum(np.where(right, right_branch, left_branch), axis=-1)
+
+
+class _ReferencePhase:
+    """The continuous phase of N/D·e^{-sτ} from np.roots (the former pure-Python code)."""
+
+    def __init__(self, num, den, delay):
+        num, den = np.trim_zeros(num, "f"), np.trim_zeros(den, "f")
+        zeros, poles = np.roots(num), np.roots(den)
+        tiny = 1e-10 * (1.0 + np.max(np.abs(np.concatenate((zeros, poles, [0.0])))))
+        z_origin, p_origin = np.abs(zeros) <= tiny, np.abs(poles) <= tiny
+        self.origin_order = int(p_origin.sum() - z_origin.sum())
+        self.zeros = np.where(np.abs(zeros.real) <= tiny, 1j * zeros.imag, zeros)[~z_origin]
+        self.poles = np.where(np.abs(poles.real) <= tiny, 1j * poles.imag, poles)[~p_origin]
+        self.gain_angle = math.pi if num[0] / den[0] < 0 else 0.0
+        self.delay = delay
+        self.base = float(self.gain_angle + _reference_branch_angles(np.zeros(1), self.zeros)[0]
+                          - _reference_branch_angles(np.zeros(1), self.poles)[0])
+        axis = (self.poles.real == 0.0) & (self.poles.imag > 0)
+        self.axis = np.unique(self.poles[axis].imag)
+
+    def __call__(self, omega):
+        omega = np.asarray(omega, dtype=float)
+        return (self.gain_angle + _reference_branch_angles(omega, self.zeros)
+                - _reference_branch_angles(omega, self.poles)
+                - self.origin_order * math.pi / 2 - omega * self.delay)
+
+
+def reference_delayed(num, den, delay, gain_crossovers, floor=1e-3):
+    """Slow reference: phase crossovers ω > 0, unstable closed-loop poles, and (|S|, |T|,
+    |S − 1/2|) peaks in the band |L| >= floor, sampled (log and linear, ≤ 2° of delay per
+    step) and refined (none when the band is empty)."""
+    from scipy import optimize
+
+    from raclab import _poly
+
+    phase = _ReferencePhase(num, den, delay)
+    nr, ni = _poly.split_on_imaginary_axis(num)
+    dr, di = _poly.split_on_imaginary_axis(den)
+    n_sq, d_sq = _poly.squared_magnitude(nr, ni), _poly.squared_magnitude(dr, di)
+    band = _poly.positive_roots(_poly.poly_combine(n_sq, 1.0, d_sq, -floor * floor))
+    omega_max = math.sqrt(band[-1]) if band.size else 0.0
+    # bracket the monotone pieces of θ on a dense sample instead of by stationary points
+    grid = np.unique(np.concatenate((np.geomspace(1e-9, max(omega_max, 1e-6), 20001),
+                                     np.linspace(0, omega_max, 20001)[1:], phase.axis)))
+    grid = grid[(grid > 0) & (grid <= omega_max)]
+    crossings = []
+    levels = np.floor((phase(grid) + math.pi) / (2 * math.pi))
+    for i in np.flatnonzero(np.diff(levels) != 0):
+        lo, hi = grid[i], grid[i + 1]
+        if np.any(np.abs(phase.axis - lo) < 1e-9 * hi) or np.any(np.abs(phase.axis - hi) < 1e-9 * hi):
+            continue
+        level = -math.pi + 2 * math.pi * max(levels[i], levels[i + 1])
+        crossings.append(optimize.brentq(lambda w: float(phase(w)) - level, lo, hi, xtol=1e-300,
+                                         rtol=4 * np.finfo(float).eps))
+    tf = TransferFunction(num, den, delay)
+    open_loop_rhp = int(np.sum(phase.poles.real > 1e-12 * (1.0 + np.abs(phase.poles))))
+    edges = np.concatenate(([0.0], gain_crossovers, [np.inf]))
+    encircle = 0
+    level = lambda theta: math.floor((theta - math.pi) / (2 * math.pi))  # noqa: E731
+    for i, (a, b) in enumerate(zip(edges[:-1], edges[1:])):
+        probe = 0.5 * (a + b) if np.isfinite(b) else 2.0 * a + 1.0
+        outside = (i == 0 and phase.origin_order > 0) or abs(complex(tf.frequency_response(probe))) > 1
+        if outside and i == 0:
+            encircle += level(float(phase(b))) - level(2 * phase.base - float(phase(b)))
+        elif outside:
+            encircle += 2 * (level(float(phase(b))) - level(float(phase(a))))
+    # peaks within the band where |L| >= floor (beyond it they are within floor of their limits)
+    high = omega_max
+    if high == 0.0:
+        return np.array(sorted(crossings)), open_loop_rhp - encircle, []
+    sample = np.unique(np.concatenate((np.geomspace(1e-6 * high, high, 5001),
+                                       np.arange(1e-6, high, math.radians(2.0) / delay))))
+    response = tf.frequency_response(sample)
+    peaks = []
+    for fn in (lambda v: 1 / (1 + v), lambda v: v / (1 + v), lambda v: 1 / (1 + v) - 0.5):
+        values = np.abs(fn(response))
+        best = float(np.max(values))
+        for i in np.flatnonzero((values[1:-1] >= values[:-2]) & (values[1:-1] >= values[2:])) + 1:
+            found = optimize.minimize_scalar(
+                lambda w: -abs(fn(complex(tf.frequency_response(w)))),
+                bounds=(sample[i - 1], sample[i + 1]), method="bounded",
+                options={"xatol": 1e-14 * sample[i]})
+            best = max(best, -found.fun)
+        peaks.append(best)
+    return np.array(sorted(crossings)), open_loop_rhp - encircle, peaks
+
+
+@st.composite
+def random_delayed_loops(draw):
+    """Random strictly proper loops (some with an integrator) and a delay in [1 ms, 0.2 s]."""
+    num, den = (np.atleast_1d(v) for v in draw(random_loops()))
+    if len(num) >= len(den):
+        den = np.polymul(den, [draw(st.floats(0.01, 0.5)), 1.0])
+    if draw(st.integers(0, 5)) == 0:
+        den = np.polymul(den, [1.0, 0.0])
+    return num, den, draw(st.floats(1e-3, 0.2))
+
+
+@settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(random_delayed_loops())
+def test_property_delayed_path_agrees_with_slow_reference(loop):
+    """On random delayed loops the compiled kernel lists the same phase crossovers and
+    closed-loop pole count as a slow sampled reference, and peaks at least as high (each
+    attained at its reported frequency)."""
+    num, den, tau = loop
+    tf = TransferFunction(num, den, tau)
+    m = loop_margins(tf)
+    # the reference brackets crossings on a fixed sample: keep to loops it can resolve
+    assume(m.phase_crossovers_rad_s.size <= 40)
+    # a closed-loop pole on the axis (1 + L(jω) = 0) is outside the Nyquist count: not here
+    assume(np.all(np.isfinite([m.peak_sensitivity, m.peak_complementary_sensitivity])))
+    assume(m.disk_margin > 0 or not m.closed_loop_stable)
+    ref_crossings, ref_unstable, ref_peaks = reference_delayed(
+        np.asarray(num, float), np.asarray(den, float), tau, m.gain_crossovers_rad_s)
+    ours = m.phase_crossovers_rad_s
+    # the ω = 0 crossing is listed exactly when L(0) < 0
+    assert (ours.size > 0 and ours[0] == 0.0) == bool(
+        np.polyval(num, 0.0) / np.polyval(den, 0.0) < 0 if np.polyval(den, 0.0) != 0 else False)
+    # a dense sample brackets crossings to ~1e-9 relative; both refine to machine precision
+    assert ours[ours > 0] == pytest.approx(ref_crossings, rel=1e-10)
+    assert m.closed_loop_unstable_poles == ref_unstable
+    peaks = [(m.peak_sensitivity, m.peak_sensitivity_frequency_rad_s, lambda v: 1 / (1 + v))]
+    peaks.append((m.peak_complementary_sensitivity, m.peak_complementary_sensitivity_frequency_rad_s,
+                  lambda v: v / (1 + v)))
+    if m.closed_loop_stable:
+        peaks.append((1 / m.disk_margin, m.disk_margin_frequency_rad_s, lambda v: 1 / (1 + v) - 0.5))
+    for (peak, w, fn), ref in zip(peaks, ref_peaks):
+        assert peak >= ref * (1 - 1e-9)  # never lower than the reference's refined sample
+        if math.isfinite(w) and w > 0:
+            assert abs(fn(complex(tf.frequency_response(w)))) == pytest.approx(peak, rel=1e-12)
+
+
+def _bitwise_equal(a: dict, b: dict) -> bool:
+    for key, value in a.items():
+        left, right = np.asarray(value, dtype=float), np.asarray(b[key], dtype=float)
+        if left.shape != right.shape or not np.array_equal(left, right, equal_nan=True):
+            return False
+    return True
+
+
+def test_batch_members_equal_single_loops_bit_for_bit():
+    """Member i of a batch (mixed orders, delays and zero delays, large enough to run in
+    parallel) gives exactly the bits of loop i analysed alone."""
+    rng = np.random.default_rng(7)
+    size = max(raclab._delayed.PARALLEL_MIN_LOOPS, 16) + 8
+    den = np.zeros((size, 5))
+    num = np.zeros((size, 5))
+    for i in range(size):
+        order = 2 + i % 3  # 2, 3 or 4: leading zero columns in the stack for the lower orders
+        poles = -rng.uniform(0.2, 30.0, order)
+        den[i, 4 - order:] = np.poly(poles)
+        num[i, 4 - (i % order):] = rng.uniform(0.5, 40.0) * np.poly(-rng.uniform(0.5, 20.0, i % order))
+    delay = np.where(np.arange(size) % 5 == 0, 0.0, rng.uniform(1e-3, 0.05, size))
+    batch = loop_margins(TransferFunction(num, den, delay))
+    for i in range(size):
+        single = loop_margins(TransferFunction(num[i], den[i], float(delay[i])))
+        assert _bitwise_equal(single.to_dict(), batch[i].to_dict()), i
+    # and a sub-batch (serial path) gives the same bits as the whole (parallel path)
+    part = loop_margins(TransferFunction(num[:10], den[:10], delay[:10]))
+    for i in range(10):
+        assert _bitwise_equal(part[i].to_dict(), batch[i].to_dict()), i

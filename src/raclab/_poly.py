@@ -94,6 +94,8 @@ def _value_and_slope(p, degree, x):
 def _bracketed_root(p, degree, a, b, fa):
     """The single root of p in [a, b] where p(a) and p(b) differ in sign."""
     x = 0.5 * (a + b)
+    step = b - a
+    step_before = step
     for _ in range(200):
         fx, slope = _value_and_slope(p, degree, x)
         if fx == 0.0:
@@ -105,9 +107,19 @@ def _bracketed_root(p, degree, a, b, fa):
             b = x
         if b - a <= 2.0 * _EPS * max(abs(a), abs(b)) + 1e-300:
             break
-        # Newton where it stays inside the bracket, bisection otherwise
+        # Newton where it stays inside the bracket and its steps at least halve every two
+        # iterations (rtsafe's rule), bisection otherwise: far from the root of a high-degree
+        # polynomial Newton only shrinks x by a factor 1 − 1/degree per step, too slow for a
+        # bracket as wide as the Cauchy bound
         newton = x - fx / slope if slope != 0.0 else a
-        x = newton if a < newton < b else 0.5 * (a + b)
+        if a < newton < b and 2.0 * abs(newton - x) <= step_before:
+            step_before = step
+            step = abs(newton - x)
+            x = newton
+        else:
+            step_before = step
+            step = 0.5 * (b - a)
+            x = 0.5 * (a + b)
     return 0.5 * (a + b)
 
 

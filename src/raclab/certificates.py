@@ -306,7 +306,8 @@ def closed_loop_matrices(loop: AdaptiveLoop, vertices, *, true: bool = True,
     polynomial is put in the companion form described below.
 
     ``true=True`` includes the actuator and sensor dynamics (a transport delay is refused:
-    its state is infinite-dimensional). Two realizations, both in coordinates that do not
+    its state is infinite-dimensional; so is a sampled controller, whose ZOH the frozen loop
+    carries as the delay T_s/2). Two realizations, both in coordinates that do not
     depend on θ̄ — which is what a statement about x' = A(θ(t))x needs, since CQLF existence
     and the slow-variation bound are invariant only under a *common* change of coordinates:
 
@@ -351,7 +352,7 @@ def closed_loop_matrices(loop: AdaptiveLoop, vertices, *, true: bool = True,
         raise invalid_value("vertices", f"rows of {q} parameters ({', '.join(loop.parameter_names)})",
                             f"shape {theta.shape}")
     if true and loop.unmodeled_delay_s > 0:
-        raise invalid_value("loop", "no transport delay when true=True (a delay has an "
+        raise invalid_value("loop", f"no {_delay_origin(loop)} when true=True (a delay has an "
                             "infinite-dimensional state: no finite closed-loop matrix exists; use "
                             "true=False or a Padé model of the delay as StateSpaceDynamics)",
                             f"a delay of {loop.unmodeled_delay_s:g} s")
@@ -369,6 +370,19 @@ def closed_loop_matrices(loop: AdaptiveLoop, vertices, *, true: bool = True,
                                 characteristic.shape[1] - 1)
         out = np.array([_companion(row) for row in characteristic])
     return out[0] if single else out
+
+
+def _delay_origin(loop) -> str:
+    """What the loop's unmodeled delay is: transport delays and/or a sampled controller's ZOH."""
+    parts = []
+    transport = loop.actuator.delay_s + loop.sensor.delay_s
+    if transport > 0:
+        parts.append("transport delay" if loop.sample_period_s is None
+                     else f"transport delay ({transport:g} s)")
+    if loop.sample_period_s is not None:
+        parts.append(f"delay from the zero-order hold of the sampled controller (T_s = "
+                     f"{loop.sample_period_s:g} s, ZOH ≈ delay T_s/2 = {loop.sampling_delay_s:g} s)")
+    return " and no ".join(parts)
 
 
 def _companion(coefficients: np.ndarray) -> np.ndarray:

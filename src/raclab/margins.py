@@ -132,62 +132,132 @@ def _phase_deg(nr, ni, dr, di, x, omega, delay):
     return math.degrees(math.atan2(im, re) - omega * delay)
 
 
+# Below this many loops a batch runs on one thread: starting the parallel region costs far
+# more than the loops when the cores are busy (milliseconds measured on a shared machine).
+PARALLEL_MIN_LOOPS = 1024
+
+
+@njit(cache=True)
+def _value_and_slope(p, x):
+    """p(x) and p'(x) for ascending coefficients p (Horner)."""
+    value = 0.0
+    slope = 0.0
+    for i in range(p.shape[0] - 1, -1, -1):
+        slope = slope * x + value
+        value = value * x + p[i]
+    return value, slope
+
+
+@njit(cache=True)
+def _polish(nr, ni, dr, di, x, gain):
+    """Newton on the crossover condition evaluated from the parts R, I of N and D.
+
+    The expanded polynomials (|N|² − |D|², or I_N R_D − R_N I_D) lose digits to cancellation
+    when N ≈ D: their roots then meet |L| = 1 only to about 1e-7 (found by the random test
+    against python-control). From the parts the condition is exact to rounding. Only small
+    corrections that reduce the residual are taken, so a root never jumps to another one.
+    """
+    for _ in range(3):
+        a, da = _value_and_slope(nr, x)
+        b, db = _value_and_slope(ni, x)
+        c, dc = _value_and_slope(dr, x)
+        d, dd = _value_and_slope(di, x)
+        if gain:  # R_N² + x I_N² − R_D² − x I_D²
+            h = a * a + x * b * b - c * c - x * d * d
+            dh = 2.0 * a * da + b * b + 2.0 * x * b * db - 2.0 * c * dc - d * d - 2.0 * x * d * dd
+        else:  # I_N R_D − R_N I_D
+            h = b * c - a * d
+            dh = db * c + b * dc - da * d - a * dd
+        if h == 0.0 or dh == 0.0:
+            return x
+        trial = x - h / dh
+        if not (trial > 0.0) or abs(trial - x) > 1e-6 * x:
+            return x
+        a, _ = _value_and_slope(nr, trial)
+        b, _ = _value_and_slope(ni, trial)
+        c, _ = _value_and_slope(dr, trial)
+        d, _ = _value_and_slope(di, trial)
+        h_trial = (a * a + trial * b * b - c * c - trial * d * d) if gain else (b * c - a * d)
+        if abs(h_trial) >= abs(h):
+            return x
+        x = trial
+    return x
+
+
+@njit(cache=True)
+def _rational_member(b, num, den, delay, c, gc, pm, n_gc, pc, gm, n_pc, peaks, routh):
+    """Fill row ``b`` of the per-loop arrays (num padded to den's width)."""
+    nr, ni = _poly.split_on_imaginary_axis(num[b])
+    dr, di = _poly.split_on_imaginary_axis(den[b])
+    n_sq = _poly.squared_magnitude(nr, ni)
+    d_sq = _poly.squared_magnitude(dr, di)
+    # gain crossovers and the phase margin at each
+    roots = _poly.positive_roots(_poly.poly_combine(n_sq, 1.0, d_sq, -1.0))
+    n_gc[b] = roots.shape[0]
+    for i in range(roots.shape[0]):
+        x = _polish(nr, ni, dr, di, roots[i], True)
+        omega = math.sqrt(x)
+        gc[b, i] = omega
+        pm[b, i] = (_phase_deg(nr, ni, dr, di, x, omega, delay[b]) % 360.0) - 180.0
+    # phase crossovers (negative real axis), ω = 0 included when L(0) < 0
+    count = 0
+    if dr[0] != 0.0 and nr[0] / dr[0] < 0.0:
+        pc[b, 0] = 0.0
+        gm[b, 0] = abs(dr[0] / nr[0])
+        count = 1
+    crossing = _poly.poly_combine(_poly.poly_mul(ni, dr), 1.0, _poly.poly_mul(nr, di), -1.0)
+    for root in _poly.positive_roots(crossing):
+        x = _polish(nr, ni, dr, di, root, False)
+        re = _poly.poly_eval(nr, nr.shape[0] - 1, x) * _poly.poly_eval(dr, dr.shape[0] - 1, x) \
+            + x * _poly.poly_eval(ni, ni.shape[0] - 1, x) * _poly.poly_eval(di, di.shape[0] - 1, x)
+        if re < 0.0:
+            pc[b, count] = math.sqrt(x)
+            gm[b, count] = math.sqrt(_poly.poly_eval(d_sq, d_sq.shape[0] - 1, x)
+                                     / _poly.poly_eval(n_sq, n_sq.shape[0] - 1, x))
+            count += 1
+    n_pc[b] = count
+    if delay[b] > 0.0:
+        return  # peaks and stability of a delayed loop are _delayed.analyse's
+    # peaks of |S|, |T| and |S + c|
+    char = den[b] + num[b]
+    cr, ci = _poly.split_on_imaginary_axis(char)
+    c_sq = _poly.squared_magnitude(cr, ci)
+    routh[b] = _routh_unstable_count(char)
+    axis = _poly.positive_roots(c_sq) if routh[b] < 0 else np.empty(0)
+    if axis.shape[0] > 0 or c_sq[0] == 0.0:
+        # closed-loop poles on the imaginary axis: |S| and |T| are unbounded there
+        x = axis[0] if axis.shape[0] > 0 else 0.0
+        for j in range(3):
+            peaks[b, 2 * j] = math.inf
+            peaks[b, 2 * j + 1] = math.sqrt(x)
+        return
+    value, x = _peak(d_sq, c_sq)
+    peaks[b, 0] = math.sqrt(value)
+    peaks[b, 1] = math.sqrt(x)
+    value, x = _peak(n_sq, c_sq)
+    peaks[b, 2] = math.sqrt(value)
+    peaks[b, 3] = math.sqrt(x)
+    shifted = (1.0 + c) * den[b] + c * num[b]
+    sr, si = _poly.split_on_imaginary_axis(shifted)
+    value, x = _peak(_poly.squared_magnitude(sr, si), c_sq)
+    peaks[b, 4] = math.sqrt(value)
+    peaks[b, 5] = math.sqrt(x)
+
+
 @njit(cache=True, parallel=True)
 def _rational_kernel(num, den, delay, skew, gc, pm, n_gc, pc, gm, n_pc, peaks, routh):
-    """Fill the per-loop arrays for a stack of loops (num padded to den's width)."""
+    """Fill the per-loop arrays for a stack of loops, in parallel."""
     c = 0.5 * (skew - 1.0)
     for b in prange(num.shape[0]):
-        nr, ni = _poly.split_on_imaginary_axis(num[b])
-        dr, di = _poly.split_on_imaginary_axis(den[b])
-        n_sq = _poly.squared_magnitude(nr, ni)
-        d_sq = _poly.squared_magnitude(dr, di)
-        # gain crossovers and the phase margin at each
-        roots = _poly.positive_roots(_poly.poly_combine(n_sq, 1.0, d_sq, -1.0))
-        n_gc[b] = roots.shape[0]
-        for i in range(roots.shape[0]):
-            omega = math.sqrt(roots[i])
-            gc[b, i] = omega
-            pm[b, i] = (_phase_deg(nr, ni, dr, di, roots[i], omega, delay[b]) % 360.0) - 180.0
-        # phase crossovers (negative real axis), ω = 0 included when L(0) < 0
-        count = 0
-        if dr[0] != 0.0 and nr[0] / dr[0] < 0.0:
-            pc[b, 0] = 0.0
-            gm[b, 0] = abs(dr[0] / nr[0])
-            count = 1
-        crossing = _poly.poly_combine(_poly.poly_mul(ni, dr), 1.0, _poly.poly_mul(nr, di), -1.0)
-        for x in _poly.positive_roots(crossing):
-            re = _poly.poly_eval(nr, nr.shape[0] - 1, x) * _poly.poly_eval(dr, dr.shape[0] - 1, x) \
-                + x * _poly.poly_eval(ni, ni.shape[0] - 1, x) * _poly.poly_eval(di, di.shape[0] - 1, x)
-            if re < 0.0:
-                pc[b, count] = math.sqrt(x)
-                gm[b, count] = math.sqrt(_poly.poly_eval(d_sq, d_sq.shape[0] - 1, x)
-                                         / _poly.poly_eval(n_sq, n_sq.shape[0] - 1, x))
-                count += 1
-        n_pc[b] = count
-        # peaks of |S|, |T| and |S + c|
-        char = den[b] + num[b]
-        cr, ci = _poly.split_on_imaginary_axis(char)
-        c_sq = _poly.squared_magnitude(cr, ci)
-        routh[b] = _routh_unstable_count(char)
-        axis = _poly.positive_roots(c_sq) if routh[b] < 0 else np.empty(0)
-        if axis.shape[0] > 0 or c_sq[0] == 0.0:
-            # closed-loop poles on the imaginary axis: |S| and |T| are unbounded there
-            x = axis[0] if axis.shape[0] > 0 else 0.0
-            for j in range(3):
-                peaks[b, 2 * j] = math.inf
-                peaks[b, 2 * j + 1] = math.sqrt(x)
-            continue
-        value, x = _peak(d_sq, c_sq)
-        peaks[b, 0] = math.sqrt(value)
-        peaks[b, 1] = math.sqrt(x)
-        value, x = _peak(n_sq, c_sq)
-        peaks[b, 2] = math.sqrt(value)
-        peaks[b, 3] = math.sqrt(x)
-        shifted = (1.0 + c) * den[b] + c * num[b]
-        sr, si = _poly.split_on_imaginary_axis(shifted)
-        value, x = _peak(_poly.squared_magnitude(sr, si), c_sq)
-        peaks[b, 4] = math.sqrt(value)
-        peaks[b, 5] = math.sqrt(x)
+        _rational_member(b, num, den, delay, c, gc, pm, n_gc, pc, gm, n_pc, peaks, routh)
+
+
+@njit(cache=True)
+def _rational_kernel_serial(num, den, delay, skew, gc, pm, n_gc, pc, gm, n_pc, peaks, routh):
+    """``_rational_kernel`` on one thread (the same per-loop code, so the same bits)."""
+    c = 0.5 * (skew - 1.0)
+    for b in range(num.shape[0]):
+        _rational_member(b, num, den, delay, c, gc, pm, n_gc, pc, gm, n_pc, peaks, routh)
 
 
 @njit(cache=True, parallel=True)
@@ -593,7 +663,8 @@ def loop_margins(loop: TransferFunction, *, skew: float = 0.0,
     n_pc = np.zeros(size, dtype=np.int64)
     peaks = np.zeros((size, 6))
     routh = np.zeros(size, dtype=np.int64)
-    _rational_kernel(num, den, delay, skew, gc, pm, n_gc, pc, gm, n_pc, peaks, routh)
+    kernel = _rational_kernel if size >= PARALLEL_MIN_LOOPS else _rational_kernel_serial
+    kernel(num, den, delay, skew, gc, pm, n_gc, pc, gm, n_pc, peaks, routh)
 
     unstable = routh.copy()
     for b in np.flatnonzero(routh < 0):
@@ -604,26 +675,17 @@ def loop_margins(loop: TransferFunction, *, skew: float = 0.0,
         unstable[b] = max(1, int(np.sum(on_or_right)))
     delayed = np.flatnonzero(delay > 0.0)
     if delayed.size:
-        rows = [_delayed.analyse(num[b], den[b], delay[b], gc[b, :n_gc[b]], skew,
-                                crossover_floor) for b in delayed]
-        widest = max([width + 1] + [row.phase_crossovers.size for row in rows])
-        if widest > pc.shape[1]:
-            pad = widest - pc.shape[1]
+        d_pc, d_gm, d_count, d_peaks, d_unstable = _delayed.analyse(
+            num, den, delay, delayed, gc, n_gc, pc, gm, n_pc, skew, crossover_floor)
+        if d_pc.shape[1] > pc.shape[1]:
+            pad = d_pc.shape[1] - pc.shape[1]
             pc = np.pad(pc, ((0, 0), (0, pad)), constant_values=np.nan)
             gm = np.pad(gm, ((0, 0), (0, pad)), constant_values=np.nan)
-        for b, row in zip(delayed, rows):
-            pc[b] = np.nan
-            gm[b] = np.nan
-            # the ω = 0 crossing (if any) is the kernel's; the delay does not move it
-            at_zero = n_pc[b] > 0 and pc[b, 0] == 0.0
-            merged = ([(0.0, gm[b, 0])] if at_zero else []) + list(
-                zip(row.phase_crossovers.tolist(), row.gain_margins.tolist()))
-            n_pc[b] = len(merged)
-            for i, (w, g) in enumerate(merged):
-                pc[b, i] = w
-                gm[b, i] = g
-            peaks[b] = row.peaks
-            unstable[b] = row.unstable_poles
+        pc[delayed, :d_pc.shape[1]] = d_pc
+        gm[delayed, :d_gm.shape[1]] = d_gm
+        n_pc[delayed] = d_count
+        peaks[delayed] = d_peaks
+        unstable[delayed] = d_unstable
     return _assemble(loop, skew, delay, gc, pm, n_gc, pc, gm, n_pc, peaks, unstable)
 
 

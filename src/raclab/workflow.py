@@ -468,6 +468,9 @@ def _slowest_unmodeled_rad_s(loop) -> float | None:
             corners.append(1.0 / element.seconds)
         elif isinstance(element, StateSpaceDynamics):
             corners.append(float(np.min(np.abs(np.linalg.eigvals(element.A)))))
+    if loop.sample_period_s is not None:
+        # the ZOH of a sampled controller, as its half-sample delay: corner 2/T_s
+        corners.append(1.0 / loop.sampling_delay_s)
     return min(corners) if corners else None
 
 
@@ -475,6 +478,9 @@ def _uncertainty(ctx: _Context) -> Criterion:
     loop = ctx.loop
     items = [_element_text("actuator", e) for e in loop.actuator.dynamics]
     items += [_element_text("sensor", e) for e in loop.sensor.dynamics]
+    if loop.sample_period_s is not None:
+        items.append(f"sampled controller T_s = {loop.sample_period_s * 1e3:g} ms, "
+                     f"ZOH ≈ delay T_s/2 = {loop.sampling_delay_s:g} s")
     if math.isfinite(loop.actuator.u_max):
         items.append(f"saturation |u| <= {loop.actuator.u_max:g}")
     if math.isfinite(loop.actuator.rate_limit):
@@ -486,7 +492,7 @@ def _uncertainty(ctx: _Context) -> Criterion:
         if text:
             items.append(text)
     learnable = ", ".join(ctx.names)
-    if not (loop.actuator.dynamics or loop.sensor.dynamics):
+    if not (loop.actuator.dynamics or loop.sensor.dynamics or loop.sample_period_s is not None):
         detail = (f"learnable: {learnable}; no unmodeled dynamics modeled, so the frozen figures "
                   "describe the reduced model only (spec section 17)")
     else:
