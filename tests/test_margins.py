@@ -618,3 +618,31 @@ def test_batch_members_equal_single_loops_bit_for_bit():
     part = loop_margins(TransferFunction(num[:10], den[:10], delay[:10]))
     for i in range(10):
         assert _bitwise_equal(part[i].to_dict(), batch[i].to_dict()), i
+
+
+# Loops with N ≈ D (gain 0.99999, six poles and zeros) that hypothesis found: the expanded
+# |N|² − |D|² loses digits to cancellation; the polished crossovers meet |L| = 1 to rounding.
+NEAR_UNITY_LOOPS = [
+    ([9.99990000e-01, 4.89995100e+01, 1.04198958e+03, 1.46478535e+04, 1.51954480e+05,
+      8.86315137e+05, 1.61362386e+06],
+     [1.000000e+00, 5.400000e+01, 1.065250e+03, 9.320500e+03, 3.511125e+04, 4.625800e+04,
+      1.945500e+04]),
+    ([9.99990000e-01, 4.79995200e+01, 9.84990150e+02, 1.29998700e+04, 1.27057729e+05,
+      7.18784812e+05, 1.29498205e+06],
+     [1.0000e+00, 3.8000e+01, 5.5200e+02, 3.9120e+03, 1.4015e+04, 2.3050e+04, 1.2432e+04]),
+    ([9.99990000e-01, 5.19994800e+01, 1.07398926e+03, 1.27618724e+04, 1.11413886e+05,
+      6.25179748e+05, 1.14229858e+06],
+     [1.000000e+00, 5.000000e+01, 9.422500e+02, 8.193000e+03, 3.177425e+04, 4.249450e+04,
+      1.802000e+04]),
+]
+
+
+@pytest.mark.parametrize("num, den", NEAR_UNITY_LOOPS)
+def test_crossovers_exact_when_numerator_nearly_equals_denominator(num, den):
+    """|L(jω_gc)| = 1 to rounding (a definition) and python-control's crossover to 1e-8."""
+    ours = loop_margins(TransferFunction(num, den))
+    system = control.tf(num, den)
+    for w in ours.gain_crossovers_rad_s:
+        assert abs(system(1j * w)) == pytest.approx(1.0, abs=1e-13)
+    wgc = np.asarray(control.stability_margins(system, returnall=True)[4], dtype=float)
+    assert np.sort(ours.gain_crossovers_rad_s) == pytest.approx(np.sort(wgc), rel=1e-8)
