@@ -960,6 +960,7 @@ def sweep_report(directory, *, title: str | None = None, pareto_rows: int = 30,
     """
     from . import plotting
     from .sweep import read_results, summarize
+    from .sweep.summary import most_demanding_column
 
     summary = summarize(directory)
     frame, manifest = read_results(directory)
@@ -1004,8 +1005,8 @@ def sweep_report(directory, *, title: str | None = None, pareto_rows: int = 30,
     section.table(summary.pareto.sort_values("rms_error"), f"the front ({len(summary.pareto)} "
                   f"scenarios; lowest RMS error first)", max_rows=pareto_rows, id="table-pareto")
 
-    pm = _sweep_column(frame, "phase_margin_deg")
-    rho = _sweep_column(frame, "small_gain_index")
+    pm = most_demanding_column(frame, "phase_margin_deg")
+    rho = most_demanding_column(frame, "small_gain_index")
     section = report.section("Metrics against the swept parameters")
     for name in parameters[:4]:
         for metric in [m for m in ("rms_error", pm) if m]:
@@ -1028,9 +1029,3 @@ def sweep_report(directory, *, title: str | None = None, pareto_rows: int = 30,
                        _caption("sweep_diverged"), id="fig-sweep-diverged")
     return report
 
-
-def _sweep_column(frame, stem: str):
-    for column in (f"worst_{stem}", f"{stem}_at_max_k", f"{stem}_final"):
-        if column in frame.columns:
-            return column
-    return None

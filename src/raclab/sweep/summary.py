@@ -18,7 +18,8 @@ from .._format import jsonable
 from .spec import REQUIREMENTS
 from .store import read_results
 
-__all__ = ["SweepSummary", "WorstCase", "summarize", "pareto_front", "DEFAULT_REQUIREMENTS"]
+__all__ = ["SweepSummary", "WorstCase", "summarize", "pareto_front", "most_demanding_column",
+           "DEFAULT_REQUIREMENTS"]
 
 #: The frequency-domain requirements of ``raclab check`` (raclab.workflow), used when the
 #: sweep names none.
@@ -207,7 +208,7 @@ def summarize(directory) -> SweepSummary:
     every &= stable
     for key, value in requirements.items():
         stem, is_max = REQUIREMENTS[key]
-        column = _column(frame, stem)
+        column = most_demanding_column(frame, stem)
         if column is None:
             continue
         values = frame[column].to_numpy(dtype=float)
@@ -218,7 +219,7 @@ def summarize(directory) -> SweepSummary:
         every &= met
     meeting["all"] = float(every.mean()) if stored else math.nan
 
-    pm = _column(frame, "phase_margin_deg")
+    pm = most_demanding_column(frame, "phase_margin_deg")
     objectives = ["rms_error", "rms_control"] + ([pm] if pm else [])
     front = ok.iloc[pareto_front(ok[objectives].to_numpy(dtype=float),
                                  maximize=[False, False, True][:len(objectives)])]
@@ -255,7 +256,7 @@ def pareto_front(values, maximize) -> np.ndarray:
     return np.sort(np.array(front, dtype=np.int64))
 
 
-def _column(frame, stem: str):
+def most_demanding_column(frame, stem: str):
     """The most demanding column of a frozen figure: along the run, else at one instant."""
     for column in (f"worst_{stem}", stem, f"{stem}_at_max_k", f"{stem}_final"):
         if column in frame.columns:
