@@ -19,10 +19,11 @@ from .errors import invalid_type
 MAX_ROWS = 50
 
 
-def format_value(value) -> str:
-    """A cell's text: numbers to six significant digits, lists joined, None as a dash."""
+def format_value(value, *, digits: int = 6, missing: str = "—") -> str:
+    """A cell's text: numbers to ``digits`` significant digits, lists joined, None as
+    ``missing``."""
     if value is None:
-        return "—"
+        return missing
     if isinstance(value, (bool, np.bool_)):
         return "yes" if value else "no"
     if isinstance(value, numbers.Integral):
@@ -33,11 +34,12 @@ def format_value(value) -> str:
             return "N/A"
         if math.isinf(value):
             return "infinity" if value > 0 else "-infinity"
-        return f"{value:.6g}"
+        return f"{value:.{digits}g}"
     if isinstance(value, np.ndarray):
         value = value.tolist()
     if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(format_value(v) for v in value) + "]"
+        return "[" + ", ".join(format_value(v, digits=digits, missing=missing)
+                               for v in value) + "]"
     return str(value)
 
 

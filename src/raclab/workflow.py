@@ -52,6 +52,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ._format import jsonable
+from ._html import format_value
 from .config import Scenario
 from .design import design_projection, design_projection_box, frozen_family
 from .errors import InvalidValueError, RaclabError, invalid_type
@@ -237,20 +238,8 @@ def _row(cells, widths) -> str:
 
 
 def _show(value) -> str:
-    if value is None:
-        return "not evaluated"
-    if isinstance(value, bool):
-        return "yes" if value else "no"
-    if isinstance(value, numbers.Integral):
-        return str(int(value))
-    if isinstance(value, numbers.Real):
-        value = float(value)
-        if math.isnan(value):
-            return "N/A"
-        if math.isinf(value):
-            return "infinity" if value > 0 else "-infinity"
-        return f"{value:.4g}"
-    return str(value)
+    """Four significant digits in the verdict's text; an unevaluated figure says so."""
+    return format_value(value, digits=4, missing="not evaluated")
 
 
 # -- the workflow ----------------------------------------------------------------------------
