@@ -44,9 +44,12 @@ def main() -> None:
 
     subset = np.linspace(0, N_LOOPS - 1, N_CONTROL).astype(int)
     base = plant.to_control()
-    start = time.perf_counter()
-    reference = [control.stability_margins(gains[i] * base)[1] for i in subset]
-    control_rate = N_CONTROL / (time.perf_counter() - start)
+    control_runs = []
+    for _ in range(3):  # best of three, as for raclab: the machine's noise hits both alike
+        start = time.perf_counter()
+        reference = [control.stability_margins(gains[i] * base)[1] for i in subset]
+        control_runs.append(time.perf_counter() - start)
+    control_rate = N_CONTROL / min(control_runs)
     reference = np.asarray(reference, dtype=float)
     mine = ours.phase_margin_deg[subset]
     finite = np.isfinite(reference)

@@ -274,9 +274,14 @@ def test_delayed_integrator_closed_form():
     assert m.gain_margins == pytest.approx(expected / k, rel=1e-12)
     assert m.gain_margin == pytest.approx(math.pi / (2 * tau * k), rel=1e-12)
     assert m.closed_loop_stable
-    # every crossing with |L| above the floor is listed, and the next one lies below it
+    # every crossing with |L| = k/ω above the floor is counted, the lowest 10,000 listed
     floor = raclab.margins.CROSSOVER_FLOOR
-    assert k / m.phase_crossovers_rad_s[-1] >= floor > k / (m.phase_crossovers_rad_s[-1] + 2 * math.pi / tau)
+    assert m.phase_crossover_count == math.floor((k * tau / floor - math.pi / 2) / (2 * math.pi)) + 1
+    assert m.phase_crossovers_rad_s.size == raclab._delayed.LISTED_CROSSINGS
+    coarse = loop_margins(TransferFunction([k], [1, 0], tau), crossover_floor=1e-3)
+    last = coarse.phase_crossovers_rad_s[-1]
+    assert coarse.phase_crossover_count == coarse.phase_crossovers_rad_s.size
+    assert k / last >= 1e-3 > k / (last + 2 * math.pi / tau)
 
 
 @pytest.mark.parametrize("tau", [0.01, 0.3, 0.7, 0.78, 0.8, 2.0, 4.0])
@@ -509,8 +514,10 @@ def reference_delayed(num, den, delay, gain_crossovers, floor=1e-3):
         if np.any(np.abs(phase.axis - lo) < 1e-9 * hi) or np.any(np.abs(phase.axis - hi) < 1e-9 * hi):
             continue
         level = -math.pi + 2 * math.pi * max(levels[i], levels[i + 1])
-        crossings.append(optimize.brentq(lambda w: float(phase(w)) - level, lo, hi, xtol=1e-300,
-                                         rtol=4 * np.finfo(float).eps))
+        crossing = optimize.brentq(lambda w: float(phase(w)) - level, lo, hi, xtol=1e-300,
+                                   rtol=4 * np.finfo(float).eps)
+        if abs(complex(TransferFunction(num, den).frequency_response(crossing))) >= floor:
+            crossings.append(crossing)  # listed where |L| >= floor, dips included
     tf = TransferFunction(num, den, delay)
     open_loop_rhp = int(np.sum(phase.poles.real > 1e-12 * (1.0 + np.abs(phase.poles))))
     edges = np.concatenate(([0.0], gain_crossovers, [np.inf]))
@@ -563,7 +570,7 @@ def test_property_delayed_path_agrees_with_slow_reference(loop):
     attained at its reported frequency)."""
     num, den, tau = loop
     tf = TransferFunction(num, den, tau)
-    m = loop_margins(tf)
+    m = loop_margins(tf, crossover_floor=1e-3)  # the reference's band
     # the reference brackets crossings on a fixed sample: keep to loops it can resolve
     assume(m.phase_crossovers_rad_s.size <= 40)
     # a closed-loop pole on the axis (1 + L(jω) = 0) is outside the Nyquist count: not here
@@ -646,3 +653,18 @@ def test_crossovers_exact_when_numerator_nearly_equals_denominator(num, den):
         assert abs(system(1j * w)) == pytest.approx(1.0, abs=1e-13)
     wgc = np.asarray(control.stability_margins(system, returnall=True)[4], dtype=float)
     assert np.sort(ours.gain_crossovers_rad_s) == pytest.approx(np.sort(wgc), rel=1e-8)
+
+
+def test_cut_crossover_list_is_extended_when_it_cannot_prove_the_gain_margins():
+    """2e^{-0.3s}/s has 95,000 crossings above the floor: the lowest 10,000 are listed because
+    |L| beyond them is too small to change the gain margins. A lightly damped mode at 5e5 rad/s
+    lifts |L| beyond 1 far out, so there every crossing is located and listed."""
+    k, tau, wr, zeta = 2.0, 0.3, 5e5, 1e-6
+    cut = loop_margins(TransferFunction([k], [1, 0], tau))
+    assert cut.phase_crossovers_rad_s.size < cut.phase_crossover_count
+    mode = TransferFunction([wr * wr], [1.0, 2 * zeta * wr, wr * wr])
+    full = loop_margins(TransferFunction([k], [1, 0], tau) * mode)
+    assert full.phase_crossovers_rad_s.size == full.phase_crossover_count > 10_000
+    # the gain margin is now set far out, near the mode, not by the first crossing
+    assert full.gain_margin < cut.gain_margin == pytest.approx(math.pi / (2 * tau * k))
+    assert abs(full.gain_margin_frequency_rad_s - wr) < 0.01 * wr

@@ -1,16 +1,28 @@
-"""Delayed loops N/D·e^{-sτ}: phase crossovers, Nyquist stability and refined peaks.
+"""Delayed loops N/D·e^{-sτ}: phase crossovers, Nyquist stability and peaks over the axis.
 
-A delay leaves |L| and so the gain crossovers unchanged (margins.py finds them). The phase
-θ(ω) = ∠N − ∠D − ωτ is followed continuously from the roots of N and D; its stationary
-points are the roots of a polynomial in x = ω², so between them θ is monotone and each level
-−180° − k·360° it passes is crossed exactly once: bracketed, then refined by Brent's method.
-Crossings are searched up to the frequency beyond which |L| stays below a floor.
+The loops arrive balanced (``_poly.balance``: s = 2^e·ŝ, so the delay is 2^e·τ) and their
+gain crossovers found (margins.py; a delay leaves |L| unchanged).
 
-The peaks of |S|, |T| and |S + c| are bracketed on a sample that turns the loop by at most
-2° between points — a bound on the phase's total variation, Σ|Δ∠(jω − r)| + τΔω, computed
-exactly per root, so it holds for any damping — and each interval where the slope of the
-squared magnitude changes from + to − is refined to machine precision by Brent's method on
-that slope (analytic, from N, N', D, D').
+* Phase. θ(ω) = ∠N − ∠D − ωτ is evaluated as the principal angle of N(jω)·conj D(jω),
+  exact to rounding, put on the continuous branch given by the sum of the roots' angles
+  (the roots are only accurate to their conditioning, far better than the half turn the
+  branch needs). Poles and zeros on the axis are those that ``_poly.half_plane_counts``
+  counts there, and the contour passes them on the right.
+* Phase crossovers. The stationary points of θ are the roots of a polynomial in x = ω², so
+  between them (and the axis roots) θ is monotone and each level −180° − k·360° it passes
+  is crossed exactly once: bracketed, then refined by Brent's method. They are listed
+  while |L| >= a floor (a delay makes them endless).
+* Stability. Nyquist: the net encirclements of −1 are counted from θ on the arcs where
+  |L| > 1, against the open-loop right-half-plane poles (counted exactly).
+* Peaks of |S|, |T| and |S + c|. Where |L| is small or large all three are bounded by |L|
+  alone (|S| <= 1/(1 − |L|), ...). So only the band lo <= |L| <= hi can hold a value above
+  the best found, and the band is widened (by factors of 8) until it holds every value
+  the rest of the axis could exceed the best with, or |L| reaches 1e-12 or 1e12. The band's
+  intervals are exact (roots of |N|² − ℓ²|D|²) and sampled with steps of at most 2° of
+  turn of every factor of L (a step is at most 2°·(distance to every root) and 2°/τ), so
+  that L runs on an almost straight segment and |F| has at most one interior maximum per
+  step; each one, found by the sign of the analytic slope of |F|², is refined by Brent's
+  method to machine precision.
 
 Everything per loop runs in one compiled, parallel kernel over the batch (``analyse``);
 each member's figures depend on its own (trimmed) coefficients only, so a member of a batch
@@ -27,10 +39,18 @@ from numba import njit, prange
 from . import _poly
 
 _EPS = 2.220446049250313e-16
-_STEP_RAD = math.radians(2.0)  # largest turn of the loop between two peak samples
-_MAX_SAMPLES = 1e6             # the sample step is never finer than band / 1e6
+_STEP = math.radians(2.0)       # largest turn of a factor of L between two peak samples
+_MAX_SAMPLES = 2_000_000        # per loop: beyond it the delay is too long for its dynamics
+_LEVEL_LIMIT = 1e12             # the band of |L| never goes beyond [1e-12, 1e12]
+_BAND_START = 2.0               # the first band is [1/2, 2]; each widening multiplies by 8
+_BAND_GROWTH = 8.0
 # a loop that stays above |L| = 1 as ω → ∞ (impossible when strictly proper)
 _IMPROPER = -(1 << 40)
+# analyse's status codes
+TOO_MANY_SAMPLES = 1
+TOO_MANY_CROSSINGS = 2
+LISTED_CROSSINGS = 10_000       # phase crossovers listed (the lowest) when there are more
+MAX_CROSSINGS = 1_000_000       # located when the cut list cannot prove the gain margins
 
 # Below this many delayed loops a batch runs on one thread: starting the parallel region
 # costs more than the loops when the cores are busy (milliseconds on a shared machine).
@@ -42,7 +62,7 @@ _SLOPE = 1
 
 
 # ---------------------------------------------------------------------------------------
-# per-loop pieces (compiled)
+# roots and the continuous phase
 # ---------------------------------------------------------------------------------------
 @njit(cache=True, error_model="numpy")
 def _trimmed(descending):
@@ -54,21 +74,27 @@ def _trimmed(descending):
 
 
 @njit(cache=True, error_model="numpy")
-def _split_roots(roots, tiny):
-    """Roots off the origin (within ``tiny`` of the axis snapped onto it) and how many
-    lie at the origin."""
-    re = np.empty(roots.shape[0])
-    im = np.empty(roots.shape[0])
-    n = 0
+def _roots(descending):
+    """(re, im, count at the origin, count in the right half-plane) of a polynomial's roots,
+    those nearest the axis put on it as many as ``_poly.half_plane_counts`` counts there, so
+    that the contour's detours agree with the exact open-loop count."""
+    degree = descending.shape[0] - 1
     at_origin = 0
-    for r in roots:
-        if abs(r) <= tiny:
-            at_origin += 1
-            continue
-        re[n] = 0.0 if abs(r.real) <= tiny else r.real
-        im[n] = r.imag
-        n += 1
-    return re[:n], im[:n], at_origin
+    while at_origin < degree and descending[degree - at_origin] == 0.0:
+        at_origin += 1
+    core = descending[:degree + 1 - at_origin]
+    if core.shape[0] <= 1:
+        return np.empty(0), np.empty(0), at_origin, 0
+    # complex input: numba's roots of a real vector refuses complex roots
+    roots = np.roots(core.astype(np.complex128))
+    rhp, axis, _ = _poly.half_plane_counts(core)
+    re = roots.real.copy()
+    im = roots.imag.copy()
+    closeness = np.abs(re) / np.abs(roots)
+    order = np.argsort(closeness)
+    for j in order[:axis]:
+        re[j] = 0.0
+    return re, im, at_origin, rhp
 
 
 @njit(cache=True, error_model="numpy")
@@ -91,15 +117,6 @@ def _angle_sum(omega, re, im):
 
 
 @njit(cache=True, error_model="numpy")
-def _phase(omega, zr, zi, pr, pi_, gain_angle, origin_order, delay):
-    """θ(ω) = ∠N(jω) − ∠D(jω) − ωτ, continuous in ω (a pole on the imaginary axis makes
-    it jump by −180° there: the Nyquist contour's detour around it; roots at the origin
-    contribute a constant ±90° for ω > 0)."""
-    return (gain_angle + _angle_sum(omega, zr, zi) - _angle_sum(omega, pr, pi_)
-            - origin_order * math.pi / 2 - omega * delay)
-
-
-@njit(cache=True, error_model="numpy")
 def _horner(descending, s):
     """P(s) and P'(s) for highest-first real coefficients at complex s."""
     value = 0j
@@ -108,6 +125,28 @@ def _horner(descending, s):
         slope = slope * s + value
         value = value * s + c
     return value, slope
+
+
+@njit(cache=True, error_model="numpy")
+def _phase(omega, num, den, zr, zi, pr, pi_, gain_angle, origin_order, delay):
+    """θ(ω) = ∠N(jω) − ∠D(jω) − ωτ, continuous in ω (a pole on the imaginary axis makes
+    it jump by −180° there: the Nyquist contour's detour around it; roots at the origin
+    contribute a constant ±90° for ω > 0). The value is the exact principal angle on the
+    branch the roots' angles give."""
+    branch = (gain_angle + _angle_sum(omega, zr, zi) - _angle_sum(omega, pr, pi_)
+              - origin_order * math.pi / 2)
+    s = complex(0.0, omega)
+    n, _ = _horner(num, s)
+    d, _ = _horner(den, s)
+    v = n * d.conjugate()
+    if v.real != 0.0 or v.imag != 0.0:
+        principal = math.atan2(v.imag, v.real)
+        turns = round((branch - principal) / (2.0 * math.pi))
+        # within rounding of an axis root the two can sit on either side of its jump (a
+        # half turn apart): the roots' branch is the continuous one there
+        if abs(branch - principal - 2.0 * math.pi * turns) < 0.5 * math.pi:
+            branch = principal + 2.0 * math.pi * turns
+    return branch - omega * delay
 
 
 @njit(cache=True, error_model="numpy")
@@ -162,7 +201,7 @@ def _closed_loop_slope(value, d_omega, alpha, beta):
 def _objective(kind, omega, level, alpha, beta, num, den, delay, zr, zi, pr, pi_,
                gain_angle, origin_order):
     if kind == _PHASE:
-        return _phase(omega, zr, zi, pr, pi_, gain_angle, origin_order, delay) - level
+        return _phase(omega, num, den, zr, zi, pr, pi_, gain_angle, origin_order, delay) - level
     value, d_omega = _response(num, den, delay, omega)
     return _closed_loop_slope(value, d_omega, alpha, beta)
 
@@ -170,8 +209,10 @@ def _objective(kind, omega, level, alpha, beta, num, den, delay, zr, zi, pr, pi_
 @njit(cache=True, error_model="numpy")
 def _brent(kind, xa, xb, level, alpha, beta, num, den, delay, zr, zi, pr, pi_, gain_angle,
            origin_order):
-    """Brent's root of the objective in [xa, xb] (opposite signs or a zero at an end),
-    as scipy's brentq with xtol = 1e-300, rtol = 4ε."""
+    """Brent's root of the objective in [xa, xb] (0 <= xa < xb, opposite signs or a zero at
+    an end), as scipy's brentq with xtol = 1e-300, rtol = 4ε. Should it not have converged
+    after 100 iterations, bisection on the bit patterns (``_poly``'s ordinal midpoint)
+    finishes the bracket to adjacent doubles: the result is never unconverged."""
     xtol = 1e-300
     rtol = 4.0 * _EPS
     xpre, xcur = xa, xb
@@ -220,9 +261,28 @@ def _brent(kind, xa, xb, level, alpha, beta, num, den, delay, zr, zi, pr, pi_, g
             xcur += delta if sbis > 0.0 else -delta
         fcur = _objective(kind, xcur, level, alpha, beta, num, den, delay, zr, zi, pr, pi_,
                           gain_angle, origin_order)
-    return xcur
+    if fcur == 0.0:
+        return xcur
+    if (fpre < 0.0) != (fcur < 0.0):
+        xblk, fblk = xpre, fpre
+    lo, hi, f_lo = (xcur, xblk, fcur) if xcur < xblk else (xblk, xcur, fblk)
+    scratch = np.empty(2)
+    while _poly.ulps_between(lo, hi, scratch) > 1:
+        mid = _poly.ordinal_midpoint(lo, hi, scratch)
+        f_mid = _objective(kind, mid, level, alpha, beta, num, den, delay, zr, zi, pr, pi_,
+                           gain_angle, origin_order)
+        if f_mid == 0.0:
+            return mid
+        if (f_mid < 0.0) == (f_lo < 0.0):
+            lo, f_lo = mid, f_mid
+        else:
+            hi = mid
+    return lo
 
 
+# ---------------------------------------------------------------------------------------
+# phase crossovers and the Nyquist count
+# ---------------------------------------------------------------------------------------
 @njit(cache=True, error_model="numpy")
 def _phase_rate_numerator(real, imag):
     """R·d(ωI)/dω − ωI·dR/dω as a polynomial in x (with d/dω = 2ω d/dx)."""
@@ -245,20 +305,16 @@ def _contains(values, x):
 
 
 @njit(cache=True, error_model="numpy")
-def _append(buffer, count, value):
-    """buffer[count] = value, doubling the buffer when full; returns the buffer."""
-    if count == buffer.shape[0]:
-        grown = np.empty(2 * buffer.shape[0])
-        grown[:count] = buffer
-        buffer = grown
-    buffer[count] = value
-    return buffer
-
-
-@njit(cache=True, error_model="numpy")
 def _phase_crossings(num, den, delay, zr, zi, pr, pi_, gain_angle, origin_order, axis,
-                     omega_max):
-    """Every ω in (0, omega_max] with θ(ω) = −180° − k·360°, sorted."""
+                     floor_edges, floor, limit):
+    """The lowest ``limit`` frequencies ω > 0 where θ(ω) = −180° − k·360° and |L| >= floor,
+    sorted, and how many such crossings there are in all.
+
+    ``floor_edges`` are the ω where |L| = floor, sorted: the pieces between them, the
+    stationary points of θ and the axis roots are monotone in θ and each above or below
+    the floor throughout, so the crossings of a piece are counted from its ends' phases
+    before any is located.
+    """
     nr, ni = _poly.split_on_imaginary_axis(num)
     dr, di = _poly.split_on_imaginary_axis(den)
     n_sq = _poly.squared_magnitude(nr, ni)
@@ -274,49 +330,104 @@ def _phase_crossings(num, den, delay, zr, zi, pr, pi_, gain_angle, origin_order,
         if c != 0.0:
             nonzero = True
     stationary = _poly.positive_roots(rate) if nonzero else np.empty(0)
-    breaks = np.empty(stationary.shape[0] + axis.shape[0] + 2)
+    omega_max = floor_edges[floor_edges.shape[0] - 1] if floor_edges.shape[0] > 0 else 0.0
+    breaks = np.empty(stationary.shape[0] + axis.shape[0] + floor_edges.shape[0] + 1)
     n_breaks = 0
     breaks[n_breaks] = 0.0
     n_breaks += 1
     for x in stationary:
         w = math.sqrt(x)
-        if w < omega_max:
+        # |D|² has a double root at an axis pole, so θ is stationary there too: that break
+        # is the axis root's (which the pieces keep clear of)
+        near_axis = False
+        for pole in axis:
+            near_axis = near_axis or abs(w - pole) <= 1e-9 * pole
+        if w < omega_max and not near_axis:
             breaks[n_breaks] = w
             n_breaks += 1
     for w in axis:
         if w < omega_max:
             breaks[n_breaks] = w
             n_breaks += 1
-    breaks[n_breaks] = omega_max
-    n_breaks += 1
+    for w in floor_edges:
+        breaks[n_breaks] = w
+        n_breaks += 1
     breaks = np.unique(breaks[:n_breaks])
-    crossings = np.empty(8)
-    count = 0
-    for p in range(breaks.shape[0] - 1):
+    # each monotone piece above the floor: its ends and the levels −π + 2πk it passes
+    pieces = breaks.shape[0] - 1
+    ends = np.zeros((pieces, 2))
+    levels = np.zeros((pieces, 2), dtype=np.int64)
+    rising = np.zeros(pieces, dtype=np.bool_)
+    total = 0
+    for p in range(pieces):
         a, b = breaks[p], breaks[p + 1]
-        nudge = 1e-12 * max(b, 1.0)
+        levels[p, 0], levels[p, 1] = 1, 0  # none, unless found below
+        middle = 0.5 * b if a == 0.0 else math.sqrt(a) * math.sqrt(b)
+        if _magnitude(num, den, middle) < floor:
+            continue
+        nudge = 1e-12 * b
         lo = a + nudge if a == 0.0 or _contains(axis, a) else a
         hi = b - nudge if _contains(axis, b) else b
         if hi <= lo:
             continue
-        theta_lo = _phase(lo, zr, zi, pr, pi_, gain_angle, origin_order, delay)
-        theta_hi = _phase(hi, zr, zi, pr, pi_, gain_angle, origin_order, delay)
-        k_first = math.ceil((min(theta_lo, theta_hi) + math.pi) / (2 * math.pi))
-        k_last = math.floor((max(theta_lo, theta_hi) + math.pi) / (2 * math.pi))
-        for k in range(k_first, k_last + 1):
-            level = -math.pi + 2 * math.pi * k
-            if a == 0.0 and abs(level - theta_lo) < 1e-9:
-                continue  # L(0) < 0: the ω = 0 crossing, kept from the rational analysis
-            w = _brent(_PHASE, lo, hi, level, 0.0, 0.0, num, den, delay, zr, zi, pr, pi_,
-                       gain_angle, origin_order)
-            crossings = _append(crossings, count, w)
+        ends[p, 0], ends[p, 1] = lo, hi
+        theta_lo = _phase(lo, num, den, zr, zi, pr, pi_, gain_angle, origin_order, delay)
+        theta_hi = _phase(hi, num, den, zr, zi, pr, pi_, gain_angle, origin_order, delay)
+        rising[p] = theta_hi > theta_lo
+        first = math.ceil((min(theta_lo, theta_hi) + math.pi) / (2 * math.pi))
+        last = math.floor((max(theta_lo, theta_hi) + math.pi) / (2 * math.pi))
+        if a == 0.0 and first <= last:
+            # L(0) < 0: the ω = 0 crossing, kept from the rational analysis
+            edge = first if rising[p] else last
+            if abs(-math.pi + 2 * math.pi * edge - theta_lo) < 1e-9:
+                if rising[p]:
+                    first += 1
+                else:
+                    last -= 1
+        levels[p, 0], levels[p, 1] = first, last
+        total += max(last - first + 1, 0)
+    crossings = np.empty(min(total, limit))
+    count = 0
+    for p in range(pieces):
+        n_levels = levels[p, 1] - levels[p, 0] + 1
+        for i in range(n_levels):
+            if count == crossings.shape[0]:
+                break
+            # in the order of increasing ω along the piece
+            k = levels[p, 0] + i if rising[p] else levels[p, 1] - i
+            crossings[count] = _brent(_PHASE, ends[p, 0], ends[p, 1], -math.pi + 2 * math.pi * k,
+                                      0.0, 0.0, num, den, delay, zr, zi, pr, pi_, gain_angle,
+                                      origin_order)
             count += 1
-    return np.sort(crossings[:count])
+    return np.sort(crossings[:count]), total
 
 
 @njit(cache=True, error_model="numpy")
-def _nyquist_unstable_count(num, den, pr, pi_, base, origin_order, gain_angle, zr, zi,
-                            delay, gain_crossovers):
+def _sup_beyond(num, den, axis, omega):
+    """sup of |L(jω')| over ω' >= ω (exact: the largest of its value at ω and at the
+    stationary points of |N|²/|D|² beyond; inf with an axis pole beyond)."""
+    for pole in axis:
+        if pole >= omega:
+            return math.inf
+    nr, ni = _poly.split_on_imaginary_axis(num)
+    dr, di = _poly.split_on_imaginary_axis(den)
+    n_sq = _poly.squared_magnitude(nr, ni)
+    d_sq = _poly.squared_magnitude(dr, di)
+    dn = _poly.trimmed_degree(n_sq)
+    dd = _poly.trimmed_degree(d_sq)
+    stationary = _poly.poly_combine(
+        _poly.poly_mul(_poly.poly_derivative(n_sq, dn), d_sq[:dd + 1]), 1.0,
+        _poly.poly_mul(n_sq[:dn + 1], _poly.poly_derivative(d_sq, dd)), -1.0)
+    best = _magnitude(num, den, omega)
+    for x in _poly.positive_roots(stationary):
+        if x > omega * omega:
+            best = max(best, _magnitude(num, den, math.sqrt(x)))
+    return best
+
+
+@njit(cache=True, error_model="numpy")
+def _nyquist_unstable_count(num, den, open_loop_rhp, base, origin_order, gain_angle, zr, zi,
+                            pr, pi_, delay, gain_crossovers):
     """Closed-loop RHP poles Z = P − (counter-clockwise encirclements of −1).
 
     The curve meets the ray (−∞, −1) only where |L| > 1. On an arc of the contour where
@@ -326,10 +437,6 @@ def _nyquist_unstable_count(num, den, pr, pi_, base, origin_order, gain_angle, z
     twice and the arc through ω = 0 (with its detour around origin poles) once, from
     2c − θ(ω₁) to θ(ω₁).
     """
-    open_loop_rhp = 0
-    for i in range(pr.shape[0]):
-        if pr[i] > 1e-12 * (1.0 + math.hypot(pr[i], pi_[i])):
-            open_loop_rhp += 1
     two_pi = 2 * math.pi
     n = gain_crossovers.shape[0]
     encircle = 0
@@ -344,108 +451,84 @@ def _nyquist_unstable_count(num, den, pr, pi_, base, origin_order, gain_angle, z
             continue
         if i == n:
             return _IMPROPER
-        theta_b = _phase(gain_crossovers[i], zr, zi, pr, pi_, gain_angle, origin_order, delay)
+        theta_b = _phase(gain_crossovers[i], num, den, zr, zi, pr, pi_, gain_angle,
+                         origin_order, delay)
         if i == 0:
             encircle += (math.floor((theta_b - math.pi) / two_pi)
                          - math.floor((2 * base - theta_b - math.pi) / two_pi))
         else:
-            theta_a = _phase(a, zr, zi, pr, pi_, gain_angle, origin_order, delay)
+            theta_a = _phase(a, num, den, zr, zi, pr, pi_, gain_angle, origin_order, delay)
             encircle += 2 * (math.floor((theta_b - math.pi) / two_pi)
                              - math.floor((theta_a - math.pi) / two_pi))
     return open_loop_rhp - encircle
 
 
 @njit(cache=True, error_model="numpy")
-def _turn(w, span, delay, step_re, step_im, n_roots):
-    """An upper bound on the total variation of the phase over [w, w + span].
+def _axis_poles(num, den, zr, zi, pr, pi_, gain_angle, origin_order, delay, gain_crossovers):
+    """Closed-loop poles on the axis, and the lowest frequency of one (inf if none):
+    L(0) = −1, or θ = −180° at a gain crossover (the curve passes through −1), each to
+    rounding."""
+    count = 0
+    where = math.inf
+    if origin_order == 0:
+        n0, _ = _horner(num, 0j)
+        d0, _ = _horner(den, 0j)
+        value = (n0 / d0).real
+        if abs(1.0 + value) <= 64.0 * _EPS * (1.0 + abs(value)):
+            count += 1
+            where = 0.0
+    for w in gain_crossovers:
+        theta = _phase(w, num, den, zr, zi, pr, pi_, gain_angle, origin_order, delay)
+        off = (theta + math.pi) % (2.0 * math.pi)
+        off = min(off, 2.0 * math.pi - off)
+        if off <= 64.0 * _EPS * (1.0 + abs(theta)):
+            count += 2
+            where = min(where, w)
+    return count, where
 
-    Each factor's angle atan((ω − b)/a) (a = |Re r| > 0, b = Im r) is monotone, and
-    atan u − atan v = atan((u − v)/(1 + uv)) <= (u − v)/(1 + uv) while 1 + uv > 0, so it
-    turns by at most span·a/(a² + y₀y₁), y = ω − b at the two ends (inf when a² + y₀y₁ <= 0:
-    the step then passes the root by a lot); the delay turns by τ·span.
-    """
-    turn = delay * span
-    for i in range(n_roots):
-        y0 = w - step_im[i]
-        denominator = step_re[i] * step_re[i] + y0 * (y0 + span)
-        if denominator <= 0.0:
-            return math.inf
-        turn += span * step_re[i] / denominator
-    return turn
+
+# ---------------------------------------------------------------------------------------
+# peaks of |S|, |T| and |S + c| over the whole axis
+# ---------------------------------------------------------------------------------------
+@njit(cache=True, error_model="numpy")
+def _step(w, delay, step_re, step_im):
+    """A step from ω = w over which no factor of L turns by more than 2°: at most 2°/τ and
+    2°·(1 − 2°) times the distance from jw to every root (the distance from jw to a root
+    shrinks by at most the step along it)."""
+    nearest = math.inf
+    for i in range(step_re.shape[0]):
+        nearest = min(nearest, math.hypot(step_re[i], w - step_im[i]))
+    h = _STEP * (1.0 - _STEP) * nearest
+    if delay > 0.0:
+        h = min(h, _STEP / delay)
+    return h
 
 
 @njit(cache=True, error_model="numpy")
-def _sampled_peaks(num, den, delay, zr, zi, pr, pi_, origin_order, omega_max, skew, out):
-    """Peaks (|S|, ω, |T|, ω, |S + c|, ω) of a delayed loop into ``out``.
-
-    The sample runs from ω = 0 (from 1e-4 of the smallest root or 1/τ when L has poles at
-    the origin; L(0) is then taken as its limit) to the band edge where |L| stays below
-    the crossover floor for good. Each step turns the loop by at most 2° (``_turn`` bounds
-    the total variation of the phase, whatever the damping of the roots). Wherever the slope of |F|² goes from + to − between two
-    samples the local peak is refined by Brent's method on the slope. Beyond the band
-    |S| <= 1/(1 − floor); the limit ω → ∞ is a candidate too.
-    """
-    c = 0.5 * (skew - 1.0)
-    alphas = (1.0, 0.0, 1.0 + c)
-    betas = (0.0, 1.0, c)
-    limits = (1.0, 0.0, abs(1.0 + c))
-    # the roots that turn: off the axis (an axis root only jumps, at one frequency)
-    n_roots = 0
-    smallest = 1.0 / delay
-    step_re = np.empty(zr.shape[0] + pr.shape[0])
-    step_im = np.empty(zr.shape[0] + pr.shape[0])
-    for i in range(zr.shape[0] + pr.shape[0]):
-        re = zr[i] if i < zr.shape[0] else pr[i - zr.shape[0]]
-        im = zi[i] if i < zr.shape[0] else pi_[i - zr.shape[0]]
-        smallest = min(smallest, math.hypot(re, im))
-        if re != 0.0:
-            step_re[n_roots] = abs(re)
-            step_im[n_roots] = im
-            n_roots += 1
-    low = 1e-4 * smallest
-    high = max(omega_max, 10.0 * low)
-    min_step = high / _MAX_SAMPLES
-
-    best = np.empty(3)
-    best_w = np.empty(3)
-    slope = np.empty(3)
-    if origin_order > 0:
-        # L(0) = ∞: F(0) = β as a limit; the sample starts just above 0
-        for j in range(3):
-            best[j] = betas[j] * betas[j]
-            best_w[j] = 0.0
-        w = low
-    else:
-        for j in range(3):
-            best[j] = -1.0
-            best_w[j] = 0.0
-        w = 0.0
-    value, d_omega = _response(num, den, delay, w)
+def _sweep(a, b, num, den, delay, step_re, step_im, alphas, betas, best, best_w):
+    """Sample [a, b], keeping the largest |F_j|² (squared values) in ``best``; returns the
+    number of samples. A sign change + → − of the slope between two samples is refined by
+    Brent's method on the slope."""
+    slopes = np.empty(3)
+    value, d_omega = _response(num, den, delay, a)
     for j in range(3):
         v = _closed_loop_value(value, alphas[j], betas[j]) ** 2
         if v > best[j]:
-            best[j], best_w[j] = v, w
-        slope[j] = _closed_loop_slope(value, d_omega, alphas[j], betas[j])
-    while w < high:
-        # a step of at most 2° (see _turn): from the local rate, shortened until the bound
-        # passes, then lengthened once when the bound left much of the budget unused
-        rate = delay
-        for i in range(n_roots):
-            y = w - step_im[i]
-            rate += step_re[i] / (step_re[i] * step_re[i] + y * y)
-        h = max(_STEP_RAD / rate, min_step)
-        turn = _turn(w, min(w + h, high) - w, delay, step_re, step_im, n_roots)
-        tries = 0
-        while turn > _STEP_RAD and h > min_step:
-            shorter = h * 0.9 * _STEP_RAD / turn if tries < 3 and math.isfinite(turn) else 0.5 * h
-            h = max(shorter, min_step)
-            turn = _turn(w, min(w + h, high) - w, delay, step_re, step_im, n_roots)
-            tries += 1
-        if turn < 0.9 * _STEP_RAD and w + h < high:
-            longer = h * 0.95 * _STEP_RAD / turn
-            if _turn(w, min(w + longer, high) - w, delay, step_re, step_im, n_roots) <= _STEP_RAD:
-                h = longer
-        w_next = min(w + h, high)
+            best[j], best_w[j] = v, a
+        slopes[j] = _closed_loop_slope(value, d_omega, alphas[j], betas[j])
+    w = a
+    left = a
+    if a == 0.0:
+        # |F|² is even in ω, so its slope at 0 is 0: read the sign just above instead
+        left = 1e-9 * min(b, _step(0.0, delay, step_re, step_im))
+        value, d_omega = _response(num, den, delay, left)
+        for j in range(3):
+            slopes[j] = _closed_loop_slope(value, d_omega, alphas[j], betas[j])
+    samples = 1
+    while w < b:
+        w_next = w + max(_step(w, delay, step_re, step_im), 1e-9 * (b - w))
+        if not w < w_next < b:
+            w_next = b  # the last step, or one below the rounding of w
         value, d_omega = _response(num, den, delay, w_next)
         one = 1.0 + value
         inverse = _div(1.0 + 0j, one)
@@ -456,69 +539,179 @@ def _sampled_peaks(num, den, delay, zr, zi, pr, pi_, origin_order, omega_max, sk
             s_next = (f.conjugate() * ((betas[j] - alphas[j]) * d_inverse)).real
             if v > best[j]:
                 best[j], best_w[j] = v, w_next
-            if slope[j] > 0.0 and s_next < 0.0:
-                peak_w = _brent(_SLOPE, w, w_next, 0.0, alphas[j], betas[j], num, den, delay,
-                                zr, zi, pr, pi_, 0.0, 0)
+            if slopes[j] > 0.0 and s_next < 0.0:
+                peak_w = _brent(_SLOPE, left, w_next, 0.0, alphas[j], betas[j], num, den,
+                                delay, step_re, step_im, step_re, step_im, 0.0, 0)
                 peak_value, _ = _response(num, den, delay, peak_w)
                 v = _closed_loop_value(peak_value, alphas[j], betas[j]) ** 2
                 if v > best[j]:
                     best[j], best_w[j] = v, peak_w
-            slope[j] = s_next
+            slopes[j] = s_next
         w = w_next
-    for j in range(3):
-        best[j] = math.sqrt(max(best[j], 0.0))
-    for j in range(3):
-        # the limit ω → ∞ (|L| → 0): |S| → 1, |T| → 0, |S + c| → |1 + c|
-        if limits[j] > best[j]:
-            best[j], best_w[j] = limits[j], math.inf
-        out[2 * j] = best[j]
-        out[2 * j + 1] = best_w[j]
+        left = w
+        samples += 1
+        if samples > _MAX_SAMPLES:
+            break
+    return samples
 
 
 @njit(cache=True, error_model="numpy")
+def _level_roots(n_sq, d_sq, level):
+    """The positive ω where |L| = level."""
+    x = _poly.positive_roots(_poly.poly_combine(n_sq, 1.0, d_sq, -level * level))
+    return np.sqrt(x)
+
+
+@njit(cache=True, error_model="numpy")
+def _needed_band(best, a_c, b_c):
+    """The levels of |L| outside which none of |S|, |T|, |S + c| can exceed ``best``
+    (squared values): |S| <= 1/|1 − ℓ|, |T| <= ℓ/|1 − ℓ|, |S + c| <= (|1+c| + |c|ℓ)/|1 − ℓ|
+    at |L| = ℓ."""
+    big_s = math.sqrt(best[0])
+    big_t = math.sqrt(best[1])
+    big_c = math.sqrt(best[2])
+    if not (big_s < math.inf and big_t < math.inf and big_c < math.inf):
+        return 1.0, 1.0  # a sample on a closed-loop pole: nothing can exceed it
+    low = min(max(0.0, 1.0 - 1.0 / big_s) if big_s > 0.0 else 0.0,
+              big_t / (big_t + 1.0),
+              max(0.0, (big_c - a_c) / (big_c + b_c)) if big_c + b_c > 0.0 else 0.0)
+    high = max(1.0 + 1.0 / big_s if big_s > 0.0 else math.inf,
+               big_t / (big_t - 1.0) if big_t > 1.0 else math.inf,
+               (a_c + big_c) / (big_c - b_c) if big_c > b_c else math.inf)
+    return max(low, 1.0 / _LEVEL_LIMIT), min(high, _LEVEL_LIMIT)
+
+
+@njit(cache=True, error_model="numpy")
+def _sweep_band(low, high, old_low, old_high, edges, num, den, delay, step_re, step_im, alphas,
+                betas, best, best_w):
+    """Sample every interval of ω where low <= |L| <= high but not old_low < |L| < old_high
+    (the band already sampled); ``edges`` are the ω where |L| meets one of those levels.
+    Returns the number of samples."""
+    edges = np.unique(np.concatenate((np.zeros(1), edges)))
+    samples = 0
+    # past the last edge |L| falls below every level for good (strictly proper)
+    for i in range(edges.shape[0] - 1):
+        a, b = edges[i], edges[i + 1]
+        middle = 0.5 * b if a == 0.0 else math.sqrt(a) * math.sqrt(b)
+        level = _magnitude(num, den, middle)
+        if low <= level <= high and not (old_low < level < old_high):
+            samples += _sweep(a, b, num, den, delay, step_re, step_im, alphas, betas, best,
+                              best_w)
+    return samples
+
+
+@njit(cache=True, error_model="numpy")
+def _peaks(num, den, delay, step_re, step_im, origin_order, skew, out):
+    """(|S|, ω, |T|, ω, |S + c|, ω) of a delayed loop into ``out``; returns the number of
+    samples taken."""
+    c = 0.5 * (skew - 1.0)
+    alphas = np.array([1.0, 0.0, 1.0 + c])
+    betas = np.array([0.0, 1.0, c])
+    nr, ni = _poly.split_on_imaginary_axis(num)
+    dr, di = _poly.split_on_imaginary_axis(den)
+    n_sq = _poly.squared_magnitude(nr, ni)
+    d_sq = _poly.squared_magnitude(dr, di)
+    # candidates: ω → ∞ (L → 0) and ω = 0 (L(0), or its limit ∞ with poles at the origin)
+    at_infinity = np.array([1.0, 0.0, (1.0 + c) ** 2])
+    if origin_order > 0:
+        at_zero = np.array([0.0, 1.0, c * c])
+    else:
+        value, _ = _response(num, den, delay, 0.0)
+        at_zero = np.array([_closed_loop_value(value, alphas[j], betas[j]) ** 2
+                            for j in range(3)])
+    best = np.maximum(at_zero, at_infinity)
+    best_w = np.where(at_infinity > at_zero, math.inf, 0.0)
+    # |L| stays below a level without crossings when it is below it at ω = 0
+    bounded = origin_order <= 0
+    low, high = 1.0 / _BAND_START, _BAND_START
+    at_low = _level_roots(n_sq, d_sq, low)
+    at_high = _level_roots(n_sq, d_sq, high)
+    samples = _sweep_band(low, high, 1.0, 1.0, np.concatenate((at_low, at_high)), num, den,
+                          delay, step_re, step_im, alphas, betas, best, best_w)
+    while samples <= _MAX_SAMPLES:
+        need_low, need_high = _needed_band(best, abs(1.0 + c), abs(c))
+        if need_low >= low and need_high <= high:
+            break
+        new_low = min(low, max(need_low, low / _BAND_GROWTH))
+        new_high = max(high, min(need_high, high * _BAND_GROWTH))
+        new_at_low = _level_roots(n_sq, d_sq, new_low) if new_low < low else at_low
+        if new_high > high and at_high.shape[0] == 0 and bounded and \
+                _magnitude(num, den, 0.0) < high:
+            # |L| < high on the whole axis: nothing above it to sample, however wide
+            new_high = max(high, need_high)
+            new_at_high = at_high
+        else:
+            new_at_high = _level_roots(n_sq, d_sq, new_high) if new_high > high else at_high
+        edges = np.concatenate((new_at_low, new_at_high, at_low, at_high))
+        samples += _sweep_band(new_low, new_high, low, high, edges, num, den, delay, step_re,
+                               step_im, alphas, betas, best, best_w)
+        low, high, at_low, at_high = new_low, new_high, new_at_low, new_at_high
+    for j in range(3):
+        value, omega = _poly.prefer_end_points(best[j], best_w[j], at_zero[j],
+                                               at_infinity[j])
+        out[2 * j] = math.sqrt(value)
+        out[2 * j + 1] = omega
+    return samples
+
+
+# ---------------------------------------------------------------------------------------
+# one loop, and the batch
+# ---------------------------------------------------------------------------------------
+@njit(cache=True, error_model="numpy")
 def _member(k, num, den, delay, rows, gc, n_gc, pc, gm, n_pc, skew, floor, out_pc, out_gm,
-            out_count, out_peaks, out_unstable):
+            out_count, out_total, out_peaks, out_counts, out_status):
     """Row k of the outputs: the delayed-loop figures of member rows[k] of the stack. Its
     phase crossovers are merged with the rational ω = 0 crossing; at most out_pc.shape[1]
-    are stored, and their full count in out_count."""
+    are stored, the number listed in out_count (at most LISTED_CROSSINGS, more where the
+    cut list cannot prove the gain margins) and how many there are in out_total."""
     capacity = out_pc.shape[1]
     b = rows[k]
     tau = delay[b]
     n_desc = _trimmed(num[b])
     d_desc = _trimmed(den[b])
-    # complex input: numba's roots of a real vector refuses complex roots
-    zeros = np.roots(n_desc.astype(np.complex128))
-    poles = np.roots(d_desc.astype(np.complex128))
-    largest = 0.0
-    for r in zeros:
-        largest = max(largest, abs(r))
-    for r in poles:
-        largest = max(largest, abs(r))
-    tiny = 1e-10 * (1.0 + largest)
-    zr, zi, z_origin = _split_roots(zeros, tiny)
-    pr, pi_, p_origin = _split_roots(poles, tiny)
+    zr, zi, z_origin, _ = _roots(n_desc)
+    pr, pi_, p_origin, open_loop_rhp = _roots(d_desc)
     origin_order = p_origin - z_origin
     gain_angle = math.pi if n_desc[0] / d_desc[0] < 0 else 0.0
     base = gain_angle + _angle_sum(0.0, zr, zi) - _angle_sum(0.0, pr, pi_)
+    # roots on the axis (ω > 0): the phase jumps there
+    axis = np.empty(pr.shape[0] + zr.shape[0])
     n_axis = 0
-    axis = np.empty(pr.shape[0])
-    for i in range(pr.shape[0]):
-        if pr[i] == 0.0 and pi_[i] > 0.0 and not _contains(axis[:n_axis], pi_[i]):
-            axis[n_axis] = pi_[i]
+    for i in range(pr.shape[0] + zr.shape[0]):
+        re = pr[i] if i < pr.shape[0] else zr[i - pr.shape[0]]
+        im = pi_[i] if i < pr.shape[0] else zi[i - pr.shape[0]]
+        if re == 0.0 and im > 0.0 and not _contains(axis[:n_axis], im):
+            axis[n_axis] = im
             n_axis += 1
     axis = np.sort(axis[:n_axis])
-    # beyond the last root of |N|² − floor²|D|², |L| < floor for good (strictly proper)
+    # the ω where |L| = floor: beyond the last, |L| < floor for good (strictly proper)
     nr, ni = _poly.split_on_imaginary_axis(n_desc)
     dr, di = _poly.split_on_imaginary_axis(d_desc)
-    band = _poly.positive_roots(_poly.poly_combine(
-        _poly.squared_magnitude(nr, ni), 1.0, _poly.squared_magnitude(dr, di), -floor * floor))
-    omega_max = math.sqrt(band[band.shape[0] - 1]) if band.shape[0] > 0 else 0.0
-
-    crossings = _phase_crossings(n_desc, d_desc, tau, zr, zi, pr, pi_, gain_angle,
-                                 origin_order, axis, omega_max)
+    floor_edges = np.sqrt(_poly.positive_roots(_poly.poly_combine(
+        _poly.squared_magnitude(nr, ni), 1.0, _poly.squared_magnitude(dr, di), -floor * floor)))
+    crossings, total = _phase_crossings(n_desc, d_desc, tau, zr, zi, pr, pi_, gain_angle,
+                                        origin_order, axis, floor_edges, floor, LISTED_CROSSINGS)
+    at_zero = n_pc[b] > 0 and pc[b, 0] == 0.0  # the rational kernel's ω = 0 crossing
+    if total > crossings.shape[0]:
+        # the list is cut: the gain margins it gives are exact only if no crossing beyond
+        # its last one can give a factor nearer 1 (|L| there is at most its sup beyond)
+        lowest_up = gm[b, 0] if at_zero and gm[b, 0] > 1.0 else math.inf
+        for w in crossings:
+            g = 1.0 / _magnitude(n_desc, d_desc, w)
+            if g > 1.0:
+                lowest_up = min(lowest_up, g)
+        # beyond > 1 could add a factor below 1 nearer 1; 1/beyond < lowest_up one above
+        beyond = _sup_beyond(n_desc, d_desc, axis, crossings[crossings.shape[0] - 1])
+        if beyond > 1.0 or 1.0 / beyond < lowest_up:
+            if total > MAX_CROSSINGS:
+                out_status[k] = TOO_MANY_CROSSINGS
+                out_count[k] = total
+                return
+            crossings, total = _phase_crossings(n_desc, d_desc, tau, zr, zi, pr, pi_,
+                                                gain_angle, origin_order, axis, floor_edges,
+                                                floor, total)
     count = 0
-    # the ω = 0 crossing (if any) is the rational kernel's; the delay does not move it
-    if n_pc[b] > 0 and pc[b, 0] == 0.0:
+    if at_zero:
         if count < capacity:
             out_pc[k, count] = 0.0
             out_gm[k, count] = gm[b, 0]
@@ -528,29 +721,44 @@ def _member(k, num, den, delay, rows, gc, n_gc, pc, gm, n_pc, skew, floor, out_p
             out_pc[k, count] = w
             out_gm[k, count] = 1.0 / _magnitude(n_desc, d_desc, w)
         count += 1
+    out_total[k] = total + (1 if at_zero else 0)
     out_count[k] = count
-    out_unstable[k] = _nyquist_unstable_count(n_desc, d_desc, pr, pi_, base, origin_order,
-                                              gain_angle, zr, zi, tau, gc[b, :n_gc[b]])
-    _sampled_peaks(n_desc, d_desc, tau, zr, zi, pr, pi_, origin_order, omega_max, skew,
-                   out_peaks[k])
+    crossovers = gc[b, :n_gc[b]]
+    out_counts[k, 0] = _nyquist_unstable_count(n_desc, d_desc, open_loop_rhp, base,
+                                               origin_order, gain_angle, zr, zi, pr, pi_, tau,
+                                               crossovers)
+    axis_poles, axis_omega = _axis_poles(n_desc, d_desc, zr, zi, pr, pi_, gain_angle,
+                                         origin_order, tau, crossovers)
+    out_counts[k, 1] = axis_poles
+    if axis_poles > 0:
+        # 1 + L = 0 on the axis: |S|, |T| and |S + c| are unbounded there
+        for j in range(3):
+            out_peaks[k, 2 * j] = math.inf
+            out_peaks[k, 2 * j + 1] = axis_omega
+        return
+    # every root steers the peak sample's steps, those at the origin and on the axis too
+    step_re = np.concatenate((zr, pr, np.zeros(abs(origin_order))))
+    step_im = np.concatenate((zi, pi_, np.zeros(abs(origin_order))))
+    samples = _peaks(n_desc, d_desc, tau, step_re, step_im, origin_order, skew, out_peaks[k])
+    out_status[k] = TOO_MANY_SAMPLES if samples > _MAX_SAMPLES else 0
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
 def _kernel(num, den, delay, rows, gc, n_gc, pc, gm, n_pc, skew, floor, out_pc, out_gm,
-            out_count, out_peaks, out_unstable):
+            out_count, out_total, out_peaks, out_counts, out_status):
     """``_member`` for every row, in parallel."""
     for k in prange(rows.shape[0]):
         _member(k, num, den, delay, rows, gc, n_gc, pc, gm, n_pc, skew, floor, out_pc, out_gm,
-                out_count, out_peaks, out_unstable)
+                out_count, out_total, out_peaks, out_counts, out_status)
 
 
 @njit(cache=True, error_model="numpy")
 def _kernel_serial(num, den, delay, rows, gc, n_gc, pc, gm, n_pc, skew, floor, out_pc, out_gm,
-                   out_count, out_peaks, out_unstable):
+                   out_count, out_total, out_peaks, out_counts, out_status):
     """``_member`` for every row on one thread (the same per-loop code, so the same bits)."""
     for k in range(rows.shape[0]):
         _member(k, num, den, delay, rows, gc, n_gc, pc, gm, n_pc, skew, floor, out_pc, out_gm,
-                out_count, out_peaks, out_unstable)
+                out_count, out_total, out_peaks, out_counts, out_status)
 
 
 # ---------------------------------------------------------------------------------------
@@ -558,12 +766,16 @@ def _kernel_serial(num, den, delay, rows, gc, n_gc, pc, gm, n_pc, skew, floor, o
 # ---------------------------------------------------------------------------------------
 def analyse(num, den, delay, rows, gc, n_gc, pc, gm, n_pc, skew, floor):
     """Phase crossovers (with 1/|L|), peaks (|S|, ω, |T|, ω, |S + c|, ω) and closed-loop
-    right-half-plane pole counts of the members ``rows`` of a stack of delayed loops.
+    pole counts (right half-plane, imaginary axis) of the members ``rows`` of a stack of
+    balanced delayed loops.
 
     ``gc``/``n_gc`` and ``pc``/``gm``/``n_pc`` are the rational kernel's gain crossovers and
     phase crossovers (its ω = 0 crossing is kept). Returns padded crossover and gain margin
-    arrays (one row per member of ``rows``, NaN beyond its count), the counts, the peaks
-    and the pole counts.
+    arrays (one row per member of ``rows``, NaN beyond its count), the counts listed and
+    in all, the peaks,
+    the pole counts and a status per member (0; TOO_MANY_CROSSINGS when more than
+    MAX_CROSSINGS phase crossovers lie above the floor, none analysed further; or
+    TOO_MANY_SAMPLES when the peak search gave up).
     """
     rows = np.ascontiguousarray(rows, dtype=np.int64)
     size = rows.shape[0]
@@ -571,25 +783,29 @@ def analyse(num, den, delay, rows, gc, n_gc, pc, gm, n_pc, skew, floor):
     out_pc = np.full((size, capacity), np.nan)
     out_gm = np.full((size, capacity), np.nan)
     out_count = np.zeros(size, dtype=np.int64)
+    out_total = np.zeros(size, dtype=np.int64)
     out_peaks = np.zeros((size, 6))
-    out_unstable = np.zeros(size, dtype=np.int64)
+    out_counts = np.zeros((size, 2), dtype=np.int64)
+    out_status = np.zeros(size, dtype=np.int64)
     args = (num, den, delay)
     tail = (gc, n_gc, pc, gm, n_pc, float(skew), float(floor))
     kernel = _kernel if size >= PARALLEL_MIN_LOOPS else _kernel_serial
-    kernel(*args, rows, *tail, out_pc, out_gm, out_count, out_peaks, out_unstable)
-    overflow = np.flatnonzero(out_count > capacity)
+    kernel(*args, rows, *tail, out_pc, out_gm, out_count, out_total, out_peaks, out_counts, out_status)
+    overflow = np.flatnonzero((out_count > capacity) & (out_status == 0))
     if overflow.size:
         # more crossings than the first guess: redo those members with room for all (the
         # same computation, so the same bits)
         wide = int(out_count[overflow].max())
         again_pc = np.full((overflow.size, wide), np.nan)
         again_gm = np.full((overflow.size, wide), np.nan)
-        _kernel_serial(*args, rows[overflow], *tail, again_pc, again_gm, np.zeros(overflow.size, np.int64),
-                np.zeros((overflow.size, 6)), np.zeros(overflow.size, np.int64))
+        _kernel_serial(*args, rows[overflow], *tail, again_pc, again_gm,
+                       np.zeros(overflow.size, np.int64), np.zeros(overflow.size, np.int64),
+                       np.zeros((overflow.size, 6)),
+                       np.zeros((overflow.size, 2), np.int64), np.zeros(overflow.size, np.int64))
         out_pc = np.pad(out_pc, ((0, 0), (0, wide - capacity)), constant_values=np.nan)
         out_gm = np.pad(out_gm, ((0, 0), (0, wide - capacity)), constant_values=np.nan)
         out_pc[overflow] = again_pc
         out_gm[overflow] = again_gm
-    if np.any(out_unstable == _IMPROPER):
+    if np.any(out_counts[:, 0] == _IMPROPER):
         raise AssertionError("a strictly proper loop cannot stay above |L| = 1 as ω → ∞")
-    return out_pc, out_gm, out_count, out_peaks, out_unstable
+    return out_pc, out_gm, out_count, out_total, out_peaks, out_counts, out_status

@@ -1197,8 +1197,10 @@ def closed_loop_bandwidth(loop: TransferFunction) -> float:
         raise invalid_value("loop", "|T(0)| > 0 (the bandwidth is measured from the DC gain)",
                             "T(0) = 0")
     if not loop.has_delay:
-        nr, ni = _poly.split_on_imaginary_axis(np.ascontiguousarray(N))
-        dr, di = _poly.split_on_imaginary_axis(np.ascontiguousarray(D_cl))
+        # on the frequency-balanced polynomials (exact, see _poly.balance): T(0) is kept
+        n_hat, d_hat, exponent = _poly.balance(N[None, :], D_cl[None, :])
+        nr, ni = _poly.split_on_imaginary_axis(n_hat[0])
+        dr, di = _poly.split_on_imaginary_axis(d_hat[0])
         n_sq = _poly.squared_magnitude(nr, ni)
         d_sq = _poly.squared_magnitude(dr, di)
         f = _poly.poly_combine(n_sq, 1.0, d_sq, -0.5 * t0 * t0)
@@ -1207,7 +1209,7 @@ def closed_loop_bandwidth(loop: TransferFunction) -> float:
         for k, root in enumerate(roots):
             beyond = 0.5 * (root + roots[k + 1]) if k + 1 < roots.size else 2.0 * root
             if _poly.poly_eval(f, degree, beyond) < 0:
-                return math.sqrt(root)
+                return math.ldexp(math.sqrt(root), int(exponent[0]))
         return math.inf
     omega = np.logspace(-6, 6, 12 * 200 + 1)
     level = 0.5 * t0 * t0

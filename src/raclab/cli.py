@@ -14,7 +14,7 @@ from . import __version__
 from ._format import fixed6, jsonable
 from .errors import RaclabError, invalid_value
 from .lti import TransferFunction
-from .margins import LoopMargins, loop_margins
+from .margins import CROSSOVER_FLOOR, LoopMargins, loop_margins
 
 BENCHMARKS = ("actuator-poles", "rohrs")
 FORMATS = ("table", "csv", "json")
@@ -102,6 +102,9 @@ def _build_parser() -> argparse.ArgumentParser:
                          help="loop delay in seconds (default 0)")
     margins.add_argument("--skew", type=_number, default=0.0,
                          help="disk-margin skew in [-1, 1] (default 0, balanced)")
+    margins.add_argument("--crossover-floor", type=_number, default=CROSSOVER_FLOOR,
+                         help="with a delay, phase crossovers are listed where |L| is at least "
+                         f"this (default {CROSSOVER_FLOOR:g})")
     margins.add_argument("--format", default="table", help="table or json")
     margins.set_defaults(run=_run_margins)
 
@@ -482,7 +485,8 @@ def _run_margins(args) -> int:
     fmt = _checked_format(args.format, ("table", "json"))
     if args.delay < 0:
         raise invalid_value("--delay", "a delay >= 0 s", args.delay)
-    result = loop_margins(TransferFunction(args.num, args.den, args.delay), skew=args.skew)
+    result = loop_margins(TransferFunction(args.num, args.den, args.delay), skew=args.skew,
+                          crossover_floor=args.crossover_floor)
     if fmt == "json":
         print(json.dumps(jsonable(result.to_dict()), indent=2, allow_nan=False))
     else:
@@ -495,8 +499,11 @@ def _margins_table(result: LoopMargins, args) -> str:
     lines = [f"L(s) = [{' '.join(f'{c:g}' for c in args.num)}] / "
              f"[{' '.join(f'{c:g}' for c in args.den)}]{delay}"]
     if not result.closed_loop_stable:
-        lines.append(f"CLOSED LOOP UNSTABLE ({result.closed_loop_unstable_poles} poles in the "
-                     "right half-plane): the figures below describe crossings, not a reserve.")
+        state, _, detail = result.closed_loop_description.partition(": ")
+        lines.append(f"CLOSED LOOP {state.upper()} ({detail}): the figures below describe "
+                     "crossings, not a reserve.")
+    elif result.high_frequency_gain >= 1.0:
+        lines.append(f"closed loop {result.closed_loop_description}")
     for name, value in result.to_dict().items():
         if isinstance(value, list):
             text = "[" + ", ".join(fixed6(float(v)) for v in value) + "]"

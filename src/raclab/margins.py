@@ -1,34 +1,28 @@
 """Exact frozen-loop analysis: crossovers, margins, peaks, disk margin, stability.
 
-Every number is a root or a peak, never read off a frequency grid. With L = N/D and
-x = ω², write N(jω) = N_r(x) + jω·N_i(x) (same for D). Then
+Every number is a root or a peak, never read off a frequency grid. Each loop is first
+balanced exactly (``_poly.balance``: s = 2^e·ŝ, N and D over 2^g, powers of two so nothing
+is lost), so that time constants of 1e-7 s sit beside 1 s in double range; frequencies are
+mapped back at the end. With L = N/D and x = ω², write N(jω) = N_r(x) + jω·N_i(x) (same
+for D). Then
 
 * gain crossovers:   |N|² − |D|² = 0                        (a polynomial in x)
 * phase crossovers:  Im(N·conj D) = ω·(N_i D_r − N_r D_i) = 0 with Re(N·conj D) < 0
 * peaks of |S|, |T| and |S + (σ−1)/2|: each is |A|²/|B|² with A, B polynomials, and its
   stationary points are the roots of (|A|²)'|B|² − |A|²(|B|²)' in x, plus x = 0 and ∞
-* closed-loop stability: the Routh array of D + N.
+* closed-loop stability: the roots of D + N in the right half-plane and on the axis,
+  counted from the quadrants (D + N)(jω) passes through (``_poly.half_plane_counts``).
 
-All real roots are found by ``_poly.real_roots`` (no root is missed; see there), in one
-compiled call for a whole batch of loops.
+All real roots are found by ``_poly.real_roots`` (no root is missed nor returned
+unconverged; see there), then polished on the parts N_r, N_i, D_r, D_i, in one compiled
+call for a whole batch of loops.
 
-A delay e^{-sτ} leaves |L| and so the gain crossovers unchanged. Its phase crossovers are
-found on the pieces between the stationary points of the continuous phase
-θ(ω) = ∠N − ∠D − ωτ, which are again polynomial roots: θ is monotone on each piece, so
-each level −180° − k·360° it passes is crossed exactly once there, bracketed and refined
-by Brent's method. Crossovers are searched up to the frequency beyond which |L| stays
-below ``crossover_floor`` (the gain margin of any later one exceeds 1/floor).
-Closed-loop stability of a delayed loop comes from the Nyquist criterion: the net
-encirclements of −1 are counted from the continuous phase on the arcs where |L| > 1,
-and compared with the open-loop right-half-plane poles. Peaks of |S|, |T| and the disk
-margin of a delayed loop are not polynomial; they are bracketed on a frequency sample
-fine enough to turn the loop by at most 2° between points, and each local peak is then
-refined to machine precision.
-
-The delayed-loop parts live in ``_delayed.py``.
+A delay e^{-sτ} leaves |L| and so the gain crossovers unchanged; its phase crossovers,
+Nyquist stability and peaks are ``_delayed.py``'s.
 
 python-control's ``stability_margins`` gives the same phase margins for rational loops
-but has no delay, no closed-loop stability and no disk margin by roots; hence this module.
+but has no delay, no closed-loop stability and no disk margin by roots, and it takes its
+crossovers from ``np.roots`` of the unscaled polynomials; hence this module.
 """
 
 from __future__ import annotations
@@ -44,82 +38,80 @@ from .errors import invalid_type, invalid_value
 from .lti import TransferFunction
 
 __all__ = ["LoopMargins", "LoopMarginsBatch", "DiskMargin", "loop_margins", "disk_margin",
+           "describe_closed_loop",
            "disk_gain_interval", "disk_gain_margin_db", "disk_phase_margin_deg", "peak_gain",
            "is_hurwitz"]
 
-# |L| below which delayed-loop phase crossovers are not searched: a crossing there would
-# give a gain margin above 60 dB, and a delay makes such crossings endless.
-CROSSOVER_FLOOR = 1e-3
+# |L| below which delayed-loop phase crossovers are not listed: a crossing there would
+# give a gain margin above 120 dB, and a delay makes such crossings endless.
+CROSSOVER_FLOOR = 1e-6
 
 
 # ---------------------------------------------------------------------------------------
-# compiled kernel for rational loops
+# compiled kernel for rational loops (on balanced polynomials, see _poly.balance)
 # ---------------------------------------------------------------------------------------
 @njit(cache=True)
-def _peak(numerator_sq, denominator_sq):
-    """sup over x >= 0 of A(x)/B(x) and the x where it occurs (inf for x → ∞).
+def _peak(ar, ai, a_sq, br, bi, b_sq):
+    """sup over x >= 0 of |A|²/|B|² (A = ar + jω·ai with |A|² = a_sq, B likewise) and the x
+    where it occurs (inf for x → ∞). The candidates are the roots of the derivative's
+    numerator; each is polished and valued from the parts, which keeps its digits where
+    |B| is small against its terms.
 
-    B must have no root on x > 0 (the caller checks: closed-loop poles on the axis).
+    B must have no root on the axis (the caller checks: closed-loop poles there).
     """
-    da = _poly.trimmed_degree(numerator_sq)
-    db = _poly.trimmed_degree(denominator_sq)
-    best_x = 0.0
-    b0 = denominator_sq[0]
-    best = math.inf if b0 == 0.0 else numerator_sq[0] / b0
+    da = _poly.trimmed_degree(a_sq)
+    db = _poly.trimmed_degree(b_sq)
     if da > db:
         return math.inf, math.inf
-    at_infinity = numerator_sq[db] / denominator_sq[db] if da == db else 0.0
-    if at_infinity > best:
-        best, best_x = at_infinity, math.inf
+    at_zero = (ar[0] / br[0]) ** 2
+    at_infinity = a_sq[db] / b_sq[db] if da == db else 0.0
+    best, best_x = (at_infinity, math.inf) if at_infinity > at_zero else (at_zero, 0.0)
     stationary = _poly.poly_combine(
-        _poly.poly_mul(_poly.poly_derivative(numerator_sq, da), denominator_sq[:db + 1]), 1.0,
-        _poly.poly_mul(numerator_sq[:da + 1], _poly.poly_derivative(denominator_sq, db)), -1.0)
-    for x in _poly.positive_roots(stationary):
-        bx = _poly.poly_eval(denominator_sq, db, x)
-        value = math.inf if bx == 0.0 else _poly.poly_eval(numerator_sq, da, x) / bx
+        _poly.poly_mul(_poly.poly_derivative(a_sq, da), b_sq[:db + 1]), 1.0,
+        _poly.poly_mul(a_sq[:da + 1], _poly.poly_derivative(b_sq, db)), -1.0)
+    for root in _poly.positive_roots(stationary):
+        x = _polish_peak(ar, ai, br, bi, stationary, root)
+        value = _poly.parts_squared(ar, ai, x) / _poly.parts_squared(br, bi, x)
         if value > best:
             best, best_x = value, x
-    return best, best_x
+    return _poly.prefer_end_points(best, best_x, at_zero, at_infinity)
 
 
 @njit(cache=True)
-def _routh_unstable_count(descending):
-    """Right-half-plane roots of a polynomial by the Routh array; −1 if a pivot vanishes.
+def _squared_and_slope(real, imag, x):
+    """|P|² = R² + x·I² and its x-derivative from the parts."""
+    r, dr = _poly.value_and_slope(real, real.shape[0] - 1, x)
+    i, di = _poly.value_and_slope(imag, imag.shape[0] - 1, x)
+    return r * r + x * i * i, 2.0 * r * dr + i * i + 2.0 * x * i * di
 
-    A vanishing pivot means roots on or symmetric about the imaginary axis: the
-    polynomial is then not Hurwitz, and the count is left to the caller.
-    """
-    first = 0
-    while first < descending.shape[0] - 1 and descending[first] == 0.0:
-        first += 1
-    c = descending[first:]
-    n = c.shape[0]
-    if n == 1:
-        return 0
-    width = (n + 1) // 2
-    upper = np.zeros(width + 1)
-    lower = np.zeros(width + 1)
-    for i in range(width):
-        upper[i] = c[2 * i]
-        if 2 * i + 1 < n:
-            lower[i] = c[2 * i + 1]
-    changes = 0
-    previous = upper[0]
-    for _ in range(n - 1):
-        scale = 0.0
-        for i in range(width):
-            scale = max(scale, abs(lower[i]))
-        pivot = lower[0]
-        if scale == 0.0 or abs(pivot) <= 1e-13 * max(scale, abs(previous)):
-            return -1
-        if (pivot < 0.0) != (previous < 0.0):
-            changes += 1
-        nxt = np.zeros(width + 1)
-        for i in range(width):
-            nxt[i] = (pivot * upper[i + 1] - previous * lower[i + 1]) / pivot
-        upper, lower = lower, nxt
-        previous = pivot
-    return changes
+
+@njit(cache=True)
+def _stationarity(ar, ai, br, bi, x):
+    """(|A|²)'|B|² − |A|²(|B|²)' from the parts (the expanded form loses digits to
+    cancellation between its large coefficients)."""
+    a, da = _squared_and_slope(ar, ai, x)
+    b, db = _squared_and_slope(br, bi, x)
+    return da * b - a * db
+
+
+@njit(cache=True)
+def _polish_peak(ar, ai, br, bi, stationary, x):
+    """Newton on the stationarity condition evaluated from the parts, with the slope of the
+    expanded polynomial (only small corrections that reduce the residual are taken)."""
+    degree = _poly.trimmed_degree(stationary)
+    h = _stationarity(ar, ai, br, bi, x)
+    for _ in range(3):
+        _, slope = _poly.value_and_slope(stationary, degree, x)
+        if h == 0.0 or slope == 0.0:
+            return x
+        trial = x - h / slope
+        if not (trial > 0.0) or abs(trial - x) > 1e-6 * x:
+            return x
+        h_trial = _stationarity(ar, ai, br, bi, trial)
+        if abs(h_trial) >= abs(h):
+            return x
+        x, h = trial, h_trial
+    return x
 
 
 @njit(cache=True)
@@ -138,17 +130,6 @@ PARALLEL_MIN_LOOPS = 1024
 
 
 @njit(cache=True)
-def _value_and_slope(p, x):
-    """p(x) and p'(x) for ascending coefficients p (Horner)."""
-    value = 0.0
-    slope = 0.0
-    for i in range(p.shape[0] - 1, -1, -1):
-        slope = slope * x + value
-        value = value * x + p[i]
-    return value, slope
-
-
-@njit(cache=True)
 def _polish(nr, ni, dr, di, x, gain):
     """Newton on the crossover condition evaluated from the parts R, I of N and D.
 
@@ -158,10 +139,10 @@ def _polish(nr, ni, dr, di, x, gain):
     corrections that reduce the residual are taken, so a root never jumps to another one.
     """
     for _ in range(3):
-        a, da = _value_and_slope(nr, x)
-        b, db = _value_and_slope(ni, x)
-        c, dc = _value_and_slope(dr, x)
-        d, dd = _value_and_slope(di, x)
+        a, da = _poly.value_and_slope(nr, nr.shape[0] - 1, x)
+        b, db = _poly.value_and_slope(ni, ni.shape[0] - 1, x)
+        c, dc = _poly.value_and_slope(dr, dr.shape[0] - 1, x)
+        d, dd = _poly.value_and_slope(di, di.shape[0] - 1, x)
         if gain:  # R_N² + x I_N² − R_D² − x I_D²
             h = a * a + x * b * b - c * c - x * d * d
             dh = 2.0 * a * da + b * b + 2.0 * x * b * db - 2.0 * c * dc - d * d - 2.0 * x * d * dd
@@ -173,10 +154,10 @@ def _polish(nr, ni, dr, di, x, gain):
         trial = x - h / dh
         if not (trial > 0.0) or abs(trial - x) > 1e-6 * x:
             return x
-        a, _ = _value_and_slope(nr, trial)
-        b, _ = _value_and_slope(ni, trial)
-        c, _ = _value_and_slope(dr, trial)
-        d, _ = _value_and_slope(di, trial)
+        a = _poly.poly_eval(nr, nr.shape[0] - 1, trial)
+        b = _poly.poly_eval(ni, ni.shape[0] - 1, trial)
+        c = _poly.poly_eval(dr, dr.shape[0] - 1, trial)
+        d = _poly.poly_eval(di, di.shape[0] - 1, trial)
         h_trial = (a * a + trial * b * b - c * c - trial * d * d) if gain else (b * c - a * d)
         if abs(h_trial) >= abs(h):
             return x
@@ -185,8 +166,19 @@ def _polish(nr, ni, dr, di, x, gain):
 
 
 @njit(cache=True)
-def _rational_member(b, num, den, delay, c, gc, pm, n_gc, pc, gm, n_pc, peaks, routh):
-    """Fill row ``b`` of the per-loop arrays (num padded to den's width)."""
+def _leading_index(descending):
+    first = 0
+    while first < descending.shape[0] - 1 and descending[first] == 0.0:
+        first += 1
+    return first
+
+
+@njit(cache=True)
+def _rational_member(b, num, den, delay, c, gc, pm, n_gc, pc, gm, n_pc, peaks, counts):
+    """Fill row ``b`` of the per-loop arrays (num padded to den's width).
+
+    ``counts[b]`` gets (open right-half-plane, imaginary-axis closed-loop poles, well posed).
+    """
     nr, ni = _poly.split_on_imaginary_axis(num[b])
     dr, di = _poly.split_on_imaginary_axis(den[b])
     n_sq = _poly.squared_magnitude(nr, ni)
@@ -212,68 +204,71 @@ def _rational_member(b, num, den, delay, c, gc, pm, n_gc, pc, gm, n_pc, peaks, r
             + x * _poly.poly_eval(ni, ni.shape[0] - 1, x) * _poly.poly_eval(di, di.shape[0] - 1, x)
         if re < 0.0:
             pc[b, count] = math.sqrt(x)
-            gm[b, count] = math.sqrt(_poly.poly_eval(d_sq, d_sq.shape[0] - 1, x)
-                                     / _poly.poly_eval(n_sq, n_sq.shape[0] - 1, x))
+            gm[b, count] = math.sqrt(_poly.parts_squared(dr, di, x) / _poly.parts_squared(nr, ni, x))
             count += 1
     n_pc[b] = count
+    # 1 + L(∞) = 0 (the coefficients of s^deg D cancel in D + N): the loop is ill-posed
+    lead = _leading_index(den[b])
+    top = den[b, lead] + num[b, lead]
+    posed = abs(top) > 64.0 * _poly._EPS * (abs(den[b, lead]) + abs(num[b, lead]))
+    counts[b, 2] = 1 if posed else 0
     if delay[b] > 0.0:
         return  # peaks and stability of a delayed loop are _delayed.analyse's
-    # peaks of |S|, |T| and |S + c|
     char = den[b] + num[b]
-    cr, ci = _poly.split_on_imaginary_axis(char)
-    c_sq = _poly.squared_magnitude(cr, ci)
-    routh[b] = _routh_unstable_count(char)
-    axis = _poly.positive_roots(c_sq) if routh[b] < 0 else np.empty(0)
-    if axis.shape[0] > 0 or c_sq[0] == 0.0:
-        # closed-loop poles on the imaginary axis: |S| and |T| are unbounded there
-        x = axis[0] if axis.shape[0] > 0 else 0.0
+    if not posed:
+        char[lead] = 0.0
+    rhp, axis, axis_omega = _poly.half_plane_counts(char)
+    counts[b, 0] = rhp
+    counts[b, 1] = axis
+    if not posed or axis > 0:
+        # ill-posed (|S(∞)| = ∞), or closed-loop poles on the axis: the peaks are unbounded
         for j in range(3):
             peaks[b, 2 * j] = math.inf
-            peaks[b, 2 * j + 1] = math.sqrt(x)
+            peaks[b, 2 * j + 1] = axis_omega if posed else math.inf
         return
-    value, x = _peak(d_sq, c_sq)
+    cr, ci = _poly.split_on_imaginary_axis(char)
+    c_sq = _poly.squared_magnitude(cr, ci)
+    value, x = _peak(dr, di, d_sq, cr, ci, c_sq)
     peaks[b, 0] = math.sqrt(value)
     peaks[b, 1] = math.sqrt(x)
-    value, x = _peak(n_sq, c_sq)
+    value, x = _peak(nr, ni, n_sq, cr, ci, c_sq)
     peaks[b, 2] = math.sqrt(value)
     peaks[b, 3] = math.sqrt(x)
-    shifted = (1.0 + c) * den[b] + c * num[b]
-    sr, si = _poly.split_on_imaginary_axis(shifted)
-    value, x = _peak(_poly.squared_magnitude(sr, si), c_sq)
+    sr, si = _poly.split_on_imaginary_axis((1.0 + c) * den[b] + c * num[b])
+    value, x = _peak(sr, si, _poly.squared_magnitude(sr, si), cr, ci, c_sq)
     peaks[b, 4] = math.sqrt(value)
     peaks[b, 5] = math.sqrt(x)
 
 
 @njit(cache=True, parallel=True)
-def _rational_kernel(num, den, delay, skew, gc, pm, n_gc, pc, gm, n_pc, peaks, routh):
+def _rational_kernel(num, den, delay, skew, gc, pm, n_gc, pc, gm, n_pc, peaks, counts):
     """Fill the per-loop arrays for a stack of loops, in parallel."""
     c = 0.5 * (skew - 1.0)
     for b in prange(num.shape[0]):
-        _rational_member(b, num, den, delay, c, gc, pm, n_gc, pc, gm, n_pc, peaks, routh)
+        _rational_member(b, num, den, delay, c, gc, pm, n_gc, pc, gm, n_pc, peaks, counts)
 
 
 @njit(cache=True)
-def _rational_kernel_serial(num, den, delay, skew, gc, pm, n_gc, pc, gm, n_pc, peaks, routh):
+def _rational_kernel_serial(num, den, delay, skew, gc, pm, n_gc, pc, gm, n_pc, peaks, counts):
     """``_rational_kernel`` on one thread (the same per-loop code, so the same bits)."""
     c = 0.5 * (skew - 1.0)
     for b in range(num.shape[0]):
-        _rational_member(b, num, den, delay, c, gc, pm, n_gc, pc, gm, n_pc, peaks, routh)
+        _rational_member(b, num, den, delay, c, gc, pm, n_gc, pc, gm, n_pc, peaks, counts)
 
 
 @njit(cache=True, parallel=True)
 def _peak_gain_kernel(num, den, out):
-    """sup_ω |N(jω)/D(jω)| and its frequency for each row."""
+    """sup_ω |N(jω)/D(jω)| and its frequency for each row (balanced polynomials)."""
     for b in prange(num.shape[0]):
         nr, ni = _poly.split_on_imaginary_axis(num[b])
         dr, di = _poly.split_on_imaginary_axis(den[b])
-        n_sq = _poly.squared_magnitude(nr, ni)
-        d_sq = _poly.squared_magnitude(dr, di)
-        axis = _poly.positive_roots(d_sq) if _routh_unstable_count(den[b]) < 0 else np.empty(0)
-        if axis.shape[0] > 0 or d_sq[0] == 0.0:
+        _, axis, axis_omega = _poly.half_plane_counts(den[b])
+        if axis > 0:
             out[b, 0] = math.inf
-            out[b, 1] = math.sqrt(axis[0]) if axis.shape[0] > 0 else 0.0
+            out[b, 1] = axis_omega
             continue
-        value, x = _peak(n_sq, d_sq)
+        value, x = _peak(nr, ni, _poly.squared_magnitude(nr, ni), dr, di,
+                         _poly.squared_magnitude(dr, di))
         out[b, 0] = math.sqrt(value)
         out[b, 1] = math.sqrt(x)
 
@@ -286,25 +281,29 @@ def peak_gain(system: TransferFunction) -> tuple[np.ndarray | float, np.ndarray 
     """
     if not isinstance(system, TransferFunction):
         raise invalid_type("system", "a raclab.TransferFunction", system)
-    num, den = system.stacked()
+    num, den, exponent = _poly.balance(*system.stacked(), name="system")
     out = np.zeros((num.shape[0], 2))
     _peak_gain_kernel(num, den, out)
+    frequency = np.ldexp(out[:, 1], exponent)
     if system.is_batched:
-        return out[:, 0], out[:, 1]
-    return float(out[0, 0]), float(out[0, 1])
+        return out[:, 0], frequency
+    return float(out[0, 0]), float(frequency[0])
 
 
 @njit(cache=True, parallel=True)
 def _hurwitz_kernel(den, out):
     for b in prange(den.shape[0]):
-        out[b] = _routh_unstable_count(den[b]) == 0
+        rhp, axis, _ = _poly.half_plane_counts(den[b])
+        out[b] = rhp == 0 and axis == 0
 
 
 def is_hurwitz(system: TransferFunction):
-    """True where every pole of ``system`` lies in the open left half-plane (Routh)."""
+    """True where every pole of ``system`` lies in the open left half-plane (exact root
+    counts on the frequency-balanced denominator, see ``_poly.half_plane_counts``)."""
     if not isinstance(system, TransferFunction):
         raise invalid_type("system", "a raclab.TransferFunction", system)
-    den = np.ascontiguousarray(system.stacked()[1])
+    den = system.stacked()[1]
+    _, den, _ = _poly.balance(np.zeros_like(den), den, name="system")
     out = np.zeros(den.shape[0], dtype=np.bool_)
     _hurwitz_kernel(den, out)
     return out if system.is_batched else bool(out[0])
@@ -350,13 +349,41 @@ def disk_phase_margin_deg(alpha, skew: float = 0.0):
     With the intercepts γ_min, γ_max of the boundary circle, cos φ = (1 + γ_min·γ_max)/
     (γ_min + γ_max) (γ_min for the half-plane α(1+σ) = 2; past it the disk is the outside
     of a circle and the same formula holds with γ_max < 0); 2·atan(α/2) when balanced.
+    Written as 1 − cos φ = (1 − γ_min)(γ_max − 1)/(γ_min + γ_max), whose factors are
+    2α/(2 + α(1+σ)) and 2α/(2 − α(1+σ)), and φ = 2·asin(√((1 − cos φ)/2)): no digits are
+    lost for small α (arccos of a cosine near 1 keeps only half of them).
     Clipped to [0°, 180°]. Works elementwise on arrays of α.
     """
+    alpha = np.asarray(alpha, dtype=float)
     low, high = _disk_intercepts(alpha, skew)
+    below = 2.0 * alpha / (2.0 + alpha * (1.0 + skew))          # 1 − γ_min
     with np.errstate(divide="ignore", invalid="ignore"):
-        cosine = np.where(np.isinf(high), low, (1.0 + low * high) / (low + high))
-    phase = np.degrees(np.arccos(np.clip(cosine, -1.0, 1.0)))
-    return _maybe_scalar(np.where(np.asarray(alpha) > 0.0, phase, 0.0))
+        above = 2.0 * alpha / (2.0 - alpha * (1.0 + skew))      # γ_max − 1
+        versine = np.where(np.isinf(high), below, below * above / (low + high))
+    phase = np.degrees(2.0 * np.arcsin(np.sqrt(np.clip(0.5 * versine, 0.0, 1.0))))
+    return _maybe_scalar(np.where(alpha > 0.0, phase, 0.0))
+
+
+def describe_closed_loop(stable: bool, unstable_poles: int, axis_poles: int, well_posed: bool,
+                         high_frequency_gain: float = 0.0) -> str:
+    """The closed-loop state in words, with the pole counts that make it so."""
+    if not well_posed:
+        return "ill-posed: 1 + L(∞) = 0, the closed loop is not proper"
+    parts = []
+    for count, where in ((unstable_poles, "in the right half-plane"),
+                         (axis_poles, "on the imaginary axis")):
+        if count:
+            noun = "" if parts else (" poles" if count != 1 else " pole")
+            parts.append(f"{count}{noun} {where}")
+    if stable:
+        text = "stable"
+    else:
+        text = ("unstable: " if unstable_poles else "marginally stable: ") + " and ".join(parts)
+    if high_frequency_gain == 1.0:
+        text += "; |L(∞)| = 1: any delay leaves it at best marginally stable (delay margin 0)"
+    elif high_frequency_gain > 1.0:
+        text += "; |L(∞)| > 1: any delay destabilizes it (delay margin 0)"
+    return text
 
 
 def _maybe_scalar(array: np.ndarray):
@@ -413,9 +440,15 @@ class LoopMargins:
     phase_margins_deg : ndarray
         180° + ∠L at each gain crossover, wrapped to [−180°, 180°).
     phase_crossovers_rad_s : ndarray
-        Every ω >= 0 where L(jω) lies on the negative real axis, sorted.
+        Every ω >= 0 where L(jω) lies on the negative real axis, sorted. With a delay they
+        are endless: those where |L| >= ``crossover_floor``, and of those the lowest 10,000
+        when there are more and the rest provably cannot change the gain margins (their
+        |L| is bounded by its exact supremum beyond the last one listed).
     gain_margins : ndarray
         1/|L| at each phase crossover.
+    phase_crossover_count : int
+        How many phase crossovers there are (above the floor with a delay); more than
+        listed when the list was cut.
     gain_margin, gain_margin_db, gain_margin_frequency_rad_s
         Smallest factor > 1 by which the gain may grow (inf if none), in dB, and where.
     gain_margin_lower, gain_margin_lower_frequency_rad_s
@@ -424,7 +457,8 @@ class LoopMargins:
         The phase margin of smallest magnitude, as python-control and MATLAB report it.
     delay_margin_s, delay_margin_frequency_rad_s
         Smallest extra delay that destabilizes: min_i (PM_i mod 360°)/ω_i over all gain
-        crossovers.
+        crossovers (inf without one); 0 when the closed loop is not stable or
+        |L(∞)| >= 1 (see ``high_frequency_gain``).
     peak_sensitivity, peak_sensitivity_frequency_rad_s
         Ms = sup|S(jω)|, S = 1/(1+L).
     peak_complementary_sensitivity, peak_complementary_sensitivity_frequency_rad_s
@@ -434,9 +468,18 @@ class LoopMargins:
         The disk margin α for skew σ and the gain and phase variations it guarantees:
         the interval [γ_min, γ_max], min(1/γ_min, γ_max) in dB, and the phase.
     closed_loop_stable : bool
-        All closed-loop poles in the open left half-plane.
+        The loop is well posed and all closed-loop poles lie in the open left half-plane.
     closed_loop_unstable_poles : int
-        How many closed-loop poles lie in the closed right half-plane.
+        How many closed-loop poles lie in the open right half-plane.
+    closed_loop_axis_poles : int
+        How many lie on the imaginary axis (a marginal loop; for a rational loop they are
+        the roots of 1 + L whose real part vanishes within rounding).
+    well_posed : bool
+        1 + L(∞) != 0. An ill-posed loop (a biproper L with L(∞) = −1) has no proper
+        closed loop: it is never stable, its peaks are infinite and its margins 0.
+    high_frequency_gain : float
+        |L(∞)|: 0 for a strictly proper loop. At 1 or above any added delay makes the loop
+        of neutral type with roots on or across the axis, so ``delay_margin_s`` is 0.
     delay_s : float
         The loop's own delay.
     """
@@ -466,11 +509,22 @@ class LoopMargins:
     disk_phase_margin_deg: float
     closed_loop_stable: bool
     closed_loop_unstable_poles: int
+    closed_loop_axis_poles: int
+    well_posed: bool
+    high_frequency_gain: float
+    phase_crossover_count: int
     delay_s: float = 0.0
 
     @property
     def gain_margin_lower_db(self) -> float:
         return -math.inf if self.gain_margin_lower == 0.0 else 20.0 * math.log10(self.gain_margin_lower)
+
+    @property
+    def closed_loop_description(self) -> str:
+        """One line on the closed loop: stable, unstable, marginal or ill-posed."""
+        return describe_closed_loop(self.closed_loop_stable, self.closed_loop_unstable_poles,
+                                    self.closed_loop_axis_poles, self.well_posed,
+                                    self.high_frequency_gain)
 
     @property
     def disk(self) -> DiskMargin:
@@ -496,7 +550,9 @@ class LoopMargins:
         """Notebook display: every field (``to_dict``) as an HTML table."""
         from ._html import table
 
-        state = "stable" if self.closed_loop_stable else "UNSTABLE (figures are crossings)"
+        state = self.closed_loop_description
+        if not self.closed_loop_stable:
+            state += " (figures are crossings, not a reserve)"
         return table(self.to_dict(), caption=f"LoopMargins: closed loop {state}")
 
     def plot(self, loop: TransferFunction, *, kind: str = "bode", ax=None):
@@ -546,20 +602,24 @@ class LoopMarginsBatch:
     disk_phase_margin_deg: np.ndarray
     closed_loop_stable: np.ndarray
     closed_loop_unstable_poles: np.ndarray
+    closed_loop_axis_poles: np.ndarray
+    well_posed: np.ndarray
+    high_frequency_gain: np.ndarray
+    phase_crossover_count: np.ndarray
     delay_s: np.ndarray
     gain_crossovers_padded: np.ndarray = field(repr=False)
     phase_margins_padded: np.ndarray = field(repr=False)
-    gain_crossover_count: np.ndarray = field(repr=False)
+    gain_crossovers_stored: np.ndarray = field(repr=False)
     phase_crossovers_padded: np.ndarray = field(repr=False)
     gain_margins_padded: np.ndarray = field(repr=False)
-    phase_crossover_count: np.ndarray = field(repr=False)
+    phase_crossovers_stored: np.ndarray = field(repr=False)
 
     def __len__(self) -> int:
         return self.gain_margin.shape[0]
 
     def __getitem__(self, index: int) -> LoopMargins:
-        n_gc = int(self.gain_crossover_count[index])
-        n_pc = int(self.phase_crossover_count[index])
+        n_gc = int(self.gain_crossovers_stored[index])
+        n_pc = int(self.phase_crossovers_stored[index])
         values = {name: _python_scalar(getattr(self, name)[index]) for name in _SCALARS}
         return LoopMargins(
             gain_crossovers_rad_s=self.gain_crossovers_padded[index, :n_gc].copy(),
@@ -572,19 +632,19 @@ class LoopMarginsBatch:
 
     @property
     def gain_crossovers_rad_s(self) -> list[np.ndarray]:
-        return _ragged(self.gain_crossovers_padded, self.gain_crossover_count)
+        return _ragged(self.gain_crossovers_padded, self.gain_crossovers_stored)
 
     @property
     def phase_margins_deg(self) -> list[np.ndarray]:
-        return _ragged(self.phase_margins_padded, self.gain_crossover_count)
+        return _ragged(self.phase_margins_padded, self.gain_crossovers_stored)
 
     @property
     def phase_crossovers_rad_s(self) -> list[np.ndarray]:
-        return _ragged(self.phase_crossovers_padded, self.phase_crossover_count)
+        return _ragged(self.phase_crossovers_padded, self.phase_crossovers_stored)
 
     @property
     def gain_margins(self) -> list[np.ndarray]:
-        return _ragged(self.gain_margins_padded, self.phase_crossover_count)
+        return _ragged(self.gain_margins_padded, self.phase_crossovers_stored)
 
     def to_dict(self) -> dict:
         """Lists per field, one entry per loop."""
@@ -652,8 +712,9 @@ def loop_margins(loop: TransferFunction, *, skew: float = 0.0,
     if loop.has_delay and not loop.is_strictly_proper:
         raise invalid_value("loop", "a strictly proper loop when it has a delay (a delayed "
                             "biproper loop is of neutral type, outside this analysis)", loop)
-    num, den = loop.stacked()
+    num, den, exponent = _poly.balance(*loop.stacked())
     delay = np.array(loop._delay)
+    delay_hat = np.ldexp(delay, exponent)  # L̂(ŝ) = L(2^e ŝ): its delay is 2^e τ
     size, width = den.shape
     gc = np.full((size, max(width - 1, 1)), np.nan)
     pm = np.full_like(gc, np.nan)
@@ -662,21 +723,26 @@ def loop_margins(loop: TransferFunction, *, skew: float = 0.0,
     gm = np.full_like(pc, np.nan)
     n_pc = np.zeros(size, dtype=np.int64)
     peaks = np.zeros((size, 6))
-    routh = np.zeros(size, dtype=np.int64)
+    counts = np.zeros((size, 3), dtype=np.int64)
     kernel = _rational_kernel if size >= PARALLEL_MIN_LOOPS else _rational_kernel_serial
-    kernel(num, den, delay, skew, gc, pm, n_gc, pc, gm, n_pc, peaks, routh)
-
-    unstable = routh.copy()
-    for b in np.flatnonzero(routh < 0):
-        # A vanishing Routh pivot: not Hurwitz (roots on, or mirrored about, the axis).
-        # Count the closed-right-half-plane roots, axis roots within rounding included.
-        roots = np.roots(_poly.trim_leading_zeros(den[b] + num[b]))
-        on_or_right = roots.real >= -1e-9 * (1.0 + np.abs(roots))
-        unstable[b] = max(1, int(np.sum(on_or_right)))
+    kernel(num, den, delay_hat, skew, gc, pm, n_gc, pc, gm, n_pc, peaks, counts)
+    pc_total = n_pc.copy()
     delayed = np.flatnonzero(delay > 0.0)
     if delayed.size:
-        d_pc, d_gm, d_count, d_peaks, d_unstable = _delayed.analyse(
-            num, den, delay, delayed, gc, n_gc, pc, gm, n_pc, skew, crossover_floor)
+        d_pc, d_gm, d_count, d_total, d_peaks, d_counts, d_status = _delayed.analyse(
+            num, den, delay_hat, delayed, gc, n_gc, pc, gm, n_pc, skew, crossover_floor)
+        if np.any(d_status):
+            first = int(np.flatnonzero(d_status)[0])
+            member = int(delayed[first])
+            where = f"delay {delay[member]:g} s" + (f" on member {member}" if loop.is_batched else "")
+            if d_status[first] == _delayed.TOO_MANY_CROSSINGS:
+                raise invalid_value(
+                    "loop", f"at most {_delayed.MAX_CROSSINGS:,} phase crossovers above "
+                    f"crossover_floor = {crossover_floor:g} (raise the floor to list fewer)",
+                    f"{int(d_count[first]):,} of them with {where}")
+            raise invalid_value(
+                "loop", "a delay the peak search can resolve: the sensitivity peaks of this "
+                f"delayed loop need more than {_delayed._MAX_SAMPLES:,} frequency samples", where)
         if d_pc.shape[1] > pc.shape[1]:
             pad = d_pc.shape[1] - pc.shape[1]
             pc = np.pad(pc, ((0, 0), (0, pad)), constant_values=np.nan)
@@ -684,9 +750,19 @@ def loop_margins(loop: TransferFunction, *, skew: float = 0.0,
         pc[delayed, :d_pc.shape[1]] = d_pc
         gm[delayed, :d_gm.shape[1]] = d_gm
         n_pc[delayed] = d_count
+        pc_total[delayed] = d_total
         peaks[delayed] = d_peaks
-        unstable[delayed] = d_unstable
-    return _assemble(loop, skew, delay, gc, pm, n_gc, pc, gm, n_pc, peaks, unstable)
+        counts[delayed, :2] = d_counts
+    # back from ŝ to s: frequencies times 2^e (exact)
+    scale = exponent[:, None]
+    gc = np.ldexp(gc, scale)
+    pc = np.ldexp(pc, scale)
+    peaks[:, 1::2] = np.ldexp(peaks[:, 1::2], scale)
+    lead = np.argmax(den != 0.0, axis=1)
+    rows = np.arange(size)
+    high_frequency_gain = np.abs(num[rows, lead] / den[rows, lead])
+    return _assemble(loop, skew, delay, gc, pm, n_gc, pc, gm, n_pc, pc_total, peaks, counts,
+                     high_frequency_gain)
 
 
 def disk_margin(loop: TransferFunction, skew: float = 0.0) -> DiskMargin | list[DiskMargin]:
@@ -708,10 +784,12 @@ def _checked_skew(skew) -> float:
     return float(skew)
 
 
-def _assemble(loop, skew, delay, gc, pm, n_gc, pc, gm, n_pc, peaks, unstable):
+def _assemble(loop, skew, delay, gc, pm, n_gc, pc, gm, n_pc, pc_total, peaks, counts,
+              high_frequency_gain):
     """Summaries from the per-crossover arrays, vectorized over the batch."""
     size = gc.shape[0]
-    stable = unstable == 0
+    unstable, axis, posed = counts[:, 0], counts[:, 1], counts[:, 2].astype(bool)
+    stable = (unstable == 0) & (axis == 0) & posed
     with np.errstate(invalid="ignore", divide="ignore"):
         above = np.where(gm > 1.0, gm, np.inf)
         upper_index = np.argmin(above, axis=1)
@@ -731,7 +809,12 @@ def _assemble(loop, skew, delay, gc, pm, n_gc, pc, gm, n_pc, peaks, unstable):
         dm_index = np.argmin(delays, axis=1)
         delay_margin = np.where(has_gc, delays[rows, dm_index], np.inf)
         dm_freq = np.where(has_gc, gc[rows, dm_index], np.nan)
-        delay_margin = np.where(stable, delay_margin, 0.0)
+        # |L(∞)| >= 1: any delay makes the characteristic equation of neutral type with
+        # roots on or to the right of the axis far out (|L(∞) e^{-jωτ}| >= 1 keeps 1 + L
+        # from a zero-free neighbourhood of the axis): no delay is tolerated
+        neutral = high_frequency_gain >= 1.0
+        dm_freq = np.where(neutral, np.inf, dm_freq)
+        delay_margin = np.where(stable & ~neutral, delay_margin, 0.0)
         gain_margin_db = 20.0 * np.log10(gain_margin)
         alpha = np.where(stable, 1.0 / peaks[:, 4], 0.0)
     low, high = disk_gain_interval(alpha, skew)
@@ -748,7 +831,8 @@ def _assemble(loop, skew, delay, gc, pm, n_gc, pc, gm, n_pc, peaks, unstable):
         disk_margin_skew=np.full(size, skew), disk_margin_frequency_rad_s=peaks[:, 5],
         disk_gain_margin_db=disk_gm_db, disk_gain_interval_low=low, disk_gain_interval_high=high,
         disk_phase_margin_deg=disk_pm, closed_loop_stable=stable,
-        closed_loop_unstable_poles=unstable, delay_s=delay,
-        gain_crossovers_padded=gc, phase_margins_padded=pm, gain_crossover_count=n_gc,
-        phase_crossovers_padded=pc, gain_margins_padded=gm, phase_crossover_count=n_pc)
+        closed_loop_unstable_poles=unstable, closed_loop_axis_poles=axis, well_posed=posed,
+        high_frequency_gain=high_frequency_gain, phase_crossover_count=pc_total, delay_s=delay,
+        gain_crossovers_padded=gc, phase_margins_padded=pm, gain_crossovers_stored=n_gc,
+        phase_crossovers_padded=pc, gain_margins_padded=gm, phase_crossovers_stored=n_pc)
     return batch if loop.is_batched else batch[0]

@@ -607,7 +607,7 @@ def _margins_text(m) -> str:
              f"DM  {_fmt(m.delay_margin_s)} s", f"Ms  {_fmt(m.peak_sensitivity)}",
              f"disk margin α  {_fmt(m.disk_margin)}"]
     if not m.closed_loop_stable:
-        lines.append(f"UNSTABLE ({m.closed_loop_unstable_poles} RHP poles)")
+        lines.append(m.closed_loop_description)
     return "\n".join(lines)
 
 
