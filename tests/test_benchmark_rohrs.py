@@ -69,3 +69,18 @@ def test_unknown_case_or_law():
         rohrs.rohrs_loop("square")
     with pytest.raises(ValueError, match="law"):
         rohrs.rohrs_loop("constant", "dead-zone")
+
+
+def test_integration_has_converged():
+    """The default integration (RK4, 1 ms) has converged: halving the step moves the burst
+    and the first frozen-unstable instant by less than 0.01 s, and the frozen loop loses
+    stability at 20.36–20.37 s (RK4 at 1e-3 and 1e-4 agree), located at the step."""
+    coarse = rohrs.run(cases=("sinusoid-16.1",), laws=("plain",)).rows[0]
+    fine = rohrs.run(cases=("sinusoid-16.1",), laws=("plain",), dt=rohrs.DT / 2).rows[0]
+    assert (coarse.method, coarse.dt) == ("rk4", 1e-3)
+    assert abs(coarse.frozen_unstable_at_s - fine.frozen_unstable_at_s) < 0.01
+    assert abs(coarse.diverged_at_s - fine.diverged_at_s) < 0.01
+    assert 20.36 <= coarse.frozen_unstable_at_s <= 20.37
+    # at the step: a multiple of dt, not of the recorded grid's spacing (10 steps)
+    steps = coarse.frozen_unstable_at_s / coarse.dt
+    assert steps == pytest.approx(round(steps), abs=1e-6) and round(steps) % 10 != 0

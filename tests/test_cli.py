@@ -154,5 +154,5 @@ def test_benchmark_trajectory_json(capsys):
     data = json.loads(out)
     assert code == 0
     aggressive = data["frozen_trajectory"]["aggressive_plain"]
-    assert aggressive["worst_phase_margin_deg"] == pytest.approx(62.191586129280495, rel=1e-9)
+    assert aggressive["worst_phase_reserve_deg"] == pytest.approx(62.191586129280495, rel=1e-9)
     assert aggressive["first_frozen_unstable_at_s"] is None

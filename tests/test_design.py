@@ -141,7 +141,7 @@ def test_family_over_designed_set_meets_every_requirement(loop, designs):
     requirements = Requirements(pm_min_deg=60.0, gm_min_db=12.0, rho_max=0.4)
     assert all(family.meets(requirements).values())
     assert not family.any_unstable
-    for figure in ("phase_margin_deg", "gain_margin_db", "small_gain_index"):
+    for figure in ("phase_reserve_deg", "gain_reserve_db", "small_gain_index"):
         # every figure worsens with k, so its worst is the corner k = k_max
         assert family[figure].theta[0] == pytest.approx(design.k_max, rel=1e-12)
     assert family["small_gain_index"].value == pytest.approx(0.4, rel=1e-9)
@@ -195,7 +195,7 @@ def test_rohrs_family_reports_instability():
     assert family.unstable_example[1] < ROHRS_CRITICAL_KY
     assert "not reserves" in family.note
     # unstable members are zero reserve
-    assert family["phase_margin_deg"].value == 0.0 and family["disk_margin"].value == 0.0
+    assert family["phase_reserve_deg"].value == 0.0 and family["disk_margin"].value == 0.0
 
 
 def test_rohrs_family_inside_routh_bound_is_stable():
@@ -209,14 +209,14 @@ def test_family_worst_values_are_exact_figures(loop):
     """Each reported worst value is the exact figure of the frozen loop at its θ̄."""
     family = frozen_family(loop, [0.0, 0.0], [10.0, 5.0], grid=9)
     assert set(family.worst) == set(FIGURES)
-    for figure in ("phase_margin_deg", "gain_margin_db", "delay_margin_s", "peak_sensitivity",
+    for figure in ("phase_reserve_deg", "gain_reserve_db", "delay_margin_s", "peak_sensitivity",
                    "disk_margin"):
         case = family[figure]
         # the same exact computation on the same loop: rounding only
         assert getattr(margins_at(case.theta[0]), figure) == pytest.approx(case.value, rel=1e-9)
     # a free axis the loop ignores (k_r) changes nothing: worst PM is that of k = 10
-    assert family["phase_margin_deg"].value == pytest.approx(margins_at(10.0).phase_margin_deg,
-                                                             rel=1e-12)
+    assert family["phase_reserve_deg"].value == pytest.approx(margins_at(10.0).phase_reserve_deg,
+                                                              rel=1e-12)
 
 
 def test_refinement_never_reports_a_better_value_than_the_grid(loop):
@@ -234,9 +234,9 @@ def test_family_over_points_and_skipped_rows(loop):
     rows = np.array([[1.0, 2.0], [4.0, 2.0], [np.nan, np.nan], [2.0, 2.0]])
     family = frozen_family(loop, points=rows)
     assert family.kind == "points" and family.evaluated == 3 and family.skipped == 1
-    assert family["phase_margin_deg"].theta == (4.0, 2.0)
-    assert family["phase_margin_deg"].value == pytest.approx(margins_at(4.0).phase_margin_deg,
-                                                             rel=1e-12)
+    assert family["phase_reserve_deg"].theta == (4.0, 2.0)
+    assert family["phase_reserve_deg"].value == pytest.approx(margins_at(4.0).phase_reserve_deg,
+                                                              rel=1e-12)
 
 
 def test_family_box_is_capped(loop):

@@ -73,12 +73,12 @@ def test_summary_reports_worst_values_and_times(benchmark_runs):
     trajectory = frozen_trajectory(loops[1], result, index=1)
     summary = trajectory.summary()
     stable = trajectory.closed_loop_stable
-    assert summary.worst_phase_margin_deg == pytest.approx(np.min(trajectory.phase_margin_deg[stable]))
+    assert summary.worst_phase_reserve_deg == pytest.approx(np.min(trajectory.phase_reserve_deg[stable]))
     i = int(np.argmax(trajectory.small_gain_index))
     assert summary.worst_small_gain_index_at_s == trajectory.t[i]
     assert summary.first_frozen_unstable_at_s is None
     # the aggressive law reaches k = 10: the worst frozen PM is python-control's 62.1916 deg there
-    assert summary.worst_phase_margin_deg == pytest.approx(62.191586129280495, rel=1e-9)
+    assert summary.worst_phase_reserve_deg == pytest.approx(62.191586129280495, rel=1e-9)
 
 
 def test_rohrs_frozen_loop_loses_stability_at_the_routh_gain():
@@ -110,3 +110,75 @@ def test_frozen_controller_of_both_structures():
     np.testing.assert_array_equal(bench.frozen_controller([3.0, 1.0]), [3.0])
     np.testing.assert_array_equal(bench.frozen_controller([[3.0, 1.0], [4.0, 2.0]]), [[3.0], [4.0]])
     assert rohrs.rohrs_loop().frozen_controller([1.14, -0.65]).tolist() == [0.65]
+
+
+def _every_step(loop, result, index=0):
+    """The frozen trajectory at every step of the run: the ground truth the refined one is
+    held to (θ̂ kept at every step start by a second, identical simulation)."""
+    rerun = simulate(loop, t_final=result.t_final, dt=result.dt, method=result.method,
+                     record_points=1, divergence_bound=result.divergence_bound,
+                     theta_bar=result.theta_bar[index], windows=[[(0, result.steps)]])
+    theta = np.vstack([rerun.window_theta[0], result.theta_final[index]])
+    t = np.append(rerun.window_steps[0] * result.dt, result.t_final)
+    finite = np.all(np.isfinite(theta), axis=1)  # a diverged run stops recording
+    t, theta = t[finite], theta[finite]
+    return t, loop_margins(loop.frozen_loop(theta)), small_gain_indices(loop, theta)
+
+
+@pytest.mark.parametrize("law, gamma", [("sigma", 1.0), ("e-mod", 4.0), ("plain", 0.5)])
+def test_worst_along_the_run_is_the_worst_of_every_step(law, gamma):
+    """Whatever the record grid, the worst phase and gain reserves along a run are those of
+    the worst step of the simulation, at that step's time (t = 0, t_final and the largest
+    excursion always among the instants): never above the figure at any instant."""
+    loop = rohrs.rohrs_loop("sinusoid-16.1", law, gamma=gamma)
+    result = simulate(loop, t_final=6.0, dt=1e-3, method="rk4", record_points=40,
+                      divergence_bound=1e3)
+    trajectory = frozen_trajectory(loop, result)
+    summary = trajectory.summary()
+    assert trajectory.t[0] == 0.0 and trajectory.t[-1] == result.t_final == summary.t_final
+    assert float(result.excursion_at_s[0]) in trajectory.t
+    t, margins, _ = _every_step(loop, result)
+    for worst, at, exact in ((summary.worst_phase_reserve_deg, summary.worst_phase_reserve_at_s,
+                              margins.phase_reserve_deg),
+                             (summary.worst_gain_reserve_db, summary.worst_gain_reserve_at_s,
+                              margins.gain_reserve_db)):
+        assert worst == np.min(exact)
+        assert at == t[int(np.argmin(exact))]
+
+
+def test_the_three_commands_agree_and_meet_the_peak_gain():
+    """simulate --trajectory, benchmark --trajectory and the benchmark's PM at the largest k
+    give the same worst phase figure, at the same instant (the largest excursion)."""
+    import json
+
+    from raclab.cli import main
+
+    outputs = []
+    for argv in (["simulate", "examples/actuator_poles_robustified.toml", "--trajectory",
+                  "--format", "json"], ["benchmark", "--trajectory", "--format", "json"]):
+        import contextlib
+        import io
+
+        buffer = io.StringIO()
+        with contextlib.redirect_stdout(buffer):
+            assert main(argv) == 0
+        outputs.append(json.loads(buffer.getvalue()))
+    along_simulate = outputs[0]["frozen_trajectory"]
+    along_benchmark = outputs[1]["frozen_trajectory"]["robustified"]
+    at_max_k = actuator_poles.run(gamma=8.0, sigma=0.15).phase_margin_deg_at_max_k[0]
+    assert along_simulate["worst_phase_reserve_deg"] == along_benchmark["worst_phase_reserve_deg"]
+    assert along_simulate["worst_phase_reserve_at_s"] == along_benchmark["worst_phase_reserve_at_s"]
+    assert along_simulate["worst_phase_reserve_deg"] == pytest.approx(at_max_k, rel=1e-12)
+    assert f"{along_simulate['worst_phase_reserve_deg']:.6f}" == "123.261229"
+
+
+def test_first_frozen_unstable_instant_at_the_step():
+    """The first frozen-unstable instant is the first step whose frozen loop is unstable,
+    not the record after it."""
+    loop = rohrs.rohrs_loop("sinusoid-16.1", "plain")
+    result = simulate(loop, t_final=21.0, dt=1e-3, method="rk4", record_points=210,
+                      divergence_bound=1e3)
+    first = frozen_trajectory(loop, result).summary().first_frozen_unstable_at_s
+    t, margins, _ = _every_step(loop, result)
+    assert first == t[int(np.argmax(~margins.closed_loop_stable))]
+    assert 20.36 <= first <= 20.37

@@ -257,7 +257,12 @@ def test_property_agrees_with_python_control(loop):
     if keep.sum() == np.sum(ours.phase_crossovers_rad_s > 0):
         assert np.sort(wpc[keep]) == pytest.approx(
             ours.phase_crossovers_rad_s[ours.phase_crossovers_rad_s > 0], rel=1e-7)
-    roots = np.roots(np.polyadd(den, num))
+    characteristic = np.polyadd(den, num)
+    if np.trim_zeros(characteristic, "f").size < np.trim_zeros(np.asarray(den, float), "f").size:
+        # 1 + L(∞) = 0 (L ≡ −1, for one): ill-posed, never stable
+        assert not ours.well_posed and not ours.closed_loop_stable
+        return
+    roots = np.roots(characteristic)
     assert ours.closed_loop_stable == bool(np.all(roots.real < 0))
 
 

@@ -123,22 +123,22 @@ def synthetic_trajectory(stable) -> FrozenTrajectory:
     t = np.linspace(0.0, 4.0, n)
     ramp = np.linspace(1.0, 2.0, n)
     return FrozenTrajectory(
-        t=t, theta_hat=np.column_stack([ramp, ramp]), phase_margin_deg=60.0 / ramp,
-        gain_margin_db=20.0 / ramp, delay_margin_s=0.5 / ramp, peak_sensitivity=ramp,
-        small_gain_index=0.4 * ramp, gain_crossover_rad_s=ramp,
-        closed_loop_stable=np.array(stable, dtype=bool))
+        t=t, theta_hat=np.column_stack([ramp, ramp]), phase_margin_deg=-60.0 / ramp,
+        phase_reserve_deg=60.0 / ramp, gain_margin_db=20.0 / ramp, gain_reserve_db=18.0 / ramp,
+        delay_margin_s=0.5 / ramp, peak_sensitivity=ramp, small_gain_index=0.4 * ramp,
+        gain_crossover_rad_s=ramp, closed_loop_stable=np.array(stable, dtype=bool))
 
 
 def test_frozen_margins_draw_values_requirements_and_first_instability():
-    """Five panels of the trajectory's arrays, requirement lines at their values, and the
-    first frozen-unstable instant marked on every panel."""
+    """Five panels of the trajectory's reserves (never the signed PM), requirement lines at
+    their values, and the first frozen-unstable instant marked on every panel."""
     trajectory = synthetic_trajectory([True, True, False, False, True])
     reqs = {"pm_min_deg": 45.0, "gm_min_db": 6.0, "delay_margin_min_s": 0.1, "ms_max": 1.8,
             "rho_max": 1.0, "saturation_max": 0.05}  # the last has no panel: ignored
     figure = plotting.frozen_margins(trajectory, requirements=reqs)
     assert len(figure.axes) == 5
     for ax, (name, key) in zip(figure.axes, (
-            ("phase_margin_deg", "pm_min_deg"), ("gain_margin_db", "gm_min_db"),
+            ("phase_reserve_deg", "pm_min_deg"), ("gain_reserve_db", "gm_min_db"),
             ("delay_margin_s", "delay_margin_min_s"), ("peak_sensitivity", "ms_max"),
             ("small_gain_index", "rho_max"))):
         np.testing.assert_array_equal(by_gid(ax.lines, name)[0].get_ydata(),
@@ -154,14 +154,14 @@ def test_frozen_margins_draw_values_requirements_and_first_instability():
 
 
 def test_margin_family_of_a_batch():
-    """A LoopMarginsBatch over k: the drawn PM and Ms are the batch's, sorted by k."""
+    """A LoopMarginsBatch over k: the drawn phase reserve is the batch's, sorted by k."""
     ks = np.array([8.0, 2.0, 5.0])
     batch = loop_margins(actuator_poles.frozen_loop(ks, 1.0, 0.05, 0.02))
     figure = batch.plot(ks, xlabel="k")
-    pm = by_gid(figure.axes[0].lines, "phase_margin_deg")[0]
+    pm = by_gid(figure.axes[0].lines, "phase_reserve_deg")[0]
     order = np.argsort(ks)
     np.testing.assert_array_equal(pm.get_xdata(), ks[order])
-    np.testing.assert_array_equal(pm.get_ydata(), batch.phase_margin_deg[order])
+    np.testing.assert_array_equal(pm.get_ydata(), batch.phase_reserve_deg[order])
 
 
 # -- Bode and Nyquist -------------------------------------------------------------------------
@@ -295,16 +295,19 @@ def test_benchmark_summary_bars_are_the_table_columns():
 def test_verdict_overview_reserves():
     """A '>= b' row has reserve value/b, a '<= b' row b/value; rows without a bound are left out."""
     criteria = (Criterion("pm", 60.0, ">= 45 deg", True), Criterion("rho", 0.5, "< 1", True),
-                Criterion("sat", 0.1, "<= 0.05", False), Criterion("status", "ok", "ok", True))
+                Criterion("sat", 0.1, "<= 0.05", False), Criterion("status", "ok", "ok", True),
+                Criterion("rate", 2.0, "<= 1", True, warning=True))
     verdict = Verdict("demo", "<dict>", criteria, {})
     figure = verdict.plot()
     bars = by_gid(figure.axes[0].patches, "reserve")
     # bars start at 1 and end at the reserve (width = reserve − 1, left to right)
-    np.testing.assert_allclose([1.0 + b.get_width() for b in bars], [60 / 45, 1 / 0.5, 0.05 / 0.1])
-    assert [b.get_facecolor()[:3] for b in bars][2] == pytest.approx(
-        matplotlib.colors.to_rgb("tab:red"))
+    np.testing.assert_allclose([1.0 + b.get_width() for b in bars],
+                               [60 / 45, 1 / 0.5, 0.05 / 0.1, 1 / 2.0])
+    colors = [b.get_facecolor()[:3] for b in bars]
+    assert colors[2] == pytest.approx(matplotlib.colors.to_rgb("tab:red"))
+    assert colors[3] == pytest.approx(matplotlib.colors.to_rgb("tab:orange"))
     shown = verdict._repr_html_()
-    assert "verdict: FAIL (3 of 4 criteria pass)" in shown
+    assert "verdict: FAIL (3 pass, 1 warn, 1 fail)" in shown and '<td class="warn">WARN' in shown
     assert all(f">{c.name}<" in shown for c in criteria)
 
 

@@ -81,3 +81,51 @@ def test_cli_examples_run_and_print_what_is_shown(command, shown, workdir):
         assert done.returncode == 0, done.stderr
         if shown:
             assert done.stdout.strip() == shown.strip()
+
+
+def text_excerpts() -> list[tuple[str, list[str]]]:
+    """(command, lines) for every `$ raclab ...` line of a ```text block: the lines under it
+    are an excerpt of what it prints (none: it only runs), `...` standing for lines left
+    out."""
+    out = []
+    for block in blocks("text"):
+        lines = block.rstrip().splitlines()
+        if not lines or not lines[0].startswith("$ raclab "):
+            continue
+        for i, line in enumerate(lines):
+            if line.startswith("$ raclab "):
+                shown = []
+                for following in lines[i + 1:]:
+                    if following.startswith("$ "):
+                        break
+                    shown.append(following)
+                out.append((line[2:], shown))
+    return out
+
+
+@pytest.mark.parametrize("command, excerpt", text_excerpts())
+def test_text_excerpts_are_what_the_commands_print(command, excerpt, workdir):
+    """Every README excerpt of a command's output is in its output: each run of lines
+    between `...` appears, line for line and in order."""
+    argv = shlex.split(command)[1:]
+    done = subprocess.run([sys.executable, "-m", "raclab", *argv], capture_output=True, text=True,
+                          cwd=workdir)
+    assert done.returncode in (0, 1), done.stderr
+    printed = [line.rstrip() for line in done.stdout.splitlines()]
+    runs, current = [], []
+    for line in excerpt:
+        if line.strip() == "...":
+            if current:
+                runs.append(current)
+            current = []
+        else:
+            current.append(line.rstrip())
+    if current:
+        runs.append(current)
+    position = 0
+    for run in runs:
+        found = next((i for i in range(position, len(printed) - len(run) + 1)
+                      if printed[i:i + len(run)] == run), None)
+        assert found is not None, f"not printed by `{command}` (after line {position}):\n" + \
+            "\n".join(run)
+        position = found + len(run)

@@ -125,7 +125,7 @@ def test_sweep_report_is_whole_and_self_contained(store):
     html = report.to_html()
     ids = re.findall(r'<figure id="([^"]+)"', html)
     assert {"fig-sweep-pareto", "fig-sweep-diverged", "fig-sweep-heatmap-rms-error",
-            "fig-sweep-heatmap-phase-margin-deg-at-max-k",
+            "fig-sweep-heatmap-phase-reserve-deg-at-max-k",
             "fig-sweep-heatmap-small-gain-index-at-max-k",
             "fig-sweep-rms-error-gamma", "fig-sweep-rms-error-tau1"} <= set(ids)
     assert html.count("<figcaption") == len(ids) == html.count("<svg")

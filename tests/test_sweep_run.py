@@ -63,8 +63,9 @@ def test_store_is_a_parquet_dataset_with_every_column(tmp_path):
     assert len(frame) == 80 and sorted(frame["scenario_id"]) == list(range(80))
     expected = ["scenario_id", "tau1", "gamma", "status", "diverged_at_s", "rms_error",
                 "max_error", "rms_control", "max_k", "max_kr", "final_k", "final_kr",
-                "phase_margin_deg_at_max_k", "gain_margin_db_at_max_k", "delay_margin_s_at_max_k",
-                "peak_sensitivity_at_max_k", "small_gain_index_at_max_k", "frozen_stable_at_max_k"]
+                "phase_margin_deg_at_max_k", "phase_reserve_deg_at_max_k", "gain_margin_db_at_max_k",
+                "gain_reserve_db_at_max_k", "delay_margin_s_at_max_k", "peak_sensitivity_at_max_k",
+                "small_gain_index_at_max_k", "frozen_stable_at_max_k"]
     assert list(frame.columns) == expected
     manifest = json.loads((tmp_path / "out" / "_manifest.json").read_text())
     assert manifest["spec_digest"] == spec.digest and manifest["scenario_count"] == 80
@@ -91,7 +92,7 @@ def test_scenario_sweep_identical_whatever_the_chunking(tmp_path):
     run_sweep(spec, tmp_path / "b", chunk_size=6)
     a, _ = read_results(tmp_path / "a")
     b, _ = read_results(tmp_path / "b")
-    assert "worst_phase_margin_deg" in a.columns
+    assert "worst_phase_reserve_deg" in a.columns
     pandas.testing.assert_frame_equal(a, b, check_exact=True)
 
 
@@ -224,13 +225,12 @@ def test_along_run_frozen_columns(tmp_path):
     result = simulate(loop, t_final=2.0, dt=5e-4, record_points=40)
     summary = frozen_trajectory(loop, result).summary()
     row = frame.iloc[1]
-    assert row["worst_phase_margin_deg"] == summary.worst_phase_margin_deg
+    assert row["worst_phase_reserve_deg"] == summary.worst_phase_reserve_deg
     assert row["worst_small_gain_index"] == summary.worst_small_gain_index
     assert row["crossover_max_rad_s"] == summary.crossover_max_rad_s
     assert frame["first_frozen_unstable_at_s"].isna().all()
-    # the recorded instants include the one of the largest k only by chance: the worst
-    # of them is close to, and no worse than, the frozen loop at max k
-    assert (frame["worst_phase_margin_deg"] >= frame["phase_margin_deg_at_max_k"] - 1e-9).all()
+    # the instant of the largest k is among those along the run, and PM falls with k
+    assert (frame["worst_phase_reserve_deg"] == frame["phase_reserve_deg_at_max_k"]).all()
 
 
 def test_scenario_sweep_over_the_rohrs_mode(tmp_path):
@@ -258,7 +258,7 @@ def test_scenario_sweep_over_the_rohrs_mode(tmp_path):
     row = frame[(frame["actuator.dynamics.0.wn"] == 30.0) & (frame["law.gamma"] == 2.0)].iloc[0]
     assert row["rms_error"] == direct.metrics["rms_error"][0]
     assert row["final_k_y"] == direct.theta_final[0, 1]
-    for column in ("worst_phase_margin_deg", "phase_margin_deg_final", "small_gain_index_final"):
+    for column in ("worst_phase_reserve_deg", "phase_margin_deg_final", "small_gain_index_final"):
         assert column in frame.columns
 
 
@@ -279,13 +279,13 @@ def test_summary_worst_cases_fractions_and_pareto(tmp_path):
     assert summary.diverged_ranges["gamma"] == (diverged["gamma"].min(), diverged["gamma"].max())
     worst = {w.metric: w for w in summary.worst}
     assert worst["rms_error"].value == ok["rms_error"].max()
-    assert worst["phase_margin_deg_at_max_k"].value == ok["phase_margin_deg_at_max_k"].min()
+    assert worst["phase_reserve_deg_at_max_k"].value == ok["phase_reserve_deg_at_max_k"].min()
     meets = ((frame["status"] == "ok") & frame["frozen_stable_at_max_k"]
-             & (frame["phase_margin_deg_at_max_k"] >= 45.0)
-             & (frame["small_gain_index_at_max_k"] <= 1.0))
+             & (frame["phase_reserve_deg_at_max_k"] >= 45.0)
+             & (frame["small_gain_index_at_max_k"] < 1.0))
     assert summary.meeting_fraction["all"] == meets.mean()
     # the front by brute force: rows no other row dominates
-    objectives = ok[["rms_error", "rms_control", "phase_margin_deg_at_max_k"]].to_numpy()
+    objectives = ok[["rms_error", "rms_control", "phase_reserve_deg_at_max_k"]].to_numpy()
     costs = objectives * np.array([1.0, 1.0, -1.0])
     front = [i for i in range(len(costs)) if not any(
         np.all(costs[j] <= costs[i]) and np.any(costs[j] < costs[i]) for j in range(len(costs)))]

@@ -60,10 +60,10 @@ def test_robustified_passes_every_criterion(robustified):
                                         "saturation_max": 0.05}
     names = robustified.names()
     for name in ("uncertainty listed", "boundedness", "projected set",
-                 "family: worst phase margin (deg)", "family: worst gain margin (dB)",
+                 "family: worst phase reserve (deg)", "family: worst gain reserve (dB)",
                  "family: worst small-gain index rho", "simulation: status",
                  "simulation: time saturated (fraction)", "run: first frozen-unstable time (s)",
-                 "run: worst frozen phase margin (deg)", "run: V(t) / Lyapunov envelope (max)"):
+                 "run: worst frozen phase reserve (deg)", "run: V(t) / Lyapunov envelope (max)"):
         assert name in names
     assert all(c.hint is None for c in robustified.criteria)
 
@@ -90,22 +90,22 @@ def test_robustified_family_figures_are_the_frozen_family_over_the_box(robustifi
     loop = load_scenario(ROBUSTIFIED).loop
     family = frozen_family(loop, [0.0, 0.0], [10.0, 0.0])
     # same call, same numbers: exact equality
-    assert robustified["family: worst phase margin (deg)"].value == \
-        family.worst["phase_margin_deg"].value
+    assert robustified["family: worst phase reserve (deg)"].value == \
+        family.worst["phase_reserve_deg"].value
     assert robustified["family: worst small-gain index rho"].value == \
         family.worst["small_gain_index"].value
     # the spec's section-16 figures at the projection limit k = 10 (aggressive column)
-    assert robustified["family: worst phase margin (deg)"].value == pytest.approx(62.19, abs=0.01)
-    assert robustified["family: worst gain margin (dB)"].value == pytest.approx(17.50, abs=0.01)
+    assert robustified["family: worst phase reserve (deg)"].value == pytest.approx(62.19, abs=0.01)
+    assert robustified["family: worst gain reserve (dB)"].value == pytest.approx(17.50, abs=0.01)
     assert robustified["family: worst small-gain index rho"].value == pytest.approx(0.443, abs=1e-3)
 
 
 def test_robustified_run_matches_the_spec_table(robustified):
     """Along the run the worst frozen figures are the spec's robustified column (section 16)."""
     assert robustified["simulation: RMS tracking error"].value == pytest.approx(0.137, abs=1e-3)
-    assert robustified["run: worst frozen phase margin (deg)"].value == pytest.approx(123, abs=0.5)
-    assert robustified["run: worst frozen gain margin (dB)"].value == pytest.approx(33, abs=0.5)
-    assert robustified["run: worst small-gain index rho"].value == pytest.approx(0.10, abs=0.005)
+    assert robustified["run: worst frozen phase reserve (deg)"].value == pytest.approx(123, abs=0.5)
+    assert robustified["run: worst frozen gain reserve (dB)"].value == pytest.approx(33, abs=0.5)
+    assert robustified["run: worst frozen small-gain index rho"].value == pytest.approx(0.10, abs=0.005)
 
 
 def test_robustified_boundedness_is_the_section7_bound(robustified):
@@ -129,7 +129,7 @@ def test_aggressive_fails_boundedness_only(aggressive):
     assert "add σ-modification" in hint and "spec section 7" in hint
     assert "σ = 0.15" in hint  # a concrete starting value, with the bound it would give
     # the spec's point (section 16): the aggressive case still has positive frozen margins
-    assert aggressive["run: worst frozen phase margin (deg)"].passed
+    assert aggressive["run: worst frozen phase reserve (deg)"].passed
 
 
 def test_tighter_small_gain_requirement_gives_the_projection_bound(tight_rho):
@@ -169,13 +169,13 @@ def test_output_feedback_lower_bound_is_raised_to_the_phase_margin_limit():
                                      "upper": [5.0, 0.0]}]
     scenario = parse_scenario(data)
     verdict = check(scenario)
-    row = verdict["family: worst phase margin (deg)"]
+    row = verdict["family: worst phase reserve (deg)"]
     assert not row.passed and "k_min = " in row.hint
     k_min = float(row.hint.split("k_min = ")[1].split()[0])
     family = frozen_family(scenario.loop, [1.14, k_min], [1.14, 0.0])
-    assert not family.any_unstable and family.worst_value("phase_margin_deg") >= 45.0
+    assert not family.any_unstable and family.worst_value("phase_reserve_deg") >= 45.0
     below = frozen_family(scenario.loop, points=[[1.14, k_min - 0.01]])
-    assert below.worst_value("phase_margin_deg") < 45.0
+    assert below.worst_value("phase_reserve_deg") < 45.0
 
 
 # -- requirements and input ------------------------------------------------------------------
@@ -185,7 +185,7 @@ def test_requirements_argument_overrides_the_scenario():
     verdict = check(scenario, requirements={"pm_min_deg": 70.0, "rms_error_max": 0.1})
     assert verdict.requirements["pm_min_deg"] == 70.0
     assert verdict.requirements["saturation_max"] == DEFAULT_REQUIREMENTS["saturation_max"]
-    pm = verdict["family: worst phase margin (deg)"]
+    pm = verdict["family: worst phase reserve (deg)"]
     assert not pm.passed and "k_max = " in pm.hint and "binding: phase_margin" in pm.hint
     rms = verdict["simulation: RMS tracking error"]
     assert not rms.passed and "σ (now 0.15)" in rms.hint
@@ -276,3 +276,28 @@ def test_beyond_frozen_rows(robustified):
     assert slow.passed and "simulated max" in slow.detail
     # at k = 10 the closed-loop bandwidth (16.49 rad/s) nearly reaches the actuator pole (20)
     assert "ω_un/ω_cl = 1.213" in rows["bandwidth separation (largest gains)"].value
+
+
+def test_informational_rows_whose_condition_fails_warn(robustified):
+    """The slow-variation row with the simulated rate above its bound, and the bandwidth
+    row with ω_un/ω_cl = 1.2 < 5, say so: WARN, counted apart, and the verdict still passes."""
+    assert robustified["slow variation: allowed rate"].status == "warn"
+    assert "above it" in robustified["slow variation: allowed rate"].detail
+    band = robustified["bandwidth separation (largest gains)"]
+    assert band.status == "warn" and "ω_un/ω_cl = 1.213" in band.value
+    assert robustified["CQLF over the corners of Ω"].status == "pass"
+    assert robustified.passed and {c.name for c in robustified.warnings} == {
+        "slow variation: allowed rate", "bandwidth separation (largest gains)"}
+    assert robustified.table().splitlines()[-2] == \
+        f"verdict: PASS ({robustified.counts()})" == "verdict: PASS (19 pass, 2 warn, 0 fail)"
+    assert robustified.to_dict()["criteria"][-1]["status"] == "warn"
+
+
+def test_a_diverged_run_fails_every_simulation_and_run_row():
+    """Rohrs' plain law diverges: no row of the run says anything conclusive, so every
+    simulation and run row fails (the RMS error over the run so far included)."""
+    verdict = check(load_scenario(ROHRS))
+    rows = [c for c in verdict.criteria if c.name.startswith(("simulation:", "run:"))]
+    assert rows and all(c.status == "fail" for c in rows)
+    rms = verdict["simulation: RMS tracking error"]
+    assert "until the divergence at t = " in rms.detail and "diverged" in rms.hint

@@ -119,8 +119,8 @@ def _build_parser() -> argparse.ArgumentParser:
     projection.add_argument("--benchmark", default="actuator-poles",
                             help="loop to design for: actuator-poles (default)")
     for option, text in (
-            ("--pm-min-deg", "phase margin >= this (deg)"),
-            ("--gm-min-db", "gain margin >= this (dB)"),
+            ("--pm-min-deg", "phase reserve min |PM_i| >= this (deg)"),
+            ("--gm-min-db", "two-sided gain reserve >= this (dB)"),
             ("--rho-max", "small-gain index sup|T0 Dm| <= this (< 1)"),
             ("--ms-max", "peak sensitivity Ms <= this (> 1)"),
             ("--delay-margin-min-s", "delay margin >= this (s)")):
@@ -306,15 +306,14 @@ def _benchmark_trajectories(table):
         am=float(table.am[i]), bm=float(table.bm[i]), tau1=float(table.tau1[i]),
         tau2=float(table.tau2[i]), k_bounds=(float(table.k_lower[i]), float(table.k_upper[i])),
         u_max=float(table.u_max[i])) for i in range(len(table))]
-    result = simulate(loops, t_final=float(table.t_final[0]), dt=float(table.dt[0]),
-                      record_points=1000)
+    result = simulate(loops, t_final=float(table.t_final[0]), dt=float(table.dt[0]))
     return [(str(table.case[i]), frozen_trajectory(loops[i], result, index=i).summary())
             for i in range(len(table))]
 
 
 _SUMMARY_ROWS = (
-    ("worst_phase_margin_deg", "worst_phase_margin_at_s", "worst frozen phase margin (deg)"),
-    ("worst_gain_margin_db", "worst_gain_margin_at_s", "worst frozen gain margin (dB)"),
+    ("worst_phase_reserve_deg", "worst_phase_reserve_at_s", "worst frozen phase reserve (deg)"),
+    ("worst_gain_reserve_db", "worst_gain_reserve_at_s", "worst frozen gain reserve (dB)"),
     ("worst_delay_margin_s", "worst_delay_margin_at_s", "worst frozen delay margin (s)"),
     ("worst_peak_sensitivity", "worst_peak_sensitivity_at_s", "worst Ms"),
     ("worst_small_gain_index", "worst_small_gain_index_at_s", "worst small-gain index rho"),
@@ -357,7 +356,8 @@ def _run_rohrs(args, fmt: str) -> int:
         sys.stdout.write(table.to_csv())
     else:
         print("Rohrs counterexample (Rohrs, Valavani, Athans & Stein 1985): plant "
-              "2/(s+1)·229/(s²+30s+229), model 3/(s+3), u = k_r r + k_y y, γ = 1")
+              "2/(s+1)·229/(s²+30s+229), model 3/(s+3), u = k_r r + k_y y, γ = 1; "
+              f"{table.rows[0].method.upper()} at dt = {table.rows[0].dt:g} s")
         header = f"{'case':15s}{'law':8s}{'status':10s}{'diverged at':>13s}{'frozen unstable':>17s}" \
                  f"{'final k_r':>12s}{'final k_y':>12s}{'min k_y':>11s}"
         print(header)
@@ -572,7 +572,8 @@ def _run_design(args) -> int:
                  f"(1+{args.tau1:g}s)(1+{args.tau2:g}s)), k in [{result.k_min:g}, k_max]",
                  f"{'requirement':22s}{'bound':>14s}{'value at k_max':>18s}{'slack':>14s}"
                  f"{'first fails at k':>20s}"]
-        labels = {"phase_margin": ("phase margin (deg)", ">= "), "gain_margin": ("gain margin (dB)", ">= "),
+        labels = {"phase_margin": ("phase reserve (deg)", ">= "),
+                  "gain_margin": ("gain reserve (dB)", ">= "),
                   "small_gain_index": ("small-gain index rho", "<= "),
                   "peak_sensitivity": ("peak sensitivity Ms", "<= "),
                   "delay_margin": ("delay margin (s)", ">= "), "stability": ("closed-loop stable", "")}

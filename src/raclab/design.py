@@ -18,14 +18,16 @@ unmodeled dynamics included) of an :class:`~raclab.loops.AdaptiveLoop`:
 
 Definitions (the docstrings below rely on them):
 
-* A requirement *fails* at θ̄ when the frozen figure violates it or the frozen loop is
+* Requirements (:mod:`raclab.requirements`) bound reserve figures: the phase requirement
+  PM >= PM_min the phase reserve min_i |PM_i| (the smallest phase change, lag or lead, that
+  brings a crossover to −1), the gain requirement GM >= GM_min [dB] the two-sided gain
+  reserve (the gain may neither grow nor shrink by GM_min, for conditionally stable loops).
+* A requirement *fails* at θ̄ when the reserve violates it or the frozen loop is
   closed-loop unstable (margins of an unstable loop are not reserves). The small-gain
   requirement ρ = sup|T0·Δm| <= ρ_max is a certificate only when the nominal loop L0 is
   stable, so it also fails when L0 is unstable.
-* The gain-margin requirement GM >= GM_min [dB] is two-sided: the gain may neither grow by
-  GM_min (upper margin) nor shrink by GM_min (lower margin, for conditionally stable loops).
-* In a family, an unstable member counts as zero reserve: phase margin 0°, gain margin
-  0 dB, lower gain margin 1, delay and disk margin 0, Ms = ∞; ρ is ∞ where L0 is unstable.
+* In a family, an unstable member counts as zero reserve: phase and gain reserve 0, delay
+  and disk margin 0, Ms = ∞; ρ is ∞ where L0 is unstable.
 
 Projection design for one parameter: the *first failure* of a requirement is the smallest
 k > k_min at which the frozen loop at k fails it. k_max is the smallest first failure over
@@ -54,8 +56,9 @@ from ._validate import numeric_array
 from .errors import invalid_type, invalid_value
 from .frozen import small_gain_indices
 from .loops import AdaptiveLoop
-from .lti import TransferFunction, complementary_sensitivity
-from .margins import is_hurwitz, loop_margins
+from .lti import TransferFunction
+from .margins import loop_margins
+from .requirements import FROZEN as FROZEN_REQUIREMENTS
 
 __all__ = [
     "FIGURES", "REQUIREMENTS", "Requirements", "WorstCase", "FamilyCertificate",
@@ -66,9 +69,8 @@ __all__ = [
 #: The figures of a frozen family and whether their worst value is the smallest ("min") or
 #: the largest ("max").
 FIGURES = {
-    "phase_margin_deg": "min",
-    "gain_margin_db": "min",
-    "gain_margin_lower": "max",
+    "phase_reserve_deg": "min",
+    "gain_reserve_db": "min",
     "delay_margin_s": "min",
     "peak_sensitivity": "max",
     "disk_margin": "min",
@@ -80,18 +82,12 @@ FIGURES = {
 REQUIREMENTS = ("phase_margin", "gain_margin", "small_gain_index", "peak_sensitivity",
                 "delay_margin", "stability")
 
-# requirement -> (Requirements attribute, figure it bounds, "min" (>=) or "max" (<=), unit)
-_REQUIREMENT_SPEC = {
-    "phase_margin": ("pm_min_deg", "phase_margin_deg", "min", "deg"),
-    "gain_margin": ("gm_min_db", "gain_margin_db", "min", "dB"),
-    "small_gain_index": ("rho_max", "small_gain_index", "max", ""),
-    "peak_sensitivity": ("ms_max", "peak_sensitivity", "max", ""),
-    "delay_margin": ("delay_margin_min_s", "delay_margin_s", "min", "s"),
-}
+# requirement name -> its registry entry (the figure it bounds, the sense, the unit)
+_REQUIREMENT_SPEC = {r.name: r for r in FROZEN_REQUIREMENTS.values()}
 
 _LABELS = {
-    "phase_margin": "phase margin",
-    "gain_margin": "gain margin",
+    "phase_margin": "phase reserve",
+    "gain_margin": "gain reserve",
     "small_gain_index": "small-gain index rho = sup|T0 Dm|",
     "peak_sensitivity": "peak sensitivity Ms",
     "delay_margin": "delay margin",
@@ -117,12 +113,12 @@ class Requirements:
     Parameters
     ----------
     pm_min_deg : float, optional
-        Phase margin >= this, in (0, 180) degrees.
+        Phase reserve >= this, in (0, 180) degrees (see the module docstring).
     gm_min_db : float, optional
-        Gain margin (two-sided, see the module docstring) >= this, > 0 dB.
+        Gain reserve (two-sided, see the module docstring) >= this, > 0 dB.
     rho_max : float, optional
-        Small-gain index ρ <= this, in (0, 1): ρ < 1 is the certificate (spec section 6),
-        a smaller bound keeps a reserve.
+        Small-gain index ρ <= this, in (0, 1]: ρ < 1 is the certificate (spec section 6), so
+        1 means strictly below 1; a smaller bound keeps a reserve.
     ms_max : float, optional
         Peak sensitivity Ms <= this, > 1 (Ms >= 1 for every strictly proper loop).
     delay_margin_min_s : float, optional
@@ -138,37 +134,22 @@ class Requirements:
     delay_margin_min_s: float | None = None
 
     def __post_init__(self):
-        checks = {
-            "pm_min_deg": (lambda v: 0.0 < v < 180.0, "a phase margin in (0, 180) degrees"),
-            "gm_min_db": (lambda v: v > 0.0, "a gain margin > 0 dB"),
-            "rho_max": (lambda v: 0.0 < v < 1.0,
-                        "a small-gain bound in (0, 1) (rho < 1 is the certificate)"),
-            "ms_max": (lambda v: v > 1.0, "a peak sensitivity > 1 (Ms >= 1 for strictly "
-                       "proper loops)"),
-            "delay_margin_min_s": (lambda v: v > 0.0, "a delay margin > 0 s"),
-        }
-        for name, (ok, expected) in checks.items():
-            value = getattr(self, name)
-            if value is None:
-                continue
-            if isinstance(value, bool) or not isinstance(value, numbers.Real):
-                raise invalid_type(name, f"{expected} or None", value)
-            value = float(value)
-            if not (math.isfinite(value) and ok(value)):
-                raise invalid_value(name, expected, value)
-            object.__setattr__(self, name, value)
+        for requirement in FROZEN_REQUIREMENTS.values():
+            value = getattr(self, requirement.key)
+            if value is not None:
+                object.__setattr__(self, requirement.key, requirement.checked(value, where=""))
 
     @property
     def active(self) -> tuple[str, ...]:
         """Names of the requirements set (stability, always required, not included)."""
-        return tuple(name for name, (attr, *_) in _REQUIREMENT_SPEC.items()
-                     if getattr(self, attr) is not None)
+        return tuple(name for name, r in _REQUIREMENT_SPEC.items()
+                     if getattr(self, r.key) is not None)
 
     def bound(self, name: str) -> float | None:
-        return getattr(self, _REQUIREMENT_SPEC[name][0])
+        return getattr(self, _REQUIREMENT_SPEC[name].key)
 
     def to_dict(self) -> dict:
-        return {attr: getattr(self, attr) for attr, *_ in _REQUIREMENT_SPEC.values()}
+        return {r.key: getattr(self, r.key) for r in _REQUIREMENT_SPEC.values()}
 
 
 # -- fast batched frozen loops --------------------------------------------------------------
@@ -238,56 +219,32 @@ class _Evaluator:
         out = {}
         if need_margins:
             m = loop_margins(self.frozen_loop(theta))
+            stable = np.asarray(m.closed_loop_stable, dtype=bool)
+            # reserves: 0 where the closed loop is not stable (Ms: inf, no reserve either)
             out.update(
-                phase_margin_deg=m.phase_margin_deg, gain_margin_db=m.gain_margin_db,
-                gain_margin_lower=m.gain_margin_lower, delay_margin_s=m.delay_margin_s,
-                peak_sensitivity=m.peak_sensitivity, disk_margin=m.disk_margin,
-                closed_loop_stable=np.asarray(m.closed_loop_stable, dtype=bool))
+                phase_reserve_deg=m.phase_reserve_deg, gain_reserve_db=m.gain_reserve_db,
+                delay_margin_s=m.delay_margin_s,
+                peak_sensitivity=np.where(stable, m.peak_sensitivity, math.inf),
+                disk_margin=m.disk_margin, closed_loop_stable=stable)
         if need_rho:
+            # inf where the nominal loop is not stable (no certificate)
             out["small_gain_index"] = np.asarray(small_gain_indices(self, theta), dtype=float)
-            nominal = complementary_sensitivity(self.frozen_loop(theta, true=False))
-            out["nominal_stable"] = np.asarray(is_hurwitz(nominal), dtype=bool)
         return out
-
-
-def _reserve(figures: dict) -> dict:
-    """The figures with unstable members as zero reserve (module docstring)."""
-    out = {}
-    if "closed_loop_stable" in figures:
-        stable = figures["closed_loop_stable"]
-        zero = {"phase_margin_deg": 0.0, "gain_margin_db": 0.0, "gain_margin_lower": 1.0,
-                "delay_margin_s": 0.0, "peak_sensitivity": math.inf, "disk_margin": 0.0}
-        for name, value in zero.items():
-            out[name] = np.where(stable, figures[name], value)
-    if "small_gain_index" in figures:
-        out["small_gain_index"] = np.where(figures["nominal_stable"],
-                                           figures["small_gain_index"], math.inf)
-    return out
-
-
-def _two_sided_gm_db(gain_margin_db, gain_margin_lower) -> np.ndarray:
-    with np.errstate(divide="ignore"):
-        lower_db = -20.0 * np.log10(np.asarray(gain_margin_lower, dtype=float))
-    return np.minimum(gain_margin_db, lower_db)
 
 
 def _slack(name: str, requirements: Requirements, figures: dict) -> np.ndarray:
     """Signed slack of one requirement per row (>= 0: met); failing rows get −∞."""
     if name == "stability":
         return np.where(figures["closed_loop_stable"], figures["disk_margin"], -math.inf)
-    _, figure, sense, _ = _REQUIREMENT_SPEC[name]
-    bound = requirements.bound(name)
-    if name == "gain_margin":
-        value = _two_sided_gm_db(figures["gain_margin_db"], figures["gain_margin_lower"])
-    else:
-        value = figures[figure]
-    slack = value - bound if sense == "min" else bound - value
-    valid = figures["nominal_stable"] if name == "small_gain_index" else figures["closed_loop_stable"]
-    return np.where(valid, slack, -math.inf)
+    requirement = _REQUIREMENT_SPEC[name]
+    slack = requirement.slack(figures[requirement.figure], requirements.bound(name))
+    if name == "small_gain_index":
+        return np.where(np.isfinite(figures["small_gain_index"]), slack, -math.inf)
+    return np.where(figures["closed_loop_stable"], slack, -math.inf)
 
 
 def _needed(name: str) -> set:
-    return {"small_gain_index"} if name == "small_gain_index" else {"phase_margin_deg"}
+    return {"small_gain_index"} if name == "small_gain_index" else {"phase_reserve_deg"}
 
 
 # -- frozen family --------------------------------------------------------------------------
@@ -358,22 +315,14 @@ class FamilyCertificate:
     def worst_value(self, figure: str) -> float:
         return self.worst[figure].value
 
-    def meets(self, requirements: Requirements, *, rtol: float = 1e-9) -> dict:
-        """Per requirement (stability included): does the worst over Ω meet it?
-
-        ``rtol`` absorbs rounding in a worst value that sits on its bound.
-        """
+    def meets(self, requirements: Requirements) -> dict:
+        """Per requirement (stability included): does the worst over Ω meet it? (To
+        rounding, relative 1e-9, on its bound; ρ < 1 strictly for a bound of 1.)"""
         out = {"stability": not self.any_unstable}
         for name in requirements.active:
-            _, figure, sense, _ = _REQUIREMENT_SPEC[name]
-            bound = requirements.bound(name)
-            tol = rtol * max(1.0, abs(bound))
-            if name == "gain_margin":
-                value = float(_two_sided_gm_db(self.worst["gain_margin_db"].value,
-                                               self.worst["gain_margin_lower"].value))
-            else:
-                value = self.worst[figure].value
-            out[name] = bool(value >= bound - tol if sense == "min" else value <= bound + tol)
+            requirement = _REQUIREMENT_SPEC[name]
+            value = self.worst[requirement.figure].value
+            out[name] = requirement.met(value, requirements.bound(name))
         return out
 
     def to_dict(self) -> dict:
@@ -490,10 +439,9 @@ def frozen_family(loop: AdaptiveLoop, lower=None, upper=None, *, grid: int = 33,
         box = (lo, hi)
 
     raw = evaluator.figures(theta)
-    reserve = _reserve(raw)
     worst = {}
     for figure, sense in FIGURES.items():
-        values = reserve[figure]
+        values = raw[figure]
         keyed = np.where(np.isnan(values), -np.inf if sense == "max" else np.inf, values)
         i = int(np.argmin(keyed) if sense == "min" else np.argmax(keyed))
         case = WorstCase(figure, sense, float(values[i]), tuple(theta[i].tolist()))
@@ -544,7 +492,7 @@ def _refine(evaluator, figure, sense, case, index, axes, free, start) -> WorstCa
 
     def objective(u):
         theta = theta_of(np.atleast_1d(u))
-        value = float(_reserve(evaluator.figures(theta, which))[figure][0])
+        value = float(evaluator.figures(theta, which)[figure][0])
         if sign * value < sign * best["value"]:
             best["value"], best["theta"] = value, theta
         # finite for the optimizer; the recorded best keeps the true value
@@ -578,7 +526,7 @@ class RequirementCheck:
     requirement : float or None
         The bound (None for stability).
     value : float or bool
-        The figure of the frozen loop at the designed bound (two-sided gain margin in dB).
+        The reserve figure of the frozen loop at the designed bound.
     slack : float or None
         value − requirement for "min", requirement − value for "max" (>= 0: met).
     worst_over_set : float or bool
@@ -744,26 +692,20 @@ def _infeasible_at_start(req: str, requirements: Requirements, figures: dict, wh
         return invalid_value("k_min" if "k_min" in where else "nominal",
                              f"a start whose frozen loop is closed-loop stable ({where} is not)",
                              where.rsplit("= ", 1)[-1])
-    attr, figure, _, unit = _REQUIREMENT_SPEC[req]
-    if req == "gain_margin":
-        value = _two_sided_gm_db(figures["gain_margin_db"], figures["gain_margin_lower"])[0]
-    else:
-        value = figures[figure][0]
-    stable = figures["nominal_stable" if req == "small_gain_index" else "closed_loop_stable"][0]
-    there = f"{float(value):.6g} {unit}".rstrip() if stable else "an unstable loop"
-    return invalid_value(attr, f"a bound the frozen loop at {where} meets ({_LABELS[req]} there: "
-                         f"{there}; no admissible set otherwise)", requirements.bound(req))
+    requirement = _REQUIREMENT_SPEC[req]
+    value = figures[requirement.figure][0]
+    stable = math.isfinite(value) if req == "small_gain_index" else figures["closed_loop_stable"][0]
+    there = f"{float(value):.6g} {requirement.unit}".rstrip() if stable else "an unstable loop"
+    return invalid_value(requirement.key, f"a bound the frozen loop at {where} meets "
+                         f"({_LABELS[req]} there: {there}; no admissible set otherwise)",
+                         requirements.bound(req))
 
 
 def _violating_theta(family: FamilyCertificate, req: str, requirements: Requirements):
     """A θ̄ of the family where requirement ``req`` fails (its worst point)."""
     if req == "stability":
         return family.unstable_example
-    if req == "gain_margin":
-        upper_db = family.worst["gain_margin_db"].value
-        lower_db = float(_two_sided_gm_db(math.inf, family.worst["gain_margin_lower"].value))
-        return family.worst["gain_margin_db" if upper_db <= lower_db else "gain_margin_lower"].theta
-    return family.worst[_REQUIREMENT_SPEC[req][1]].theta
+    return family.worst[_REQUIREMENT_SPEC[req].figure].theta
 
 
 def _first_failure(scalar, ks, slack) -> float | None:
@@ -909,18 +851,13 @@ def design_projection(loop: AdaptiveLoop, *, parameter=0, k_min: float = 0.0,
             checks[req] = RequirementCheck(req, "closed_loop_stable", "stable", None, value, None,
                                            not family.any_unstable, first.get(req), met["stability"])
             continue
-        _, figure, sense, _ = _REQUIREMENT_SPEC[req]
+        requirement = _REQUIREMENT_SPEC[req]
         bound = requirements.bound(req)
-        if req == "gain_margin":
-            value = float(_two_sided_gm_db(at_max["gain_margin_db"], at_max["gain_margin_lower"])[0])
-            worst = float(_two_sided_gm_db(family.worst["gain_margin_db"].value,
-                                           family.worst["gain_margin_lower"].value))
-        else:
-            value = float(at_max[figure][0])
-            worst = family.worst[figure].value
-        slack = value - bound if sense == "min" else bound - value
-        checks[req] = RequirementCheck(req, figure, sense, bound, value, slack, worst,
-                                       first.get(req), met[req])
+        value = float(at_max[requirement.figure][0])
+        worst = family.worst[requirement.figure].value
+        slack = value - bound if requirement.sense == "min" else bound - value
+        checks[req] = RequirementCheck(req, requirement.figure, requirement.sense, bound, value,
+                                       slack, worst, first.get(req), met[req])
     contains = None
     if ideal_values is not None:
         contains = all(k_min <= v <= k_max for v in ideal_values)
@@ -1030,16 +967,12 @@ def design_projection_box(loop: AdaptiveLoop, nominal, scales, *, pm_min_deg=Non
                                            not best.any_unstable, None, not best.any_unstable,
                                            first if binding == req else None, met[req])
             continue
-        _, figure, sense, _ = _REQUIREMENT_SPEC[req]
+        requirement = _REQUIREMENT_SPEC[req]
         bound = requirements.bound(req)
-        if req == "gain_margin":
-            worst = float(_two_sided_gm_db(best.worst["gain_margin_db"].value,
-                                           best.worst["gain_margin_lower"].value))
-        else:
-            worst = best.worst[figure].value
-        slack = worst - bound if sense == "min" else bound - worst
-        checks[req] = RequirementCheck(req, figure, sense, bound, worst, slack, worst,
-                                       first if binding == req else None, met[req])
+        worst = best.worst[requirement.figure].value
+        slack = worst - bound if requirement.sense == "min" else bound - worst
+        checks[req] = RequirementCheck(req, requirement.figure, requirement.sense, bound, worst,
+                                       slack, worst, first if binding == req else None, met[req])
     return BoxDesign(
         parameter_names=names, nominal=tuple(nominal.tolist()), scales=tuple(scales.tolist()),
         scale=float(lo), lower=tuple((nominal - lo * scales).tolist()),

@@ -1,11 +1,22 @@
 """Frozen-time analysis along a simulated run: margins as trajectories (spec sections 4–6).
 
-At each recorded instant the estimate θ̂(t) is frozen and the loop L(s; θ̂(t)) (true plant,
+At each instant the estimate θ̂(t) is frozen and the loop L(s; θ̂(t)) (true plant,
 unmodeled dynamics included) is analysed exactly by ``loop_margins``, all instants in one
 batched call. The small-gain index ρ(t) = sup_ω |T0(jω; θ̂(t))·Δm(jω)| uses the nominal
 loop L0 and the unmodeled dynamics written as a multiplicative error 1 + Δm = G_a·G_s·e^{-sτ}:
 exact when there is no delay; with a delay, |Δm| <= |G − 1| + |G|·|W_τ| (W_τ the delay
 cover of ``neglected_delay``) and ρ is the sum of the two exact peaks, a conservative bound.
+
+The instants of a run are its recorded samples, t = 0 among them, its end t_final (after the
+last step) and the instant of its largest parameter excursion (``SimResult.excursion_*``).
+The figures are continuous in θ̂, but θ̂ moves between samples: with ``refine`` the run is
+simulated again (bit for bit) keeping θ̂ at every step around the worst recorded samples
+of each figure and around the first frozen-unstable one, and the worst and the first
+unstable instant are located at the simulation's own step (``_refined``).
+
+Requirements read the reserve figures (``phase_reserve_deg``, ``gain_reserve_db``; see
+:mod:`raclab.requirements`): the summary's worst values are worst reserves, with the
+convention that an instant whose frozen loop is not stable has none (0, or inf for Ms).
 
 τ is ``loop.unmodeled_delay_s``: the transport delays and, for a sampled-data controller
 (``sample_period_s = T_s``), the zero-order hold as its half-sample delay e^{-sT_s/2}. The
@@ -19,6 +30,7 @@ loop is stable (spec section 5).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -27,21 +39,37 @@ import numpy as np
 from .errors import invalid_type, invalid_value
 from .loops import AdaptiveLoop
 from .lti import TransferFunction, complementary_sensitivity
-from .margins import loop_margins, peak_gain
-from .simulate import SimResult
+from .margins import is_hurwitz, loop_margins, peak_gain
+from .simulate import SimResult, simulate
 from .uncertainty import neglected_delay
 
-__all__ = ["FrozenTrajectory", "FrozenSummary", "frozen_trajectory", "small_gain_indices"]
+__all__ = ["FrozenTrajectory", "FrozenSummary", "frozen_trajectory", "frozen_trajectories",
+           "small_gain_indices", "REFINED_CANDIDATES"]
+
+#: Recorded local worsts per figure refined at the simulation's step by default.
+REFINED_CANDIDATES = 4
+
+# figure -> whether its worst is the largest; unstable instants have no reserve (the value)
+_WORST = {"phase_reserve_deg": (False, 0.0), "gain_reserve_db": (False, 0.0),
+          "delay_margin_s": (False, 0.0), "peak_sensitivity": (True, math.inf),
+          "small_gain_index": (True, math.inf)}
 
 
 @dataclass(frozen=True)
 class FrozenSummary:
-    """The worst of each frozen figure along the run, when it occurred, and stability."""
+    """The worst of each frozen reserve along the run, when it occurred, and stability.
 
-    worst_phase_margin_deg: float
-    worst_phase_margin_at_s: float
-    worst_gain_margin_db: float
-    worst_gain_margin_at_s: float
+    ``worst_phase_reserve_deg`` and ``worst_gain_reserve_db`` are reserves (>= 0; see
+    :mod:`raclab.requirements`), 0 at an instant whose frozen loop is not stable; Ms and ρ
+    count such an instant as inf. ``first_frozen_unstable_at_s`` is None when every frozen
+    loop is stable; ``refined`` says whether the worst instants were located at the
+    simulation's step.
+    """
+
+    worst_phase_reserve_deg: float
+    worst_phase_reserve_at_s: float
+    worst_gain_reserve_db: float
+    worst_gain_reserve_at_s: float
     worst_delay_margin_s: float
     worst_delay_margin_at_s: float
     worst_peak_sensitivity: float
@@ -51,6 +79,8 @@ class FrozenSummary:
     crossover_min_rad_s: float
     crossover_max_rad_s: float
     first_frozen_unstable_at_s: float | None
+    t_final: float
+    refined: bool = False
 
     def to_dict(self) -> dict:
         return dict(self.__dict__)
@@ -58,55 +88,77 @@ class FrozenSummary:
 
 @dataclass(frozen=True)
 class FrozenTrajectory:
-    """Frozen figures at the instants ``t`` of one simulated scenario (arrays over t)."""
+    """Frozen figures at the instants ``t`` of one simulated scenario (arrays over t).
+
+    ``phase_margin_deg`` and ``gain_margin_db`` are the signed conventional figures (for
+    display); ``phase_reserve_deg`` and ``gain_reserve_db`` the reserves requirements read.
+    ``gain_crossover_rad_s`` is the crossover of the phase margin.
+    """
 
     t: np.ndarray
     theta_hat: np.ndarray
     phase_margin_deg: np.ndarray
+    phase_reserve_deg: np.ndarray
     gain_margin_db: np.ndarray
+    gain_reserve_db: np.ndarray
     delay_margin_s: np.ndarray
     peak_sensitivity: np.ndarray
     small_gain_index: np.ndarray
     gain_crossover_rad_s: np.ndarray
     closed_loop_stable: np.ndarray
+    t_final: float = math.nan
+    refined: bool = False
 
     @classmethod
-    def from_margins(cls, t, theta_hat, margins, small_gain_index) -> "FrozenTrajectory":
+    def from_margins(cls, t, theta_hat, margins, small_gain_index, *, t_final=math.nan,
+                     refined: bool = False) -> "FrozenTrajectory":
         """The trajectory of instants ``t`` from the first ``len(t)`` members of a
         ``loop_margins`` batch of their frozen loops and of their small-gain indices (what
         :func:`frozen_trajectory` computes; a longer batch may hold other loops after them)."""
         n = len(t)
-        return cls(t=t, theta_hat=theta_hat, phase_margin_deg=margins.phase_margin_deg[:n],
+        return cls(t=np.asarray(t, dtype=float), theta_hat=np.asarray(theta_hat, dtype=float),
+                   phase_margin_deg=margins.phase_margin_deg[:n],
+                   phase_reserve_deg=margins.phase_reserve_deg[:n],
                    gain_margin_db=margins.gain_margin_db[:n],
+                   gain_reserve_db=margins.gain_reserve_db[:n],
                    delay_margin_s=margins.delay_margin_s[:n],
                    peak_sensitivity=margins.peak_sensitivity[:n],
                    small_gain_index=np.asarray(small_gain_index)[:n],
                    gain_crossover_rad_s=margins.phase_margin_frequency_rad_s[:n],
-                   closed_loop_stable=margins.closed_loop_stable[:n])
+                   closed_loop_stable=margins.closed_loop_stable[:n], t_final=float(t_final),
+                   refined=refined)
+
+    def reserve(self, figure: str) -> np.ndarray:
+        """``figure`` with the reserve convention: no reserve where the frozen loop is not
+        stable (0, or inf for Ms; ρ is already inf where the nominal loop is not)."""
+        larger_is_worse, none = _WORST[figure]
+        values = np.asarray(getattr(self, figure), dtype=float)
+        if figure == "small_gain_index":
+            return values
+        return np.where(self.closed_loop_stable, values, none)
 
     def summary(self) -> FrozenSummary:
-        def worst(values, lowest: bool):
-            finite = np.where(np.isnan(values), np.inf if lowest else -np.inf, values)
-            i = int(np.argmin(finite) if lowest else np.argmax(finite))
+        def worst(figure):
+            larger_is_worse, _ = _WORST[figure]
+            values = self.reserve(figure)
+            keyed = np.where(np.isnan(values), -np.inf if larger_is_worse else np.inf, values)
+            i = int(np.argmax(keyed) if larger_is_worse else np.argmin(keyed))
             return float(values[i]), float(self.t[i])
 
         unstable = np.flatnonzero(~self.closed_loop_stable)
-        stable = self.closed_loop_stable
-        # margins of unstable instants are no reserve: the worst reserve is then zero
-        pm = np.where(stable, self.phase_margin_deg, 0.0)
-        gm = np.where(stable, self.gain_margin_db, 0.0)
         crossover = self.gain_crossover_rad_s[np.isfinite(self.gain_crossover_rad_s)]
         return FrozenSummary(
-            *worst(pm, True), *worst(gm, True), *worst(self.delay_margin_s, True),
-            *worst(self.peak_sensitivity, False), *worst(self.small_gain_index, False),
+            *worst("phase_reserve_deg"), *worst("gain_reserve_db"), *worst("delay_margin_s"),
+            *worst("peak_sensitivity"), *worst("small_gain_index"),
             float(crossover.min()) if crossover.size else math.nan,
             float(crossover.max()) if crossover.size else math.nan,
-            float(self.t[unstable[0]]) if unstable.size else None)
+            float(self.t[unstable[0]]) if unstable.size else None, self.t_final, self.refined)
 
     def to_dict(self) -> dict:
         out = {name: getattr(self, name).tolist() for name in (
-            "t", "theta_hat", "phase_margin_deg", "gain_margin_db", "delay_margin_s",
-            "peak_sensitivity", "small_gain_index", "gain_crossover_rad_s", "closed_loop_stable")}
+            "t", "theta_hat", "phase_margin_deg", "phase_reserve_deg", "gain_margin_db",
+            "gain_reserve_db", "delay_margin_s", "peak_sensitivity", "small_gain_index",
+            "gain_crossover_rad_s", "closed_loop_stable")}
         out["summary"] = self.summary().to_dict()
         return out
 
@@ -118,38 +170,38 @@ class FrozenTrajectory:
                      "loops along the run (worst values and their times)")
 
     def plot(self, *, requirements=None, ax=None):
-        """PM, GM, delay margin, Ms and ρ against t (:func:`raclab.plotting.frozen_margins`)."""
+        """Reserves, delay margin, Ms and ρ against t (:func:`raclab.plotting.frozen_margins`)."""
         from . import plotting
 
         return plotting.frozen_margins(self, requirements=requirements, ax=ax)
 
 
 def small_gain_indices(loop: AdaptiveLoop, theta) -> np.ndarray:
-    """ρ(θ̄) = sup|T0(θ̄)·Δm| for a stack of θ̄ (rows), as described in the module docstring.
+    """ρ(θ̄) = sup|T0(θ̄)·Δm| for a stack of θ̄ (rows), as described in the module docstring;
+    inf where the nominal frozen loop is not stable (ρ certifies nothing there).
 
     The delay in Δm is ``loop.unmodeled_delay_s``, which includes the half-sample delay
     T_s/2 standing for the ZOH of a sampled controller.
     """
     theta = np.atleast_2d(np.asarray(theta, dtype=float))
     t0 = complementary_sensitivity(loop.frozen_loop(theta, true=False))
+    nominal_stable = np.atleast_1d(is_hurwitz(t0))
     unmodeled = loop.unmodeled()
     # G − 1 = (N − D)/D exactly
     width = unmodeled.den.size
     num = np.pad(unmodeled.num, (width - unmodeled.num.size, 0)) - unmodeled.den
-    if not np.any(num) and loop.unmodeled_delay_s == 0.0:
-        return np.zeros(theta.shape[0])
     rho = np.zeros(theta.shape[0])
     if np.any(num):
         rho = rho + peak_gain(t0 * TransferFunction(num, unmodeled.den))[0]
     if loop.unmodeled_delay_s > 0.0:
         cover = neglected_delay(loop.unmodeled_delay_s).weight
         rho = rho + peak_gain(t0 * unmodeled * cover)[0]
-    return np.asarray(rho)
+    return np.where(nominal_stable, rho, math.inf)
 
 
 def frozen_trajectory(loop: AdaptiveLoop, result: SimResult, *, every: int = 1,
-                      index: int = 0) -> FrozenTrajectory:
-    """Freeze θ̂ at every ``every``-th recorded instant of scenario ``index`` and analyse.
+                      index: int = 0, refine: int | bool = True) -> FrozenTrajectory:
+    """Freeze θ̂ along scenario ``index`` of ``result`` and analyse every frozen loop.
 
     Parameters
     ----------
@@ -157,24 +209,164 @@ def frozen_trajectory(loop: AdaptiveLoop, result: SimResult, *, every: int = 1,
         The loop that was simulated (scenario ``index`` of ``result``).
     result : SimResult
     every : int
-        Use every ``every``-th sample of the decimated trace.
+        Use every ``every``-th sample of the decimated trace (the end of the run and the
+        largest excursion are always used).
     index : int
         Which scenario of a batch.
+    refine : int or bool
+        How many recorded local worsts of each figure to locate at the simulation's step,
+        by simulating the scenario again with θ̂ kept around them (True:
+        ``REFINED_CANDIDATES``; 0 or False: the recorded instants only). The first
+        frozen-unstable instant is then located at the step as well.
+
+    Returns
+    -------
+    FrozenTrajectory
+        Sorted by t; refined instants are among its rows.
     """
     if not isinstance(loop, AdaptiveLoop):
         raise invalid_type("loop", "an AdaptiveLoop", loop)
     if not isinstance(result, SimResult):
         raise invalid_type("result", "a SimResult from raclab.simulate", result)
+    if isinstance(index, bool) or not isinstance(index, int) or not 0 <= index < len(result):
+        raise invalid_value("index", f"a scenario index in [0, {len(result)})", index)
+    return _trajectories([loop], result, [index], every, refine)[0]
+
+
+def frozen_trajectories(loops, result: SimResult, *, every: int = 1,
+                        refine: int | bool = True) -> list[FrozenTrajectory]:
+    """:func:`frozen_trajectory` of every scenario of ``result`` (``loops`` in the order
+    simulated), the refining simulation run once for the whole batch."""
+    loops = list(loops)
+    if not isinstance(result, SimResult):
+        raise invalid_type("result", "a SimResult from raclab.simulate", result)
+    if len(loops) != len(result) or not all(isinstance(l, AdaptiveLoop) for l in loops):
+        raise invalid_value("loops", f"the {len(result)} AdaptiveLoops simulated in result",
+                            f"{len(loops)} items")
+    return _trajectories(loops, result, list(range(len(result))), every, refine)
+
+
+def _trajectories(loops, result, indices, every, refine) -> list[FrozenTrajectory]:
     if isinstance(every, bool) or not isinstance(every, int) or every < 1:
         raise invalid_value("every", "an integer >= 1", every)
-    if not isinstance(index, int) or not 0 <= index < len(result):
-        raise invalid_value("index", f"a scenario index in [0, {len(result)})", index)
-    theta = result.theta_hat[index, ::every]
-    t = result.t[::every]
-    recorded = np.all(np.isfinite(theta), axis=1)  # a diverged run stops recording
-    theta, t = theta[recorded], t[recorded]
-    if theta.shape[1] != loop.parameter_count:
-        raise invalid_value("loop", f"the loop simulated in result ({theta.shape[1]} parameters)",
-                            f"a loop with {loop.parameter_count}")
+    if isinstance(refine, float) or not isinstance(refine, (bool, int)) or refine < 0:
+        raise invalid_value("refine", "True, False or a number of candidates >= 0", refine)
+    candidates = REFINED_CANDIDATES if refine is True else int(refine)
+    for loop in loops:
+        if result.theta_hat.shape[2] != loop.parameter_count:
+            raise invalid_value("loop", f"the loop simulated in result ({result.theta_hat.shape[2]} "
+                                "parameters)", f"a loop with {loop.parameter_count}")
+    trajectories = [_analysed(loop, *_instants(result, index, every), result.t_final)
+                    for loop, index in zip(loops, indices)]
+    if candidates == 0 or result.steps == 0 or result.t.size < 2:
+        return trajectories
+    ranges = [_refinement_steps(trajectory, result, every, candidates)
+              for trajectory in trajectories]
+    rerun = simulate(loops, t_final=result.t_final, dt=result.dt, method=result.method,
+                     record_points=1, divergence_bound=result.divergence_bound,
+                     theta_bar=result.theta_bar[indices], windows=ranges)
+    return [_refined(loop, rerun, i, trajectory, spans)
+            for i, (loop, trajectory, spans) in enumerate(zip(loops, trajectories, ranges))]
+
+
+def _instants(result: SimResult, index: int, every: int):
+    """The recorded samples (finite: a diverged run stops recording), the end of the run
+    when it ran to it, and the largest excursion; sorted by t, without repeats."""
+    t = [result.t[::every]]
+    theta = [result.theta_hat[index, ::every]]
+    extras = []
+    if result.status[index] == "ok" and result.steps:
+        extras.append((result.t_final, result.theta_final[index]))
+    if result.excursion_theta is not None:
+        extras.append((float(result.excursion_at_s[index]), result.excursion_theta[index]))
+    for at, value in extras:
+        t.append(np.array([at]))
+        theta.append(np.asarray(value, dtype=float)[None, :])
+    t, theta = np.concatenate(t), np.vstack(theta)
+    finite = np.all(np.isfinite(theta), axis=1)
+    t, theta = t[finite], theta[finite]
+    t, first = np.unique(t, return_index=True)
+    return t, theta[first]
+
+
+def _analysed(loop, t, theta, t_final, refined: bool = False) -> FrozenTrajectory:
+    if theta.shape[0] == 0:
+        empty = np.zeros(0)
+        return FrozenTrajectory(empty, np.zeros((0, loop.parameter_count)), *(empty,) * 8,
+                                np.zeros(0, dtype=bool), t_final=t_final, refined=refined)
     return FrozenTrajectory.from_margins(t, theta, loop_margins(loop.frozen_loop(theta)),
-                                         small_gain_indices(loop, theta))
+                                         small_gain_indices(loop, theta), t_final=t_final,
+                                         refined=refined)
+
+
+def _refinement_steps(trajectory: FrozenTrajectory, result: SimResult, every: int,
+                      candidates: int) -> np.ndarray:
+    """The steps around the worst recorded samples of each figure and before the first
+    unstable one: (start, stop) step ranges, one per candidate."""
+    dt = result.dt
+    spacing = int(round((result.t[1] - result.t[0]) / dt)) * every
+    recorded = np.isin(trajectory.t, result.t[::every])
+    at = np.flatnonzero(recorded)
+    ranges = []
+    for figure, (larger_is_worse, _) in _WORST.items():
+        values = trajectory.reserve(figure)[at]
+        keyed = -values if larger_is_worse else values
+        keyed = np.where(np.isnan(keyed), np.inf, keyed)
+        # local worsts of the recorded samples (plateaus included), worst first
+        left = np.concatenate(([np.inf], keyed[:-1]))
+        right = np.concatenate((keyed[1:], [np.inf]))
+        local = np.flatnonzero((keyed <= left) & (keyed <= right) & np.isfinite(keyed))
+        for i in local[np.argsort(keyed[local], kind="stable")][:candidates]:
+            step = int(round(trajectory.t[at[i]] / dt))
+            ranges.append((step - spacing, step + spacing + 1))
+    unstable = np.flatnonzero(~trajectory.closed_loop_stable[at])
+    if unstable.size and unstable[0] > 0:
+        step = int(round(trajectory.t[at[unstable[0]]] / dt))
+        ranges.append((step - spacing, step + 1))
+    return np.array(ranges, dtype=np.int64).reshape(-1, 2)
+
+
+def _refined(loop, rerun, i, trajectory, ranges) -> FrozenTrajectory:
+    """The trajectory with the frozen loops at every step of ``ranges`` where they matter.
+
+    ``rerun`` simulated the scenario again (the same steps, so the same θ̂, bit for bit)
+    keeping θ̂ in those windows (scenario ``i`` of it). Each window is read in two passes,
+    so that its frozen loops stay few: every ``stride``-th step, then every step within a
+    stride of the worst of the first pass (and of its first unstable step)."""
+    if ranges.size == 0:
+        return dataclasses.replace(trajectory, refined=True)
+    steps, theta = rerun.window_steps[i], rerun.window_theta[i]
+    finite = np.all(np.isfinite(theta), axis=1)
+    steps, theta = steps[finite], theta[finite]
+    stride = max(1, int(math.isqrt(max(int(np.max(ranges[:, 1] - ranges[:, 0])), 1))))
+    coarse = (steps % stride == 0)
+    first = _analysed(loop, steps[coarse] * rerun.dt, theta[coarse], rerun.t_final)
+    near = np.zeros(steps.size, dtype=bool)
+    for start, stop in ranges:
+        inside = (steps[coarse] >= start) & (steps[coarse] < stop)
+        if not np.any(inside):
+            continue
+        rows = np.flatnonzero(inside)
+        picks = []
+        for figure, (larger_is_worse, _) in _WORST.items():
+            values = first.reserve(figure)[rows]
+            keyed = np.where(np.isnan(values), -np.inf if larger_is_worse else np.inf, values)
+            picks.append(rows[int(np.argmax(keyed) if larger_is_worse else np.argmin(keyed))])
+        unstable = rows[~first.closed_loop_stable[rows]]
+        if unstable.size:
+            picks.append(unstable[0])
+        for row in picks:
+            center = steps[coarse][row]
+            near |= (steps > center - stride) & (steps < center + stride) & ~coarse
+    second = _analysed(loop, steps[near] * rerun.dt, theta[near], rerun.t_final)
+    return _merged((trajectory, first, second), rerun.t_final)
+
+
+def _merged(parts, t_final) -> FrozenTrajectory:
+    fields = ("t", "theta_hat", "phase_margin_deg", "phase_reserve_deg", "gain_margin_db",
+              "gain_reserve_db", "delay_margin_s", "peak_sensitivity", "small_gain_index",
+              "gain_crossover_rad_s", "closed_loop_stable")
+    joined = {name: np.concatenate([getattr(p, name) for p in parts]) for name in fields}
+    t, first = np.unique(joined["t"], return_index=True)
+    return FrozenTrajectory(**{name: values[first] for name, values in joined.items()},
+                            t_final=t_final, refined=True)

@@ -602,6 +602,16 @@ class AdaptiveLoop:
             loop = TransferFunction(loop.num, loop.den, np.full(loop.batch_size, self.unmodeled_delay_s))
         return loop[0] if single else loop
 
+    @property
+    def frozen_parameters(self) -> tuple[int, ...]:
+        """Indices of the parameters the frozen loop depends on (k_r, for one, never does):
+        those whose unit change moves the numerator of L(s; θ̄) (it is affine in θ̄)."""
+        q = self.parameter_count
+        num, _ = self.frozen_loop(np.vstack([np.zeros(q), np.eye(q)]), true=False).stacked()
+        moves = np.abs(num[1:] - num[0]).max(axis=1)
+        scale = max(float(np.abs(num).max()), 1e-300)
+        return tuple(j for j in range(q) if moves[j] > 1e-12 * scale)
+
     def nominal_complementary_sensitivity(self, theta) -> TransferFunction:
         from .lti import complementary_sensitivity
 

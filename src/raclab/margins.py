@@ -449,12 +449,24 @@ class LoopMargins:
     phase_crossover_count : int
         How many phase crossovers there are (above the floor with a delay); more than
         listed when the list was cut.
+    phase_reserve_deg : float
+        The phase reserve: the smallest phase change, lag or lead, that brings some gain
+        crossover to −1, i.e. min_i |PM_i| in [0°, 180°] (inf without a crossover, 0 when
+        the closed loop is not stable). Requirements on the phase margin are held to this.
+    gain_reserve_up_db, gain_reserve_down_db, gain_reserve_db : float
+        The gain reserves in dB, each >= 0: how much the loop gain may grow
+        (20·log10 ``gain_margin``) and shrink (−20·log10 ``gain_margin_lower``) before the
+        closed loop loses stability, and the smaller of the two; inf where no crossing
+        limits it, 0 when the closed loop is not stable. Requirements on the gain margin
+        are held to ``gain_reserve_db``.
     gain_margin, gain_margin_db, gain_margin_frequency_rad_s
         Smallest factor > 1 by which the gain may grow (inf if none), in dB, and where.
     gain_margin_lower, gain_margin_lower_frequency_rad_s
         Largest factor < 1 to which the gain may shrink (0 if none), and where.
     phase_margin_deg, phase_margin_frequency_rad_s
-        The phase margin of smallest magnitude, as python-control and MATLAB report it.
+        The phase margin of smallest magnitude, signed and wrapped to [−180°, 180°), as
+        python-control and MATLAB report it: a convention, not a reserve (a stable loop can
+        have −163°; see ``phase_reserve_deg``).
     delay_margin_s, delay_margin_frequency_rad_s
         Smallest extra delay that destabilizes: min_i (PM_i mod 360°)/ω_i over all gain
         crossovers (inf without one); 0 when the closed loop is not stable or
@@ -488,6 +500,10 @@ class LoopMargins:
     phase_margins_deg: np.ndarray
     phase_crossovers_rad_s: np.ndarray
     gain_margins: np.ndarray
+    phase_reserve_deg: float
+    gain_reserve_db: float
+    gain_reserve_up_db: float
+    gain_reserve_down_db: float
     gain_margin: float
     gain_margin_db: float
     gain_margin_frequency_rad_s: float
@@ -580,6 +596,10 @@ class LoopMarginsBatch:
     and handed out per loop by ``batch[i]`` or as lists by the properties below.
     """
 
+    phase_reserve_deg: np.ndarray
+    gain_reserve_db: np.ndarray
+    gain_reserve_up_db: np.ndarray
+    gain_reserve_down_db: np.ndarray
     gain_margin: np.ndarray
     gain_margin_db: np.ndarray
     gain_margin_frequency_rad_s: np.ndarray
@@ -817,10 +837,16 @@ def _assemble(loop, skew, delay, gc, pm, n_gc, pc, gm, n_pc, pc_total, peaks, co
         delay_margin = np.where(stable & ~neutral, delay_margin, 0.0)
         gain_margin_db = 20.0 * np.log10(gain_margin)
         alpha = np.where(stable, 1.0 / peaks[:, 4], 0.0)
+        # reserves: how far from instability (0 when the closed loop is not stable)
+        phase_reserve = np.where(stable, np.abs(phase_margin), 0.0)
+        reserve_up = np.where(stable, gain_margin_db, 0.0)
+        reserve_down = np.where(stable, -20.0 * np.log10(gain_margin_lower), 0.0)
     low, high = disk_gain_interval(alpha, skew)
     disk_pm = disk_phase_margin_deg(alpha, skew)
     disk_gm_db = disk_gain_margin_db(alpha, skew)
     batch = LoopMarginsBatch(
+        phase_reserve_deg=phase_reserve, gain_reserve_db=np.minimum(reserve_up, reserve_down),
+        gain_reserve_up_db=reserve_up, gain_reserve_down_db=reserve_down,
         gain_margin=gain_margin, gain_margin_db=gain_margin_db,
         gain_margin_frequency_rad_s=gm_freq, gain_margin_lower=gain_margin_lower,
         gain_margin_lower_frequency_rad_s=gml_freq, phase_margin_deg=phase_margin,

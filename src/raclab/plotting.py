@@ -44,6 +44,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from .errors import invalid_type, invalid_value
+from .requirements import FROZEN as FROZEN_REQUIREMENTS
 
 __all__ = [
     "time_response", "parameter_trajectories", "frozen_margins", "margin_family", "bode",
@@ -52,19 +53,14 @@ __all__ = [
     "sweep_scatter", "sweep_heatmap", "sweep_cells", "diverged_region", "sweep_pareto",
 ]
 
-#: Requirement names (as in :data:`raclab.workflow.DEFAULT_REQUIREMENTS` and the scenario's
-#: ``[requirements]``) drawn on the margin panels: name -> (panel figure, "min" or "max").
-REQUIREMENT_PANELS = {
-    "pm_min_deg": ("phase_margin_deg", "min"),
-    "gm_min_db": ("gain_margin_db", "min"),
-    "delay_margin_min_s": ("delay_margin_s", "min"),
-    "ms_max": ("peak_sensitivity", "max"),
-    "rho_max": ("small_gain_index", "max"),
-}
+#: Requirement names (:mod:`raclab.requirements`, as in the scenario's ``[requirements]``)
+#: drawn on the margin panels: name -> (the reserve figure of its panel, "min" or "max").
+REQUIREMENT_PANELS = {key: (r.figure, r.sense) for key, r in FROZEN_REQUIREMENTS.items()}
 
+# the panels show reserves, the figures requirements are held to
 _MARGIN_PANELS = (
-    ("phase_margin_deg", "PM (deg)"),
-    ("gain_margin_db", "GM (dB)"),
+    ("phase_reserve_deg", "phase reserve (deg)"),
+    ("gain_reserve_db", "gain reserve (dB)"),
     ("delay_margin_s", "delay margin (s)"),
     ("peak_sensitivity", "Ms"),
     ("small_gain_index", "ρ = sup|T0·Wm|"),
@@ -384,7 +380,8 @@ def _margin_panels(axes, x, values: dict, stable, reqs: dict, *, markers: bool) 
 
 
 def frozen_margins(trajectory, *, requirements=None, ax=None):
-    """The frozen figures of a run against time: PM, GM, delay margin, Ms and ρ.
+    """The frozen figures of a run against time: phase and gain reserves (min_i |PM_i| and
+    the two-sided gain reserve, :mod:`raclab.requirements`), delay margin, Ms and ρ.
 
     Parameters
     ----------
@@ -423,7 +420,8 @@ def frozen_margins(trajectory, *, requirements=None, ax=None):
 
 def margin_family(batch, x=None, *, xlabel: str = "loop", small_gain_index=None,
                   requirements=None, ax=None):
-    """PM, GM, delay margin and Ms of a batch of frozen loops against a parameter.
+    """Phase and gain reserves, delay margin and Ms of a batch of frozen loops against a
+    parameter.
 
     Parameters
     ----------
@@ -603,7 +601,8 @@ def bode(loop, *, margins=None, omega=None, title: str | None = None, ax=None):
 
 
 def _margins_text(m) -> str:
-    lines = [f"PM  {_fmt(m.phase_margin_deg)} deg", f"GM  {_fmt(m.gain_margin_db)} dB",
+    lines = [f"PM  {_fmt(m.phase_margin_deg)} deg (reserve {_fmt(m.phase_reserve_deg)})",
+             f"GM  {_fmt(m.gain_margin_db)} dB (two-sided reserve {_fmt(m.gain_reserve_db)})",
              f"DM  {_fmt(m.delay_margin_s)} s", f"Ms  {_fmt(m.peak_sensitivity)}",
              f"disk margin α  {_fmt(m.disk_margin)}"]
     if not m.closed_loop_stable:
@@ -983,7 +982,8 @@ def verdict_overview(verdict, *, ax=None):
     figure, (panel,) = _axes(ax, 1, (8.0, 0.45 * max(len(numeric), 2) + 1.6))
     y = np.arange(len(numeric))[::-1]
     shown = np.clip([r for _, r in numeric], 0.1, 10.0) if numeric else np.zeros(0)
-    colors = ["tab:green" if c.passed else "tab:red" for c, _ in numeric]
+    colors = [{"pass": "tab:green", "warn": "tab:orange", "fail": "tab:red"}[c.status]
+              for c, _ in numeric]
     panel.barh(y, shown - 1.0 if numeric else [], left=1.0, color=colors, gid="reserve")
     for yk, (c, r), s in zip(y, numeric, shown):
         panel.text(s, yk, f" {_fmt(r)} ", va="center", ha="left" if s >= 1.0 else "right",
@@ -996,10 +996,9 @@ def verdict_overview(verdict, *, ax=None):
     panel.set_xlabel("reserve: value/bound (lower bounds) or bound/value (upper bounds); "
                      "≥ 1 meets it")
     others = len(rows) - len(numeric)
-    failed = sum(not c.passed for c, _ in rows)
     panel.set_title(f"{verdict.scenario}: {'PASS' if verdict.passed else 'FAIL'} "
-                    f"({len(rows) - failed} of {len(rows)} criteria pass; {others} without a "
-                    "numeric bound not drawn)", fontsize="small")
+                    f"({verdict.counts()}; {others} without a numeric bound not drawn)",
+                    fontsize="small")
     _plain_log_axis(panel.xaxis)
     panel.grid(True, axis="x", alpha=0.3)
     return figure
@@ -1130,19 +1129,19 @@ def diverged_region(frame, x: str, y: str, *, ax=None):
 
 def sweep_pareto(frame, summary, *, ax=None):
     """RMS control against RMS error for every scenario that ran to the end, coloured by the
-    worst frozen phase margin, with the Pareto front of the three (spec section 17)."""
+    worst frozen phase reserve, with the Pareto front of the three (spec section 17)."""
     pareto = summary.pareto
-    pm = next((c for c in pareto.columns if "phase_margin" in c), None)
+    pm = next((c for c in pareto.columns if "phase_reserve" in c), None)
     figure, (axis,) = _axes(ax, 1, (6.4, 4.4))
     ok = frame[frame["status"] == "ok"]
     kwargs = {}
     if pm is not None:
-        shown = np.clip(ok[pm].to_numpy(dtype=float), -180.0, 180.0)  # inf: |L| never reaches 1
+        shown = np.clip(ok[pm].to_numpy(dtype=float), 0.0, 180.0)  # inf: |L| never reaches 1
         kwargs = dict(c=shown, cmap="viridis")
     points = axis.scatter(ok["rms_error"], ok["rms_control"], s=8, gid="scenarios",
                           rasterized=len(ok) > _VECTOR_POINTS, **kwargs)
     if pm is not None:
-        figure.colorbar(points, ax=axis, label=f"{pm} (clipped to ±180)")
+        figure.colorbar(points, ax=axis, label=f"{pm} (clipped to 180)")
     front = pareto.sort_values("rms_error")
     axis.scatter(front["rms_error"], front["rms_control"], s=30, facecolors="none",
                  edgecolors="black", gid="pareto", label=f"Pareto front ({len(front)})")

@@ -55,6 +55,7 @@ import numpy as np
 from . import __version__
 from ._html import format_value, table as html_table
 from .errors import invalid_type, invalid_value
+from .requirements import REGISTRY
 
 __all__ = ["Report", "Section", "benchmark_report", "simulation_report", "check_report",
            "sweep_report", "write_report", "verdict_html", "FIGURE_FORMATS"]
@@ -88,6 +89,7 @@ figcaption { font-size: 0.9em; color: #333; margin-top: 0.4em; max-width: 60em; 
 .verdict-fail { background: #fde7e7; color: #8e1c1c; border: 1px solid #e57373; }
 td.pass { color: #1b5e20; font-weight: 700; }
 td.fail { color: #b71c1c; font-weight: 700; }
+td.warn { color: #b26a00; font-weight: 700; }
 tr.step td { background: #eef1f6; font-weight: 600; }
 tr.hint td { color: #5a3d00; background: #fff8e6; }
 .note { color: #555; font-size: 0.9em; }
@@ -404,11 +406,9 @@ def verdict_html(verdict) -> str:
 
     if not isinstance(verdict, Verdict):
         raise invalid_type("verdict", "a Verdict (raclab.workflow.check)", verdict)
-    failed = len(verdict.failed)
-    total = len(verdict.criteria)
     word = "PASS" if verdict.passed else "FAIL"
     out = [f'<div id="verdict"><p class="verdict-banner verdict-{word.lower()}">verdict: {word} '
-           f"({total - failed} of {total} criteria pass)</p>",
+           f"({verdict.counts()})</p>",
            '<table class="raclab-table" id="verdict-criteria">',
            "<caption>Criteria of the spec's analysis workflow (section 10), in its order</caption>",
            "<thead><tr><th>result</th><th>criterion</th><th>value</th><th>where / how</th>"
@@ -418,7 +418,7 @@ def verdict_html(verdict) -> str:
         if c.step != step:
             step = c.step
             out.append(f'<tr class="step"><td colspan="5">{html.escape(step)}</td></tr>')
-        result = "PASS" if c.passed else "FAIL"
+        result = c.status.upper()
         value = "not evaluated" if c.value is None else format_value(c.value)
         out.append(f'<tr><td class="{result.lower()}">{result}</td><td>{html.escape(c.name)}</td>'
                    f"<td>{html.escape(value)}</td><td>{html.escape(c.detail)}</td>"
@@ -459,10 +459,10 @@ def _omega_grid(loop, points: int = 25):
     """Rows θ̄ over the projection box Ω on the parameters the frozen loop depends on (the
     others held at θ̂(0), clipped into Ω), at most ``points`` rows; None when Ω is unbounded
     there. Also the indices of those parameters."""
-    from .workflow import _loop_parameters, _projected_box
+    from .workflow import _projected_box
 
     box, _ = _projected_box(loop)
-    relevant = _loop_parameters(loop)
+    relevant = list(loop.frozen_parameters)
     if box is None or not relevant:
         return None, relevant
     lower, upper = box
@@ -550,9 +550,9 @@ _CAPTIONS = {
                  "unmodeled dynamics may push the real loop beyond it."),
     "summary": ("The benchmark case by case. Tracking error, effort, the peak feedback gain "
                 "and the frozen reserve at that gain. Look for the case with the larger gain "
-                "losing phase margin and gaining ρ (spec section 16)."),
+                "losing phase reserve and gaining ρ (spec section 16)."),
     "sweep_pareto": ("Every scenario that ran to the end, RMS control against RMS error, "
-                     "coloured by its worst frozen phase margin; circled: the Pareto front of "
+                     "coloured by its worst frozen phase reserve; circled: the Pareto front of "
                      "the three. Look for the knee: past it, tracking improves little while "
                      "effort grows and the margin shrinks."),
     "sweep_scatter": ("One point per scenario; red crosses diverged (their metric covers the "
@@ -639,7 +639,7 @@ def _family_figures(section: Section, loop, rows, relevant, requirements: dict, 
 
 def _worst_theta_along(trajectory, loop):
     """(θ̄, where): θ̂ at the first frozen-unstable instant, else at the smallest frozen phase
-    margin; θ̂(0) without a trajectory."""
+    reserve; θ̂(0) without a trajectory."""
     if trajectory is None or trajectory.t.size == 0:
         return np.array(loop.theta0, dtype=float), "at θ̂(0) (the run recorded no instant)"
     unstable = np.flatnonzero(~trajectory.closed_loop_stable)
@@ -647,10 +647,10 @@ def _worst_theta_along(trajectory, loop):
         i = int(unstable[0])
         return trajectory.theta_hat[i], (f"at t = {format_value(float(trajectory.t[i]))} s, the "
                                          "first instant whose frozen loop is unstable")
-    pm = np.where(np.isnan(trajectory.phase_margin_deg), np.inf, trajectory.phase_margin_deg)
+    pm = np.where(np.isnan(trajectory.phase_reserve_deg), np.inf, trajectory.phase_reserve_deg)
     i = int(np.argmin(pm))
     return trajectory.theta_hat[i], (f"at t = {format_value(float(trajectory.t[i]))} s, the "
-                                     "instant of the smallest frozen phase margin")
+                                     "instant of the smallest frozen phase reserve")
 
 
 def _check_scenario(scenario):
@@ -798,9 +798,9 @@ def check_report(scenario, verdict, *, result=None, title: str | None = None,
             _family_figures(section, loop, rows, relevant, requirements, "omega",
                             highlight=family.worst["small_gain_index"].theta,
                             note="The thick curve is the worst θ̄ of the family certificate.")
-        worst_pm = np.asarray(family.worst["phase_margin_deg"].theta, dtype=float)
+        worst_pm = np.asarray(family.worst["phase_reserve_deg"].theta, dtype=float)
         _frozen_loop_figures(section, loop, worst_pm, "At the θ̄ of Ω with the smallest phase "
-                             "margin (the family certificate).", "omega-worst")
+                             "reserve (the family certificate).", "omega-worst")
     report.section("Simulation metrics", "The nonlinear run (SimResult.summary).").table(
         verdict.simulation or result.summary(0), "simulation metrics", id="table-metrics")
     ideal, _ = _ideal_parameters(loop)
@@ -849,7 +849,7 @@ def benchmark_report(table, *, max_cases: int = 4, record_points: int = 1000,
     for name, value, low in (("max_cases", max_cases, 0), ("record_points", record_points, 2)):
         if isinstance(value, bool) or not isinstance(value, int) or value < low:
             raise invalid_value(name, f"an integer >= {low}", value)
-    requirements = {k: DEFAULT_REQUIREMENTS[k] for k in ("pm_min_deg", "gm_min_db", "rho_max")}
+    requirements = {k: v for k, v in DEFAULT_REQUIREMENTS.items() if REGISTRY[k].frozen}
     report = Report(title or "raclab benchmark: actuator poles (spec section 9)",
                     subtitle="Scalar plant x' = −a x + z2 + d through two actuator poles the "
                     "adaptive law does not model; u = sat(−k x + k_r r).",
@@ -998,14 +998,14 @@ def sweep_report(directory, *, title: str | None = None, pareto_rows: int = 30,
 
     section = report.section("Pareto front", "Spec section 17: do not tune the adaptation gain "
                              "from tracking error alone. The front of RMS error, RMS control and "
-                             "the worst frozen phase margin.")
+                             "the worst frozen phase reserve.")
     if "rms_control" in frame.columns and (frame["status"] == "ok").any():
         section.figure(plotting.sweep_pareto(frame, summary),
                        _caption("sweep_pareto"), id="fig-sweep-pareto")
     section.table(summary.pareto.sort_values("rms_error"), f"the front ({len(summary.pareto)} "
                   f"scenarios; lowest RMS error first)", max_rows=pareto_rows, id="table-pareto")
 
-    pm = most_demanding_column(frame, "phase_margin_deg")
+    pm = most_demanding_column(frame, "phase_reserve_deg")
     rho = most_demanding_column(frame, "small_gain_index")
     section = report.section("Metrics against the swept parameters")
     for name in parameters[:4]:

@@ -285,10 +285,15 @@ def _put(F, at, values):
 def _run_one(s0, n, na, ns, nm, q, A, BL, Bd, C, theta_star, plant_codes, plant_map, ctrl_codes,
              ctrl_map, a_kinds, a_off, a_par, s_kinds, s_off, s_par, Am, Bm, Cm, law, gamma, PB,
              u_max, kind, lyapunov, sig, dt, steps, rk4, sample_steps, u_delay, y_delay,
-             rate_limit, lower, upper, theta_bar, bound, record_every, trace, metrics):
+             rate_limit, lower, upper, theta_bar, bound, record_every, trace, metrics,
+             excursion_weights, windows, window_trace):
     """One scenario; returns the divergence time (NaN if none).
 
     ``sample_steps`` is N of a sampled controller (T_s = N·dt), 0 for a continuous one.
+    ``metrics`` ends with max |θ̂_i| (q), the final θ̂ (q), the θ̂ of the largest excursion
+    Σ w_i (θ̂_i − θ̂_i(0))² over the step starts and the end (q), and that step (1).
+    ``windows`` are sorted disjoint step ranges [start, stop) (rows of −1: none) whose θ̂ at
+    each step start goes, row after row, into ``window_trace``.
     """
     s = s0.copy()
     size = s.shape[0]
@@ -346,9 +351,15 @@ def _run_one(s0, n, na, ns, nm, q, A, BL, Bd, C, theta_star, plant_codes, plant_
     o = ((oA, oBL, oBd, oC, oTS, p, oPM, rp, oCM, rc, oAP, Ea, oSP, Es, oAm, oBm, oCm, oLaw, oG,
           oPB, oU), (iPC, plant_codes.size, iCC, ctrl_codes.size, iAK, iAO, iSK, iSO, kind,
                      1 if lyapunov else 0))
-    k_metrics = metrics.shape[0] - 2 * q
+    k_metrics = metrics.shape[0] - 3 * q - 1
+    k_excursion = k_metrics + 2 * q
     for i in range(q):
         metrics[k_metrics + i] = abs(s[t_off + i])
+        metrics[k_excursion + i] = s[t_off + i]
+    metrics[k_excursion + q] = 0.0
+    largest = 0.0
+    window = 0
+    window_row = 0
     u_prev = 0.0
     err2 = 0.0
     ctrl2 = 0.0
@@ -384,6 +395,21 @@ def _run_one(s0, n, na, ns, nm, q, A, BL, Bd, C, theta_star, plant_codes, plant_
             u_buffer[step % u_delay] = u
         if y_delay > 0:
             y_buffer[step % y_delay] = y_true
+        excursion = 0.0
+        for i in range(q):
+            gap = s[t_off + i] - s0[t_off + i]
+            excursion += excursion_weights[i] * gap * gap
+        if excursion > largest:
+            largest = excursion
+            for i in range(q):
+                metrics[k_excursion + i] = s[t_off + i]
+            metrics[k_excursion + q] = step
+        while window < windows.shape[0] and windows[window, 0] >= 0 and step >= windows[window, 1]:
+            window += 1
+        if window < windows.shape[0] and windows[window, 0] >= 0 and step >= windows[window, 0]:
+            for i in range(q):
+                window_trace[window_row, i] = s[t_off + i]
+            window_row += 1
         if record_every > 0 and step % record_every == 0:
             row = step // record_every
             trace[row, 0] = e_norm
@@ -450,6 +476,16 @@ def _run_one(s0, n, na, ns, nm, q, A, BL, Bd, C, theta_star, plant_codes, plant_
         if not finite:
             diverged = done * dt
             break
+    if math.isnan(diverged):
+        # the end of the run (after the last step) is an instant too
+        excursion = 0.0
+        for i in range(q):
+            gap = s[t_off + i] - s0[t_off + i]
+            excursion += excursion_weights[i] * gap * gap
+        if excursion > largest:
+            for i in range(q):
+                metrics[k_excursion + i] = s[t_off + i]
+            metrics[k_excursion + q] = steps
     duration = done * dt
     metrics[0] = math.sqrt(err2 / duration)
     metrics[1] = max_err
@@ -470,7 +506,8 @@ def _run_one(s0, n, na, ns, nm, q, A, BL, Bd, C, theta_star, plant_codes, plant_
 def _run_batch(s0, dims, A, BL, Bd, C, theta_star, plant_codes, plant_map, ctrl_codes, ctrl_map,
                a_kinds, a_off, a_par, s_kinds, s_off, s_par, Am, Bm, Cm, law, gamma, PB, u_max,
                kind, lyapunov, signals, group, dt, steps, rk4, sample_steps, u_delay, y_delay,
-               rate_limit, lower, upper, theta_bar, bound, record_every, traces, metrics):
+               rate_limit, lower, upper, theta_bar, bound, record_every, traces, metrics,
+               excursion_weights, windows, window_traces):
     n, na, ns, nm, q = dims[0], dims[1], dims[2], dims[3], dims[4]
     diverged = np.empty(s0.shape[0])
     for b in prange(s0.shape[0]):
@@ -480,7 +517,7 @@ def _run_batch(s0, dims, A, BL, Bd, C, theta_star, plant_codes, plant_map, ctrl_
             s_par[b], Am[b], Bm[b], Cm[b], law[b], gamma[b], PB[b], u_max[b], kind, lyapunov,
             signals[group[b]], dt, steps, rk4, sample_steps[b], u_delay[b], y_delay[b],
             rate_limit[b], lower[b], upper[b], theta_bar[b], bound, record_every, traces[b],
-            metrics[b])
+            metrics[b], excursion_weights[b], windows[b], window_traces[b])
     return diverged
 
 
@@ -532,9 +569,18 @@ class SimResult:
         ``METRICS``: RMS and max tracking error, RMS and max |u|, the fraction of steps in
         saturation, RMS and max ‖θ̂'‖, RMS and max of δu = (θ̂ − θ̄)ᵀω (spec section 5).
     theta_max_abs, theta_final : ndarray (B, q)
+        max |θ̂_i| over the run, and θ̂ at its end (t = ``t_final``, after the last step).
     status : ndarray of str (B,)
         ``"ok"`` or ``"diverged"``; ``diverged_at_s`` is the time (NaN when ok).
     parameter_names : list of str
+    excursion_theta, excursion_at_s : ndarray (B, q), (B,)
+        θ̂ where Σ (θ̂_i − θ̂_i(0))² over the frozen loop's parameters is largest, and when.
+    window_steps, window_theta : tuple of ndarray
+        Per scenario, the steps of the ``windows`` asked for and θ̂ at each (NaN once
+        diverged).
+    steps, record_points, divergence_bound, theta_bar
+        The settings of the run (``t_final`` is ``steps·dt``): enough to run one of its
+        scenarios again, bit for bit.
     """
 
     t: np.ndarray
@@ -551,6 +597,19 @@ class SimResult:
     parameter_names: list = field(default_factory=list)
     dt: float = 0.0
     method: str = "euler"
+    excursion_theta: np.ndarray | None = None
+    excursion_at_s: np.ndarray | None = None
+    window_steps: tuple = ()
+    window_theta: tuple = ()
+    steps: int = 0
+    record_points: int = 0
+    divergence_bound: float = math.inf
+    theta_bar: np.ndarray | None = None
+
+    @property
+    def t_final(self) -> float:
+        """The end of the run: ``steps`` steps of ``dt``."""
+        return self.steps * self.dt
 
     def __len__(self) -> int:
         return self.status.shape[0]
@@ -652,7 +711,7 @@ def _linear_map(regressor, n: int) -> np.ndarray:
 
 def simulate(loops, *, t_final: float, dt: float, method: str = "euler",
              record_points: int = 2000, divergence_bound: float = 1e6,
-             theta_bar=None) -> SimResult:
+             theta_bar=None, windows=None) -> SimResult:
     """Simulate one adaptive loop or a batch of loops of the same structure.
 
     Parameters
@@ -671,6 +730,13 @@ def simulate(loops, *, t_final: float, dt: float, method: str = "euler",
         A state beyond this magnitude (or non-finite) marks the scenario diverged.
     theta_bar : array_like, optional
         θ̄ of the controller-variation term δu = (θ̂ − θ̄)ᵀω; θ̂(0) by default.
+    windows : sequence, optional
+        One entry per loop: None, or (start, stop) step ranges whose θ̂ is kept at every
+        step start (``SimResult.window_steps`` and ``window_theta``), beside the decimated
+        trace; how frozen analysis locates a worst instant at the simulation's resolution.
+
+    Every run also keeps the θ̂ of its largest excursion Σ (θ̂_i − θ̂_i(0))² over the
+    parameters the frozen loop depends on (``AdaptiveLoop.frozen_parameters``), and when.
     """
     batch = [loops] if isinstance(loops, AdaptiveLoop) else list(loops)
     if not batch or not all(isinstance(loop, AdaptiveLoop) for loop in batch):
@@ -719,7 +785,13 @@ def simulate(loops, *, t_final: float, dt: float, method: str = "euler",
     s0 = stack(lambda loop: np.concatenate([loop.x0, np.zeros(na + ns + nm), loop.theta0]))
     signals, group = _signals(batch, dt, steps)
     traces = np.full((len(batch), rows, 2 + q + n + nm), np.nan)
-    metrics = np.zeros((len(batch), len(METRICS) + 2 * q))
+    metrics = np.zeros((len(batch), len(METRICS) + 3 * q + 1))
+    weights = np.zeros((len(batch), q))
+    for i, loop in enumerate(batch):
+        weights[i, list(loop.frozen_parameters)] = 1.0
+    ranges, window_steps = _windows(windows, len(batch), steps)
+    window_traces = np.full((len(batch), max(max((w.size for w in window_steps), default=0), 1), q),
+                            np.nan)
     ctrl_regressor = getattr(first.controller, "regressor", None)
     kernel = _kernels_for(first.plant.regressor.function,
                           ctrl_regressor.function if ctrl_regressor is not None else None)
@@ -745,15 +817,54 @@ def simulate(loops, *, t_final: float, dt: float, method: str = "euler",
         np.array([_delay_steps(loop.sensor.delay_s, dt) for loop in batch], dtype=np.int64),
         stack(lambda loop: loop.actuator.rate_limit),
         np.array([c[1] for c in compiled_laws]), np.array([c[2] for c in compiled_laws]),
-        theta_bar_rows, float(divergence_bound), record_every, traces, metrics)
+        theta_bar_rows, float(divergence_bound), record_every, traces, metrics, weights, ranges,
+        window_traces)
     k = len(METRICS)
     return SimResult(
         t=np.arange(rows) * record_every * dt, error_norm=traces[:, :, 0], control=traces[:, :, 1],
         theta_hat=traces[:, :, 2:2 + q], x=traces[:, :, 2 + q:2 + q + n],
         x_m=traces[:, :, 2 + q + n:], metrics={name: metrics[:, i] for i, name in enumerate(METRICS)},
-        theta_max_abs=metrics[:, k:k + q], theta_final=metrics[:, k + q:],
+        theta_max_abs=metrics[:, k:k + q], theta_final=metrics[:, k + q:k + 2 * q],
         status=np.where(np.isnan(diverged), "ok", "diverged"), diverged_at_s=diverged,
-        parameter_names=first.parameter_names, dt=float(dt), method=method)
+        parameter_names=first.parameter_names, dt=float(dt), method=method,
+        excursion_theta=metrics[:, k + 2 * q:k + 3 * q], excursion_at_s=metrics[:, k + 3 * q] * dt,
+        window_steps=window_steps,
+        window_theta=tuple(window_traces[i, :w.size] for i, w in enumerate(window_steps)),
+        steps=steps, record_points=record_points, divergence_bound=float(divergence_bound),
+        theta_bar=theta_bar_rows)
+
+
+def _windows(windows, size: int, steps: int):
+    """The kernel's (size, W, 2) step ranges (sorted, merged, clipped to the run; rows of −1
+    pad) and, per scenario, the steps they record."""
+    if windows is None:
+        windows = [None] * size
+    windows = list(windows)
+    if len(windows) != size:
+        raise invalid_value("windows", f"one entry per loop ({size})", f"{len(windows)} entries")
+    merged = []
+    for entry in windows:
+        spans = []
+        if entry is not None:
+            pairs = np.asarray(entry, dtype=np.int64).reshape(-1, 2)
+            for start, stop in sorted(pairs.tolist()):
+                start, stop = max(0, start), min(steps, stop)
+                if stop <= start:
+                    continue
+                if spans and start <= spans[-1][1]:
+                    spans[-1][1] = max(spans[-1][1], stop)
+                else:
+                    spans.append([start, stop])
+        merged.append(spans)
+    width = max(1, max(len(spans) for spans in merged))
+    ranges = np.full((size, width, 2), -1, dtype=np.int64)
+    recorded = []
+    for i, spans in enumerate(merged):
+        if spans:
+            ranges[i, :len(spans)] = spans
+        recorded.append(np.concatenate([np.arange(a, b) for a, b in spans]) if spans
+                        else np.zeros(0, dtype=np.int64))
+    return ranges, tuple(recorded)
 
 
 def _delay_steps(seconds: float, dt: float) -> int:

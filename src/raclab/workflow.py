@@ -26,12 +26,15 @@ baseline loop"), with numbers where raclab can compute them. The frozen figures 
 diagnostics, not a stability proof of the time-varying loop (spec section 5); the
 boundedness row is the proof's place in the verdict.
 
-Requirements (defaults, overridden by the scenario's ``[requirements]`` table, itself
-overridden by the ``requirements`` argument of :func:`check`):
+Requirements (:mod:`raclab.requirements`; defaults, overridden by the scenario's
+``[requirements]`` table, itself overridden by the ``requirements`` argument of
+:func:`check`). The frozen-loop ones bound reserves, never a signed convention: the phase
+reserve is min_i |PM_i|, so a very robust loop whose crossovers read PM = −163° and +165°
+has a phase reserve of 163°.
 
 ========================  =======  ==========================================================
-``pm_min_deg``            45       worst frozen phase margin >= this (deg), over Ω and the run
-``gm_min_db``             6        worst frozen gain margin >= this (dB), over Ω and the run
+``pm_min_deg``            45       worst frozen phase reserve >= this (deg), over Ω and the run
+``gm_min_db``             6        worst frozen gain reserve >= this (dB, two-sided), likewise
 ``rho_max``               1.0      worst small-gain index ρ <= this (ρ < 1 when it is 1)
 ``saturation_max``        0.05     fraction of the run with the control saturated <= this
 ``ms_max``                —        worst peak sensitivity Ms <= this (optional)
@@ -43,8 +46,8 @@ overridden by the ``requirements`` argument of :func:`check`):
 
 from __future__ import annotations
 
+import dataclasses
 import math
-import numbers
 import textwrap
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -62,29 +65,15 @@ from .laws import (BoxProjection, DeadZone, EModification, NormBallProjection, S
 from .loops import (FirstOrderLag, SecondOrderMode, StateSpaceDynamics, TransportDelay)
 from .lyapunov import UltimateBound, ultimate_bound
 from .certificates import bandwidth_separation, closed_loop_matrices, common_lyapunov, slow_variation_bound
+from .requirements import DEFAULTS, REGISTRY, merged
 from .signals import (BandLimitedNoise, Constant, Sampled, Sinusoids, SquareWave, Step, Sum)
 
 __all__ = ["Criterion", "Verdict", "check", "DEFAULT_REQUIREMENTS", "OPTIONAL_REQUIREMENTS"]
 
-#: Requirements that always apply, with their defaults.
-DEFAULT_REQUIREMENTS = {"pm_min_deg": 45.0, "gm_min_db": 6.0, "rho_max": 1.0,
-                        "saturation_max": 0.05}
+#: Requirements that always apply, with their defaults (:mod:`raclab.requirements`).
+DEFAULT_REQUIREMENTS = dict(DEFAULTS)
 #: Requirements that apply only when given.
-OPTIONAL_REQUIREMENTS = ("ms_max", "delay_margin_min_s", "rms_error_max", "parameter_rate_max")
-
-# name -> (accepted?, what is expected)
-_REQUIREMENT_CHECKS = {
-    "pm_min_deg": (lambda v: 0.0 < v < 180.0, "a phase margin in (0, 180) degrees"),
-    "gm_min_db": (lambda v: v > 0.0, "a gain margin > 0 dB"),
-    "rho_max": (lambda v: 0.0 < v <= 1.0, "a small-gain bound in (0, 1] (rho < 1 is the "
-                "certificate)"),
-    "saturation_max": (lambda v: 0.0 <= v <= 1.0, "a fraction of time in [0, 1]"),
-    "ms_max": (lambda v: v > 1.0, "a peak sensitivity > 1"),
-    "delay_margin_min_s": (lambda v: v > 0.0, "a delay margin > 0 s"),
-    "rms_error_max": (lambda v: v > 0.0, "an RMS tracking error > 0"),
-    "parameter_rate_max": (lambda v: v > 0.0, "a parameter rate > 0"),
-}
-_TOL = 1e-9  # relative: a worst value that sits on its bound (rounding) still meets it
+OPTIONAL_REQUIREMENTS = tuple(k for k in REGISTRY if k not in DEFAULTS)
 _PLAIN_HINT = ("add σ-modification, e-modification or projection: a plain gradient law has no "
                "boundedness guarantee under disturbances (spec section 7)")
 _SPEC_SIGMA = 0.15  # the spec's robustified leakage (section 9), offered as a starting value
@@ -104,12 +93,17 @@ class Criterion:
     requirement : str
         What the value is held to ("informational" when nothing).
     passed : bool
+        The row does not fail (a requirement met, or an informational row).
     hint : str or None
         For a failing row, the redesign the spec's flowchart prescribes, with numbers.
     detail : str
         Where or when the value occurs, or how it was obtained.
     step : str
         The flowchart step (spec section 10) the row belongs to.
+    warning : bool
+        An informational row whose own condition does not hold (a rate above the
+        slow-variation bound, no common Lyapunov function, bands too close): not a failure,
+        as nothing was required, but not a pass either (status ``"warn"``).
     """
 
     name: str
@@ -119,14 +113,20 @@ class Criterion:
     hint: str | None = None
     detail: str = ""
     step: str = ""
+    warning: bool = False
+
+    @property
+    def status(self) -> str:
+        """``"pass"``, ``"warn"`` or ``"fail"``."""
+        return "fail" if not self.passed else ("warn" if self.warning else "pass")
 
     def to_dict(self) -> dict:
         value = self.value
         if isinstance(value, (np.floating, np.integer)):
             value = value.item()
         return {"name": self.name, "value": value, "requirement": self.requirement,
-                "passed": bool(self.passed), "hint": self.hint, "detail": self.detail,
-                "step": self.step}
+                "passed": bool(self.passed), "status": self.status, "hint": self.hint,
+                "detail": self.detail, "step": self.step}
 
 
 @dataclass(frozen=True)
@@ -169,6 +169,16 @@ class Verdict:
         """The failing criteria."""
         return tuple(c for c in self.criteria if not c.passed)
 
+    @property
+    def warnings(self) -> tuple:
+        """The informational criteria whose condition does not hold."""
+        return tuple(c for c in self.criteria if c.status == "warn")
+
+    def counts(self) -> str:
+        """``"17 pass, 2 warn, 1 fail"`` (of the criteria)."""
+        statuses = [c.status for c in self.criteria]
+        return ", ".join(f"{statuses.count(s)} {s}" for s in ("pass", "warn", "fail"))
+
     def __getitem__(self, name: str) -> Criterion:
         for criterion in self.criteria:
             if criterion.name == name:
@@ -202,14 +212,11 @@ class Verdict:
                 step = c.step
                 lines.append(f"-- {step}")
             value = _show(c.value) + (f" ({c.detail})" if c.detail else "")
-            result = "PASS" if c.passed else "FAIL"
-            lines.append(_row((result, c.name, value, c.requirement), widths))
+            lines.append(_row((c.status.upper(), c.name, value, c.requirement), widths))
             if c.hint:
                 lines.extend(textwrap.wrap(f"hint: {c.hint}", width, initial_indent=" " * 8,
                                            subsequent_indent=" " * 14))
-        failed = len(self.failed)
-        lines.append(f"verdict: {'PASS' if self.passed else 'FAIL'} "
-                     f"({len(self.criteria) - failed} of {len(self.criteria)} criteria pass)")
+        lines.append(f"verdict: {'PASS' if self.passed else 'FAIL'} ({self.counts()})")
         lines.append("Frozen figures are diagnostics, not a proof: the boundedness row carries the "
                      "time-varying loop (spec sections 5 and 10).")
         return "\n".join(lines)
@@ -285,25 +292,7 @@ def check(scenario: Scenario, *, requirements: Mapping | None = None) -> Verdict
 
 
 def _requirements(table: Mapping, override: Mapping | None) -> dict:
-    if override is not None and not isinstance(override, Mapping):
-        raise invalid_type("requirements", "a mapping of requirement names to numbers", override)
-    merged = dict(DEFAULT_REQUIREMENTS)
-    source = "requirements"
-    for given in (table, override or {}):
-        for key, value in given.items():
-            key = str(key)
-            if key not in _REQUIREMENT_CHECKS:
-                known = ", ".join(list(DEFAULT_REQUIREMENTS) + list(OPTIONAL_REQUIREMENTS))
-                raise InvalidValueError(f"{source}.{key}: unknown requirement (expected one of: "
-                                        f"{known})")
-            ok, expected = _REQUIREMENT_CHECKS[key]
-            if isinstance(value, bool) or not isinstance(value, numbers.Real):
-                raise invalid_type(f"{source}.{key}", expected, value)
-            value = float(value)
-            if not (math.isfinite(value) and ok(value)):
-                raise InvalidValueError(f"{source}.{key}: expected {expected}, received {value!r}")
-            merged[key] = value
-    return merged
+    return merged(table, override)
 
 
 class _Context:
@@ -314,7 +303,7 @@ class _Context:
         self.reqs = reqs
         self.names = list(loop.parameter_names)
         self.q = loop.parameter_count
-        self.relevant = _loop_parameters(loop)
+        self.relevant = list(loop.frozen_parameters)
         self.ideal, self.ideal_note = _ideal_parameters(loop)
         self.omega, self.omega_note = _projected_box(loop)
 
@@ -337,15 +326,6 @@ class _Context:
     def theta_text(self, theta, only_relevant: bool = True) -> str:
         idx = self.relevant if only_relevant and self.relevant else range(self.q)
         return ", ".join(f"{self.names[i]} = {float(theta[i]):.4g}" for i in idx)
-
-
-def _loop_parameters(loop) -> list[int]:
-    """Indices of the parameters the frozen loop depends on (k_r, for one, never does)."""
-    q = loop.parameter_count
-    num, _ = loop.frozen_loop(np.vstack([np.zeros(q), np.eye(q)]), true=False).stacked()
-    moves = np.abs(num[1:] - num[0]).max(axis=1)
-    scale = max(float(np.abs(num).max()), 1e-300)
-    return [j for j in range(q) if moves[j] > 1e-12 * scale]
 
 
 def _ideal_parameters(loop):
@@ -694,13 +674,8 @@ def _projection_suggestion(ctx: _Context) -> str:
 
 # -- 4. frozen family over Ω -----------------------------------------------------------------
 def _design_requirements(reqs: dict) -> dict:
-    rho = reqs["rho_max"]
-    out = {"pm_min_deg": reqs["pm_min_deg"], "gm_min_db": reqs["gm_min_db"],
-           "rho_max": rho if rho < 1.0 else math.nextafter(1.0, 0.0)}
-    for key in ("ms_max", "delay_margin_min_s"):
-        if key in reqs:
-            out[key] = reqs[key]
-    return out
+    """The frozen-loop requirements, as design's keyword arguments."""
+    return {key: value for key, value in reqs.items() if REGISTRY[key].frozen}
 
 
 def _floor(value: float, digits: int = 4) -> str:
@@ -741,34 +716,24 @@ def _family_box(ctx: _Context):
 
 
 def _family_checks(ctx: _Context, family) -> list:
-    """(requirement, row name, worst value, θ̄ where, requirement text, met) per requirement."""
-    reqs = ctx.reqs
-    worst = family.worst
+    """(requirement, row name, worst value, θ̄ where, requirement text, met) per requirement:
+    each frozen-loop requirement against the worst reserve over Ω."""
     out = [("stability", "family: frozen loops unstable", family.unstable_count,
             family.unstable_example, "0 (every frozen loop stable)", not family.any_unstable)]
-    pm = worst["phase_margin_deg"]
-    out.append(("phase_margin", "family: worst phase margin (deg)", pm.value, pm.theta,
-                f">= {reqs['pm_min_deg']:g} deg", pm.value >= reqs["pm_min_deg"] * (1 - _TOL)))
-    upper_gm, lower_gm = worst["gain_margin_db"], worst["gain_margin_lower"]
-    lower_db = float(-20.0 * math.log10(lower_gm.value)) if lower_gm.value > 0 else math.inf
-    gm, gm_theta = (upper_gm.value, upper_gm.theta) if upper_gm.value <= lower_db else \
-        (lower_db, lower_gm.theta)
-    out.append(("gain_margin", "family: worst gain margin (dB)", gm, gm_theta,
-                f">= {reqs['gm_min_db']:g} dB (two-sided)", gm >= reqs["gm_min_db"] * (1 - _TOL)))
-    rho = worst["small_gain_index"]
-    ok, text = _rho_ok(rho.value, reqs["rho_max"])
-    out.append(("small_gain_index", "family: worst small-gain index rho", rho.value, rho.theta,
-                text, ok))
-    if "ms_max" in reqs:
-        ms = worst["peak_sensitivity"]
-        out.append(("peak_sensitivity", "family: worst peak sensitivity Ms", ms.value, ms.theta,
-                    f"<= {reqs['ms_max']:g}", ms.value <= reqs["ms_max"] * (1 + _TOL)))
-    if "delay_margin_min_s" in reqs:
-        dm = worst["delay_margin_s"]
-        out.append(("delay_margin", "family: worst delay margin (s)", dm.value, dm.theta,
-                    f">= {reqs['delay_margin_min_s']:g} s",
-                    dm.value >= reqs["delay_margin_min_s"] * (1 - _TOL)))
+    for key, bound in ctx.reqs.items():
+        requirement = REGISTRY[key]
+        if not requirement.frozen:
+            continue
+        worst = family.worst[requirement.figure]
+        out.append((requirement.name, f"family: worst {_ROW_NAMES[key]}", worst.value,
+                    worst.theta, requirement.text(bound), requirement.met(worst.value, bound)))
     return out
+
+
+# the rows' names of the frozen-loop requirements (over Ω and along the run)
+_ROW_NAMES = {"pm_min_deg": "phase reserve (deg)", "gm_min_db": "gain reserve (dB)",
+              "rho_max": "small-gain index rho", "ms_max": "peak sensitivity Ms",
+              "delay_margin_min_s": "delay margin (s)"}
 
 
 def _family(ctx: _Context):
@@ -792,12 +757,6 @@ def _family(ctx: _Context):
             where = f"of {family.evaluated}" + (f"; e.g. {where}" if not ok else "")
         rows.append(Criterion(name, value, text, ok, None if ok else hint, where, step))
     return rows, family
-
-
-def _rho_ok(value: float, rho_max: float):
-    if rho_max >= 1.0:  # the certificate itself: strictly below 1
-        return bool(value < 1.0), "< 1 (small-gain certificate)"
-    return bool(value <= rho_max * (1 + _TOL)), f"<= {rho_max:g}"
 
 
 def _point_failures(ctx: _Context, theta) -> list:
@@ -905,7 +864,7 @@ def _simulation(ctx: _Context, result) -> list:
     rows = []
     if status == "ok":
         rows.append(Criterion("simulation: status", status, "ok (not diverged)", True, None,
-                              f"t_final = {result.t[-1]:g} s", step))
+                              f"t_final = {result.t_final:g} s", step))
     else:
         at = float(result.diverged_at_s[0])
         rows.append(Criterion(
@@ -915,7 +874,7 @@ def _simulation(ctx: _Context, result) -> list:
             f"at t = {at:.4g} s", step))
     sigma = loop.law.modification(SigmaModification)
     if "rms_error_max" in reqs:
-        ok = m["rms_error"] <= reqs["rms_error_max"] * (1 + _TOL)
+        ok = REGISTRY["rms_error_max"].met(m["rms_error"], reqs["rms_error_max"])
         if sigma is not None and sigma.sigma > 0:
             fix = (f"leakage biases the estimates: reduce σ (now {sigma.sigma:g}) or use "
                    "e-modification, which fades with the error")
@@ -932,7 +891,7 @@ def _simulation(ctx: _Context, result) -> list:
                           True, None, f"max |u| = {m['max_abs_control']:.4g}", step))
     limit = reqs["saturation_max"]
     saturated = m["saturated_fraction"]
-    ok = saturated <= limit * (1 + _TOL)
+    ok = REGISTRY["saturation_max"].met(saturated, limit)
     u_max = loop.actuator.u_max
     rows.append(Criterion(
         "simulation: time saturated (fraction)", saturated, f"<= {limit:g}", ok,
@@ -944,7 +903,7 @@ def _simulation(ctx: _Context, result) -> list:
     detail = f"RMS {m['parameter_rate_rms']:.4g}"
     if "parameter_rate_max" in reqs:
         bound = reqs["parameter_rate_max"]
-        ok = rate <= bound * (1 + _TOL)
+        ok = REGISTRY["parameter_rate_max"].met(rate, bound)
         gamma = ctx.scalar_gamma()
         scaled = (f" to about γ = {gamma * bound / rate:.3g} (now {gamma:g}; the rate bound "
                   "scales with Γ, spec section 8)") if gamma and rate > 0 else ""
@@ -954,7 +913,21 @@ def _simulation(ctx: _Context, result) -> list:
     else:
         rows.append(Criterion("simulation: max parameter rate", rate, "informational",
                               True, None, detail, step))
-    return rows
+    return _failed_if_diverged(rows, result)
+
+
+def _failed_if_diverged(rows: list, result) -> list:
+    """A diverged run proves nothing: every one of its rows fails, its figures said to cover
+    the time before the divergence only."""
+    if result.status[0] == "ok":
+        return rows
+    at = float(result.diverged_at_s[0])
+    note = f"until the divergence at t = {at:.4g} s only"
+    return [row if not row.passed else dataclasses.replace(
+        row, passed=False, warning=False, requirement=f"{row.requirement}; a run that ran to "
+        "its end", detail=f"{row.detail}; {note}" if row.detail else note,
+        hint="the run diverged: this figure says nothing about the loop (see 'simulation: "
+        "status')") for row in rows]
 
 
 # -- 6. monitoring along the run ------------------------------------------------------------
@@ -989,32 +962,19 @@ def _along_the_run(ctx: _Context, result, bound, model):
             f"reduce {ctx.gamma_text()}, {ctx.leakage_text()} and project θ̂ onto a set whose "
             "frozen loops are stable",
             f"at {theta_at(unstable_at)}", step))
-    ok = s.worst_phase_margin_deg >= reqs["pm_min_deg"] * (1 - _TOL)
-    rows.append(Criterion("run: worst frozen phase margin (deg)", s.worst_phase_margin_deg,
-                          f">= {reqs['pm_min_deg']:g} deg", ok,
-                          None if ok else fix(s.worst_phase_margin_at_s),
-                          f"t = {s.worst_phase_margin_at_s:.4g} s", step))
-    ok = s.worst_gain_margin_db >= reqs["gm_min_db"] * (1 - _TOL)
-    rows.append(Criterion("run: worst frozen gain margin (dB)", s.worst_gain_margin_db,
-                          f">= {reqs['gm_min_db']:g} dB", ok,
-                          None if ok else fix(s.worst_gain_margin_at_s),
-                          f"t = {s.worst_gain_margin_at_s:.4g} s", step))
-    ok, text = _rho_ok(s.worst_small_gain_index, reqs["rho_max"])
-    rows.append(Criterion("run: worst small-gain index rho", s.worst_small_gain_index, text, ok,
-                          None if ok else fix(s.worst_small_gain_index_at_s),
-                          f"t = {s.worst_small_gain_index_at_s:.4g} s", step))
-    if "ms_max" in reqs:
-        ok = s.worst_peak_sensitivity <= reqs["ms_max"] * (1 + _TOL)
-        rows.append(Criterion("run: worst peak sensitivity Ms", s.worst_peak_sensitivity,
-                              f"<= {reqs['ms_max']:g}", ok,
-                              None if ok else fix(s.worst_peak_sensitivity_at_s),
-                              f"t = {s.worst_peak_sensitivity_at_s:.4g} s", step))
-    if "delay_margin_min_s" in reqs:
-        ok = s.worst_delay_margin_s >= reqs["delay_margin_min_s"] * (1 - _TOL)
-        rows.append(Criterion("run: worst frozen delay margin (s)", s.worst_delay_margin_s,
-                              f">= {reqs['delay_margin_min_s']:g} s", ok,
-                              None if ok else fix(s.worst_delay_margin_at_s),
-                              f"t = {s.worst_delay_margin_at_s:.4g} s", step))
+    worst = {"pm_min_deg": (s.worst_phase_reserve_deg, s.worst_phase_reserve_at_s),
+             "gm_min_db": (s.worst_gain_reserve_db, s.worst_gain_reserve_at_s),
+             "rho_max": (s.worst_small_gain_index, s.worst_small_gain_index_at_s),
+             "ms_max": (s.worst_peak_sensitivity, s.worst_peak_sensitivity_at_s),
+             "delay_margin_min_s": (s.worst_delay_margin_s, s.worst_delay_margin_at_s)}
+    for key, (value, at) in worst.items():
+        if key not in reqs:
+            continue
+        requirement = REGISTRY[key]
+        ok = requirement.met(value, reqs[key])
+        rows.append(Criterion(f"run: worst frozen {_ROW_NAMES[key]}", value,
+                              requirement.text(reqs[key]), ok, None if ok else fix(at),
+                              f"t = {at:.4g} s", step))
     corner = _slowest_unmodeled_rad_s(ctx.loop)
     crossover = (f"{s.crossover_min_rad_s:.4g} .. {s.crossover_max_rad_s:.4g}"
                  if math.isfinite(s.crossover_max_rad_s) else "none")
@@ -1024,7 +984,7 @@ def _along_the_run(ctx: _Context, result, bound, model):
     envelope = _envelope_row(ctx, result, bound, model, step)
     if envelope is not None:
         rows.append(envelope)
-    return rows, s
+    return _failed_if_diverged(rows, result), s
 
 
 def _envelope_row(ctx: _Context, result, bound, model, step):
@@ -1049,6 +1009,10 @@ def _envelope_row(ctx: _Context, result, bound, model, step):
     return Criterion("run: V(t) / Lyapunov envelope (max)", worst, "<= 1 (residual set, spec 7)",
                      ok, hint, f"t = {t[i]:.4g} s; limsup V <= {bound.asymptotic_V:.4g}", step)
 
+
+#: The factor "≪" means in the bandwidth-separation row (a rule of thumb: the spec gives
+#: none, "not a universal theorem expressed by one scalar inequality"): below it, WARN.
+SEPARATION_RATIO = 5.0
 
 # what a certificate raises when the loop is outside its assumptions (a delay, an unstable
 # frozen corner, a diverged run): reported on its row, the verdict goes on
@@ -1076,7 +1040,7 @@ def _beyond_frozen(ctx: _Context, result) -> list:
         rows.append(Criterion(
             "CQLF over the corners of Ω", "found" if cqlf.feasible else "none",
             "informational (spec Problem 2)", True,
-            None, cqlf.statement, step))
+            None, cqlf.statement, step, warning=not cqlf.feasible))
     except _NUMERICAL as error:
         rows.append(Criterion("CQLF over the corners of Ω", "not evaluated", "informational",
                               True, None, str(error), step))
@@ -1087,19 +1051,22 @@ def _beyond_frozen(ctx: _Context, result) -> list:
             "informational (frozen-Lyapunov bound, Desoer 1969)", True, None,
             f"simulated max ‖θ̂'‖ = {_show(slow.simulated_max_rate)}: "
             + ("within the bound" if slow.satisfied else "above it: the frozen stability "
-               "of each θ̄ does not carry over by this argument"), step))
+               "of each θ̄ does not carry over by this argument"), step,
+            warning=not slow.satisfied))
     except _NUMERICAL as error:
         rows.append(Criterion("slow variation: allowed rate", "not evaluated",
                               "informational", True, None, str(error), step))
     try:
-        band = bandwidth_separation(ctx.loop, hi)
+        band = bandwidth_separation(ctx.loop, hi, required_ratio=SEPARATION_RATIO)
         rows.append(Criterion(
             "bandwidth separation (largest gains)",
             f"ω_cl/ω_cmd = {_show(band.command_ratio)}, ω_un/ω_cl = "
             f"{_show(band.unmodeled_ratio)}",
-            "informational (ω_cmd ≪ ω_cl ≪ ω_unmodeled, spec section 8)", True, None,
+            f"informational (ω_cmd ≪ ω_cl ≪ ω_unmodeled, spec section 8: each ratio >= "
+            f"{SEPARATION_RATIO:g})", True, None,
             f"ω_cmd = {_show(band.command_bandwidth_rad_s)}, ω_cl = {_show(band.closed_loop_bandwidth_rad_s)}, "
-            f"ω_unmodeled = {_show(band.unmodeled_bandwidth_rad_s)} rad/s", step))
+            f"ω_unmodeled = {_show(band.unmodeled_bandwidth_rad_s)} rad/s", step,
+            warning=not band.separated))
     except _NUMERICAL as error:
         rows.append(Criterion("bandwidth separation (largest gains)", "not evaluated",
                               "informational", True, None, str(error), step))

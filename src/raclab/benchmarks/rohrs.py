@@ -50,7 +50,11 @@ LAWS = {
     "sigma": (SigmaModification(0.1),),
     "e-mod": (EModification(0.3),),
 }
+#: The integration: RK4 at 1 ms has converged (halving the step moves the burst and the first
+#: frozen-unstable instant by less than 1 ms: 20.364 s and 20.522 s for the sinusoid case);
+#: forward Euler at the same step is 0.17 s early.
 DT = 1e-3
+METHOD = "rk4"
 #: |y| beyond this counts as the burst (the loop's signals are of order 1 to 10 otherwise)
 DIVERGENCE_BOUND = 1e3
 
@@ -84,6 +88,8 @@ class RohrsRow:
     final_k_y: float
     min_k_y: float
     t_final: float
+    method: str = METHOD
+    dt: float = DT
 
     def to_dict(self) -> dict:
         return dict(self.__dict__)
@@ -109,13 +115,15 @@ class RohrsTable:
         return "\n".join(lines) + "\n"
 
 
-def run(cases=tuple(CASES), laws=tuple(LAWS), *, dt: float = DT) -> RohrsTable:
-    """Simulate every case under every law (one batch per case) and freeze along each run."""
+def run(cases=tuple(CASES), laws=tuple(LAWS), *, dt: float = DT,
+        method: str = METHOD) -> RohrsTable:
+    """Simulate every case under every law (one batch per case) and freeze along each run;
+    the first frozen-unstable instant is located at the simulation's step."""
     rows = []
     for case in cases:
         loops = [rohrs_loop(case, law) for law in laws]
         horizon = CASES[case][2]
-        result = simulate(loops, t_final=horizon, dt=dt, record_points=4000,
+        result = simulate(loops, t_final=horizon, dt=dt, method=method, record_points=4000,
                           divergence_bound=DIVERGENCE_BOUND)
         for i, law in enumerate(laws):
             frozen = frozen_trajectory(loops[i], result, index=i)
@@ -128,5 +136,5 @@ def run(cases=tuple(CASES), laws=tuple(LAWS), *, dt: float = DT) -> RohrsTable:
                 frozen_unstable_at_s=first, final_k_r=float(result.theta_final[i, 0]),
                 final_k_y=float(result.theta_final[i, 1]),
                 min_k_y=float(min(np.nanmin(k_y), result.theta_final[i, 1])),
-                t_final=horizon))
+                t_final=horizon, method=method, dt=dt))
     return RohrsTable(tuple(rows))

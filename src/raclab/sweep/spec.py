@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InvalidValueError, RaclabError, invalid_type, invalid_value
+from ..requirements import REGISTRY
 
 __all__ = ["Axis", "SweepSpec", "load_sweep", "parse_sweep", "BENCHMARK_PARAMETERS",
            "FROZEN_DEFAULTS"]
@@ -61,19 +62,12 @@ BENCHMARK_PARAMETERS = {
 
 #: Frozen analysis along each run: off by default for the benchmark (whose frozen loop
 #: at the largest gain is always computed), on for a scenario; ``points`` instants per run.
-FROZEN_DEFAULTS = {"points": 100}
+#: ``refine``: recorded local worsts per figure located at the simulation's step (0: none).
+FROZEN_DEFAULTS = {"points": 100, "refine": 1}
 
 _AXIS_KEYS = ("values", "range", "points", "samples", "corners", "log")
 _TOP_KEYS = ("benchmark", "scenario", "name", "base", "axes", "sampling", "frozen",
              "requirements")
-#: Certificate requirements a sweep may name: name -> (the figure it bounds, whether it is an
-#: upper bound). The summary reads the figure from its most demanding column.
-REQUIREMENTS = {"pm_min_deg": ("phase_margin_deg", False), "gm_min_db": ("gain_margin_db", False),
-                "rho_max": ("small_gain_index", True), "ms_max": ("peak_sensitivity", True),
-                "delay_margin_min_s": ("delay_margin_s", False),
-                "rms_error_max": ("rms_error", True)}
-
-
 @dataclass(frozen=True)
 class Axis:
     """One swept parameter: fixed ``values`` (a grid axis) or a sampled range.
@@ -118,9 +112,14 @@ class SweepSpec:
     frozen_along_run : bool
         Also freeze the loop along every run and keep the worst frozen figures.
     frozen_points : int
-        About how many instants of each run are frozen.
+        About how many instants of each run are recorded and frozen (its end and its
+        largest parameter excursion always are).
+    frozen_refine : int
+        How many recorded local worsts of each figure are located at the simulation's step
+        (:func:`raclab.frozen.frozen_trajectories`); 0: the recorded instants only.
     requirements : dict
-        Certificate requirements for the summary (names as in ``[requirements]`` of a scenario).
+        Certificate requirements for the summary (:mod:`raclab.requirements`, as in the
+        ``[requirements]`` of a scenario).
     name : str
     """
 
@@ -131,6 +130,7 @@ class SweepSpec:
     seed: int = 0
     frozen_along_run: bool = False
     frozen_points: int = FROZEN_DEFAULTS["points"]
+    frozen_refine: int = FROZEN_DEFAULTS["refine"]
     requirements: dict = field(default_factory=dict)
     name: str = "sweep"
 
@@ -181,7 +181,8 @@ class SweepSpec:
         return {"name": self.name, "benchmark": self.benchmark, "scenario": self.scenario,
                 "base": dict(self.base), "axes": {a.name: a.to_dict() for a in self.axes},
                 "seed": self.seed,
-                "frozen": {"along_run": self.frozen_along_run, "points": self.frozen_points},
+                "frozen": {"along_run": self.frozen_along_run, "points": self.frozen_points,
+                           "refine": self.frozen_refine},
                 "requirements": dict(self.requirements)}
 
     @property
@@ -279,24 +280,26 @@ def parse_sweep(mapping, source: str = "<dict>", directory=".") -> SweepSpec:
         raise invalid_value("sampling.seed", "an integer >= 0", seed)
 
     frozen = _table("frozen", mapping.get("frozen", {}))
-    _known("frozen", frozen, ("along_run", "points"), "[frozen]")
+    _known("frozen", frozen, ("along_run", "points", "refine"), "[frozen]")
     along_run = frozen.get("along_run", scenario is not None)
     if not isinstance(along_run, bool):
         raise invalid_type("frozen.along_run", "true or false", along_run)
     points = frozen.get("points", FROZEN_DEFAULTS["points"])
     if isinstance(points, bool) or not isinstance(points, int) or points < 2:
         raise invalid_value("frozen.points", "an integer >= 2", points)
+    refine = frozen.get("refine", FROZEN_DEFAULTS["refine"])
+    if isinstance(refine, bool) or not isinstance(refine, int) or refine < 0:
+        raise invalid_value("frozen.refine", "an integer >= 0 (recorded worsts per figure "
+                            "located at the simulation's step)", refine)
 
     requirements = _table("requirements", mapping.get("requirements", {}))
-    _known("requirements", requirements, tuple(REQUIREMENTS), "[requirements]")
-    for key, value in requirements.items():
-        if not _is_number(value) or not math.isfinite(value):
-            raise invalid_value(f"requirements.{key}", "a finite number", value)
+    _known("requirements", requirements, tuple(REGISTRY), "[requirements]")
+    requirements = {key: REGISTRY[key].checked(value) for key, value in requirements.items()}
     if scenario is not None and not requirements:
         requirements = dict(scenario.get("requirements", {}))
 
     spec = SweepSpec(benchmark=benchmark, scenario=scenario, base=base, axes=axes, seed=seed,
-                     frozen_along_run=along_run, frozen_points=points,
+                     frozen_along_run=along_run, frozen_points=points, frozen_refine=refine,
                      requirements={k: float(v) for k, v in requirements.items()}, name=name)
     if benchmark is not None:
         _check_benchmark(spec)

@@ -2,7 +2,7 @@
 
 Spec section 17: "Do not tune adaptation gain from tracking error alone". The Pareto front
 is therefore taken over three objectives at once — RMS tracking error (lower is better),
-RMS control (lower) and the worst frozen phase margin (higher) — among the scenarios that
+RMS control (lower) and the worst frozen phase reserve (higher) — among the scenarios that
 ran to the end; a scenario is on the front when no other is at least as good in all three
 and better in one.
 """
@@ -15,22 +15,23 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._format import jsonable
-from .spec import REQUIREMENTS
+from ..requirements import REGISTRY
 from .store import read_results
 
 __all__ = ["SweepSummary", "WorstCase", "summarize", "pareto_front", "most_demanding_column",
            "DEFAULT_REQUIREMENTS"]
 
-#: The frequency-domain requirements of ``raclab check`` (raclab.workflow), used when the
-#: sweep names none.
-DEFAULT_REQUIREMENTS = {"pm_min_deg": 45.0, "gm_min_db": 6.0, "rho_max": 1.0}
+#: The frequency-domain requirements of ``raclab check`` (:mod:`raclab.requirements`), used
+#: when the sweep names none.
+DEFAULT_REQUIREMENTS = {k: r.default for k, r in REGISTRY.items()
+                        if r.frozen and r.default is not None}
 
 # metric stem -> whether larger is worse; the stems take the frozen suffixes below
 _SIMULATION = {"rms_error": True, "max_error": True, "rms_control": True,
                "max_abs_control": True, "saturated_fraction": True,
                "parameter_rate_rms": True, "parameter_rate_max": True, "max_k": True,
                "max_kr": True}
-_FROZEN = {"phase_margin_deg": False, "gain_margin_db": False, "delay_margin_s": False,
+_FROZEN = {"phase_reserve_deg": False, "gain_reserve_db": False, "delay_margin_s": False,
            "peak_sensitivity": True, "small_gain_index": True}
 _SUFFIXES = ("_at_max_k", "_final")
 
@@ -169,7 +170,7 @@ class SweepSummary:
         raise invalid_value("kind", "'pareto', 'scatter', 'heatmap' or 'diverged'", kind)
 
     def _pm_column(self) -> str:
-        columns = [c for c in self.pareto.columns if "phase_margin" in c]
+        columns = [c for c in self.pareto.columns if "phase_reserve" in c]
         return columns[0] if columns else "phase margin"
 
 
@@ -207,19 +208,19 @@ def summarize(directory) -> SweepSummary:
     stable = _frozen_stable(frame)
     every &= stable
     for key, value in requirements.items():
-        stem, is_max = REQUIREMENTS[key]
-        column = most_demanding_column(frame, stem)
+        requirement = REGISTRY[key]
+        column = most_demanding_column(frame, requirement.figure)
         if column is None:
             continue
         values = frame[column].to_numpy(dtype=float)
-        met = (values <= value) if is_max else (values >= value)
+        met = np.array([requirement.met(v, value) for v in values], dtype=bool)
         met = met & (frame["status"] == "ok").to_numpy() & stable
         applied[key] = {"value": value, "column": column}
         meeting[key] = float(met.mean()) if stored else math.nan
         every &= met
     meeting["all"] = float(every.mean()) if stored else math.nan
 
-    pm = most_demanding_column(frame, "phase_margin_deg")
+    pm = most_demanding_column(frame, "phase_reserve_deg")
     objectives = ["rms_error", "rms_control"] + ([pm] if pm else [])
     front = ok.iloc[pareto_front(ok[objectives].to_numpy(dtype=float),
                                  maximize=[False, False, True][:len(objectives)])]
@@ -257,7 +258,8 @@ def pareto_front(values, maximize) -> np.ndarray:
 
 
 def most_demanding_column(frame, stem: str):
-    """The most demanding column of a frozen figure: along the run, else at one instant."""
+    """The most demanding column of a figure: along the run, else at one instant (a run's
+    metric, such as ``rms_error``, is its own column)."""
     for column in (f"worst_{stem}", stem, f"{stem}_at_max_k", f"{stem}_final"):
         if column in frame.columns:
             return column

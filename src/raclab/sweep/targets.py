@@ -21,7 +21,7 @@ import math
 import numpy as np
 
 from ..benchmarks import actuator_poles
-from ..frozen import FrozenTrajectory, small_gain_indices
+from ..frozen import frozen_trajectories, small_gain_indices
 from ..margins import loop_margins
 from ..simulate import METRICS, simulate
 from .spec import BENCHMARK_PARAMETERS, SweepSpec
@@ -29,11 +29,11 @@ from .spec import BENCHMARK_PARAMETERS, SweepSpec
 __all__ = ["evaluate", "FROZEN_COLUMNS", "ALONG_RUN_COLUMNS"]
 
 #: Frozen-loop figures kept per scenario, with a suffix saying where the loop was frozen.
-FROZEN_COLUMNS = ("phase_margin_deg", "gain_margin_db", "delay_margin_s", "peak_sensitivity",
-                  "small_gain_index", "frozen_stable")
+FROZEN_COLUMNS = ("phase_margin_deg", "phase_reserve_deg", "gain_margin_db", "gain_reserve_db",
+                  "delay_margin_s", "peak_sensitivity", "small_gain_index", "frozen_stable")
 
 #: The worst frozen figures along a run (from :class:`raclab.frozen.FrozenSummary`).
-ALONG_RUN_COLUMNS = ("worst_phase_margin_deg", "worst_gain_margin_db", "worst_delay_margin_s",
+ALONG_RUN_COLUMNS = ("worst_phase_reserve_deg", "worst_gain_reserve_db", "worst_delay_margin_s",
                      "worst_peak_sensitivity", "worst_small_gain_index", "crossover_min_rad_s",
                      "crossover_max_rad_s", "first_frozen_unstable_at_s")
 
@@ -111,8 +111,10 @@ def _general_engine(spec: SweepSpec, rows) -> dict:
         record_points = spec.frozen_points if spec.frozen_along_run else 1
         result = simulate(loops, t_final=t_final, dt=dt, method=method,
                           record_points=record_points, divergence_bound=bound)
+        along = (frozen_trajectories(loops, result, refine=spec.frozen_refine)
+                 if spec.frozen_along_run else [None] * len(loops))
         for j, i in enumerate(members):
-            for name, value in _scenario_row(spec, loops[j], result, j).items():
+            for name, value in _scenario_row(spec, loops[j], result, j, along[j]).items():
                 columns.setdefault(name, [None] * len(cases))[i] = value
     return {name: np.array(values) for name, values in columns.items()}
 
@@ -136,7 +138,7 @@ def _scenario_case(spec: SweepSpec, record):
     return scenario.loop, (s.t_final, s.dt, s.method, s.divergence_bound)
 
 
-def _scenario_row(spec: SweepSpec, loop, result, j: int) -> dict:
+def _scenario_row(spec: SweepSpec, loop, result, j: int, trajectory) -> dict:
     row = {"status": str(result.status[j]), "diverged_at_s": float(result.diverged_at_s[j])}
     benchmark = spec.benchmark is not None
     names = ("k", "kr") if benchmark else result.parameter_names  # the kernel's names
@@ -145,31 +147,20 @@ def _scenario_row(spec: SweepSpec, loop, result, j: int) -> dict:
     for i, name in enumerate(names):
         row[f"max_{name}" if benchmark else f"max_abs_{name}"] = float(result.theta_max_abs[j, i])
         row[f"final_{name}"] = float(result.theta_final[j, i])
-    # frozen where the benchmark freezes it (largest k), else at the final estimate; the
-    # instants along the run go into the same batch of frozen loops
+    # frozen where the benchmark freezes it (largest k), else at the final estimate
     suffix = "_at_max_k" if benchmark else "_final"
     point = result.theta_final[j].copy()
     if benchmark:
         point[0] = max(result.theta_max_abs[j, 0], 1.0e-8)
-    instants = np.zeros(0)
-    theta = np.zeros((0, point.size))
-    if spec.frozen_along_run:
-        recorded = np.all(np.isfinite(result.theta_hat[j]), axis=1)  # a diverged run stops
-        instants, theta = result.t[recorded], result.theta_hat[j][recorded]
-    usable = np.all(np.isfinite(point))
-    stack = np.vstack([theta, point[None, :]]) if usable else theta
-    if len(stack):
-        margins = loop_margins(loop.frozen_loop(stack))
-        rho = np.atleast_1d(small_gain_indices(loop, stack))
-    if usable:
-        frozen = _frozen(margins, rho, suffix)
-        row.update({name: value[-1].item() for name, value in frozen.items()})
+    if np.all(np.isfinite(point)):
+        frozen = _frozen(loop_margins(loop.frozen_loop(point[None, :])),
+                         np.atleast_1d(small_gain_indices(loop, point)), suffix)
+        row.update({name: value[0].item() for name, value in frozen.items()})
     else:
         row.update(_frozen_missing(suffix))
-    if spec.frozen_along_run:
-        if len(theta):
-            along = FrozenTrajectory.from_margins(instants, theta, margins, rho)
-            row.update(_along_run(along.summary()))
+    if trajectory is not None:
+        if trajectory.t.size:
+            row.update(_along_run(trajectory.summary()))
         else:
             row.update({name: math.nan for name in ALONG_RUN_COLUMNS})
     return row
@@ -185,7 +176,9 @@ def _along_run(summary) -> dict:
 def _frozen(margins, small_gain, suffix: str) -> dict:
     return {
         f"phase_margin_deg{suffix}": np.asarray(margins.phase_margin_deg, dtype=float),
+        f"phase_reserve_deg{suffix}": np.asarray(margins.phase_reserve_deg, dtype=float),
         f"gain_margin_db{suffix}": np.asarray(margins.gain_margin_db, dtype=float),
+        f"gain_reserve_db{suffix}": np.asarray(margins.gain_reserve_db, dtype=float),
         f"delay_margin_s{suffix}": np.asarray(margins.delay_margin_s, dtype=float),
         f"peak_sensitivity{suffix}": np.asarray(margins.peak_sensitivity, dtype=float),
         f"small_gain_index{suffix}": np.asarray(small_gain, dtype=float),

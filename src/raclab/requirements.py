@@ -1,0 +1,168 @@
+"""Requirements: one registry of what a figure is held to, used by every layer.
+
+A requirement names the figure it bounds, whether that figure must stay above (``"min"``)
+or below (``"max"``) the bound, its unit, the values it accepts and its default. Design
+(projection bounds), the workflow (``raclab check``), sweeps (certificates, Pareto), plots
+and reports all read them here.
+
+The frequency-domain requirements bound **reserve** figures of
+:class:`raclab.margins.LoopMargins`, never a figure with a sign convention:
+
+* ``pm_min_deg`` — the phase reserve: the smallest phase change, lag or lead, that brings
+  some gain crossover to −1 (min_i |PM_i|); 0 for a loop that is not stable;
+* ``gm_min_db`` — the gain reserve: the smaller of the upper (the gain may grow by) and the
+  lower (it may shrink by) reserve, in dB, both >= 0; 0 for a loop that is not stable;
+* ``delay_margin_min_s`` — the delay margin (0 for a loop that is not stable);
+* ``ms_max`` — the peak sensitivity of a stable loop (inf when it is not stable);
+* ``rho_max`` — the small-gain index of a stable nominal loop (inf otherwise); ρ < 1 is
+  the certificate (spec section 6), so a bound of 1 means strictly below 1.
+
+The signed phase margin (python-control's and MATLAB's convention, in (−180°, 180°]) stays
+in ``LoopMargins.phase_margin_deg`` for display and interop; a requirement never reads it.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+from .errors import InvalidValueError, invalid_type
+
+__all__ = ["Requirement", "REGISTRY", "FROZEN", "DEFAULTS", "merged", "effective_bound"]
+
+# relative: a worst value that sits on its bound (rounding) still meets it
+RTOL = 1e-9
+
+
+@dataclass(frozen=True)
+class Requirement:
+    """One requirement: ``figure`` >= bound (``sense == "min"``) or <= bound (``"max"``).
+
+    Attributes
+    ----------
+    key : str
+        Its name in TOML tables and keyword arguments (``pm_min_deg``).
+    name : str
+        Its short name in verdicts and designs (``phase_margin``: what binds).
+    figure : str
+        The reserve figure it bounds (``phase_reserve_deg``).
+    sense : str
+        ``"min"`` or ``"max"``.
+    unit : str
+    label : str
+        The figure in words.
+    expected : str
+        What values it accepts, for error messages.
+    default : float or None
+        The value applied when none is given (None: optional).
+    frozen : bool
+        A frozen-loop figure (True) or a figure of the simulated run.
+    """
+
+    key: str
+    name: str
+    figure: str
+    sense: str
+    unit: str
+    label: str
+    expected: str
+    default: float | None
+    frozen: bool
+    low: float
+    high: float
+    low_open: bool = True
+    high_open: bool = True
+
+    def accepts(self, value: float) -> bool:
+        above = value > self.low if self.low_open else value >= self.low
+        below = value < self.high if self.high_open else value <= self.high
+        return math.isfinite(value) and above and below
+
+    def checked(self, value, where: str = "requirements") -> float:
+        """``value`` as a float, or an error naming ``where.key``."""
+        name = f"{where}.{self.key}" if where else self.key
+        if isinstance(value, bool) or not isinstance(value, numbers.Real):
+            raise invalid_type(name, self.expected, value)
+        value = float(value)
+        if not self.accepts(value):
+            raise InvalidValueError(f"{name}: expected {self.expected}, received {value!r}")
+        return value
+
+    def met(self, value: float, bound: float) -> bool:
+        """Whether ``value`` meets ``bound`` (rounding on the bound tolerated; ρ < 1 strict)."""
+        if self.key == "rho_max" and bound >= 1.0:
+            return bool(value < 1.0)
+        tol = RTOL * max(1.0, abs(bound))
+        return bool(value >= bound - tol if self.sense == "min" else value <= bound + tol)
+
+    def slack(self, value, bound):
+        """value − bound ("min") or bound − value ("max"): >= 0 when met (arrays work)."""
+        bound = effective_bound(self.key, bound)
+        return value - bound if self.sense == "min" else bound - value
+
+    def text(self, bound: float) -> str:
+        """The requirement in words: ``>= 45 deg``, ``< 1 (small-gain certificate)``."""
+        if self.key == "rho_max" and bound >= 1.0:
+            return "< 1 (small-gain certificate)"
+        unit = f" {self.unit}" if self.unit else ""
+        return f"{'>=' if self.sense == 'min' else '<='} {bound:g}{unit}"
+
+
+_ENTRIES = (
+    Requirement("pm_min_deg", "phase_margin", "phase_reserve_deg", "min", "deg", "phase reserve",
+                "a phase margin in (0, 180) degrees", 45.0, True, 0.0, 180.0),
+    Requirement("gm_min_db", "gain_margin", "gain_reserve_db", "min", "dB",
+                "gain reserve (two-sided)", "a gain margin > 0 dB", 6.0, True, 0.0, math.inf),
+    Requirement("rho_max", "small_gain_index", "small_gain_index", "max", "",
+                "small-gain index rho = sup|T0 Dm|",
+                "a small-gain bound in (0, 1] (rho < 1 is the certificate)", 1.0, True,
+                0.0, 1.0, high_open=False),
+    Requirement("ms_max", "peak_sensitivity", "peak_sensitivity", "max", "",
+                "peak sensitivity Ms", "a peak sensitivity > 1 (Ms >= 1 for strictly proper "
+                "loops)", None, True, 1.0, math.inf),
+    Requirement("delay_margin_min_s", "delay_margin", "delay_margin_s", "min", "s",
+                "delay margin", "a delay margin > 0 s", None, True, 0.0, math.inf),
+    Requirement("saturation_max", "saturation", "saturated_fraction", "max", "",
+                "fraction of the run saturated", "a fraction of time in [0, 1]", 0.05, False,
+                0.0, 1.0, low_open=False, high_open=False),
+    Requirement("rms_error_max", "rms_error", "rms_error", "max", "", "RMS tracking error",
+                "an RMS tracking error > 0", None, False, 0.0, math.inf),
+    Requirement("parameter_rate_max", "parameter_rate", "parameter_rate_max", "max", "",
+                "max parameter rate", "a parameter rate > 0", None, False, 0.0, math.inf),
+)
+
+#: Every requirement by its key.
+REGISTRY = {r.key: r for r in _ENTRIES}
+#: The frozen-loop requirements, by key (design's and the sweeps' certificates).
+FROZEN = {k: r for k, r in REGISTRY.items() if r.frozen}
+#: The requirements that apply when none is given, with their defaults.
+DEFAULTS = {k: r.default for k, r in REGISTRY.items() if r.default is not None}
+
+
+def effective_bound(key: str, bound: float) -> float:
+    """The bound a slack is taken against: ρ < 1 (the certificate) is strict."""
+    return math.nextafter(1.0, 0.0) if key == "rho_max" and bound >= 1.0 else float(bound)
+
+
+def merged(*tables: Mapping | None, where: str = "requirements", keys=None) -> dict:
+    """The defaults overridden by each table in turn, every value checked.
+
+    ``keys`` limits the accepted names (default: all of :data:`REGISTRY`); an unknown name
+    is an error that lists the known ones.
+    """
+    known = REGISTRY if keys is None else {k: REGISTRY[k] for k in keys}
+    out = {k: v for k, v in DEFAULTS.items() if k in known}
+    for table in tables:
+        if table is None:
+            continue
+        if not isinstance(table, Mapping):
+            raise invalid_type(where, "a mapping of requirement names to numbers", table)
+        for key, value in table.items():
+            key = str(key)
+            if key not in known:
+                raise InvalidValueError(f"{where}.{key}: unknown requirement (expected one of: "
+                                        f"{', '.join(known)})")
+            out[key] = known[key].checked(value, where)
+    return out
