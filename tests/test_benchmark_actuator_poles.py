@@ -150,26 +150,28 @@ def test_projection_keeps_estimates_in_box():
 
 # -- divergence --------------------------------------------------------------------------
 def test_divergence_is_a_status_and_spares_the_batch():
-    """A scenario whose Euler step is unstable is 'diverged' with a time; the others are intact."""
-    # dt = 0.2 > 2 tau1: the explicit actuator update amplifies every step.
-    table = ap.run(gamma=60.0, sigma=0.0, dt=[5e-4, 0.2], names=["fine", "coarse"])
+    """A scenario that diverges is 'diverged' with a time; the others are intact."""
+    # an unstable plant (a = −3) that the projection (k <= 1) keeps from being stabilized
+    table = ap.run(gamma=60.0, sigma=0.0, a=[1.0, -3.0], k_bounds=[(0.0, 10.0), (0.0, 1.0)],
+                   names=["fine", "unstable"])
     assert list(table.status) == ["ok", "diverged"]
     assert math.isnan(table.diverged_at_s[0])
     when = table.diverged_at_s[1]
     assert 0.0 < when <= 20.0
     # the run stops at the end of an Euler step; 1e-9 absorbs the rounding of when/dt
-    assert abs(when / 0.2 - round(when / 0.2)) < 1e-9
+    assert abs(when / 5e-4 - round(when / 5e-4)) < 1e-9
     for column in ap.SIMULATION_COLUMNS:
         assert table.row(0)[column] == pytest.approx(LISTING["aggressive_plain"][column],
                                                      abs=SIMULATION_TOL)
-    # never a silent NaN: the metrics up to the divergence time are all finite
+    # never a silent NaN: the metrics up to the divergence time are all numbers (the frozen
+    # loop at k = 1, L = 1/((s − 3)(...)) with |L| < 1, has no crossover: PM = inf)
     for column in ap.CSV_COLUMNS[1:]:
-        assert math.isfinite(table.row(1)[column]), column
+        assert not math.isnan(table.row(1)[column]), column
 
 
 def test_diverged_row_survives_serialization():
     """A diverged row keeps its status and time through to_dict and to_json."""
-    table = ap.run(dt=0.2, t_final=20.0)
+    table = ap.run(a=-3.0, k_bounds=(0.0, 1.0))
     data = json.loads(table.to_json())
     assert data["status"] == ["diverged"]
     assert data["diverged_at_s"][0] == pytest.approx(table.diverged_at_s[0])
@@ -180,6 +182,8 @@ def test_diverged_row_survives_serialization():
     ({"dt": 0.0}, "dt"),
     ({"dt": -1e-3}, "dt"),
     ({"dt": 30.0}, "dt"),
+    ({"dt": 0.2}, "dt"),           # forward Euler cannot follow the 20 ms pole
+    ({"am": -2.0}, "am"),          # an unstable reference model
     ({"dt": [1e-3, 2.0], "t_final": [5.0, 1.0]}, "dt"),
     ({"t_final": 0.0}, "t_final"),
     ({"t_final": math.inf}, "t_final"),
@@ -229,8 +233,8 @@ def test_csv_header_and_six_decimal_rows(cases):
     lines = cases.to_csv().splitlines()
     assert lines[0] == ("case,rms_error,max_error,rms_control,max_k,max_kr,final_k,final_kr,"
                         "phase_margin_deg_at_max_k,gain_margin_db_at_max_k,"
-                        "small_gain_index_at_max_k")
-    assert ",".join(ap.CSV_COLUMNS) == lines[0]
+                        "small_gain_index_at_max_k,status")
+    assert ",".join(ap.CSV_COLUMNS) + ",status" == lines[0]
     assert len(lines) == 3
     # the simulation part of the listing's printed rows, digit for digit
     assert lines[1].startswith("robustified,0.136917,0.509529,1.256337,1.616176,2.671817,"
@@ -239,8 +243,8 @@ def test_csv_header_and_six_decimal_rows(cases):
                                "10.000000,7.873088,9.657874,")
     for line in lines[1:]:
         fields = line.split(",")
-        assert len(fields) == len(ap.CSV_COLUMNS)
-        assert all(re.fullmatch(r"-?\d+\.\d{6}", value) for value in fields[1:]), line
+        assert len(fields) == len(ap.CSV_COLUMNS) + 1 and fields[-1] == "ok"
+        assert all(re.fullmatch(r"-?\d+\.\d{6}", value) for value in fields[1:-1]), line
 
 
 def test_csv_writes_non_finite_like_the_listing(cases):

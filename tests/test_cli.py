@@ -30,10 +30,10 @@ def test_benchmark_csv_matches_the_listing(capsys):
     code, out, err = run(capsys, "benchmark", "actuator-poles", "--format", "csv")
     lines = out.strip().splitlines()
     assert code == 0 and err == ""
-    assert lines[0] == HEADER
+    assert lines[0] == HEADER + ",status"
     for line in lines[1:]:
-        name, *values = line.split(",")
-        assert ",".join(values[:7]) == LISTING_ROWS[name]
+        name, *values, status = line.split(",")
+        assert ",".join(values[:7]) == LISTING_ROWS[name] and status == "ok"
         assert all(len(v.split(".")[1]) == 6 for v in values)
     assert [line.split(",")[0] for line in lines[1:]] == ["robustified", "aggressive_plain"]
 
@@ -156,3 +156,60 @@ def test_benchmark_trajectory_json(capsys):
     aggressive = data["frozen_trajectory"]["aggressive_plain"]
     assert aggressive["worst_phase_reserve_deg"] == pytest.approx(62.191586129280495, rel=1e-9)
     assert aggressive["first_frozen_unstable_at_s"] is None
+
+
+# -- smaller truths (issue 11) -----------------------------------------------------------------
+@pytest.mark.parametrize("argv, word", [
+    (["benchmark", "--dt", "0.5"], "dt: expected a step of at most 0.02 s"),
+    (["benchmark", "--am", "-2"], "am: expected a stable reference model"),
+    (["benchmark", "rohrs", "--tau1", "0.1"], "--tau1: expected an option of the rohrs"),
+    (["benchmark", "rohrs", "--trajectory"], "--trajectory: expected an option of the rohrs"),
+])
+def test_benchmark_refuses_what_it_cannot_run_or_does_not_take(capsys, argv, word):
+    """A step Euler cannot follow, an unstable reference model and an option the chosen
+    benchmark does not take are one line and exit 2, not a run or a silent default."""
+    code, out, err = run(capsys, *argv)
+    assert code == 2 and out == "" and err.startswith(f"raclab: error: {word}")
+    assert len(err.strip().splitlines()) == 1
+
+
+def test_benchmark_says_nothing_conclusive_of_a_diverged_run(capsys):
+    """Rows that diverge are named and left out of the narrative (no certificate claimed)."""
+    code, out, _ = run(capsys, "benchmark", "--a", "-3", "--k-max", "1")
+    narrative = out.split("What the numbers show:")[1]
+    assert code == 0 and "Diverged: robustified, aggressive_plain" in narrative
+    assert "certificate" not in narrative and "pushes the frozen crossover" not in narrative
+    code, out, _ = run(capsys, "benchmark", "--a", "-3", "--k-max", "1", "--format", "csv")
+    assert [line.split(",")[-1] for line in out.strip().splitlines()[1:]] == ["diverged"] * 2
+
+
+def test_poles_on_the_axis_are_not_said_to_be_in_the_right_half_plane(capsys):
+    """1/s² closes to ±j: marginally stable, 2 poles on the imaginary axis."""
+    code, out, _ = run(capsys, "margins", "--num", "1", "--den", "1 0 0")
+    assert code == 0 and "MARGINALLY STABLE (2 poles on the imaginary axis)" in out
+    assert "right half-plane" not in out
+
+
+def test_no_numpy_warning_reaches_the_user():
+    """L ≡ 1 (|L| = 1 at every frequency, disk margin inf) prints its figures and nothing on
+    stderr, even with warnings turned into errors."""
+    done = subprocess.run([sys.executable, "-W", "error", "-m", "raclab", "margins", "--num", "1",
+                           "--den", "1"], capture_output=True, text=True)
+    assert done.returncode == 0 and done.stderr == ""
+    assert "disk_margin                                      infinity" in done.stdout
+
+
+def test_one_csv_table_with_the_trajectory(capsys):
+    """--format csv --trajectory is one table: the run's columns, then frozen_* ones; a value
+    that never came is N/A (the convention of every CSV)."""
+    code, out, _ = run(capsys, "simulate", "examples/actuator_poles_robustified.toml",
+                       "--trajectory", "--format", "csv")
+    header, row = out.strip().splitlines()
+    assert code == 0 and len(header.split(",")) == len(row.split(","))
+    cells = dict(zip(header.split(","), row.split(",")))
+    assert cells["frozen_worst_phase_reserve_deg"] == "123.261229"
+    assert cells["diverged_at_s"] == cells["frozen_first_frozen_unstable_at_s"] == "N/A"
+    code, out, _ = run(capsys, "benchmark", "rohrs", "--format", "csv")
+    rows = [line.split(",") for line in out.strip().splitlines()]
+    at = rows[0].index("diverged_at_s")
+    assert "" not in {r[at] for r in rows[1:]} and "N/A" in {r[at] for r in rows[1:]}

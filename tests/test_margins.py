@@ -673,3 +673,23 @@ def test_cut_crossover_list_is_extended_when_it_cannot_prove_the_gain_margins():
     # the gain margin is now set far out, near the mode, not by the first crossing
     assert full.gain_margin < cut.gain_margin == pytest.approx(math.pi / (2 * tau * k))
     assert abs(full.gain_margin_frequency_rad_s - wr) < 0.01 * wr
+
+
+def test_python_control_and_scipy_systems_are_accepted():
+    """loop_margins (and peak_gain, is_hurwitz) take python-control and scipy.signal LTI
+    systems as they are; anything else is one line naming the converter."""
+    import scipy.signal as signal
+
+    from raclab.errors import InvalidTypeError
+    from raclab.margins import is_hurwitz
+
+    ours = loop_margins(TransferFunction([25.0], [1, 10, 10, 10]))
+    for system in (control.tf([25.0], [1, 10, 10, 10]), control.ss(control.tf([25.0], [1, 10, 10, 10])),
+                   signal.lti([25.0], [1, 10, 10, 10]), signal.ZerosPolesGain([], np.roots([1, 10, 10, 10]), 25.0)):
+        assert loop_margins(system).phase_margin_deg == pytest.approx(ours.phase_margin_deg, rel=1e-9)
+        assert peak_gain(system)[0] == pytest.approx(peak_gain(TransferFunction([25.0], [1, 10, 10, 10]))[0], rel=1e-9)
+        assert is_hurwitz(system)
+    with pytest.raises(InvalidTypeError, match="raclab.TransferFunction\\(num, den, delay\\)"):
+        loop_margins([1.0, 2.0])
+    with pytest.raises(ValueError, match="^loop: expected a continuous-time system"):
+        loop_margins(control.tf([1.0], [1.0, 1.0], dt=0.1))

@@ -1,4 +1,17 @@
-"""Number formatting shared by tables, CSV and JSON: the spec listing's conventions."""
+"""Number formatting shared by tables, CSV and JSON: one convention per format.
+
+========  ==================  ===========================  ==========================
+format    a number            missing (NaN, or None)       ±inf
+========  ==================  ===========================  ==========================
+text      six decimals        ``N/A``                      ``infinity``/``-infinity``
+CSV       six decimals        ``N/A``                      ``infinity``/``-infinity``
+JSON      the number          ``null``                     ``"infinity"``/``"-infinity"``
+========  ==================  ===========================  ==========================
+
+Text and CSV follow the spec listing (its ``format_number``); strict JSON has no number for
+infinity, so it is the same word as a string. A time that never came (a run that never
+diverged, a frozen loop never unstable) is missing.
+"""
 
 from __future__ import annotations
 
@@ -12,6 +25,21 @@ def fixed6(value: float) -> str:
     if math.isinf(value):
         return "infinity" if value > 0 else "-infinity"
     return f"{value:.6f}"
+
+
+def cell(value) -> str:
+    """A text or CSV cell: numbers as :func:`fixed6`, None as ``N/A``, booleans as
+    ``true``/``false``, anything else as its text."""
+    if value is None:
+        return "N/A"
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (int, float)) or hasattr(value, "__float__"):
+        try:
+            return fixed6(float(value))
+        except (TypeError, ValueError):
+            pass
+    return str(value)
 
 
 def jsonable(value):

@@ -38,7 +38,7 @@ from . import _poly
 from ._validate import numeric_array
 from .errors import invalid_type, invalid_value
 from .laws import LAW_FIELDS, BoxProjection
-from .lti import TransferFunction
+from .lti import TransferFunction, as_transfer_function
 from .margins import loop_margins
 from .loops import (AdaptiveLoop, FirstOrderLag, SecondOrderMode, StateSpaceDynamics,
                     TransportDelay)
@@ -1183,8 +1183,7 @@ def closed_loop_bandwidth(loop: TransferFunction) -> float:
     InvalidValueError
         For a batch, for T(0) = 0 (no reference level) or a closed-loop pole at s = 0.
     """
-    if not isinstance(loop, TransferFunction):
-        raise invalid_type("loop", "a raclab.TransferFunction", loop)
+    loop = as_transfer_function(loop)
     if loop.is_batched:
         raise invalid_value("loop", "a single loop (index the batch)", f"a batch of {loop.batch_size}")
     num, den = loop.stacked()

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
-from ._format import fixed6, jsonable
+from ._format import cell, fixed6, jsonable
 from .errors import RaclabError, invalid_value
 from .lti import TransferFunction
 from .margins import CROSSOVER_FLOOR, LoopMargins, loop_margins
@@ -56,20 +56,13 @@ def _build_parser() -> argparse.ArgumentParser:
     bench.add_argument("name", nargs="?", default="actuator-poles",
                        help="benchmark to run: actuator-poles (default) or rohrs")
     bench.add_argument("--format", default="table", help="table, csv or json")
-    for option, default, text in (
-            ("--a", 1.0, "plant pole a in x' = -a x + z2 + d"),
-            ("--am", 2.0, "reference model pole a_m"),
-            ("--bm", 2.0, "reference model gain b_m"),
-            ("--tau1", 0.05, "first actuator time constant (s)"),
-            ("--tau2", 0.02, "second actuator time constant (s)"),
-            ("--t-final", 20.0, "horizon (s)"),
-            ("--u-max", 30.0, "control limit |u| <= u_max"),
-            ("--k-min", 0.0, "lower projection bound of k and kr"),
-            ("--k-max", 10.0, "upper projection bound of k and kr")):
-        bench.add_argument(option, type=_number, default=default, help=f"{text} "
+    for option, (default, text) in _ACTUATOR_POLES_OPTIONS.items():
+        # None: not given (the default then applies), so that an option the chosen
+        # benchmark does not take can be refused
+        bench.add_argument(option, type=_number, default=None, help=f"{text} "
                            f"(default {default:g})")
     bench.add_argument("--dt", type=_number, default=None,
-                       help="Euler step (s) (default 0.0005; rohrs: 0.001)")
+                       help="step (s): forward Euler, default 0.0005; rohrs: RK4, default 0.001")
     bench.add_argument("--gamma", type=_numbers, default=None,
                        help="adaptation gain(s), comma separated: replaces the two spec cases "
                        "by one row per value")
@@ -247,6 +240,26 @@ def _write_report(args, build) -> None:
 
 
 # -- benchmark --------------------------------------------------------------------------------
+# the actuator-poles benchmark's own options: option -> (default, help)
+_ACTUATOR_POLES_OPTIONS = {
+    "--a": (1.0, "plant pole a in x' = -a x + z2 + d"),
+    "--am": (2.0, "reference model pole a_m"),
+    "--bm": (2.0, "reference model gain b_m"),
+    "--tau1": (0.05, "first actuator time constant (s)"),
+    "--tau2": (0.02, "second actuator time constant (s)"),
+    "--t-final": (20.0, "horizon (s)"),
+    "--u-max": (30.0, "control limit |u| <= u_max"),
+    "--k-min": (0.0, "lower projection bound of k and kr"),
+    "--k-max": (10.0, "upper projection bound of k and kr"),
+}
+
+
+def _option(args, option: str):
+    """The value of an actuator-poles option: given, or its default."""
+    value = getattr(args, option.lstrip("-").replace("-", "_"))
+    return _ACTUATOR_POLES_OPTIONS[option][0] if value is None else value
+
+
 def _run_benchmark(args) -> int:
     from .benchmarks import actuator_poles
 
@@ -254,13 +267,24 @@ def _run_benchmark(args) -> int:
         raise invalid_value("benchmark", " or ".join(BENCHMARKS), args.name)
     fmt = _checked_format(args.format, FORMATS)
     if args.name == "rohrs":
-        if args.report is not None or args.save_figures is not None:
-            raise invalid_value("--report/--save-figures", "the actuator-poles benchmark (rohrs "
-                                "has no report)", args.name)
+        given = [option for option in _ACTUATOR_POLES_OPTIONS
+                 if getattr(args, option.lstrip("-").replace("-", "_")) is not None]
+        given += [option for option, value in (("--gamma", args.gamma), ("--sigma", args.sigma),
+                                               ("--report", args.report),
+                                               ("--save-figures", args.save_figures))
+                  if value is not None]
+        if args.trajectory:
+            given.append("--trajectory")
+        if given:
+            raise invalid_value(given[0], "an option of the rohrs benchmark (it takes --dt and "
+                                "--format; the others are the actuator-poles benchmark's)",
+                                "given with rohrs")
         return _run_rohrs(args, fmt)
-    shared = dict(a=args.a, am=args.am, bm=args.bm, tau1=args.tau1, tau2=args.tau2,
-                  dt=5e-4 if args.dt is None else args.dt,
-                  t_final=args.t_final, u_max=args.u_max, k_bounds=(args.k_min, args.k_max))
+    shared = dict(a=_option(args, "--a"), am=_option(args, "--am"), bm=_option(args, "--bm"),
+                  tau1=_option(args, "--tau1"), tau2=_option(args, "--tau2"),
+                  dt=5e-4 if args.dt is None else args.dt, t_final=_option(args, "--t-final"),
+                  u_max=_option(args, "--u-max"),
+                  k_bounds=(_option(args, "--k-min"), _option(args, "--k-max")))
     if args.gamma is None and args.sigma is None:
         table = actuator_poles.run_cases(**shared)
     else:
@@ -275,9 +299,7 @@ def _run_benchmark(args) -> int:
     trajectories = _benchmark_trajectories(table) if args.trajectory else None
     _write_report(args, lambda: _reports().benchmark_report(table))
     if fmt == "csv":
-        sys.stdout.write(table.to_csv())
-        if trajectories:
-            sys.stdout.write("\n" + _summaries_csv(trajectories))
+        sys.stdout.write(table.to_csv(_frozen_columns(trajectories)))
     elif fmt == "json":
         if trajectories:
             data = json.loads(table.to_json())
@@ -337,13 +359,14 @@ def _summaries_table(trajectories) -> str:
     return "\n".join(lines)
 
 
-def _summaries_csv(trajectories) -> str:
+def _frozen_columns(trajectories) -> dict:
+    """The frozen summaries as extra CSV columns (``frozen_<field>``, one value per row), so
+    that a CSV stream stays one table."""
+    if not trajectories:
+        return {}
     keys = list(trajectories[0][1].to_dict())
-    lines = ["case," + ",".join(keys)]
-    for name, summary in trajectories:
-        values = summary.to_dict()
-        lines.append(name + "," + ",".join("" if values[k] is None else fixed6(values[k]) for k in keys))
-    return "\n".join(lines) + "\n"
+    return {f"frozen_{key}": [summary.to_dict()[key] for _, summary in trajectories]
+            for key in keys}
 
 
 def _run_rohrs(args, fmt: str) -> int:
@@ -399,10 +422,10 @@ def _run_simulate(args) -> int:
             data["frozen_trajectory"] = trajectory.to_dict()
         print(json.dumps(jsonable(data), indent=2, allow_nan=False))
     elif fmt == "csv":
-        print("scenario," + ",".join(summary))
-        print(scenario.name + "," + ",".join(v if isinstance(v, str) else fixed6(v) for v in summary.values()))
-        if trajectory is not None:
-            sys.stdout.write("\n" + _summaries_csv([(scenario.name, trajectory)]))
+        columns = {**{key: [value] for key, value in summary.items()},
+                   **_frozen_columns([(scenario.name, trajectory)] if trajectory else [])}
+        print("scenario," + ",".join(columns))
+        print(scenario.name + "," + ",".join(cell(values[0]) for values in columns.values()))
     else:
         print(f"{scenario.name}: {scenario.description}".rstrip(": "))
         for key, value in summary.items():
@@ -445,10 +468,20 @@ def _benchmark_table(table) -> str:
 
 
 def _interpretation(table) -> str:
-    """What the rows show, in the spec's reading (section 16), with this run's numbers."""
+    """What the rows show, in the spec's reading (section 16), with this run's numbers; a
+    diverged row proves nothing, so only the rows that ran to the end are read."""
     lines = ["What the numbers show:"]
-    if len(table) >= 2:
-        low, high = int(np.argmin(table.max_k)), int(np.argmax(table.max_k))
+    diverged = [str(name) for name, status in zip(table.case, table.status) if status != "ok"]
+    ok = np.flatnonzero(np.asarray(table.status) == "ok")
+    if diverged:
+        lines.append(f"- Diverged: {', '.join(diverged)}. Their metrics cover the time before the "
+                     "divergence and their frozen figures are no reserve: nothing below is said "
+                     "of them.")
+    if ok.size == 0:
+        return "\n".join(lines)
+    if ok.size >= 2:
+        low = int(ok[np.argmin(table.max_k[ok])])
+        high = int(ok[np.argmax(table.max_k[ok])])
         at_limit = " (the projection limit)" if table.max_k[high] >= table.k_upper[high] else ""
         lines.append(
             f"- {table.case[low]} keeps the peak feedback gain at {table.max_k[low]:.3f}; "
@@ -464,9 +497,10 @@ def _interpretation(table) -> str:
             f"- Tracking and effort follow: RMS error {table.rms_error[low]:.3f} vs "
             f"{table.rms_error[high]:.3f}, RMS control {table.rms_control[low]:.3f} vs "
             f"{table.rms_control[high]:.3f}.")
-    certified = np.all(table.small_gain_index_at_max_k < 1.0)
+    certified = np.all(table.small_gain_index_at_max_k[ok] < 1.0)
+    every = "Every row" if ok.size == len(table) else "Every row that ran to the end"
     lines.append(
-        "- Every row keeps sup|Dm T0| < 1 at its peak gain: a sufficient frozen-loop certificate "
+        f"- {every} keeps sup|Dm T0| < 1 at its peak gain: a sufficient frozen-loop certificate "
         "against the neglected poles." if certified else
         "- Some row has sup|Dm T0| >= 1 at its peak gain: the small-gain certificate is lost.")
     lines.append(
@@ -474,9 +508,6 @@ def _interpretation(table) -> str:
         "diagnostics, not a proof: the adaptive loop is time varying, and its stability rests on "
         "the Lyapunov argument, bounded parameter rates and the projection set. Positive frozen "
         "margins in the aggressive case do not contradict its worse transient behaviour.")
-    diverged = [str(name) for name, status in zip(table.case, table.status) if status != "ok"]
-    if diverged:
-        lines.append(f"- Diverged: {', '.join(diverged)} (metrics cover the time before divergence).")
     return "\n".join(lines)
 
 

@@ -12,9 +12,10 @@ import numbers
 
 import numpy as np
 
-from .errors import invalid_type, invalid_value
+from .errors import InvalidValueError, invalid_type, invalid_value
 
-__all__ = ["TransferFunction", "sensitivity", "complementary_sensitivity", "FeedbackTransfer"]
+__all__ = ["TransferFunction", "sensitivity", "complementary_sensitivity", "FeedbackTransfer",
+           "as_transfer_function"]
 
 
 def _coefficients(name: str, value) -> np.ndarray:
@@ -262,7 +263,7 @@ class FeedbackTransfer:
 
 def sensitivity(loop: TransferFunction):
     """S = 1/(1+L): D/(D+N) for a rational loop, a FeedbackTransfer for a delayed one."""
-    _require_tf(loop, "loop")
+    loop = as_transfer_function(loop)
     if loop.has_delay:
         return FeedbackTransfer(loop, "sensitivity")
     num, den = loop.stacked()
@@ -271,7 +272,7 @@ def sensitivity(loop: TransferFunction):
 
 def complementary_sensitivity(loop: TransferFunction):
     """T = L/(1+L): N/(D+N) for a rational loop, a FeedbackTransfer for a delayed one."""
-    _require_tf(loop, "loop")
+    loop = as_transfer_function(loop)
     if loop.has_delay:
         return FeedbackTransfer(loop, "complementary_sensitivity")
     num, den = loop.stacked()
@@ -279,6 +280,38 @@ def complementary_sensitivity(loop: TransferFunction):
 
 
 # -- helpers -----------------------------------------------------------------------------
+_CONVERTIBLE = ("a raclab.TransferFunction, a SISO python-control TransferFunction or "
+                "StateSpace, or a continuous scipy.signal LTI system (anything else: build "
+                "raclab.TransferFunction(num, den, delay))")
+
+
+def as_transfer_function(value, name: str = "loop") -> TransferFunction:
+    """``value`` as a raclab TransferFunction: itself, or converted from python-control
+    (:meth:`TransferFunction.from_control`) or ``scipy.signal`` (``lti``: its ``to_tf()``)."""
+    if isinstance(value, TransferFunction):
+        return value
+    module = type(value).__module__.split(".")[0]
+    if module == "control":
+        import control
+
+        if isinstance(value, (control.TransferFunction, control.StateSpace)):
+            try:
+                return TransferFunction.from_control(value)
+            except InvalidValueError as error:
+                raise InvalidValueError(str(error).replace("system:", f"{name}:", 1)) from None
+    if module == "scipy":
+        from scipy import signal
+
+        if isinstance(value, signal.dlti):
+            raise invalid_value(name, "a continuous-time system", f"a discrete {type(value).__name__}")
+        if isinstance(value, signal.lti):
+            tf = value.to_tf()
+            if np.ndim(tf.num) > 1 and np.shape(tf.num)[0] > 1:
+                raise invalid_value(name, "a SISO system", f"{np.shape(tf.num)[0]} outputs")
+            return TransferFunction(np.ravel(tf.num), tf.den)
+    raise invalid_type(name, _CONVERTIBLE, value)
+
+
 def _require_tf(value, name: str) -> None:
     if not isinstance(value, TransferFunction):
         raise invalid_type(name, "a raclab.TransferFunction", value)

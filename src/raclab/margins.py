@@ -35,7 +35,7 @@ from numba import njit, prange
 
 from . import _delayed, _poly
 from .errors import invalid_type, invalid_value
-from .lti import TransferFunction
+from .lti import TransferFunction, as_transfer_function
 
 __all__ = ["LoopMargins", "LoopMarginsBatch", "DiskMargin", "loop_margins", "disk_margin",
            "describe_closed_loop",
@@ -279,8 +279,7 @@ def peak_gain(system: TransferFunction) -> tuple[np.ndarray | float, np.ndarray 
     A delay does not change |G(jω)|, so it is ignored. Poles on the imaginary axis give
     an infinite peak at their frequency. Arrays for a batch.
     """
-    if not isinstance(system, TransferFunction):
-        raise invalid_type("system", "a raclab.TransferFunction", system)
+    system = as_transfer_function(system, "system")
     num, den, exponent = _poly.balance(*system.stacked(), name="system")
     out = np.zeros((num.shape[0], 2))
     _peak_gain_kernel(num, den, out)
@@ -300,8 +299,7 @@ def _hurwitz_kernel(den, out):
 def is_hurwitz(system: TransferFunction):
     """True where every pole of ``system`` lies in the open left half-plane (exact root
     counts on the frequency-balanced denominator, see ``_poly.half_plane_counts``)."""
-    if not isinstance(system, TransferFunction):
-        raise invalid_type("system", "a raclab.TransferFunction", system)
+    system = as_transfer_function(system, "system")
     den = system.stacked()[1]
     _, den, _ = _poly.balance(np.zeros_like(den), den, name="system")
     out = np.zeros(den.shape[0], dtype=np.bool_)
@@ -312,11 +310,17 @@ def is_hurwitz(system: TransferFunction):
 # ---------------------------------------------------------------------------------------
 # result types
 # ---------------------------------------------------------------------------------------
+def _finite_alpha(alpha) -> np.ndarray:
+    """α with inf (S + c ≡ 0, as for L ≡ 1) as the largest double, where the formulas below
+    take their limits."""
+    return np.minimum(np.asarray(alpha, dtype=float), np.finfo(float).max)
+
+
 def _disk_intercepts(alpha, skew: float):
     """Real-axis intercepts of the disk D(α, σ): γ_min and γ_max (negative past α(1+σ) = 2)."""
-    alpha = np.asarray(alpha, dtype=float)
-    low = (2.0 - alpha * (1.0 - skew)) / (2.0 + alpha * (1.0 + skew))
-    with np.errstate(divide="ignore", invalid="ignore"):
+    alpha = _finite_alpha(alpha)
+    with np.errstate(all="ignore"):
+        low = (2.0 - alpha * (1.0 - skew)) / (2.0 + alpha * (1.0 + skew))
         high = (2.0 + alpha * (1.0 - skew)) / (2.0 - alpha * (1.0 + skew))
     return low, high
 
@@ -354,10 +358,10 @@ def disk_phase_margin_deg(alpha, skew: float = 0.0):
     lost for small α (arccos of a cosine near 1 keeps only half of them).
     Clipped to [0°, 180°]. Works elementwise on arrays of α.
     """
-    alpha = np.asarray(alpha, dtype=float)
+    alpha = _finite_alpha(alpha)
     low, high = _disk_intercepts(alpha, skew)
-    below = 2.0 * alpha / (2.0 + alpha * (1.0 + skew))          # 1 − γ_min
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(all="ignore"):
+        below = 2.0 * alpha / (2.0 + alpha * (1.0 + skew))      # 1 − γ_min
         above = 2.0 * alpha / (2.0 - alpha * (1.0 + skew))      # γ_max − 1
         versine = np.where(np.isinf(high), below, below * above / (low + high))
     phase = np.degrees(2.0 * np.arcsin(np.sqrt(np.clip(0.5 * versine, 0.0, 1.0))))
@@ -714,7 +718,8 @@ def loop_margins(loop: TransferFunction, *, skew: float = 0.0,
     ----------
     loop : TransferFunction
         The open loop L = P·C, negative feedback assumed. A batch gives a
-        ``LoopMarginsBatch`` computed in one compiled call.
+        ``LoopMarginsBatch`` computed in one compiled call. A SISO python-control or
+        continuous ``scipy.signal`` LTI system is converted.
     skew : float, optional
         Skew σ in [−1, 1] of the disk margin (0: balanced).
     crossover_floor : float, optional
@@ -724,8 +729,7 @@ def loop_margins(loop: TransferFunction, *, skew: float = 0.0,
     -------
     LoopMargins or LoopMarginsBatch
     """
-    if not isinstance(loop, TransferFunction):
-        raise invalid_type("loop", "a raclab.TransferFunction", loop)
+    loop = as_transfer_function(loop)
     skew = _checked_skew(skew)
     if not (isinstance(crossover_floor, (int, float)) and 0.0 < crossover_floor < 1.0):
         raise invalid_value("crossover_floor", "a number in (0, 1)", crossover_floor)

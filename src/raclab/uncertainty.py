@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import invalid_type, invalid_value
-from .lti import TransferFunction
+from .lti import TransferFunction, as_transfer_function
 from .margins import is_hurwitz, peak_gain
 
 # c in the delay cover c·τs/(τs + 1): the smallest c that covers e^{-sτ} − 1 is 2.1029
@@ -101,8 +101,8 @@ def neglected_delay(tau: float) -> NeglectedDynamics:
 
 def multiplicative_error(plant: TransferFunction, nominal: TransferFunction) -> TransferFunction:
     """The exact relative error Δm = P/P0 − 1 of two rational plants."""
-    _check_rational(plant, "plant")
-    _check_rational(nominal, "nominal")
+    plant = _check_rational(plant, "plant")
+    nominal = _check_rational(nominal, "nominal")
     if np.all(nominal.num == 0):
         raise invalid_value("nominal", "a nominal plant that is not identically zero", nominal)
     num = np.polysub(np.polymul(plant.num, nominal.den), np.polymul(nominal.num, plant.den))
@@ -111,8 +111,8 @@ def multiplicative_error(plant: TransferFunction, nominal: TransferFunction) -> 
 
 def additive_error(plant: TransferFunction, nominal: TransferFunction) -> TransferFunction:
     """The exact absolute error Δa = P − P0 of two rational plants."""
-    _check_rational(plant, "plant")
-    _check_rational(nominal, "nominal")
+    plant = _check_rational(plant, "plant")
+    nominal = _check_rational(nominal, "nominal")
     num = np.polysub(np.polymul(plant.num, nominal.den), np.polymul(nominal.num, plant.den))
     return TransferFunction(num, np.polymul(plant.den, nominal.den))
 
@@ -173,21 +173,19 @@ def small_gain_index(T0: TransferFunction, weight) -> SmallGainIndex:
     weight : TransferFunction or NeglectedDynamics
         The uncertainty weight W (a delay in it does not change |W(jω)|).
     """
-    if not isinstance(T0, TransferFunction):
-        raise invalid_type("T0", "a raclab.TransferFunction", T0)
+    T0 = as_transfer_function(T0, "T0")
     if isinstance(weight, NeglectedDynamics):
         weight = weight.weight
-    if not isinstance(weight, TransferFunction):
-        raise invalid_type("weight", "a raclab.TransferFunction or NeglectedDynamics", weight)
+    weight = as_transfer_function(weight, "weight")
     rational_t0 = TransferFunction(T0.num, T0.den)
     value, frequency = peak_gain(rational_t0 * TransferFunction(weight.num, weight.den))
     return SmallGainIndex(value, frequency, is_hurwitz(rational_t0))
 
 
-def _check_rational(system, name: str) -> None:
-    if not isinstance(system, TransferFunction):
-        raise invalid_type(name, "a raclab.TransferFunction", system)
+def _check_rational(system, name: str) -> TransferFunction:
+    system = as_transfer_function(system, name)
     if system.is_batched:
         raise invalid_value(name, "a single transfer function", f"a batch of {system.batch_size}")
     if system.has_delay:
         raise invalid_value(name, "a rational plant without delay", system)
+    return system

@@ -23,7 +23,7 @@ from dataclasses import dataclass, fields
 import numba
 import numpy as np
 
-from .._format import fixed6, jsonable
+from .._format import cell, fixed6, jsonable
 from .._validate import broadcast_columns, numeric_array, require
 from ..errors import invalid_type, invalid_value
 from ..lti import TransferFunction, complementary_sensitivity
@@ -347,18 +347,22 @@ class ActuatorPolesTable:
 
         return pandas.DataFrame({name: getattr(self, name) for name in self.columns})
 
-    def to_csv(self) -> str:
-        """The spec listing's CSV: :data:`CSV_COLUMNS`, numbers with 6 decimals.
+    def to_csv(self, extra: dict | None = None) -> str:
+        """The spec listing's CSV, :data:`CSV_COLUMNS` with 6 decimals, then ``status`` and
+        any ``extra`` columns (name -> one value per row).
 
-        NaN is written ``N/A`` and infinity ``infinity`` as the listing does. Status and inputs
-        are not part of this format; use :meth:`to_json` or :meth:`to_dataframe` for them.
+        NaN is written ``N/A`` and infinity ``infinity`` as the listing does
+        (``raclab._format``). The inputs are not part of this format; use :meth:`to_json` or
+        :meth:`to_dataframe` for them.
         """
+        extra = extra or {}
         buffer = io.StringIO()
         writer = csv.writer(buffer, lineterminator="\n")
-        writer.writerow(CSV_COLUMNS)
+        writer.writerow(CSV_COLUMNS + ("status",) + tuple(extra))
         for i in range(len(self)):
             writer.writerow([self.case[i]] + [fixed6(getattr(self, name)[i])
-                                              for name in CSV_COLUMNS[1:]])
+                                              for name in CSV_COLUMNS[1:]]
+                            + [self.status[i]] + [cell(values[i]) for values in extra.values()])
         return buffer.getvalue()
 
     def to_json(self, indent: int | None = None) -> str:
@@ -437,6 +441,7 @@ def run(*, a=1.0, am=2.0, bm=2.0, tau1=0.05, tau2=0.02, dt=5.0e-4, t_final=20.0,
 
     require("dt", given["dt"] > 0.0, "a step > 0 s", given["dt"])
     require("t_final", given["t_final"] > 0.0, "a horizon > 0 s", given["t_final"])
+    require("am", given["am"] > 0.0, "a stable reference model (a_m > 0)", given["am"])
     for name in ("tau1", "tau2", "u_max"):
         require(name, given[name] > 0.0, "values > 0", given[name])
     for name in ("gamma", "sigma", "disturbance_frequency_rad_s"):
@@ -448,6 +453,15 @@ def run(*, a=1.0, am=2.0, bm=2.0, tau1=0.05, tau2=0.02, dt=5.0e-4, t_final=20.0,
     # Checked after broadcasting because dt and t_final may pair up element by element.
     require("dt", columns["dt"] <= columns["t_final"], "a step no longer than t_final",
              columns["dt"])
+    # forward Euler follows a real mode λ only while dt <= 1/|λ| (what simulate.check_step
+    # asks of a scenario): the plant, the reference model and both actuator poles
+    fastest = np.max(np.abs(np.column_stack([columns["a"], columns["am"], 1.0 / columns["tau1"],
+                                             1.0 / columns["tau2"]])), axis=1)
+    if np.any(columns["dt"] * fastest > 1.0):
+        i = int(np.argmax(columns["dt"] * fastest))
+        raise invalid_value("dt", f"a step of at most {1.0 / fastest[i]:.3g} s for forward "
+                            f"Euler (the fastest mode is {fastest[i]:.4g} rad/s)",
+                            float(columns["dt"][i]))
     case = _names(names, size)
 
     metrics, diverged_at_s = simulate_batch(*(columns[name] for name in (

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._format import fixed6, jsonable
+from .._format import cell, jsonable
 from ..errors import invalid_value
 from ..frozen import frozen_trajectory
 from ..laws import EModification, GradientLaw, SigmaModification
@@ -104,14 +104,11 @@ class RohrsTable:
                           allow_nan=False)
 
     def to_csv(self) -> str:
+        """One row per case and law (missing and infinite values as in ``raclab._format``)."""
         names = list(RohrsRow.__dataclass_fields__)
         lines = [",".join(names)]
         for row in self.rows:
-            cells = []
-            for name in names:
-                value = getattr(row, name)
-                cells.append("" if value is None else (value if isinstance(value, str) else fixed6(value)))
-            lines.append(",".join(cells))
+            lines.append(",".join(cell(getattr(row, name)) for name in names))
         return "\n".join(lines) + "\n"
 
 
