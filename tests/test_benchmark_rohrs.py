@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 
 import pytest
 
@@ -19,7 +20,7 @@ def test_plain_law_bursts_with_a_sinusoid_at_16_1(table):
     """Rohrs et al. (1985): r = 0.3 + 1.85 sin 16.1t drives k_y negative until the loop bursts."""
     row = table[("sinusoid-16.1", "plain")]
     assert row.status == "diverged" and row.diverged_at_s < 40.0
-    assert row.frozen_unstable_at_s is not None and row.frozen_unstable_at_s <= row.diverged_at_s
+    assert row.frozen_unstable_at_s <= row.diverged_at_s
     assert row.min_k_y < -17.03  # past the Routh limit of the frozen loop
 
 
@@ -32,7 +33,7 @@ def test_plain_law_drifts_slowly_with_output_noise(table):
 def test_plain_law_settles_on_a_constant_reference(table):
     """Without excitation at 16.1 rad/s the plain law stays bounded and k_y stays moderate."""
     row = table[("constant", "plain")]
-    assert row.status == "bounded" and row.frozen_unstable_at_s is None
+    assert row.status == "bounded" and math.isnan(row.frozen_unstable_at_s)
     assert -2.0 < row.final_k_y < 0.0
 
 
@@ -41,7 +42,7 @@ def test_plain_law_settles_on_a_constant_reference(table):
 def test_robust_laws_stay_bounded(table, case, law):
     """σ-modification and e-modification keep every case bounded, the frozen loop stable."""
     row = table[(case, law)]
-    assert row.status == "bounded" and row.frozen_unstable_at_s is None
+    assert row.status == "bounded" and math.isnan(row.frozen_unstable_at_s)
     assert row.min_k_y > -5.0
 
 

@@ -118,7 +118,7 @@ def test_simulate_example_reproduces_the_benchmark(capsys):
     data = json.loads(out)
     assert code == 0
     assert data["summary"]["rms_error"] == pytest.approx(0.13691672155607462, rel=1e-12)
-    assert data["frozen_trajectory"]["first_frozen_unstable_at_s"] is None
+    assert data["frozen_trajectory"]["first_frozen_unstable_at_s"] is None  # NaN: JSON null
 
 
 def test_simulate_table_and_csv(capsys):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -76,7 +77,7 @@ def test_summary_reports_worst_values_and_times(benchmark_runs):
     assert summary.worst_phase_reserve_deg == pytest.approx(np.min(trajectory.phase_reserve_deg[stable]))
     i = int(np.argmax(trajectory.small_gain_index))
     assert summary.worst_small_gain_index_at_s == trajectory.t[i]
-    assert summary.first_frozen_unstable_at_s is None
+    assert math.isnan(summary.first_frozen_unstable_at_s)
     # the aggressive law reaches k = 10: the worst frozen PM is python-control's 62.1916 deg there
     assert summary.worst_phase_reserve_deg == pytest.approx(62.191586129280495, rel=1e-9)
 
@@ -89,7 +90,7 @@ def test_rohrs_frozen_loop_loses_stability_at_the_routh_gain():
     k_y = trajectory.theta_hat[:, 1]
     assert np.array_equal(trajectory.closed_loop_stable, k_y > ROHRS_CRITICAL_KY)
     first = trajectory.summary().first_frozen_unstable_at_s
-    assert first is not None and first < result.diverged_at_s[0]
+    assert first < result.diverged_at_s[0]
 
 
 def test_bad_arguments():

@@ -353,7 +353,7 @@ def _summaries_table(trajectories) -> str:
         lines.append(label.ljust(width) + "".join(c.rjust(cell) for c in cells))
     cells = [f"{fixed6(s.crossover_min_rad_s)}..{fixed6(s.crossover_max_rad_s)}" for _, s in trajectories]
     lines.append("gain crossover range (rad/s)".ljust(width) + "".join(c.rjust(cell) for c in cells))
-    cells = ["never" if s.first_frozen_unstable_at_s is None else f"{s.first_frozen_unstable_at_s:.3f} s"
+    cells = ["never" if math.isnan(s.first_frozen_unstable_at_s) else f"{s.first_frozen_unstable_at_s:.3f} s"
              for _, s in trajectories]
     lines.append("frozen loop first unstable".ljust(width) + "".join(c.rjust(cell) for c in cells))
     return "\n".join(lines)
@@ -385,8 +385,8 @@ def _run_rohrs(args, fmt: str) -> int:
                  f"{'final k_r':>12s}{'final k_y':>12s}{'min k_y':>11s}"
         print(header)
         for row in table.rows:
-            div = "-" if row.diverged_at_s is None else f"{row.diverged_at_s:.2f} s"
-            fro = "never" if row.frozen_unstable_at_s is None else f"{row.frozen_unstable_at_s:.2f} s"
+            div = "-" if math.isnan(row.diverged_at_s) else f"{row.diverged_at_s:.2f} s"
+            fro = "never" if math.isnan(row.frozen_unstable_at_s) else f"{row.frozen_unstable_at_s:.2f} s"
             print(f"{row.case:15s}{row.law:8s}{row.status:10s}{div:>13s}{fro:>17s}"
                   f"{row.final_k_r:12.4f}{row.final_k_y:12.4f}{row.min_k_y:11.4f}")
         print()

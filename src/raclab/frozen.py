@@ -61,9 +61,9 @@ class FrozenSummary:
 
     ``worst_phase_reserve_deg`` and ``worst_gain_reserve_db`` are reserves (>= 0; see
     :mod:`raclab.requirements`), 0 at an instant whose frozen loop is not stable; Ms and ρ
-    count such an instant as inf. ``first_frozen_unstable_at_s`` is None when every frozen
-    loop is stable; ``refined`` says whether the worst instants were located at the
-    simulation's step.
+    count such an instant as inf. ``first_frozen_unstable_at_s`` is NaN when every frozen
+    loop is stable (a time that never came is NaN throughout the API, ``raclab._format``);
+    ``refined`` says whether the worst instants were located at the simulation's step.
     """
 
     worst_phase_reserve_deg: float
@@ -78,7 +78,7 @@ class FrozenSummary:
     worst_small_gain_index_at_s: float
     crossover_min_rad_s: float
     crossover_max_rad_s: float
-    first_frozen_unstable_at_s: float | None
+    first_frozen_unstable_at_s: float
     t_final: float
     refined: bool = False
 
@@ -152,7 +152,7 @@ class FrozenTrajectory:
             *worst("peak_sensitivity"), *worst("small_gain_index"),
             float(crossover.min()) if crossover.size else math.nan,
             float(crossover.max()) if crossover.size else math.nan,
-            float(self.t[unstable[0]]) if unstable.size else None, self.t_final, self.refined)
+            float(self.t[unstable[0]]) if unstable.size else math.nan, self.t_final, self.refined)
 
     def to_dict(self) -> dict:
         out = {name: getattr(self, name).tolist() for name in (

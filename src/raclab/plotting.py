@@ -412,7 +412,7 @@ def frozen_margins(trajectory, *, requirements=None, ax=None):
     summary = trajectory.summary()
     first = summary.first_frozen_unstable_at_s
     axes[0].set_title("frozen loop along the run: "
-                      + ("stable at every instant" if first is None
+                      + ("stable at every instant" if math.isnan(first)
                          else f"first unstable at t = {_fmt(first)} s"), fontsize="medium")
     axes[-1].set_xlabel("t (s)")
     return figure

@@ -952,7 +952,7 @@ def _along_the_run(ctx: _Context, result, bound, model):
 
     rows = []
     unstable_at = s.first_frozen_unstable_at_s
-    if unstable_at is None:
+    if math.isnan(unstable_at):
         rows.append(Criterion("run: first frozen-unstable time (s)", "never", "never", True, None,
                               f"{trajectory.t.size} instants", step))
     else:

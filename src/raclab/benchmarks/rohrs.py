@@ -82,8 +82,8 @@ class RohrsRow:
     case: str
     law: str
     status: str
-    diverged_at_s: float | None
-    frozen_unstable_at_s: float | None
+    diverged_at_s: float
+    frozen_unstable_at_s: float
     final_k_r: float
     final_k_y: float
     min_k_y: float
@@ -129,7 +129,7 @@ def run(cases=tuple(CASES), laws=tuple(LAWS), *, dt: float = DT,
             diverged = bool(result.status[i] == "diverged")
             rows.append(RohrsRow(
                 case=case, law=law, status="diverged" if diverged else "bounded",
-                diverged_at_s=float(result.diverged_at_s[i]) if diverged else None,
+                diverged_at_s=float(result.diverged_at_s[i]),
                 frozen_unstable_at_s=first, final_k_r=float(result.theta_final[i, 0]),
                 final_k_y=float(result.theta_final[i, 1]),
                 min_k_y=float(min(np.nanmin(k_y), result.theta_final[i, 1])),

@@ -168,8 +168,6 @@ def _scenario_row(spec: SweepSpec, loop, result, j: int, trajectory) -> dict:
 
 def _along_run(summary) -> dict:
     values = summary.to_dict()
-    unstable = values["first_frozen_unstable_at_s"]
-    values["first_frozen_unstable_at_s"] = math.nan if unstable is None else unstable
     return {name: float(values[name]) for name in ALONG_RUN_COLUMNS}
 
 
