@@ -19,6 +19,7 @@ import pandas
 import pytest
 
 distributed = pytest.importorskip("distributed")
+import dask  # noqa: E402
 
 from raclab.cli import main  # noqa: E402
 from raclab.sweep import parse_sweep, read_results, run_sweep  # noqa: E402
@@ -117,3 +118,80 @@ def test_scheduler_and_dask_local_together_is_refused(capsys, tmp_path):
     code = main(["sweep", str(spec_path), "--out", str(tmp_path / "x"), "--dask-local", "1",
                  "--scheduler", "tcp://127.0.0.1:1"])
     assert code == 2 and "scheduler: expected either" in capsys.readouterr()[1]
+
+
+def test_a_tls_scheduler_with_client_certificates(tmp_path, capsys):
+    """`--scheduler tls://...` with `--tls-*` files reaches a TLS-only cluster and gives the
+    local rows; the same cluster refuses a client without certificates in one line."""
+    security = distributed.Security.temporary()  # PEM text, written out as a user's files
+    files = {}
+    for option, text in (("--tls-ca-file", security.tls_ca_file),
+                         ("--tls-cert", security.tls_client_cert),
+                         ("--tls-key", security.tls_client_key)):
+        path = tmp_path / f"{option.strip('-')}.pem"
+        path.write_text(text)
+        files[option] = str(path)
+    spec_path = tmp_path / "spec.toml"
+    spec_path.write_text('benchmark = "actuator-poles"\n[base]\nt_final = 1.0\n'
+                         '[axes.gamma]\nvalues = [2.0, 8.0, 30.0]\n')
+    with distributed.LocalCluster(n_workers=1, processes=False, host="127.0.0.1",
+                                  dashboard_address=None, security=security,
+                                  scheduler_kwargs={"dashboard_address": "127.0.0.1:0"}
+                                  ) as cluster:
+        address = cluster.scheduler_address
+        assert address.startswith("tls://")
+        options = [item for pair in files.items() for item in pair]
+        assert main(["sweep", str(spec_path), "--out", str(tmp_path / "tls"), "--scheduler",
+                     address, "--chunk-size", "1", *options]) == 0
+        with dask.config.set({"distributed.comm.timeouts.connect": "3s"}):
+            plain = address.replace("tls://", "tcp://")
+            assert main(["sweep", str(spec_path), "--out", str(tmp_path / "plain"),
+                         "--scheduler", plain]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "scheduler: expected a Dask scheduler this process can " \
+        "reach" in err
+    assert main(["sweep", str(spec_path), "--out", str(tmp_path / "local")]) == 0
+    pandas.testing.assert_frame_equal(read_results(tmp_path / "tls")[0],
+                                      read_results(tmp_path / "local")[0], check_exact=True)
+
+
+def test_tls_options_without_a_tls_scheduler_are_refused(tmp_path, capsys):
+    spec_path = tmp_path / "spec.toml"
+    spec_path.write_text('benchmark = "actuator-poles"\n[axes.gamma]\nvalues = [2.0]\n')
+    assert main(["sweep", str(spec_path), "--out", str(tmp_path / "x"), "--tls-cert",
+                 "c.pem"]) == 2
+    assert "need a --scheduler tls://" in capsys.readouterr().err
+
+
+def test_nothing_listening_is_one_line(tmp_path, capsys):
+    spec_path = tmp_path / "spec.toml"
+    spec_path.write_text('benchmark = "actuator-poles"\n[axes.gamma]\nvalues = [2.0]\n')
+    with dask.config.set({"distributed.comm.timeouts.connect": "2s"}):
+        assert main(["sweep", str(spec_path), "--out", str(tmp_path / "x"), "--scheduler",
+                     f"tcp://127.0.0.1:{_free_port()}"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "can reach" in err
+
+
+def test_a_result_that_is_not_its_chunk_is_never_stored():
+    """What a worker returns is checked against the chunk it was sent, before storing."""
+    from raclab.errors import RaclabError
+    from raclab.sweep import evaluate
+    from raclab.sweep.execute import _checked_result
+
+    spec = parse_sweep(SPEC)
+    chunk = spec.scenarios().iloc[4:8]
+    good = evaluate(spec, chunk)
+    assert _checked_result(good, chunk) is good
+    shifted = good.copy()
+    shifted["scenario_id"] += 1
+    bad_status = good.copy()
+    bad_status.loc[0, "status"] = "fine"
+    text = good.copy()
+    text["rms_error"] = "x"
+    for wrong, why in ((b"bytes", "not a DataFrame"), (good.iloc[:3], "rows"),
+                       (shifted, "changed the column 'scenario_id'"),
+                       (good.assign(gamma=good["gamma"] * 2), "changed the column 'gamma'"),
+                       (bad_status, "status"), (text, "non-numeric column 'rms_error'")):
+        with pytest.raises(RaclabError, match=why):
+            _checked_result(wrong, chunk)

@@ -17,7 +17,7 @@ import pytest
 from raclab.benchmarks import actuator_poles
 from raclab.cli import main
 from raclab.errors import RaclabError
-from raclab.sweep import (ResultStore, evaluate, parse_sweep, read_results, run_sweep,
+from raclab.sweep import (ResultStore, StoreWarning, evaluate, parse_sweep, read_results, run_sweep,
                           summarize)
 
 EXAMPLES = Path(__file__).parents[1] / "examples"
@@ -106,7 +106,8 @@ def test_resume_computes_only_the_missing_rows(tmp_path):
     for path in chunks[2:5]:
         path.unlink()
     (out / ".tmp-0123.parquet").write_bytes(b"half a file")  # killed while writing
-    again = run_sweep(spec, out, chunk_size=13)
+    with pytest.warns(StoreWarning, match="3 chunk.*missing"):
+        again = run_sweep(spec, out, chunk_size=13)
     assert (again.already_done, again.computed) == (50, 30) and again.complete
     assert not list(out.glob(".tmp-*"))
     resumed, _ = read_results(out)
@@ -160,18 +161,6 @@ def test_kill_9_loses_at_most_the_chunk_in_flight(tmp_path):
     run_sweep(spec, tmp_path / "reference", chunk_size=120)
     reference, _ = read_results(tmp_path / "reference")
     pandas.testing.assert_frame_equal(resumed, reference, check_exact=True)
-
-
-def test_ctrl_c_exits_130_saying_what_is_stored(tmp_path):
-    """SIGINT (Ctrl-C) stops `raclab sweep` with status 130 and one line on what is stored."""
-    process, _, out = _interruptible_sweep(tmp_path, 1, stdout=subprocess.PIPE,
-                                           stderr=subprocess.PIPE, text=True)
-    process.send_signal(signal.SIGINT)
-    _, err = process.communicate(timeout=120)
-    stored = len(read_results(out)[0])
-    assert process.returncode == 130
-    assert err.strip() == (f"raclab: interrupted: {stored} of 120 scenarios stored in {out}; "
-                           "rerun the same command to resume")
 
 
 def test_delay_axis_runs_the_general_engine_with_the_same_figures(tmp_path):

@@ -16,20 +16,47 @@ The public API, by layer:
 * benchmarks — ``raclab.benchmarks.actuator_poles``, ``.rohrs``, ``.drift``
 """
 
-from . import uncertainty
-from .errors import InvalidTypeError, InvalidValueError, RaclabError
-from .lti import FeedbackTransfer, TransferFunction, complementary_sensitivity, sensitivity
-from .margins import (DiskMargin, LoopMargins, LoopMarginsBatch, disk_margin, is_hurwitz,
-                      loop_margins, peak_gain)
-from .frozen import FrozenTrajectory, frozen_trajectory
-from .lyapunov import UltimateBound, ultimate_bound
-from .uncertainty import (NeglectedDynamics, SmallGainIndex, additive_error, first_order_weight,
-                          multiplicative_error, neglected_delay, neglected_poles,
-                          small_gain_index)
+from ._version import __version__
 
-__version__ = "0.1.0"
+# Names are imported on first use (PEP 562), so that `import raclab` and the `raclab`
+# command load numpy, scipy and numba only when something needs them.
+_LAZY = {
+    "RaclabError": "errors", "InvalidValueError": "errors", "InvalidTypeError": "errors",
+    "TransferFunction": "lti", "FeedbackTransfer": "lti", "sensitivity": "lti",
+    "complementary_sensitivity": "lti",
+    "LoopMargins": "margins", "LoopMarginsBatch": "margins", "DiskMargin": "margins",
+    "loop_margins": "margins", "disk_margin": "margins", "peak_gain": "margins",
+    "is_hurwitz": "margins",
+    "NeglectedDynamics": "uncertainty", "SmallGainIndex": "uncertainty",
+    "neglected_poles": "uncertainty", "neglected_delay": "uncertainty",
+    "multiplicative_error": "uncertainty", "additive_error": "uncertainty",
+    "first_order_weight": "uncertainty", "small_gain_index": "uncertainty",
+    "frozen_trajectory": "frozen", "FrozenTrajectory": "frozen",
+    "ultimate_bound": "lyapunov", "UltimateBound": "lyapunov",
+}
+
+
+def __getattr__(name):
+    import importlib
+
+    if name in _LAZY:
+        value = getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    try:  # a submodule: raclab.simulate, raclab.sweep, ...
+        return importlib.import_module(f".{name}", __name__)
+    except ModuleNotFoundError as error:
+        if error.name != f"{__name__}.{name}":
+            raise
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY))
+
 
 __all__ = [
+    "__version__",
     "RaclabError", "InvalidValueError", "InvalidTypeError",
     "TransferFunction", "FeedbackTransfer", "sensitivity", "complementary_sensitivity",
     "LoopMargins", "LoopMarginsBatch", "DiskMargin", "loop_margins", "disk_margin",

@@ -6,12 +6,14 @@ import argparse
 import json
 import math
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
 
-from . import __version__
+from . import _interrupt
 from ._format import cell, fixed6, jsonable
+from ._version import __version__
 from .errors import RaclabError, invalid_value
 from .lti import TransferFunction
 from .margins import CROSSOVER_FLOOR, LoopMargins, loop_margins
@@ -30,18 +32,42 @@ class _Parser(argparse.ArgumentParser):
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run one command; return its exit status (0 done, 1 a check failed, 2 an error).
+
+    Every failure is one line on stderr, also those of the environment (a full disk, an
+    unwritable path, memory). Warnings are one line each. Ctrl-C is handled by the
+    executable (:mod:`raclab._main`): one line and status 130."""
     parser = _build_parser()
-    try:
-        args = parser.parse_args(argv)
-        if not hasattr(args, "run"):
-            parser.print_help()
+    with warnings.catch_warnings():
+        warnings.showwarning = _one_line_warning
+        try:
+            args = parser.parse_args(argv)
+            if not hasattr(args, "run"):
+                parser.print_help()
+                return 0
+            return args.run(args)
+        except (_UsageError, RaclabError) as error:
+            return _fail(str(error))
+        except BrokenPipeError:
             return 0
-        return args.run(args)
-    except (_UsageError, RaclabError) as error:
-        print(f"raclab: error: {error}", file=sys.stderr)
-        return 2
-    except BrokenPipeError:
-        return 0
+        except OSError as error:  # the environment: disk full, permissions, a path under a file
+            where = f"{error.filename}: " if error.filename else ""
+            return _fail(f"{where}{error.strerror or error}")
+        except MemoryError:
+            return _fail("out of memory: reduce the horizon, the step count or the sweep size")
+        except RecursionError:
+            return _fail("input nested too deeply to evaluate")
+
+
+def _fail(message: str) -> int:
+    text = " ".join(message.split())  # one line, whatever the library's message held
+    print(f"raclab: error: {text}", file=sys.stderr)
+    return 2
+
+
+def _one_line_warning(message, category, filename, lineno, file=None, line=None):
+    text = " ".join(str(message).split())
+    print(f"raclab: warning: {text}", file=sys.stderr)
 
 
 def _build_parser() -> argparse.ArgumentParser:
@@ -651,7 +677,13 @@ def _add_sweep_parser(commands) -> None:
     sweep.add_argument("--scheduler", default=None,
                        help="run on the Dask cluster at this address (tcp://HOST:PORT)")
     sweep.add_argument("--dask-local", type=_count, default=None, metavar="N",
-                       help="run on an embedded Dask LocalCluster of N worker processes")
+                       help="run on an embedded Dask LocalCluster of N worker processes "
+                       "(127.0.0.1, TLS, no dashboard)")
+    for option, text in (("--tls-ca-file", "CA certificate the scheduler's must be signed by"),
+                         ("--tls-cert", "this client's certificate"),
+                         ("--tls-key", "this client's private key (if not in --tls-cert)")):
+        sweep.add_argument(option, default=None, metavar="PEM",
+                           help=f"with a tls:// --scheduler: {text}")
     sweep.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
                        help="progress bar on stderr (default: when stderr is a terminal)")
     sweep.add_argument("--format", default="table", help="summary: table or json")
@@ -659,6 +691,30 @@ def _add_sweep_parser(commands) -> None:
                        help="summary: Pareto-front rows to print (default 10)")
     _add_report_options(sweep, "summary, or after a run: ")
     sweep.set_defaults(run=_run_sweep)
+
+
+def _security(args):
+    """A distributed.Security from the --tls-* options (None: Dask's own configuration)."""
+    given = {name: getattr(args, name) for name in ("tls_ca_file", "tls_cert", "tls_key")
+             if getattr(args, name) is not None}
+    if not given:
+        return None
+    if args.scheduler is None or not args.scheduler.startswith("tls://"):
+        raise _UsageError("sweep: --tls-* options need a --scheduler tls://HOST:PORT address")
+    if "tls_ca_file" not in given or "tls_cert" not in given:
+        raise _UsageError("sweep: expected both --tls-ca-file and --tls-cert with a tls:// "
+                          "scheduler")
+    for name, path in given.items():
+        if not Path(path).is_file():
+            raise _UsageError(f"sweep: --{name.replace('_', '-')}: expected a PEM file, "
+                              f"received {path!r} (no such file)")
+    try:
+        from distributed import Security
+    except ImportError:
+        raise _UsageError("sweep: a Dask sweep needs dask.distributed; install it with "
+                          "pip install 'raclab[dask]'") from None
+    return Security(tls_ca_file=given["tls_ca_file"], tls_client_cert=given["tls_cert"],
+                    tls_client_key=given.get("tls_key"), require_encryption=True)
 
 
 def _count(text: str) -> int:
@@ -691,16 +747,16 @@ def _run_sweep(args) -> int:
     if args.out is None:
         raise _UsageError("sweep: expected --out DIR, the result directory")
     spec = sweep.load_sweep(args.spec)
-    try:
+
+    def stored():  # what an interruption keeps, said by raclab._interrupt
+        return (f"{sweep.stored_count(args.out)} of {spec.size} scenarios stored in {args.out}; "
+                "rerun the same command to resume")
+
+    with _interrupt.note(stored):
         run = sweep.run_sweep(spec, args.out, workers=args.workers,
                               chunk_size=args.chunk_size or sweep.DEFAULT_CHUNK_SIZE,
                               scheduler=args.scheduler, dask_local=args.dask_local,
-                              progress=args.progress)
-    except KeyboardInterrupt:
-        stored = sweep.ResultStore(args.out, spec).done_ids().size
-        print(f"\nraclab: interrupted: {stored} of {spec.size} scenarios stored in {args.out}; "
-              "rerun the same command to resume", file=sys.stderr)
-        return 130
+                              security=_security(args), progress=args.progress)
     _write_report(args, lambda: _reports().sweep_report(run.directory))
     print(f"sweep {spec.name}: {run.already_done + run.computed} of {run.scenario_count} "
           f"scenarios stored in {run.directory} ({run.computed} run now in "

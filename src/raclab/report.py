@@ -52,7 +52,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
+from ._version import __version__
 from ._html import format_value, table as html_table
 from .errors import invalid_type, invalid_value
 from .requirements import REGISTRY

@@ -9,10 +9,11 @@
 
 from .execute import DEFAULT_CHUNK_SIZE, SweepRun, run_sweep
 from .spec import BENCHMARK_PARAMETERS, Axis, SweepSpec, load_sweep, parse_sweep
-from .store import ResultStore, read_results
+from .store import ResultStore, StoreWarning, read_results, stored_count
 from .summary import SweepSummary, pareto_front, summarize
 from .targets import evaluate
 
 __all__ = ["Axis", "SweepSpec", "load_sweep", "parse_sweep", "BENCHMARK_PARAMETERS",
-           "evaluate", "ResultStore", "read_results", "run_sweep", "SweepRun",
-           "DEFAULT_CHUNK_SIZE", "summarize", "SweepSummary", "pareto_front"]
+           "evaluate", "ResultStore", "StoreWarning", "read_results", "stored_count",
+           "run_sweep", "SweepRun", "DEFAULT_CHUNK_SIZE", "summarize", "SweepSummary",
+           "pareto_front"]

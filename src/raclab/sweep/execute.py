@@ -10,10 +10,13 @@ to the output directory. Either way an interrupted sweep keeps every chunk writt
 from __future__ import annotations
 
 import math
+import os
 import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
+
+import numpy as np
 
 from ..errors import invalid_type, invalid_value
 from .spec import SweepSpec
@@ -51,14 +54,16 @@ class SweepRun:
 
 def run_sweep(spec: SweepSpec, out, *, workers: int | None = None,
               chunk_size: int = DEFAULT_CHUNK_SIZE, scheduler: str | None = None,
-              dask_local: int | None = None, progress: bool | None = None) -> SweepRun:
+              dask_local: int | None = None, security=None,
+              progress: bool | None = None) -> SweepRun:
     """Run every scenario of ``spec`` not yet in the store ``out``; resume where it stopped.
 
     Parameters
     ----------
     spec : SweepSpec
     out : path
-        The result directory (created; refused if it holds another spec's results).
+        The result directory (created; refused if it holds another spec's results or
+        another process is writing it).
     workers : int, optional
         Local threads of the compiled kernels (all cores by default). With ``dask_local``
         the number of numba threads of each Dask worker.
@@ -66,11 +71,29 @@ def run_sweep(spec: SweepSpec, out, *, workers: int | None = None,
         Scenarios per chunk: the unit of work, of progress and of what an interruption
         can lose.
     scheduler : str, optional
-        Address of a running Dask scheduler (``tcp://host:port``).
+        Address of a running Dask scheduler (``tcp://host:port`` or ``tls://host:port``).
+        Everyone who can reach it can run code in this process: see the trust model in
+        docs/sweep.md.
     dask_local : int, optional
-        Start an embedded Dask ``LocalCluster`` with this many worker processes.
+        Start an embedded Dask ``LocalCluster`` with this many worker processes, on
+        127.0.0.1 only, without a dashboard, and with TLS on throw-away certificates so
+        that no other process on the machine can join it.
+    security : distributed.Security, optional
+        TLS settings for ``scheduler`` (by default Dask's configuration, which a
+        ``tls://`` address needs).
     progress : bool, optional
         Show a progress bar on stderr; by default only when stderr is a terminal.
+
+    Returns
+    -------
+    SweepRun
+
+    Raises
+    ------
+    InvalidValueError
+        For bad arguments, a store that belongs to another sweep or is being written, a
+        cluster that cannot be reached or loses every worker, or a result that is not the
+        chunk it was asked for.
     """
     if not isinstance(spec, SweepSpec):
         raise invalid_type("spec", "a SweepSpec (raclab.sweep.load_sweep)", spec)
@@ -82,21 +105,26 @@ def run_sweep(spec: SweepSpec, out, *, workers: int | None = None,
     if scheduler is not None and dask_local is not None:
         raise invalid_value("scheduler", "either a scheduler address or dask_local, not both",
                             scheduler)
-    if scheduler is not None and (not isinstance(scheduler, str) or "://" not in scheduler):
-        raise invalid_value("scheduler", "an address such as tcp://HOST:PORT", scheduler)
+    if scheduler is not None and (not isinstance(scheduler, str)
+                                  or not scheduler.startswith(("tcp://", "tls://"))):
+        raise invalid_value("scheduler", "an address tcp://HOST:PORT or tls://HOST:PORT",
+                            scheduler)
+    if security is not None and scheduler is None:
+        raise invalid_value("security", "TLS settings only with a scheduler address", security)
     start = time.perf_counter()
-    store = ResultStore(out, spec)
-    missing = store.missing()
-    already = len(store.parameters) - len(missing)
-    chunks = [missing.iloc[i:i + chunk_size] for i in range(0, len(missing), chunk_size)]
-    bar = _Progress(len(missing), sys.stderr.isatty() if progress is None else progress)
-    if scheduler is None and dask_local is None:
-        backend = "local"
-        written = _run_local(spec, store, chunks, workers, bar)
-    else:
-        backend = f"dask {scheduler}" if scheduler else f"dask LocalCluster({dask_local})"
-        written = _run_dask(spec, store, chunks, scheduler, dask_local, workers, bar)
-    bar.close()
+    with ResultStore(out, spec) as store:
+        missing = store.missing()
+        already = len(store.parameters) - len(missing)
+        chunks = [missing.iloc[i:i + chunk_size] for i in range(0, len(missing), chunk_size)]
+        bar = _Progress(len(missing), sys.stderr.isatty() if progress is None else progress)
+        if scheduler is None and dask_local is None:
+            backend = "local"
+            written = _run_local(spec, store, chunks, workers, bar)
+        else:
+            backend = f"dask {scheduler}" if scheduler else f"dask LocalCluster({dask_local})"
+            written = _run_dask(spec, store, chunks, scheduler, dask_local, workers, security,
+                                bar)
+        bar.close()
     computed = sum(written)
     return SweepRun(directory=store.directory, scenario_count=len(store.parameters),
                     already_done=already, computed=computed, chunks_written=len(written),
@@ -129,38 +157,102 @@ def _evaluate_task(spec, chunk, threads):
     return evaluate(spec, chunk)
 
 
-def _run_dask(spec, store, chunks, scheduler, dask_local, workers, bar) -> list[int]:
+def _run_dask(spec, store, chunks, scheduler, dask_local, workers, security, bar) -> list[int]:
     try:
-        from distributed import Client, LocalCluster, as_completed
+        from distributed import Client, LocalCluster, Security, as_completed
     except ImportError:
-        raise ImportError("a Dask sweep needs dask.distributed; install it with "
-                          "pip install 'raclab[dask]'") from None
+        raise invalid_value("dask", "dask.distributed installed (pip install 'raclab[dask]')",
+                            "not installed") from None
     cluster = None
-    if dask_local is not None:
-        # one numba thread per worker unless told otherwise: the processes share the cores
-        threads = workers or 1
-        cluster = LocalCluster(n_workers=dask_local, threads_per_worker=1, processes=True,
-                               host="127.0.0.1", dashboard_address=":0",  # any free port
-                               env={"NUMBA_NUM_THREADS": str(threads)})
-        address = cluster
-    else:
-        threads = workers
-        address = scheduler
     written = []
     try:
-        with Client(address) as client:
+        if dask_local is not None:
+            # one numba thread per worker unless told otherwise: the processes share the cores
+            threads = workers or 1
+            _quiet_resource_tracker()
+            import dask
+
+            # Dask's HTTP servers (health, metrics) serve nothing, on a free loopback port
+            with dask.config.set({"distributed.scheduler.http.routes": [],
+                                  "distributed.worker.http.routes": []}):
+                cluster = LocalCluster(
+                    n_workers=dask_local, threads_per_worker=1, processes=True,
+                    host="127.0.0.1", dashboard_address=None, security=Security.temporary(),
+                    scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
+                    env={"NUMBA_NUM_THREADS": str(threads)})
+            address, security = cluster, cluster.security
+        else:
+            threads, address = workers, scheduler
+        try:
+            client = Client(address, security=security)
+        except (OSError, TimeoutError) as error:  # nothing listening, refused, TLS refused
+            raise invalid_value("scheduler", "a Dask scheduler this process can reach",
+                                f"{scheduler or 'the local cluster'}: {_first_line(error)}"
+                                ) from None
+        with client:
             spec_future = client.scatter(spec, broadcast=True)
             futures = {client.submit(_evaluate_task, spec_future, chunk, threads,
-                                     retries=_DASK_RETRIES, pure=False): len(chunk)
+                                     retries=_DASK_RETRIES, pure=False): chunk
                        for chunk in chunks}
             for future in as_completed(futures):
-                store.write(future.result())
-                written.append(futures[future])
-                bar.advance(futures[future])
+                chunk = futures[future]
+                store.write(_checked_result(future.result(), chunk))
+                written.append(len(chunk))
+                bar.advance(len(chunk))
+    except Exception as error:
+        if type(error).__module__.split(".")[0] != "distributed":
+            raise
+        # KilledWorker (every retry's worker died), a lost scheduler, a cancelled task
+        raise invalid_value("scheduler", "a Dask cluster that runs the sweep's tasks",
+                            f"{type(error).__name__}: {_first_line(error)}; the chunks "
+                            "finished so far are stored, rerun to resume") from None
     finally:
         if cluster is not None:
             cluster.close()
     return written
+
+
+def _quiet_resource_tracker() -> None:
+    """After a Ctrl-C (the process ends at once, see raclab._interrupt) multiprocessing's
+    resource tracker removes the cluster's semaphores and warns about each on our stderr;
+    the cleanup is the point, the warning is noise. The tracker takes this environment."""
+    quiet = "ignore::UserWarning:multiprocessing.resource_tracker"
+    current = os.environ.get("PYTHONWARNINGS", "")
+    if quiet not in current:
+        os.environ["PYTHONWARNINGS"] = f"{current},{quiet}" if current else quiet
+
+
+def _first_line(error: BaseException) -> str:
+    text = str(error).strip()
+    return text.splitlines()[0] if text else type(error).__name__
+
+
+def _checked_result(result, chunk):
+    """The result of a Dask task, if it is the chunk that was asked for.
+
+    A worker is another process, maybe another machine: before its rows are stored, they
+    must be a DataFrame with one row per scenario of the chunk, the chunk's ids and
+    parameter values exactly, a known status and numeric figures."""
+    import pandas
+
+    def refuse(why):
+        raise invalid_value("scheduler", "workers that return the chunks they are sent",
+                            f"a result for scenarios {int(chunk['scenario_id'].iloc[0])}.."
+                            f"{int(chunk['scenario_id'].iloc[-1])} that {why}")
+
+    if not isinstance(result, pandas.DataFrame):
+        refuse(f"is a {type(result).__name__}, not a DataFrame")
+    if len(result) != len(chunk) or list(result.columns[:chunk.shape[1]]) != list(chunk.columns):
+        refuse(f"has {len(result)} rows and columns {list(result.columns[:chunk.shape[1]])}")
+    for name in chunk.columns:
+        if not np.array_equal(result[name].to_numpy(), chunk[name].to_numpy(), equal_nan=True):
+            refuse(f"changed the column {name!r}")
+    if "status" not in result.columns or not result["status"].isin(("ok", "diverged")).all():
+        refuse("has a status other than 'ok' or 'diverged'")
+    for name in result.columns[chunk.shape[1]:]:
+        if name != "status" and result[name].dtype.kind not in "fiub":
+            refuse(f"has a non-numeric column {name!r}")
+    return result
 
 
 class _Progress:

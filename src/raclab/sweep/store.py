@@ -8,34 +8,70 @@ Layout of ``DIR``:
   readers, so ``pandas.read_parquet(DIR)`` sees only the chunks.)
 * ``chunk-<first id>-<last id>.parquet`` — one file per finished chunk, written to a hidden
   temporary name and renamed into place, so a file either exists whole or not at all.
+* ``_ledger.jsonl`` — one line per stored chunk, appended after its rename: the file name,
+  the SHA-256 of its bytes, its row count and id range. Only chunks the ledger vouches for
+  count; a reader checks each against its line (checksum, then ids: within the sweep,
+  unique, disjoint from every other chunk), so a damaged, truncated, copied or foreign
+  chunk is never counted, and no row is ever counted twice.
+* ``_lock`` — held (``flock``) by the one process writing the store: a second writer is
+  refused. The operating system releases it when the writer ends, however it ends.
+* ``_rejected/`` — where a writer moves the chunks that failed the check (saying which);
+  their scenarios are computed again.
 
-A chunk holds any set of scenario ids; what is done is read back from the files, so a
-resumed run computes exactly the missing scenarios, with any chunk size, and never
-duplicates or changes a row.
+A chunk holds any set of scenario ids; what is done is read back from the verified chunks,
+so a resumed run computes exactly the missing scenarios, with any chunk size.
 """
 
 from __future__ import annotations
 
+import errno
+import fcntl
 import hashlib
 import json
 import os
 import uuid
+import warnings
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from .. import __version__
+from .._version import __version__
 from ..errors import InvalidValueError
 from .spec import SweepSpec
 
-__all__ = ["ResultStore", "read_results", "MANIFEST"]
+__all__ = ["ResultStore", "read_results", "stored_count", "StoreWarning", "MANIFEST", "LEDGER"]
 
 MANIFEST = "_manifest.json"
-_FORMAT = "raclab-sweep/1"
+LEDGER = "_ledger.jsonl"
+_LOCK = "_lock"
+_REJECTED = "_rejected"
+_FORMAT = "raclab-sweep/2"
+
+
+class StoreWarning(UserWarning):
+    """A stored chunk that is not counted (damaged, unrecorded, or overlapping another)."""
+
+
+@dataclass(frozen=True)
+class _Chunk:
+    """A ledger line: a chunk file the store vouches for."""
+
+    file: str
+    sha256: str
+    rows: int
+    first_id: int
+    last_id: int
 
 
 class ResultStore:
-    """A sweep's result directory, opened for one spec (created when missing)."""
+    """A sweep's result directory, opened for writing one spec (created when missing).
+
+    Holds the store's lock until :meth:`close` (or the end of a ``with`` block, or of the
+    process). On opening it removes what a killed writer left (temporary files, a torn last
+    ledger line) and moves every chunk that fails the check into ``_rejected/``, with one
+    :class:`StoreWarning` naming them.
+    """
 
     def __init__(self, directory, spec: SweepSpec):
         self.directory = Path(directory)
@@ -43,71 +79,232 @@ class ResultStore:
         parameters = spec.scenarios()
         table_digest = hashlib.sha256(
             parameters.to_csv(index=False, float_format="%.17g").encode()).hexdigest()
-        manifest = {"format": _FORMAT, "spec_digest": spec.digest,
-                    "parameters_digest": table_digest, "scenario_count": len(parameters),
-                    "raclab_version": __version__, "spec": spec.to_dict()}
-        path = self.directory / MANIFEST
+        if str(directory) == "":
+            raise InvalidValueError("--out: expected a directory path, received ''")
         if self.directory.exists() and not self.directory.is_dir():
             raise InvalidValueError(f"--out {self.directory}: expected a directory, received a file")
-        if path.exists():
-            stored = _read_manifest(self.directory)
-            if stored.get("spec_digest") != spec.digest:
-                raise InvalidValueError(
-                    f"{self.directory}: holds the results of a different sweep spec (digest "
-                    f"{str(stored.get('spec_digest'))[:12]}, this spec {spec.digest[:12]}); "
-                    "use another output directory or remove this one")
-            if stored.get("parameters_digest") != table_digest:
-                raise InvalidValueError(
-                    f"{self.directory}: the spec now expands to other parameter values than "
-                    "the stored rows (a different scipy Latin hypercube?); use another "
-                    "output directory")
-        else:
+        path = self.directory / MANIFEST
+        if not path.exists():
             if self.directory.exists() and any(self.directory.glob("*.parquet")):
                 raise InvalidValueError(f"{self.directory}: holds Parquet files but no "
                                         f"{MANIFEST}; use an empty or new directory")
             self.directory.mkdir(parents=True, exist_ok=True)
-            _write_atomic(path, json.dumps(manifest, indent=2, allow_nan=True).encode())
-        for leftover in self.directory.glob(".tmp-*"):
-            leftover.unlink(missing_ok=True)  # a chunk killed while being written
+        self._lock = _acquire_lock(self.directory)
+        try:
+            if path.exists():
+                _check_manifest(self.directory, spec, table_digest)
+            else:
+                manifest = {"format": _FORMAT, "spec_digest": spec.digest,
+                            "parameters_digest": table_digest,
+                            "scenario_count": len(parameters), "raclab_version": __version__,
+                            "spec": spec.to_dict()}
+                _write_atomic(path, json.dumps(manifest, indent=2, allow_nan=True).encode())
+            for leftover in self.directory.glob(".tmp-*"):
+                leftover.unlink(missing_ok=True)  # a chunk killed while being written
+            self._repair(len(parameters))
+        except BaseException:
+            self.close()
+            raise
         self.parameters = parameters
 
-    def done_ids(self) -> np.ndarray:
-        """Scenario ids already stored, sorted."""
-        import pyarrow.parquet as pq
+    def __enter__(self):
+        return self
 
-        parts = [pq.read_table(file, columns=["scenario_id"]).column(0).to_numpy()
-                 for file in sorted(self.directory.glob("chunk-*.parquet"))]
-        return np.sort(np.concatenate(parts)) if parts else np.zeros(0, dtype=np.int64)
+    def __exit__(self, *exc):
+        self.close()
+
+    def close(self) -> None:
+        """Release the lock (idempotent)."""
+        if self._lock is not None:
+            os.close(self._lock)
+            self._lock = None
+
+    def _repair(self, scenario_count: int) -> None:
+        ledger = self.directory / LEDGER
+        _truncate_torn_line(ledger)
+        chunks, ids, problems = _verified(self.directory, scenario_count)
+        if problems:
+            rejected = self.directory / _REJECTED
+            rejected.mkdir(exist_ok=True)
+            for name, _ in problems:
+                source = self.directory / name
+                if source.exists():
+                    os.replace(source, rejected / f"{uuid.uuid4().hex[:8]}-{name}")
+            _write_atomic(ledger, b"".join(_line(chunk) for chunk in chunks))
+            warnings.warn(StoreWarning(
+                f"{self.directory}: recomputing {len(problems)} chunk(s) that failed the check "
+                f"(their files kept in {_REJECTED}/): "
+                + "; ".join(f"{name} ({why})" for name, why in problems)), stacklevel=3)
+        self._done = ids
+
+    def done_ids(self) -> np.ndarray:
+        """Scenario ids stored in verified chunks, sorted."""
+        return np.sort(self._done)
 
     def missing(self):
         """The parameter rows not yet stored, in scenario order."""
-        done = self.done_ids()
-        return self.parameters[~np.isin(self.parameters["scenario_id"].to_numpy(), done)]
+        return self.parameters[~np.isin(self.parameters["scenario_id"].to_numpy(), self._done)]
 
     def write(self, frame) -> Path:
-        """Store one finished chunk atomically; return its path."""
+        """Store one finished chunk atomically and record it in the ledger; return its path.
+
+        Refuses a chunk whose ids are not missing scenarios of this sweep (a result that
+        does not belong here, e.g. from an untrusted worker) before writing anything."""
+        if self._lock is None:
+            raise InvalidValueError(f"{self.directory}: the store is closed")
         ids = frame["scenario_id"].to_numpy()
-        path = self.directory / f"chunk-{ids.min():09d}-{ids.max():09d}.parquet"
+        expected = self.parameters["scenario_id"].to_numpy()
+        if (ids.size == 0 or np.unique(ids).size != ids.size or not np.isin(ids, expected).all()
+                or np.isin(ids, self._done).any()):
+            raise InvalidValueError(f"{self.directory}: a chunk whose scenario ids are not "
+                                    "distinct missing scenarios of this sweep; nothing written")
+        name = f"chunk-{ids.min():09d}-{ids.max():09d}.parquet"
         temporary = self.directory / f".tmp-{uuid.uuid4().hex}.parquet"
-        frame.to_parquet(temporary, index=False)
-        _fsync(temporary)
-        os.replace(temporary, path)
-        return path
+        try:
+            frame.to_parquet(temporary, index=False)
+            digest = _fsync_and_hash(temporary)
+            os.replace(temporary, self.directory / name)
+        except BaseException:
+            temporary.unlink(missing_ok=True)
+            raise
+        chunk = _Chunk(name, digest, int(ids.size), int(ids.min()), int(ids.max()))
+        with open(self.directory / LEDGER, "ab") as ledger:
+            ledger.write(_line(chunk))
+            ledger.flush()
+            os.fsync(ledger.fileno())
+        self._done = np.concatenate([self._done, ids.astype(np.int64)])
+        return self.directory / name
 
 
 def read_results(directory):
-    """Every stored row of a sweep directory, sorted by ``scenario_id``, and its manifest."""
+    """Every verified row of a sweep directory, sorted by ``scenario_id``, and its manifest.
+
+    A chunk that fails its check is left out with one :class:`StoreWarning` naming it (the
+    next ``raclab sweep`` into the directory recomputes it)."""
     import pandas
 
     directory = Path(directory)
     manifest = _read_manifest(directory)
-    files = sorted(directory.glob("chunk-*.parquet"))
-    if not files:
+    chunks, _, problems = _verified(directory, int(manifest["scenario_count"]))
+    if problems:
+        warnings.warn(StoreWarning(
+            f"{directory}: {len(problems)} chunk(s) not counted (rerun the sweep to recompute "
+            "them): " + "; ".join(f"{name} ({why})" for name, why in problems)), stacklevel=2)
+    if not chunks:
         frame = pandas.DataFrame({"scenario_id": np.zeros(0, dtype=np.int64)})
     else:
-        frame = pandas.concat([pandas.read_parquet(file) for file in files], ignore_index=True)
+        frame = pandas.concat([pandas.read_parquet(directory / chunk.file) for chunk in chunks],
+                              ignore_index=True)
         frame = frame.sort_values("scenario_id", kind="stable").reset_index(drop=True)
     return frame, manifest
+
+
+def stored_count(directory) -> int:
+    """How many scenarios the ledger of ``directory`` records (cheap: no chunk is read)."""
+    return sum(chunk.rows for chunk in _ledger(Path(directory)).values())
+
+
+def _verified(directory: Path, scenario_count: int):
+    """The ledger's chunks that pass the check, their ids, and (file, reason) for the rest."""
+    import pyarrow.parquet as pq
+
+    chunks, parts, problems, seen = [], [], [], np.zeros(scenario_count, dtype=bool)
+    recorded = _ledger(directory)
+    for chunk in recorded.values():
+        path = directory / chunk.file
+        try:
+            data = path.read_bytes()
+        except FileNotFoundError:
+            problems.append((chunk.file, "missing"))
+            continue
+        if hashlib.sha256(data).hexdigest() != chunk.sha256:
+            problems.append((chunk.file, "checksum mismatch"))
+            continue
+        try:
+            ids = pq.read_table(path, columns=["scenario_id"]).column(0).to_numpy()
+        except Exception as error:  # noqa: BLE001 - pyarrow raises several types
+            problems.append((chunk.file, f"unreadable: {str(error).splitlines()[0]}"))
+            continue
+        if (ids.size != chunk.rows or ids.size == 0 or ids.min() != chunk.first_id
+                or ids.max() != chunk.last_id or ids.min() < 0 or ids.max() >= scenario_count):
+            problems.append((chunk.file, "ids do not match the ledger"))
+            continue
+        if np.unique(ids).size != ids.size or seen[ids].any():
+            problems.append((chunk.file, "scenario ids stored twice"))
+            continue
+        seen[ids] = True
+        chunks.append(chunk)
+        parts.append(ids.astype(np.int64))
+    for path in sorted(directory.glob("chunk-*.parquet")):
+        if path.name not in recorded:
+            problems.append((path.name, "not in the ledger"))
+    ids = np.concatenate(parts) if parts else np.zeros(0, dtype=np.int64)
+    return chunks, ids, problems
+
+
+def _ledger(directory: Path) -> dict:
+    """File name -> its last whole ledger line (a torn or garbled line is skipped)."""
+    try:
+        text = (directory / LEDGER).read_text(encoding="utf-8", errors="replace")
+    except FileNotFoundError:
+        return {}
+    recorded = {}
+    for line in text.splitlines():
+        try:
+            item = json.loads(line)
+            chunk = _Chunk(str(item["file"]), str(item["sha256"]), int(item["rows"]),
+                           int(item["first_id"]), int(item["last_id"]))
+        except (ValueError, KeyError, TypeError):
+            continue
+        if chunk.file.startswith("chunk-") and "/" not in chunk.file:
+            recorded[chunk.file] = chunk
+    return recorded
+
+
+def _line(chunk: _Chunk) -> bytes:
+    return (json.dumps(chunk.__dict__, separators=(",", ":")) + "\n").encode()
+
+
+def _truncate_torn_line(path: Path) -> None:
+    """Cut a last line a killed writer left unfinished, so the next append starts clean."""
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        return
+    if data and not data.endswith(b"\n"):
+        with open(path, "rb+") as file:
+            file.truncate(data.rfind(b"\n") + 1)
+
+
+def _acquire_lock(directory: Path) -> int:
+    descriptor = os.open(directory / _LOCK, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        fcntl.flock(descriptor, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError as error:
+        holder = os.pread(descriptor, 32, 0).decode(errors="replace").strip()
+        os.close(descriptor)
+        if error.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+            raise InvalidValueError(
+                f"{directory}: another raclab sweep is writing this directory"
+                + (f" (pid {holder})" if holder else "")
+                + "; wait for it to finish or use another --out") from None
+        raise
+    os.ftruncate(descriptor, 0)
+    os.pwrite(descriptor, str(os.getpid()).encode(), 0)
+    return descriptor
+
+
+def _check_manifest(directory: Path, spec: SweepSpec, table_digest: str) -> None:
+    stored = _read_manifest(directory)
+    if stored.get("spec_digest") != spec.digest:
+        raise InvalidValueError(
+            f"{directory}: holds the results of a different sweep spec (digest "
+            f"{str(stored.get('spec_digest'))[:12]}, this spec {spec.digest[:12]}); "
+            "use another output directory or remove this one")
+    if stored.get("parameters_digest") != table_digest:
+        raise InvalidValueError(
+            f"{directory}: the spec now expands to other parameter values than the stored "
+            "rows (a different scipy Latin hypercube?); use another output directory")
 
 
 def _read_manifest(directory: Path) -> dict:
@@ -120,19 +317,32 @@ def _read_manifest(directory: Path) -> dict:
         raise InvalidValueError(f"{directory}: not a sweep directory (no {MANIFEST})") from None
     except (OSError, ValueError) as error:
         raise InvalidValueError(f"{path}: unreadable manifest ({error})") from None
-    if manifest.get("format") != _FORMAT:
-        raise InvalidValueError(f"{path}: expected format {_FORMAT!r}, received "
-                                f"{manifest.get('format')!r}")
+    if not isinstance(manifest, dict) or manifest.get("format") != _FORMAT:
+        received = manifest.get("format") if isinstance(manifest, dict) else manifest
+        raise InvalidValueError(f"{path}: expected format {_FORMAT!r}, received {received!r}"
+                                + (" (a store of an older raclab, whose chunks carry no "
+                                   "checksums: run the sweep into a new directory)"
+                                   if received == "raclab-sweep/1" else ""))
+    if not isinstance(manifest.get("scenario_count"), int) or manifest["scenario_count"] < 0:
+        raise InvalidValueError(f"{path}: expected a scenario_count >= 0, received "
+                                f"{manifest.get('scenario_count')!r}")
     return manifest
 
 
 def _write_atomic(path: Path, data: bytes) -> None:
     temporary = path.parent / f".tmp-{uuid.uuid4().hex}"
-    temporary.write_bytes(data)
-    _fsync(temporary)
-    os.replace(temporary, path)
+    try:
+        temporary.write_bytes(data)
+        _fsync_and_hash(temporary)
+        os.replace(temporary, path)
+    except BaseException:
+        temporary.unlink(missing_ok=True)
+        raise
 
 
-def _fsync(path: Path) -> None:
+def _fsync_and_hash(path: Path) -> str:
+    """Flush ``path`` to disk and return the SHA-256 of its bytes."""
     with open(path, "rb+") as file:
         os.fsync(file.fileno())
+        file.seek(0)
+        return hashlib.file_digest(file, "sha256").hexdigest()

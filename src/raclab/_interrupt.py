@@ -1,0 +1,65 @@
+"""Ctrl-C on the command line: one line on stderr and exit status 130, at any moment.
+
+Python turns SIGINT into a ``KeyboardInterrupt`` raised at whatever bytecode the main
+thread is running. Inside numba's dispatcher (its cache unpickler, a parallel launch) that
+leaves numba's state broken: a ``SystemError`` traceback, or a segmentation fault at exit.
+So the command line does not unwind: its handler prints the line and ends the process with
+``os._exit``. Nothing is lost by that, by design of what raclab writes: every file (a sweep
+chunk, the ledger line, a report) is written to a temporary name and renamed, or appended
+as one whole line that a reader checks, so a file is either whole or ignored; the temporary
+files of a killed writer are removed by the next one. Dask worker processes started by the
+command watch their parent and exit with it.
+
+The handler runs in the main thread between bytecodes: inside one compiled kernel call it
+waits for the call to return (a block of simulation steps, a chunk of a sweep).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import sys
+
+_notes: list = []  # callables that say what was kept, innermost last
+
+
+def install() -> None:
+    """Make SIGINT end the process with one line and status 130 (the command line only)."""
+    signal.signal(signal.SIGINT, _exit)
+
+
+@contextlib.contextmanager
+def note(say):
+    """While inside, an interruption also prints ``say()`` (e.g. how much a sweep stored)."""
+    _notes.append(say)
+    try:
+        yield
+    finally:
+        _notes.remove(say)
+
+
+def finish(status: int) -> None:
+    """End the process with ``status`` now, output flushed: Python's own shutdown (numba's
+    and llvmlite's teardown) runs with SIGINT back at its default, where a Ctrl-C would end
+    the process without a word; nothing raclab writes needs it."""
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    os._exit(status)
+
+
+def _exit(signum, frame) -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C while the line is written
+    text = "raclab: interrupted"
+    if _notes:
+        try:
+            text += f": {_notes[-1]()}"
+        except Exception:  # the note is a courtesy; the exit must happen
+            pass
+    with contextlib.suppress(Exception):
+        sys.stdout.flush()
+    prefix = "\n" if sys.stderr is not None and sys.stderr.isatty() else ""
+    with contextlib.suppress(OSError):
+        os.write(2, f"{prefix}{text}\n".encode())
+    os._exit(130)

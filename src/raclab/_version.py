@@ -1,0 +1,3 @@
+"""raclab's version, in a module of its own so that nothing imports the package for it."""
+
+__version__ = "0.1.0"

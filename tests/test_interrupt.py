@@ -1,0 +1,87 @@
+"""Ctrl-C at any moment: one line on stderr, exit status 130, and a store that stays whole.
+
+Each command runs in a subprocess, as a user runs it, and gets SIGINT at many moments: while
+Python imports numpy and numba, while numba loads or compiles kernels, inside a batched
+kernel call, while a chunk is written. A command that finished first exits 0.
+"""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import pandas
+import pytest
+
+from raclab.sweep import StoreWarning, load_sweep, read_results, run_sweep, stored_count
+
+EXAMPLES = Path(__file__).parents[1] / "examples"
+# after the interpreter's own start-up (site import, ~0.1 s), which runs before any raclab
+# code and is not raclab's to handle
+MOMENTS = (0.2, 0.4, 0.7, 1.0, 1.4, 2.0, 2.8)
+
+
+def _interrupted(command, delay):
+    process = subprocess.Popen([sys.executable, "-m", "raclab", *command],
+                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    time.sleep(delay)
+    process.send_signal(signal.SIGINT)
+    _, err = process.communicate(timeout=300)
+    return process.returncode, err
+
+
+def _assert_one_line_130(code, err, delay):
+    lines = err.splitlines()
+    if code == 0:  # the command finished before the signal
+        assert lines == [], (delay, err)
+        return False
+    assert code == 130, (delay, code, err)
+    assert len(lines) == 1 and lines[0].startswith("raclab: interrupted"), (delay, err)
+    return True
+
+
+@pytest.mark.parametrize("route", ["kernel", "general engine"])
+def test_a_sweep_interrupted_again_and_again_ends_with_the_reference_rows(tmp_path, route):
+    """The same sweep command, interrupted at each moment and rerun: every interruption is
+    one line and 130, the store verifies after each, and the finished rows equal an
+    uninterrupted run bit for bit."""
+    spec_path = tmp_path / "spec.toml"
+    delay_axis = "[axes.delay_s]\nvalues = [0.0, 0.002]\n" if route == "general engine" else ""
+    spec_path.write_text('benchmark = "actuator-poles"\n[base]\nt_final = 3.0\n' + delay_axis
+                         + '[axes.gamma]\nrange = [1.0, 30.0]\nsamples = 160\n')
+    out = tmp_path / "out"
+    command = ["sweep", str(spec_path), "--out", str(out), "--chunk-size", "8"]
+    caught = 0
+    for delay in MOMENTS:
+        code, err = _interrupted(command, delay)
+        caught += _assert_one_line_130(code, err, delay)
+        if out.exists() and (out / "_manifest.json").exists():
+            with warnings.catch_warnings():
+                warnings.simplefilter("error", StoreWarning)
+                frame, _ = read_results(out)
+            assert frame["scenario_id"].is_unique and len(frame) == stored_count(out)
+            if code == 130 and "stored in" in err:
+                assert f": {len(frame)} of " in err
+    assert caught >= 3, "the sweep should have been caught several times"
+    spec = load_sweep(spec_path)
+    run_sweep(spec, out)
+    run_sweep(spec, tmp_path / "reference", chunk_size=500)
+    pandas.testing.assert_frame_equal(read_results(out)[0],
+                                      read_results(tmp_path / "reference")[0], check_exact=True)
+
+
+@pytest.mark.parametrize("command", [
+    ["simulate", str(EXAMPLES / "rohrs_sinusoid.toml"), "--trajectory"],
+    ["check", str(EXAMPLES / "mass_spring_damper.toml")],
+    ["benchmark", "--trajectory"],
+], ids=["simulate", "check", "benchmark"])
+def test_every_command_exits_130_in_one_line(command):
+    caught = 0
+    for delay in (0.3, 1.0, 2.0):
+        code, err = _interrupted(command, delay)
+        caught += _assert_one_line_130(code, err, delay)
+    assert caught >= 1

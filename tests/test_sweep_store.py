@@ -1,0 +1,195 @@
+"""The sweep store keeps its word: one writer, verified chunks, no row counted twice.
+
+Each test damages a finished store as a crash, a disk or a careless user would and checks
+that readers count only what the ledger vouches for, say which chunks they left out, and
+that the next run recomputes exactly those scenarios (the result equals an untouched run).
+"""
+
+from __future__ import annotations
+
+import errno
+import shutil
+import subprocess
+import sys
+import warnings
+
+import pandas
+import pytest
+
+from raclab.cli import main
+from raclab.errors import RaclabError
+from raclab.sweep import (ResultStore, StoreWarning, parse_sweep, read_results, run_sweep,
+                          stored_count, summarize)
+from raclab.sweep.store import LEDGER
+
+SMALL = {"benchmark": "actuator-poles", "base": {"t_final": 1.0},
+         "axes": {"gamma": {"range": [1.0, 60.0], "samples": 60}}, "sampling": {"seed": 3}}
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """An untouched store of SMALL in 6 chunks of 10, and its rows."""
+    out = tmp_path_factory.mktemp("reference") / "out"
+    run_sweep(parse_sweep(SMALL), out, chunk_size=10)
+    return out, read_results(out)[0]
+
+
+def _copy(reference, tmp_path):
+    out = tmp_path / "out"
+    shutil.copytree(reference[0], out)
+    return out
+
+
+def _chunks(out):
+    return sorted(out.glob("chunk-*.parquet"))
+
+
+def _read_warning(out):
+    with pytest.warns(StoreWarning) as caught:
+        frame, _ = read_results(out)
+    return frame, " ".join(str(w.message) for w in caught)
+
+
+def _resume_equals_reference(out, reference, recomputed):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", StoreWarning)
+        run = run_sweep(parse_sweep(SMALL), out, chunk_size=7)
+    assert run.computed == recomputed and run.complete
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", StoreWarning)  # nothing left to complain about
+        frame, _ = read_results(out)
+    pandas.testing.assert_frame_equal(frame, reference[1], check_exact=True)
+
+
+@pytest.mark.parametrize("damage", ["overwrite", "truncate", "junk", "empty"])
+def test_a_damaged_chunk_is_not_counted_and_is_recomputed(reference, tmp_path, damage):
+    """A 14-byte overwrite inside a chunk (it may still parse, with other ids), a truncated,
+    junk or empty file: the checksum catches each; summary counts the other 50 rows, and
+    resume computes those 10 scenarios again and keeps the damaged file aside."""
+    out = _copy(reference, tmp_path)
+    victim = _chunks(out)[2]
+    data = bytearray(victim.read_bytes())
+    if damage == "overwrite":
+        data[200:214] = b"\x07" * 14
+    victim.write_bytes({"overwrite": bytes(data), "truncate": bytes(data[:len(data) // 2]),
+                        "junk": b"not a parquet file", "empty": b""}[damage])
+    frame, message = _read_warning(out)
+    assert len(frame) == 50 and frame["scenario_id"].is_unique
+    assert victim.name in message and "checksum mismatch" in message
+    assert summarize_quietly(out).stored == 50
+    _resume_equals_reference(out, reference, 10)
+    assert len(list((out / "_rejected").iterdir())) == 1
+
+
+def summarize_quietly(out):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", StoreWarning)
+        return summarize(out)
+
+
+def test_a_copied_or_foreign_chunk_is_never_counted(reference, tmp_path):
+    """A chunk copied under another name, or one from another sweep, is not in the ledger:
+    "7000 of 6000" cannot happen."""
+    out = _copy(reference, tmp_path)
+    shutil.copy(_chunks(out)[0], out / "chunk-000000000-000000009-copy.parquet")
+    other = tmp_path / "other"
+    run_sweep(parse_sweep({**SMALL, "base": {"t_final": 0.5}}), other, chunk_size=60)
+    shutil.copy(_chunks(other)[0], out / "chunk-000000100-000000159.parquet")
+    frame, message = _read_warning(out)
+    assert len(frame) == 60 and frame["scenario_id"].is_unique
+    assert message.count("not in the ledger") == 2
+    _resume_equals_reference(out, reference, 0)
+
+
+def test_a_tampered_ledger_cannot_count_a_row_twice(reference, tmp_path):
+    """A ledger line naming a second file with the same ids (a copy, its checksum correct):
+    the second is refused as ids stored twice."""
+    out = _copy(reference, tmp_path)
+    first = _chunks(out)[0]
+    twin = out / "chunk-000000000-000000009-twin.parquet"
+    shutil.copy(first, twin)
+    ledger = out / LEDGER
+    line = ledger.read_text().splitlines()[0].replace(first.name, twin.name)
+    with open(ledger, "a") as file:
+        file.write(line + "\n")
+    frame, message = _read_warning(out)
+    assert len(frame) == 60 and frame["scenario_id"].is_unique
+    assert "stored twice" in message
+    _resume_equals_reference(out, reference, 0)
+
+
+def test_a_torn_ledger_line_costs_only_its_chunk(reference, tmp_path):
+    """A writer killed inside its ledger append leaves half a line: that chunk is not counted
+    (its file is "not in the ledger") and the next append starts on a clean line."""
+    out = _copy(reference, tmp_path)
+    ledger = out / LEDGER
+    data = ledger.read_bytes()
+    ledger.write_bytes(data[:-30])
+    frame, message = _read_warning(out)
+    assert len(frame) == 50 and "not in the ledger" in message
+    assert stored_count(out) == 50
+    _resume_equals_reference(out, reference, 10)
+
+
+def test_a_second_writer_is_refused_in_one_line(reference, tmp_path):
+    """The store's lock: while one process writes DIR, a second `raclab sweep` into it exits 2
+    with one line; the lock goes with its holder."""
+    out = _copy(reference, tmp_path)
+    spec_path = tmp_path / "spec.toml"
+    spec_path.write_text('benchmark = "actuator-poles"\n[base]\nt_final = 1.0\n'
+                         '[axes.gamma]\nrange = [1.0, 60.0]\nsamples = 60\n[sampling]\nseed = 3\n')
+    holder = ResultStore(out, parse_sweep(SMALL))
+    try:
+        second = subprocess.run([sys.executable, "-m", "raclab", "sweep", str(spec_path), "--out",
+                                 str(out), "--chunk-size", "5"], capture_output=True, text=True)
+        assert second.returncode == 2
+        assert second.stderr.count("\n") == 1
+        assert "another raclab sweep is writing this directory" in second.stderr
+    finally:
+        holder.close()
+    assert main(["sweep", str(spec_path), "--out", str(out)]) == 0
+    assert stored_count(out) == 60
+
+
+def test_an_old_format_store_is_refused_clearly(reference, tmp_path):
+    out = _copy(reference, tmp_path)
+    manifest = out / "_manifest.json"
+    manifest.write_text(manifest.read_text().replace("raclab-sweep/2", "raclab-sweep/1"))
+    with pytest.raises(RaclabError, match="older raclab"):
+        read_results(out)
+
+
+def test_a_full_disk_is_one_line_and_keeps_the_store(reference, tmp_path, monkeypatch, capsys):
+    """ENOSPC while a chunk is written: one line, exit 2, no temporary file left, and the
+    store resumes to the reference rows."""
+    out = _copy(reference, tmp_path)
+    victim = _chunks(out)[-1]
+    victim.unlink()
+    spec_path = tmp_path / "spec.toml"
+    spec_path.write_text('benchmark = "actuator-poles"\n[base]\nt_final = 1.0\n'
+                         '[axes.gamma]\nrange = [1.0, 60.0]\nsamples = 60\n[sampling]\nseed = 3\n')
+
+    def full(self, path, *args, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device", str(path))
+
+    monkeypatch.setattr(pandas.DataFrame, "to_parquet", full)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", StoreWarning)
+        assert main(["sweep", str(spec_path), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "No space left on device" in err
+    assert not list(out.glob(".tmp-*"))
+    monkeypatch.undo()
+    _resume_equals_reference(out, reference, 10)
+
+
+@pytest.mark.parametrize("where", ["under-a-file", "empty", "proc"])
+def test_an_impossible_out_is_one_line(tmp_path, capsys, where):
+    spec_path = tmp_path / "spec.toml"
+    spec_path.write_text('benchmark = "actuator-poles"\n[axes.gamma]\nvalues = [1.0]\n')
+    (tmp_path / "file").write_text("x")
+    out = {"under-a-file": str(tmp_path / "file" / "out"), "empty": "",
+           "proc": "/proc/raclab-out"}[where]
+    assert main(["sweep", str(spec_path), "--out", out]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("raclab: error: ")
