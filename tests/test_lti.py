@@ -500,7 +500,9 @@ def test_product_evaluates_to_product_of_values(g_coefficients, h_coefficients, 
     assume(abs(np.polyval(dh, s)) > 1e-6 * _horner_scale(dh, s))
     product_den = np.polyval(dg, s) * np.polyval(dh, s)
     product_num = np.polyval(ng, s) * np.polyval(nh, s)
-    assume(abs(product_num) > 0.0 and abs(product_den) > 0.0)  # no underflow to zero
+    # no underflow: a subnormal value has lost the precision the bound below assumes
+    tiny = np.finfo(float).tiny
+    assume(abs(product_num) > tiny and abs(product_den) > tiny)
     # Rounding bound for polynomial products evaluated by Horner: ~(deg)·eps·Σ|c_i||s|^i
     # with |c| <= |a|*|b| coefficientwise, relative to the value; skip ill-conditioned points.
     cond_den = _horner_scale(dg, s) * _horner_scale(dh, s) / abs(product_den)

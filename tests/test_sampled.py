@@ -259,8 +259,8 @@ def test_toml_key_sets_the_sample_period():
                                theta0=(1.0, -0.5), sample_period_s=0.02)
     assert_same_run(scenario.simulate(), simulate(python_loop, t_final=2.0, dt=1e-3))
     state = parse_scenario(dict(scenario_mapping(), controller={"type": "state",
-                                                                "sample_period_s": 5}))
-    assert state.loop.sample_period_s == 5.0
+                                                                "sample_period_s": 1}))
+    assert state.loop.sample_period_s == 1.0
 
 
 @pytest.mark.parametrize("value, error, fragment", [
@@ -268,6 +268,7 @@ def test_toml_key_sets_the_sample_period():
     (math.inf, InvalidValueError, "expected a finite number"),
     ("20 ms", InvalidTypeError, "expected a number"),
     (0.0025, InvalidValueError, "an integer multiple of dt = 0.001 s (nearest: 0.002 s or 0.003 s)"),
+    (5.0, InvalidValueError, "expected at most the run's length (t_final = 2 s)"),
 ])
 def test_bad_toml_sample_period_names_the_key(value, error, fragment):
     """A bad [controller] sample_period_s is refused at load time with its dotted path."""

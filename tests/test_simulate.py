@@ -580,3 +580,82 @@ def test_result_layout_and_summary():
     # the trace starts at θ̂(0) and x(0)
     np.testing.assert_array_equal(result.theta_hat[:, 0], 0.0)
     assert result.x[0, 0, 0] == 0.0
+
+
+# -- long runs: signals in blocks, limits, the step count ----------------------------------------
+def _fields_equal(a: SimResult, b: SimResult) -> None:
+    for field in dataclasses.fields(SimResult):
+        x, y = getattr(a, field.name), getattr(b, field.name)
+        if isinstance(x, dict):
+            for name in x:
+                np.testing.assert_array_equal(x[name], y[name], err_msg=name)
+        elif isinstance(x, tuple):
+            for u, v in zip(x, y):
+                np.testing.assert_array_equal(u, v, err_msg=field.name)
+        else:
+            np.testing.assert_array_equal(x, y, err_msg=field.name)
+
+
+@pytest.mark.parametrize("method", ["euler", "rk4"])
+def test_a_run_in_blocks_of_steps_is_the_whole_run_bit_for_bit(monkeypatch, method):
+    """Signals are made and stepped in blocks (memory bounded by the batch, not the horizon);
+    blocks of 256 steps give exactly the single-block run: noise continued across blocks,
+    delay buffers, a sampled controller, a diverging member, windows, the excursion."""
+    import raclab.simulate as engine
+    from raclab.signals import BandLimitedNoise
+
+    def loop(gamma, **extra):
+        return dataclasses.replace(
+            benchmark_loop(gamma, 0.0),
+            actuator=Actuator(BENCH_ACTUATOR + (TransportDelay(0.003),), u_max=30.0),
+            input_disturbance=BENCH_DISTURBANCE + BandLimitedNoise(0.2, 40.0, seed=3), **extra)
+
+    batch = [loop(8.0), loop(60.0, sample_period_s=0.004), loop(4000.0)]
+    kwargs = dict(t_final=3.0, dt=5e-4, method=method, record_points=700,
+                  windows=[[(100, 180), (5000, 5012)], None, [(0, 40)]])
+    whole = simulate(batch, **kwargs)
+    monkeypatch.setattr(engine, "_SIGNAL_BLOCK_BYTES", 1)  # the smallest block, 256 steps
+    blocks = simulate(batch, **kwargs)
+    assert whole.status.tolist()[:2] == ["ok", "ok"]
+    _fields_equal(whole, blocks)
+
+
+def test_the_step_count_rounds_a_whole_ratio():
+    """int(0.7/0.1) is 6 and int(0.3/0.1) is 2; a ratio within 1e-9 of an integer is that."""
+    from raclab.simulate import step_count
+
+    assert (step_count(0.7, 0.1), step_count(0.3, 0.1), step_count(20.0, 5e-4)) == (7, 3, 40000)
+    assert step_count(1.05, 0.1) == 10  # not a whole number of steps: its floor
+    result = simulate(frozen_loop(), t_final=0.7, dt=0.1, method="rk4")
+    assert result.steps == 7 and result.t_final == pytest.approx(0.7)
+
+
+@pytest.mark.parametrize("change, name, fragment", [
+    (dict(sample_period_s=3.0), "controller.sample_period_s", "at most the run's length"),
+    (dict(actuator=Actuator((TransportDelay(5.0),))), "actuator delay (s)",
+     "at most the run's length"),
+    (dict(sensor=Sensor((TransportDelay(1e9),))), "sensor delay (s)", "at most the run's length"),
+])
+def test_what_cannot_happen_in_the_run_is_refused(change, name, fragment):
+    loop = AdaptiveLoop(Plant([[-1.0]], [2.0]), ReferenceModel([[-3.0]], [3.0]), OutputFeedback(),
+                        GradientLaw(1.0), reference=1.0, theta0=(1.0, -0.5), **change)
+    with pytest.raises(InvalidValueError, match=re_escape(name) + ": expected " + fragment):
+        simulate(loop, t_final=2.0, dt=1e-3)
+
+
+def re_escape(text):
+    import re
+
+    return re.escape(text)
+
+
+def test_work_beyond_the_stated_limits_is_refused_before_anything_is_allocated():
+    """1e9 s at 1e-3 s is 1e12 steps: refused at once (not a MemoryError after minutes);
+    traces that would not fit in MEMORY_LIMIT_BYTES too."""
+    from raclab.simulate import MAX_STEP_SCENARIOS, MEMORY_LIMIT_BYTES
+
+    with pytest.raises(InvalidValueError, match=r"t_final: expected at most 1e\+11 steps"):
+        simulate(frozen_loop(), t_final=1e9, dt=1e-3)
+    assert MAX_STEP_SCENARIOS == 10 ** 11 and MEMORY_LIMIT_BYTES == 4 * 2 ** 30
+    with pytest.raises(InvalidValueError, match="record_points: expected a run that fits in 4"):
+        simulate([frozen_loop()] * 100, t_final=100.0, dt=1e-4, record_points=1_000_000)

@@ -14,6 +14,7 @@ import subprocess
 import sys
 import threading
 import time
+from types import SimpleNamespace
 
 import pandas
 import pytest
@@ -195,3 +196,23 @@ def test_a_result_that_is_not_its_chunk_is_never_stored():
                        (bad_status, "status"), (text, "non-numeric column 'rms_error'")):
         with pytest.raises(RaclabError, match=why):
             _checked_result(wrong, chunk)
+
+
+def test_a_cluster_that_loses_every_worker_is_one_line(tmp_path, capsys, monkeypatch):
+    """When a task's every retry loses its worker Dask raises KilledWorker: one line, exit 2,
+    and what was stored stays."""
+    from raclab.sweep import execute
+
+    def lost(spec, chunk, threads):
+        raise distributed.KilledWorker("evaluate", SimpleNamespace(address="tcp://127.0.0.1:1"), 3)
+
+    monkeypatch.setattr(execute, "_evaluate_task", lost)
+    spec_path = tmp_path / "spec.toml"
+    spec_path.write_text('benchmark = "actuator-poles"\n[axes.gamma]\nvalues = [2.0, 3.0]\n')
+    with distributed.LocalCluster(n_workers=1, processes=False, host="127.0.0.1",
+                                  protocol="tcp", dashboard_address=None,
+                                  scheduler_kwargs={"dashboard_address": "127.0.0.1:0"}) as cluster:
+        code = main(["sweep", str(spec_path), "--out", str(tmp_path / "out"), "--scheduler",
+                     cluster.scheduler_address])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "KilledWorker" in err and "rerun" in err

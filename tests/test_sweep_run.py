@@ -17,8 +17,8 @@ import pytest
 from raclab.benchmarks import actuator_poles
 from raclab.cli import main
 from raclab.errors import RaclabError
-from raclab.sweep import (ResultStore, StoreWarning, evaluate, parse_sweep, read_results, run_sweep,
-                          summarize)
+from raclab.sweep import (ResultStore, StoreWarning, evaluate, parse_sweep, read_results,
+                          run_sweep, summarize)
 
 EXAMPLES = Path(__file__).parents[1] / "examples"
 

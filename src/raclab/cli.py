@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 import warnings
 from pathlib import Path
@@ -57,6 +58,12 @@ def main(argv: list[str] | None = None) -> int:
             return _fail("out of memory: reduce the horizon, the step count or the sweep size")
         except RecursionError:
             return _fail("input nested too deeply to evaluate")
+        except Exception as error:  # a bug: one line still, the traceback on request
+            if os.environ.get("RACLAB_TRACEBACK"):
+                raise
+            return _fail(f"internal error (a bug in raclab; please report it, and set "
+                         f"RACLAB_TRACEBACK=1 for the traceback): {type(error).__name__}: "
+                         f"{error}")
 
 
 def _fail(message: str) -> int:
@@ -131,6 +138,7 @@ def _build_parser() -> argparse.ArgumentParser:
                                  description="Design checks over the frozen controller family "
                                  "(spec section 8, Problem 5).")
     design_commands = design.add_subparsers(title="design commands", parser_class=_Parser)
+    design.set_defaults(run=_design_without_command)
     projection = design_commands.add_parser(
         "projection", help="largest projection bound k_max meeting margin requirements",
         description="The largest k_max such that every frozen loop with k in [k_min, k_max] "
@@ -602,6 +610,7 @@ def _run_design(args) -> int:
         raise invalid_value("--tau1/--tau2", "time constants > 0 s", f"{args.tau1:g}, {args.tau2:g}")
     names = {"pm_min_deg": "--pm-min-deg", "gm_min_db": "--gm-min-db", "rho_max": "--rho-max",
              "ms_max": "--ms-max", "delay_margin_min_s": "--delay-margin-min-s"}
+    options = {**names, "search_max": "--search-max", "k_min": "--k-min"}
     given = {key: getattr(args, key) for key in names if getattr(args, key) is not None}
     if not given:
         raise invalid_value("requirements", "at least one of " + ", ".join(names.values()), "none")
@@ -616,7 +625,7 @@ def _run_design(args) -> int:
                                    other_parameters={"k_r": args.bm}, **given)
     except RaclabError as error:  # name the command-line option, not the library argument
         key = str(error).split(":", 1)[0]
-        raise type(error)(str(error).replace(key, names.get(key, key), 1)) from None
+        raise type(error)(str(error).replace(key, options.get(key, key), 1)) from None
     data = result.to_dict()
     data["benchmark"] = args.benchmark
     data["ideal_gains"] = {"k": ideal_k, "k_r": args.bm}
@@ -715,6 +724,11 @@ def _security(args):
                           "pip install 'raclab[dask]'") from None
     return Security(tls_ca_file=given["tls_ca_file"], tls_client_cert=given["tls_cert"],
                     tls_client_key=given.get("tls_key"), require_encryption=True)
+
+
+def _design_without_command(args) -> int:
+    raise _UsageError("design: expected a design command (projection), received none; "
+                      "see raclab design --help")
 
 
 def _count(text: str) -> int:

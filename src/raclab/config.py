@@ -29,7 +29,8 @@ from .loops import (REGRESSOR_TERMS, Actuator, AdaptiveLoop, FirstOrderLag, Outp
                     StateFeedback, StateSpaceDynamics, TransportDelay)
 from .signals import (BandLimitedNoise, Constant, Sampled, Signal, Sinusoids, SquareWave, Step,
                       Sum)
-from .simulate import SimResult, check_sample_period, check_step, simulate as _simulate
+from .simulate import (SimResult, check_fits_run, check_sample_period, check_step,
+                       simulate as _simulate, step_count)
 
 __all__ = ["Scenario", "SimulationSettings", "load_scenario", "parse_scenario",
            "SIGNAL_TYPES", "MODIFICATION_TYPES", "DYNAMICS_TYPES", "CONTROLLER_TYPES"]
@@ -45,7 +46,7 @@ class SimulationSettings:
     Parameters
     ----------
     t_final, dt : float
-        Horizon and fixed step in seconds (``int(t_final / dt)`` steps run).
+        Horizon and fixed step in seconds (t_final/dt steps: :func:`raclab.simulate.step_count`).
     method : str
         ``"euler"`` (the spec's forward Euler) or ``"rk4"``.
     record_points : int
@@ -84,7 +85,7 @@ class SimulationSettings:
     @property
     def steps(self) -> int:
         """The number of steps a run takes."""
-        return int(self.t_final / self.dt)
+        return step_count(self.t_final, self.dt)
 
     def to_dict(self) -> dict:
         return {"t_final": self.t_final, "dt": self.dt, "method": self.method,
@@ -171,6 +172,9 @@ def load_scenario(path) -> Scenario:
         mapping = tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:
         raise _toml_error(label, error, text) from None
+    except RecursionError:
+        raise InvalidValueError(f"{label}: invalid TOML: tables or arrays nested too deeply "
+                                "to read") from None
     return parse_scenario(mapping, source=label)
 
 
@@ -210,6 +214,7 @@ def parse_scenario(mapping, source: str = "<dict>") -> Scenario:
     check_step(loop, settings.dt, settings.method, "simulation.dt")
     # and a sampling period that is not a whole number of steps
     check_sample_period(loop, settings.dt, "controller.sample_period_s")
+    check_fits_run(loop, settings.steps * settings.dt)
     requirements = _requirements("requirements",
                                  _table("requirements", mapping.get("requirements", {}),
                                         "[requirements]"))
@@ -372,8 +377,14 @@ def _dynamics(path, table) -> tuple:
                  for i, element in enumerate(elements))
 
 
+_MAX_SIGNAL_DEPTH = 32  # sums of sums: deeper nesting is a mistake, not a signal
+
+
 def _signal(path, value) -> Signal:
     """A signal table with a ``type``, or a bare number (a constant)."""
+    if path.count(".terms[") > _MAX_SIGNAL_DEPTH:
+        raise invalid_value(path.split(".terms[")[0], f"signals nested at most "
+                            f"{_MAX_SIGNAL_DEPTH} deep (sums of sums)", "deeper nesting")
     if _is_number(value):
         return Constant(_number(path, value))
     if not isinstance(value, Mapping):

@@ -53,7 +53,7 @@ import numpy as np
 from scipy import optimize
 
 from ._validate import numeric_array
-from .errors import invalid_type, invalid_value
+from .errors import InvalidValueError, invalid_type, invalid_value
 from .frozen import small_gain_indices
 from .loops import AdaptiveLoop
 from .lti import TransferFunction
@@ -809,6 +809,12 @@ def design_projection(loop: AdaptiveLoop, *, parameter=0, k_min: float = 0.0,
             return float(np.clip(value, -_BIG, _BIG))
         return f
 
+    try:  # the ends of the search, before anything else: can their frozen loops be analysed?
+        evaluator.figures(stack([k_min, search_max]))
+    except InvalidValueError as error:
+        raise invalid_value("search_max", "a search range whose frozen loops double precision "
+                            f"can analyse ({str(error).split(': ', 1)[-1][:120]}...)",
+                            search_max) from None
     first: dict = {}
     upper = search_max
     for _round in range(8):

@@ -200,6 +200,9 @@ class Plant:
         n = A.shape[0]
         object.__setattr__(self, "A", A)
         object.__setattr__(self, "B", _column("B", self.B, n))
+        if not np.any(self.B):
+            raise invalid_value("B", "an input matrix with a nonzero entry (with B = 0 the "
+                                "input never reaches the plant)", self.B.ravel().tolist())
         C = np.eye(1, n) if self.C is None else self.C
         object.__setattr__(self, "C", _matrix("C", np.atleast_2d(np.asarray(C, dtype=float)), (1, n)))
         lam = self.input_effectiveness

@@ -43,10 +43,18 @@ def _vector(name: str, value) -> tuple[float, ...]:
 
 
 class Signal:
-    """Base of all signals: ``sample(t)`` returns the values at the times ``t``."""
+    """Base of all signals: ``sample(t)`` returns the values at the times ``t``.
+
+    ``stream()`` samples one increasing time grid block after block (how a long simulation
+    keeps its memory bounded): each block starts at the previous block's last time, and
+    the blocks together give exactly ``sample`` of the whole grid, bit for bit.
+    """
 
     def sample(self, t: np.ndarray) -> np.ndarray:  # pragma: no cover - abstract
         raise NotImplementedError
+
+    def stream(self) -> "_Stream":
+        return _Stream(self)
 
     def __add__(self, other: "Signal") -> "Sum":
         return Sum((self, as_signal(other, "other")))
@@ -170,19 +178,10 @@ class BandLimitedNoise(Signal):
 
     def sample(self, t):
         t = np.asarray(t, dtype=float)
-        flat = t.ravel()
-        rng = np.random.default_rng(self.seed)
-        out = np.empty(flat.size)
-        if flat.size == 0:
-            return out.reshape(t.shape)
-        # exact discretization of dn = −ω n dt + std·sqrt(2ω) dW: AR(1) with the right variance
-        out[0] = self.std * rng.standard_normal()
-        steps = np.diff(flat)
-        decay = np.exp(-self.bandwidth_rad_s * steps)
-        kicks = self.std * np.sqrt(1.0 - decay * decay) * rng.standard_normal(steps.size)
-        for i in range(steps.size):
-            out[i + 1] = decay[i] * out[i] + kicks[i]
-        return out.reshape(t.shape)
+        return self.stream().next(t.ravel()).reshape(t.shape)
+
+    def stream(self) -> "_NoiseStream":
+        return _NoiseStream(self)
 
 
 @dataclass(frozen=True)
@@ -219,6 +218,61 @@ class Sum(Signal):
         total = np.zeros(np.shape(t))
         for term in self.terms:
             total = total + term.sample(t)
+        return total
+
+    def stream(self) -> "_SumStream":
+        return _SumStream(self)
+
+
+class _Stream:
+    """Block after block of a signal without memory: each block sampled as it comes."""
+
+    def __init__(self, signal: Signal):
+        self.signal = signal
+
+    def next(self, t: np.ndarray) -> np.ndarray:
+        return self.signal.sample(t)
+
+
+class _NoiseStream(_Stream):
+    """Band-limited noise continued across blocks: the filter state and the generator carry
+    over, so the blocks draw the same normals as one grid would (a generator's draws do not
+    depend on how they are split)."""
+
+    def __init__(self, signal: "BandLimitedNoise"):
+        super().__init__(signal)
+        self.rng = np.random.default_rng(signal.seed)
+        self.last_t = self.last = None
+
+    def next(self, t: np.ndarray) -> np.ndarray:
+        noise = self.signal
+        out = np.empty(t.size)
+        if t.size == 0:
+            return out
+        if self.last is None:
+            # exact discretization of dn = −ω n dt + std·sqrt(2ω) dW: AR(1), stationary std
+            out[0] = noise.std * self.rng.standard_normal()
+        else:
+            if t[0] != self.last_t:
+                raise ValueError("a noise block must start at the previous block's last time")
+            out[0] = self.last
+        decay = np.exp(-noise.bandwidth_rad_s * np.diff(t))
+        kicks = noise.std * np.sqrt(1.0 - decay * decay) * self.rng.standard_normal(decay.size)
+        for i in range(decay.size):
+            out[i + 1] = decay[i] * out[i] + kicks[i]
+        self.last_t, self.last = t[-1], out[-1]
+        return out
+
+
+class _SumStream(_Stream):
+    def __init__(self, signal: "Sum"):
+        super().__init__(signal)
+        self.terms = [term.stream() for term in signal.terms]
+
+    def next(self, t: np.ndarray) -> np.ndarray:
+        total = np.zeros(np.shape(t))
+        for term in self.terms:
+            total = total + term.next(t)
         return total
 
 

@@ -281,13 +281,27 @@ def _put(F, at, values):
     return at + flat.shape[0]
 
 
+# the step loop's scalars that carry over from one block of steps to the next
+(_CARRY_LARGEST, _CARRY_WINDOW, _CARRY_WINDOW_ROW, _CARRY_U_PREV, _CARRY_ERR2, _CARRY_CTRL2,
+ _CARRY_MAX_ERR, _CARRY_MAX_U, _CARRY_SATURATED, _CARRY_RATE2, _CARRY_RATE_MAX, _CARRY_DU2,
+ _CARRY_DU_MAX, _CARRY_DIVERGED, _CARRY_DONE, _CARRY_U_CMD, _CARRY_PHASE) = range(17)
+CARRY_SIZE = 17
+
+
 @njit(**_JIT)
 def _run_one(s0, n, na, ns, nm, q, A, BL, Bd, C, theta_star, plant_codes, plant_map, ctrl_codes,
              ctrl_map, a_kinds, a_off, a_par, s_kinds, s_off, s_par, Am, Bm, Cm, law, gamma, PB,
              u_max, kind, lyapunov, sig, dt, steps, rk4, sample_steps, u_delay, y_delay,
              rate_limit, lower, upper, theta_bar, bound, record_every, trace, metrics,
-             excursion_weights, windows, window_trace):
-    """One scenario; returns the divergence time (NaN if none).
+             excursion_weights, windows, window_trace, start, stop, s, u_buffer, y_buffer,
+             carry):
+    """Steps ``start`` to ``stop`` of one scenario; returns the divergence time (NaN if none).
+
+    A run goes block after block, so that its signals ``sig`` (the half-step grid of the
+    block, from step ``start`` to ``stop``) need not be held whole: the state ``s``, the
+    delay buffers and ``carry`` (the step loop's scalars, at the ``_CARRY_*`` indices) hold
+    what goes on from one block to the next. The metrics are finished by the block that
+    ends the run or diverges; later blocks return at once.
 
     ``sample_steps`` is N of a sampled controller (T_s = N·dt), 0 for a continuous one.
     ``metrics`` ends with max |θ̂_i| (q), the final θ̂ (q), the θ̂ of the largest excursion
@@ -295,20 +309,19 @@ def _run_one(s0, n, na, ns, nm, q, A, BL, Bd, C, theta_star, plant_codes, plant_
     ``windows`` are sorted disjoint step ranges [start, stop) (rows of −1: none) whose θ̂ at
     each step start goes, row after row, into ``window_trace``.
     """
-    s = s0.copy()
+    if not math.isnan(carry[_CARRY_DIVERGED]):
+        return carry[_CARRY_DIVERGED]
     size = s.shape[0]
     t_off = n + na + ns + nm
     sampled = sample_steps > 0
     period = sample_steps * dt if sampled else dt  # the controller's update interval
     # the states the integrator moves: θ̂ of a sampled controller moves by its discrete law
     moved = t_off if sampled else size
-    u_buffer = np.zeros(max(u_delay, 1))
-    y_buffer = np.zeros(max(y_delay, 1))
     ds = np.empty(size)
     k2 = np.empty(size)
     k3 = np.empty(size)
     k4 = np.empty(size)
-    trial = s0.copy()  # its θ̂ entries are read only by stages that evaluate the controller
+    trial = s.copy()  # its θ̂ entries are read only by stages that evaluate the controller
     omega = np.empty(q)
     stage_omega = np.empty(q)
     phi = np.empty(max(q - n - 1, 0))
@@ -353,34 +366,35 @@ def _run_one(s0, n, na, ns, nm, q, A, BL, Bd, C, theta_star, plant_codes, plant_
                      1 if lyapunov else 0))
     k_metrics = metrics.shape[0] - 3 * q - 1
     k_excursion = k_metrics + 2 * q
-    for i in range(q):
-        metrics[k_metrics + i] = abs(s[t_off + i])
-        metrics[k_excursion + i] = s[t_off + i]
-    metrics[k_excursion + q] = 0.0
-    largest = 0.0
-    window = 0
-    window_row = 0
-    u_prev = 0.0
-    err2 = 0.0
-    ctrl2 = 0.0
-    max_err = 0.0
-    max_u = 0.0
-    saturated = 0
-    rate2 = 0.0
-    rate_max = 0.0
-    du2 = 0.0
-    du_max = 0.0
+    if start == 0:
+        for i in range(q):
+            metrics[k_metrics + i] = abs(s[t_off + i])
+            metrics[k_excursion + i] = s[t_off + i]
+        metrics[k_excursion + q] = 0.0
+    largest = carry[_CARRY_LARGEST]
+    window = int(carry[_CARRY_WINDOW])
+    window_row = int(carry[_CARRY_WINDOW_ROW])
+    u_prev = carry[_CARRY_U_PREV]
+    err2 = carry[_CARRY_ERR2]
+    ctrl2 = carry[_CARRY_CTRL2]
+    max_err = carry[_CARRY_MAX_ERR]
+    max_u = carry[_CARRY_MAX_U]
+    saturated = int(carry[_CARRY_SATURATED])
+    rate2 = carry[_CARRY_RATE2]
+    rate_max = carry[_CARRY_RATE_MAX]
+    du2 = carry[_CARRY_DU2]
+    du_max = carry[_CARRY_DU_MAX]
     diverged = np.nan
-    done = 0
-    u_cmd = 0.0
-    phase = 0  # steps since the controller's last update (always 0 when continuous)
-    for step in range(steps):
+    done = int(carry[_CARRY_DONE])
+    u_cmd = carry[_CARRY_U_CMD]
+    phase = int(carry[_CARRY_PHASE])  # steps since the controller's last update (0 if continuous)
+    for step in range(start, stop):
         u_in = u_buffer[step % u_delay] if u_delay > 0 else 0.0
         y_in = y_buffer[step % y_delay] if y_delay > 0 else 0.0
         # a rate-limited command moves at most rate_limit·period per controller update
         u_lo = u_prev - rate_limit * period if rate_limit < math.inf else -math.inf
         u_hi = u_prev + rate_limit * period if rate_limit < math.inf else math.inf
-        g = 2 * step
+        g = 2 * (step - start)
         control = phase == 0
         # last: the step that ends a sample interval (every step when continuous)
         last = phase + 1 >= sample_steps
@@ -476,6 +490,25 @@ def _run_one(s0, n, na, ns, nm, q, A, BL, Bd, C, theta_star, plant_codes, plant_
         if not finite:
             diverged = done * dt
             break
+    carry[_CARRY_LARGEST] = largest
+    carry[_CARRY_WINDOW] = window
+    carry[_CARRY_WINDOW_ROW] = window_row
+    carry[_CARRY_U_PREV] = u_prev
+    carry[_CARRY_ERR2] = err2
+    carry[_CARRY_CTRL2] = ctrl2
+    carry[_CARRY_MAX_ERR] = max_err
+    carry[_CARRY_MAX_U] = max_u
+    carry[_CARRY_SATURATED] = saturated
+    carry[_CARRY_RATE2] = rate2
+    carry[_CARRY_RATE_MAX] = rate_max
+    carry[_CARRY_DU2] = du2
+    carry[_CARRY_DU_MAX] = du_max
+    carry[_CARRY_DIVERGED] = diverged
+    carry[_CARRY_DONE] = done
+    carry[_CARRY_U_CMD] = u_cmd
+    carry[_CARRY_PHASE] = phase
+    if math.isnan(diverged) and stop < steps:
+        return diverged  # the run goes on in the next block
     if math.isnan(diverged):
         # the end of the run (after the last step) is an instant too
         excursion = 0.0
@@ -507,7 +540,8 @@ def _run_batch(s0, dims, A, BL, Bd, C, theta_star, plant_codes, plant_map, ctrl_
                a_kinds, a_off, a_par, s_kinds, s_off, s_par, Am, Bm, Cm, law, gamma, PB, u_max,
                kind, lyapunov, signals, group, dt, steps, rk4, sample_steps, u_delay, y_delay,
                rate_limit, lower, upper, theta_bar, bound, record_every, traces, metrics,
-               excursion_weights, windows, window_traces):
+               excursion_weights, windows, window_traces, start, stop, state, u_buffers,
+               y_buffers, carry):
     n, na, ns, nm, q = dims[0], dims[1], dims[2], dims[3], dims[4]
     diverged = np.empty(s0.shape[0])
     for b in prange(s0.shape[0]):
@@ -517,7 +551,8 @@ def _run_batch(s0, dims, A, BL, Bd, C, theta_star, plant_codes, plant_map, ctrl_
             s_par[b], Am[b], Bm[b], Cm[b], law[b], gamma[b], PB[b], u_max[b], kind, lyapunov,
             signals[group[b]], dt, steps, rk4, sample_steps[b], u_delay[b], y_delay[b],
             rate_limit[b], lower[b], upper[b], theta_bar[b], bound, record_every, traces[b],
-            metrics[b], excursion_weights[b], windows[b], window_traces[b])
+            metrics[b], excursion_weights[b], windows[b], window_traces[b], start, stop,
+            state[b], u_buffers[b], y_buffers[b], carry[b])
     return diverged
 
 
@@ -718,7 +753,8 @@ def simulate(loops, *, t_final: float, dt: float, method: str = "euler",
     ----------
     loops : AdaptiveLoop or sequence of AdaptiveLoop
     t_final, dt : float
-        Horizon and fixed step in seconds; int(t_final/dt) steps run. dt is checked
+        Horizon and fixed step in seconds; t_final/dt steps run (rounded when it is an
+        integer to 1e-9, else its floor: :func:`step_count`). dt is checked
         against the fastest mode of the loop, and must divide the ``sample_period_s`` of a
         sampled controller (see the module docstring; a batch may mix sampling periods and
         continuous controllers).
@@ -766,7 +802,9 @@ def simulate(loops, *, t_final: float, dt: float, method: str = "euler",
     n, nm, q = first.plant.order, first.reference_model.order, first.parameter_count
     a_kinds, a_off, _, na = _chain_tables(first.actuator, 0)
     s_kinds, s_off, _, ns = _chain_tables(first.sensor, 0)
-    steps = int(t_final / dt)
+    steps = step_count(t_final, dt)
+    for i, loop in enumerate(batch):
+        check_fits_run(loop, steps * dt, f"loops[{i}]." if len(batch) > 1 else "")
     record_every = max(1, steps // record_points)
     rows = (steps + record_every - 1) // record_every
 
@@ -783,7 +821,11 @@ def simulate(loops, *, t_final: float, dt: float, method: str = "euler",
         theta_bar_rows = np.ascontiguousarray(np.broadcast_to(theta_bar_rows, (len(batch), q)))
     compiled_laws = [loop.law.compiled(q) for loop in batch]
     s0 = stack(lambda loop: np.concatenate([loop.x0, np.zeros(na + ns + nm), loop.theta0]))
-    signals, group = _signals(batch, dt, steps)
+    u_delays = np.array([_delay_steps(loop.actuator.delay_s, dt) for loop in batch], dtype=np.int64)
+    y_delays = np.array([_delay_steps(loop.sensor.delay_s, dt) for loop in batch], dtype=np.int64)
+    streams, group = _signal_streams(batch)
+    block = _check_size(len(batch), steps, len(streams), rows, 2 + q + n + nm,
+                        max(u_delays.max(), y_delays.max()))
     traces = np.full((len(batch), rows, 2 + q + n + nm), np.nan)
     metrics = np.zeros((len(batch), len(METRICS) + 3 * q + 1))
     weights = np.zeros((len(batch), q))
@@ -795,7 +837,7 @@ def simulate(loops, *, t_final: float, dt: float, method: str = "euler",
     ctrl_regressor = getattr(first.controller, "regressor", None)
     kernel = _kernels_for(first.plant.regressor.function,
                           ctrl_regressor.function if ctrl_regressor is not None else None)
-    diverged = kernel(
+    arguments = (
         s0, np.array([n, na, ns, nm, q], dtype=np.int64),
         stack(lambda loop: loop.plant.A),
         stack(lambda loop: loop.plant.B.ravel() * loop.plant.input_effectiveness),
@@ -812,13 +854,24 @@ def simulate(loops, *, t_final: float, dt: float, method: str = "euler",
         np.array([c[0] for c in compiled_laws]), stack(lambda loop: loop.law.gamma_matrix(q)),
         stack(lambda loop: loop.lyapunov_pb() if loop.law.error == "lyapunov" else np.zeros(n)),
         stack(lambda loop: loop.actuator.u_max), 0 if first.controller.kind == "state" else 1,
-        first.law.error == "lyapunov", signals, group, float(dt), steps, method == "rk4", sampling,
-        np.array([_delay_steps(loop.actuator.delay_s, dt) for loop in batch], dtype=np.int64),
-        np.array([_delay_steps(loop.sensor.delay_s, dt) for loop in batch], dtype=np.int64),
-        stack(lambda loop: loop.actuator.rate_limit),
-        np.array([c[1] for c in compiled_laws]), np.array([c[2] for c in compiled_laws]),
-        theta_bar_rows, float(divergence_bound), record_every, traces, metrics, weights, ranges,
-        window_traces)
+        first.law.error == "lyapunov")
+    settings = (group, float(dt), steps, method == "rk4", sampling, u_delays, y_delays,
+                stack(lambda loop: loop.actuator.rate_limit),
+                np.array([c[1] for c in compiled_laws]), np.array([c[2] for c in compiled_laws]),
+                theta_bar_rows, float(divergence_bound), record_every, traces, metrics, weights,
+                ranges, window_traces)
+    state = s0.copy()
+    u_buffers = np.zeros((len(batch), max(int(u_delays.max()), 1)))
+    y_buffers = np.zeros((len(batch), max(int(y_delays.max()), 1)))
+    carry = np.zeros((len(batch), CARRY_SIZE))
+    carry[:, _CARRY_DIVERGED] = np.nan
+    for start in range(0, steps, block):
+        stop = min(steps, start + block)
+        signals = _signal_block(streams, dt, start, stop)
+        diverged = kernel(*arguments, signals, *settings, start, stop, state, u_buffers,
+                          y_buffers, carry)
+        if not np.isnan(diverged).any():
+            break  # every scenario diverged: nothing left to step
     k = len(METRICS)
     return SimResult(
         t=np.arange(rows) * record_every * dt, error_norm=traces[:, :, 0], control=traces[:, :, 1],
@@ -887,18 +940,59 @@ def check_sample_period(loop: AdaptiveLoop, dt: float, name: str = "sample_perio
     raise invalid_value(name, f"an integer multiple of dt = {dt:g} s (nearest: {listing})", period)
 
 
-def _signals(batch, dt: float, steps: int):
-    """Every loop's four signals on the half-step grid, one table per distinct set."""
-    t = np.arange(2 * steps + 1) * (0.5 * dt)
-    t[::2] = np.arange(steps + 1) * dt  # the step times exactly as step·dt
-    tables, keys, group = [], {}, []
+def _signal_streams(batch):
+    """One stream of the four signals per distinct set in the batch, and each loop's set."""
+    streams, keys, group = [], {}, []
     for loop in batch:
         key = (loop.reference, loop.input_disturbance, loop.output_disturbance, loop.noise)
         index = keys.setdefault(key, len(keys))
-        if index == len(tables):
-            tables.append(np.column_stack([signal.sample(t) for signal in key]))
+        if index == len(streams):
+            streams.append([signal.stream() for signal in key])
         group.append(index)
-    return np.ascontiguousarray(np.array(tables)), np.array(group, dtype=np.int64)
+    return streams, np.array(group, dtype=np.int64)
+
+
+def _signal_block(streams, dt: float, start: int, stop: int) -> np.ndarray:
+    """The signals on the half-step grid of steps ``start`` to ``stop`` (both ends)."""
+    t = np.arange(2 * start, 2 * stop + 1) * (0.5 * dt)
+    t[::2] = np.arange(start, stop + 1) * dt  # the step times exactly as step·dt
+    return np.ascontiguousarray(np.array(
+        [np.column_stack([stream.next(t) for stream in key]) for key in streams]))
+
+
+def step_count(t_final: float, dt: float) -> int:
+    """The steps of a run: t_final/dt, rounded when it is an integer to 1e-9 (0.7/0.1 is 7,
+    not the 6 of int(0.7/0.1) = int(6.9999...)), else its floor."""
+    ratio = t_final / dt
+    nearest = round(ratio)
+    return int(nearest) if abs(ratio - nearest) <= 1e-9 * max(1.0, ratio) else math.floor(ratio)
+
+
+#: The most steps × scenarios one call of :func:`simulate` takes (a sweep's limit is per
+#: chunk): about three hours of the general engine on two cores. Longer work is refused.
+MAX_STEP_SCENARIOS = 10 ** 11
+#: The most memory one call may allocate for its traces, delay buffers and signal blocks.
+MEMORY_LIMIT_BYTES = 4 * 2 ** 30
+_SIGNAL_BLOCK_BYTES = 2 ** 25  # signals in blocks of at most 32 MiB (bounded memory)
+
+
+def _check_size(size: int, steps: int, signal_sets: int, rows: int, columns: int,
+                delay_steps: int) -> int:
+    """Refuse a run too long or too large to do; return the steps per signal block."""
+    if size * steps > MAX_STEP_SCENARIOS:
+        raise invalid_value("t_final", f"at most {MAX_STEP_SCENARIOS:.0e} steps × scenarios in "
+                            "one run (about three hours of computing); shorten the horizon, "
+                            "lengthen dt or split the batch", f"{steps:,} steps × {size} "
+                            f"scenario(s)")
+    block = int(min(steps, max(256, _SIGNAL_BLOCK_BYTES // (signal_sets * 2 * 4 * 8))))
+    memory = 8 * (size * rows * columns + 2 * size * delay_steps
+                  + signal_sets * (2 * block + 1) * 4)
+    if memory > MEMORY_LIMIT_BYTES:
+        raise invalid_value("record_points", f"a run that fits in {MEMORY_LIMIT_BYTES / 2 ** 30:g}"
+                            " GiB (the traces hold scenarios × record points, a delay buffers "
+                            "its steps); record fewer points, shorten the delay or split the "
+                            "batch", f"{memory / 2 ** 30:.3g} GiB")
+    return block
 
 
 def _modes(loop: AdaptiveLoop) -> np.ndarray:
@@ -912,6 +1006,18 @@ def _modes(loop: AdaptiveLoop) -> np.ndarray:
         elif isinstance(element, StateSpaceDynamics):
             modes.append(np.linalg.eigvals(element.A))
     return np.concatenate(modes)
+
+
+def check_fits_run(loop: AdaptiveLoop, t_final: float, prefix: str = "") -> None:
+    """Refuse a sampling period or a transport delay longer than the run: the controller
+    would never sample, or the input never arrive (and the delay's buffer would be the
+    delay's steps, however long)."""
+    for name, seconds in (("controller.sample_period_s", loop.sample_period_s),
+                          ("actuator delay (s)", loop.actuator.delay_s),
+                          ("sensor delay (s)", loop.sensor.delay_s)):
+        if seconds is not None and seconds > t_final:
+            raise invalid_value(prefix + name, f"at most the run's length (t_final = "
+                                f"{t_final:g} s)", seconds)
 
 
 def check_step(loop: AdaptiveLoop, dt: float, method: str, name: str) -> None:

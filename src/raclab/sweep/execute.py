@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import invalid_type, invalid_value
+from ..errors import InvalidValueError, invalid_type, invalid_value
 from .spec import SweepSpec
 from .store import ResultStore
 from .targets import evaluate
@@ -203,9 +203,10 @@ def _run_dask(spec, store, chunks, scheduler, dask_local, workers, security, bar
         if type(error).__module__.split(".")[0] != "distributed":
             raise
         # KilledWorker (every retry's worker died), a lost scheduler, a cancelled task
-        raise invalid_value("scheduler", "a Dask cluster that runs the sweep's tasks",
-                            f"{type(error).__name__}: {_first_line(error)}; the chunks "
-                            "finished so far are stored, rerun to resume") from None
+        raise InvalidValueError(
+            f"scheduler: expected a Dask cluster that runs the sweep's tasks, received "
+            f"{type(error).__name__}: {_first_line(error)}; the chunks finished so far are "
+            "stored, rerun to resume") from None
     finally:
         if cluster is not None:
             cluster.close()

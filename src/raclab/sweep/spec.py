@@ -43,7 +43,7 @@ BENCHMARKS = ("actuator-poles",)
 #: Benchmark parameters: name -> (default, test, what a valid value is).
 BENCHMARK_PARAMETERS = {
     "a": (1.0, lambda v: True, "a real number"),
-    "am": (2.0, lambda v: True, "a real number"),
+    "am": (2.0, lambda v: v > 0, "a stable reference model pole a_m > 0"),
     "bm": (2.0, lambda v: True, "a real number"),
     "tau1": (0.05, lambda v: v > 0, "a time constant > 0 s"),
     "tau2": (0.02, lambda v: v > 0, "a time constant > 0 s"),
@@ -64,6 +64,8 @@ BENCHMARK_PARAMETERS = {
 #: at the largest gain is always computed), on for a scenario; ``points`` instants per run.
 #: ``refine``: recorded local worsts per figure located at the simulation's step (0: none).
 FROZEN_DEFAULTS = {"points": 100, "refine": 1}
+#: The most scenarios one sweep holds (its parameter table and digest are built at start).
+MAX_SCENARIOS = 10 ** 7
 
 _AXIS_KEYS = ("values", "range", "points", "samples", "corners", "log")
 _TOP_KEYS = ("benchmark", "scenario", "name", "base", "axes", "sampling", "frozen",
@@ -231,6 +233,9 @@ def load_sweep(path) -> SweepSpec:
         mapping = tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:
         raise InvalidValueError(f"{label}: invalid TOML ({error})") from None
+    except RecursionError:
+        raise InvalidValueError(f"{label}: invalid TOML: tables or arrays nested too deeply "
+                                "to read") from None
     return parse_sweep(mapping, source=label, directory=file.parent)
 
 
@@ -256,9 +261,11 @@ def parse_sweep(mapping, source: str = "<dict>", directory=".") -> SweepSpec:
         scenario = _read_scenario(mapping["scenario"], Path(directory))
 
     base_table = _table("base", mapping.get("base", {}))
-    base = dict(_leaves("base", base_table)) if scenario is not None else dict(base_table)
+    base = _unique("base", _leaves("base", base_table)) if scenario is not None \
+        else dict(base_table)
     axes_table = _table("axes", mapping.get("axes", {}))
-    axes = tuple(_axis(f"axes.{name}", name, table) for name, table in _axis_tables(axes_table))
+    axes = tuple(_unique("axes", ((name, _axis(f"axes.{name}", name, table))
+                                  for name, table in _axis_tables(axes_table))).values())
     if not axes:
         raise invalid_value("axes", "at least one axis ([axes.NAME] with values or a range)",
                             "none")
@@ -268,6 +275,11 @@ def parse_sweep(mapping, source: str = "<dict>", directory=".") -> SweepSpec:
         other = next(a for a in axes if a.sampled and a.samples != first.samples)
         raise invalid_value(f"axes.{other.name}.samples", f"{first.samples} like axes."
                             f"{first.name} (sampled axes are sampled jointly)", other.samples)
+    size = math.prod(len(axis.values) for axis in axes if not axis.sampled) * max(counts or {1})
+    if size > MAX_SCENARIOS:
+        raise invalid_value("axes", f"at most {MAX_SCENARIOS:,} scenarios in one sweep (split it "
+                            "into several, e.g. by [sampling] seed or by a range of an axis)",
+                            f"{size:,} scenarios")
     overlap = set(base) & {axis.name for axis in axes}
     if overlap:
         raise invalid_value(f"base.{sorted(overlap)[0]}", "a parameter that is not also an axis",
@@ -324,8 +336,43 @@ def _check_benchmark(spec: SweepSpec) -> None:
     for name, value in spec.base.items():
         _check_benchmark_value(f"base.{name}", name, value)
     for axis in spec.axes:
-        for value in _extremes(axis):
+        for value in _checked_values(axis):
             _check_benchmark_value(f"axes.{axis.name}", axis.name, value)
+    _check_benchmark_pairs(spec)
+
+
+def _check_benchmark_pairs(spec: SweepSpec) -> None:
+    """What involves two parameters (dt against t_final, the modes, T_s), scenario by
+    scenario, so that no scenario fails at run time after the store is made."""
+    table = spec.scenarios()
+
+    def column(name):
+        if name in table:
+            return table[name].to_numpy(dtype=float)
+        return np.full(len(table), float(spec.base.get(name, BENCHMARK_PARAMETERS[name][0])))
+
+    c = {name: column(name) for name in BENCHMARK_PARAMETERS}
+    fastest = np.max(np.abs(np.column_stack([c["a"], c["am"], 1 / c["tau1"], 1 / c["tau2"]])), axis=1)
+    ratio = c["sample_period_s"] / c["dt"]
+    sampled = c["sample_period_s"] > 0
+    multiple = ~sampled | ((np.round(ratio) >= 1)
+                           & (np.abs(c["sample_period_s"] - np.round(ratio) * c["dt"])
+                              <= 1e-9 * c["sample_period_s"]))
+    for ok, name, expected in (
+            (c["dt"] <= c["t_final"], "dt", "a step no longer than t_final"),
+            (c["dt"] * fastest <= 1.0, "dt", "a forward Euler step of at most 1/|fastest mode| "
+             "(the plant, reference model and actuator poles)"),
+            (c["k_lower"] < c["k_upper"], "k_lower", "k_lower < k_upper"),
+            (c["delay_s"] <= c["t_final"], "delay_s", "a delay no longer than t_final"),
+            (c["sample_period_s"] <= c["t_final"], "sample_period_s",
+             "a sampling period no longer than t_final"),
+            (multiple, "sample_period_s", "an integer multiple of dt")):
+        if not ok.all():
+            i = int(np.argmin(ok))
+            where = "axes" if name in spec.parameter_names else "base"
+            values = ", ".join(f"{k}={float(table[k].iloc[i]):g}" for k in spec.parameter_names)
+            raise InvalidValueError(f"{where}.{name}: expected {expected}, received {c[name][i]:g} "
+                                    f"in scenario {int(table['scenario_id'].iloc[i])} ({values})")
 
 
 def _check_benchmark_value(where: str, name: str, value) -> None:
@@ -356,15 +403,16 @@ def _check_scenario(spec: SweepSpec) -> None:
     if error is not None and error_of(spec.scenario_mapping(first)) is not None:
         raise type(error)(f"base: invalid scenario: {error}") from None
     for axis in spec.axes:
-        for value in _extremes(axis):
+        for value in _checked_values(axis):
             error = error_of(spec.scenario_mapping({**first, axis.name: value}))
             if error is not None:
                 raise type(error)(f"axes.{axis.name} = {value!r}: invalid scenario: "
                                   f"{error}") from None
 
 
-def _extremes(axis: Axis) -> tuple:
-    return (axis.low, axis.high) if axis.sampled else (min(axis.values), max(axis.values))
+def _checked_values(axis: Axis) -> tuple:
+    """Every value of a grid axis; the two ends of a sampled one (its draws lie between)."""
+    return (axis.low, axis.high) if axis.sampled else axis.values
 
 
 # -- parsing helpers -------------------------------------------------------------------------
@@ -433,12 +481,25 @@ def _axis(path: str, name: str, table: Mapping) -> Axis:
         return Axis(name, (low, high))
     count = table[form]
     least = 2 if form == "points" else 1
-    if isinstance(count, bool) or not isinstance(count, int) or count < least:
-        raise invalid_value(f"{path}.{form}", f"an integer >= {least}", count)
+    if isinstance(count, bool) or not isinstance(count, int) or not least <= count <= MAX_SCENARIOS:
+        raise invalid_value(f"{path}.{form}", f"an integer from {least} to {MAX_SCENARIOS:,} "
+                            "(the most scenarios of one sweep)", count)
     if form == "samples":
         return Axis(name, low=low, high=high, samples=count, log=log)
     grid = np.geomspace(low, high, count) if log else np.linspace(low, high, count)
     return Axis(name, tuple(float(v) for v in grid))
+
+
+def _unique(path: str, items) -> dict:
+    """name -> value, refusing a name given twice (TOML allows ``"law.gamma"`` beside
+    ``law.gamma``, which would otherwise silently drop one)."""
+    out = {}
+    for name, value in items:
+        if name in out:
+            raise InvalidValueError(f"{path}.{name}: expected each parameter once, received it "
+                                    "twice (a quoted dotted key and a nested table both name it)")
+        out[name] = value
+    return out
 
 
 def _leaves(path: str, table: Mapping, prefix: str = ""):
