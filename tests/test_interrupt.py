@@ -85,3 +85,35 @@ def test_every_command_exits_130_in_one_line(command):
         code, err = _interrupted(command, delay)
         caught += _assert_one_line_130(code, err, delay)
     assert caught >= 1
+
+
+def test_a_dask_local_sweep_interrupted_is_one_line_and_leaves_no_process(tmp_path):
+    """Ctrl-C while an embedded LocalCluster runs: one line (multiprocessing's resource
+    tracker, which removes the cluster's semaphores, says nothing), and no worker lives on."""
+    pytest.importorskip("distributed")
+    spec_path = tmp_path / "spec.toml"
+    spec_path.write_text('benchmark = "actuator-poles"\n[base]\nt_final = 3.0\n'
+                         "[axes.delay_s]\nvalues = [0.0, 0.002]\n"
+                         '[axes.gamma]\nrange = [1.0, 30.0]\nsamples = 400\n')
+    process = subprocess.Popen([sys.executable, "-m", "raclab", "sweep", str(spec_path), "--out",
+                                str(tmp_path / "out"), "--chunk-size", "8", "--dask-local", "1"],
+                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    time.sleep(6.0)
+    children = subprocess.run(["pgrep", "-P", str(process.pid)], capture_output=True,
+                              text=True).stdout.split()
+    process.send_signal(signal.SIGINT)
+    _, err = process.communicate(timeout=120)
+    assert _assert_one_line_130(process.returncode, err, 6.0)
+    assert children, "the cluster's processes should have been running"
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline and any(_alive(pid) for pid in children):
+        time.sleep(0.2)
+    assert not [pid for pid in children if _alive(pid)]
+
+
+def _alive(pid: str) -> bool:
+    try:
+        status = Path(f"/proc/{pid}/status").read_text()
+    except FileNotFoundError:
+        return False
+    return "\nState:\tZ" not in status  # a zombie has ended; only its parent's reaping is left

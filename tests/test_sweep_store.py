@@ -193,3 +193,59 @@ def test_an_impossible_out_is_one_line(tmp_path, capsys, where):
     assert main(["sweep", str(spec_path), "--out", out]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("raclab: error: ")
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    """A 200 KiB tmpfs where the machine lets the tests mount one (root in a container that
+    allows it); else the test skips and the simulated ENOSPC above stands in."""
+    mount = tmp_path / "disk"
+    mount.mkdir()
+    made = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=200k", "tmpfs", str(mount)],
+                          capture_output=True)
+    if made.returncode != 0:
+        pytest.skip("cannot mount a small tmpfs here")
+    yield mount
+    subprocess.run(["umount", str(mount)], capture_output=True)
+
+
+def test_a_really_full_disk_is_one_line_and_the_store_stays_readable(small_disk, tmp_path):
+    spec_path = tmp_path / "spec.toml"
+    spec_path.write_text('benchmark = "actuator-poles"\n[base]\nt_final = 1.0\n'
+                         '[axes.gamma]\nrange = [1.0, 60.0]\nsamples = 6000\n')
+    out = small_disk / "out"
+    full = subprocess.run([sys.executable, "-m", "raclab", "sweep", str(spec_path), "--out",
+                           str(out), "--chunk-size", "500"], capture_output=True, text=True)
+    assert full.returncode == 2 and full.stderr.count("\n") == 1
+    assert "No space left on device" in full.stderr and "rerun to resume" in full.stderr
+    assert not list(out.glob(".tmp-*"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", StoreWarning)
+        frame, _ = read_results(out)
+    assert 0 < len(frame) < 6000 and len(frame) == stored_count(out)
+
+
+def test_an_unwritable_out_is_one_line(tmp_path, monkeypatch, capsys):
+    """Permission denied (tested by refusing mkdir, as root passes every permission check)."""
+    from pathlib import Path
+
+    spec_path = tmp_path / "spec.toml"
+    spec_path.write_text('benchmark = "actuator-poles"\n[axes.gamma]\nvalues = [1.0]\n')
+
+    def refused(self, *args, **kwargs):
+        raise PermissionError(errno.EACCES, "Permission denied", str(self))
+
+    monkeypatch.setattr(Path, "mkdir", refused)
+    assert main(["sweep", str(spec_path), "--out", str(tmp_path / "ro" / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err == f"raclab: error: {tmp_path / 'ro' / 'out'}: Permission denied\n"
+
+
+def test_dask_options_without_distributed_are_one_line(tmp_path, monkeypatch, capsys):
+    monkeypatch.setitem(sys.modules, "distributed", None)  # as if not installed
+    spec_path = tmp_path / "spec.toml"
+    spec_path.write_text('benchmark = "actuator-poles"\n[axes.gamma]\nvalues = [1.0]\n')
+    assert main(["sweep", str(spec_path), "--out", str(tmp_path / "out"), "--dask-local",
+                 "1"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "pip install 'raclab[dask]'" in err

@@ -164,14 +164,20 @@ class ResultStore:
             frame.to_parquet(temporary, index=False)
             digest = _fsync_and_hash(temporary)
             os.replace(temporary, self.directory / name)
+            chunk = _Chunk(name, digest, int(ids.size), int(ids.min()), int(ids.max()))
+            with open(self.directory / LEDGER, "ab") as ledger:
+                ledger.write(_line(chunk))
+                ledger.flush()
+                os.fsync(ledger.fileno())
+        except OSError as error:  # a full disk, a lost mount: say where, keep what is stored
+            temporary.unlink(missing_ok=True)
+            reason = error.strerror or str(error).split("Detail: ")[-1]
+            raise OSError(error.errno, f"cannot store the chunk {name} ({reason}); the chunks "
+                          "stored before it are kept, rerun to resume", str(self.directory)
+                          ) from None
         except BaseException:
             temporary.unlink(missing_ok=True)
             raise
-        chunk = _Chunk(name, digest, int(ids.size), int(ids.min()), int(ids.max()))
-        with open(self.directory / LEDGER, "ab") as ledger:
-            ledger.write(_line(chunk))
-            ledger.flush()
-            os.fsync(ledger.fileno())
         self._done = np.concatenate([self._done, ids.astype(np.int64)])
         return self.directory / name
 
