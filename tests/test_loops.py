@@ -469,3 +469,20 @@ def test_frozen_state_feedback_adds_the_regressor_linear_part():
     assert loop.parameter_names == ["K[0]", "k_r", "Theta[0]", "Theta[1]"]
     L = loop.frozen_loop([1.5, 1.0, 0.25, 7.0])  # the cube term has no linear part
     np.testing.assert_allclose(L(S_POINTS), (1.5 + 0.25) / (S_POINTS + 1.0 - 0.5), rtol=TF_RTOL)
+
+
+def test_state_feedback_frozen_loops_equal_the_definition_for_a_third_order_plant():
+    """The batched construction (K times the unit-gain numerators) equals the definition
+    L(jω) = K (jωI − A_eff)⁻¹ BΛ, evaluated by a linear solve, for each member."""
+    rng = np.random.default_rng(4)
+    A = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [-2.0, -3.0, -1.5]])
+    B = np.array([0.0, 0.0, 1.5])
+    plant = Plant(A, B, input_effectiveness=0.8)
+    loop = AdaptiveLoop(plant, ReferenceModel(np.diag([-2.0, -3.0, -4.0]), B), StateFeedback(),
+                        GradientLaw(1.0, "lyapunov"), reference=1.0)
+    thetas = rng.normal(size=(50, loop.parameter_count))
+    L = loop.frozen_loop(thetas)
+    gains = loop.frozen_controller(thetas)
+    for w in (0.01, 0.7, 3.0, 40.0):
+        resolvent = np.linalg.solve(1j * w * np.eye(3) - A, B * 0.8)
+        np.testing.assert_allclose(L(1j * w), gains @ resolvent, rtol=1e-12)

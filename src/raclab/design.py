@@ -154,54 +154,17 @@ class Requirements:
 
 # -- fast batched frozen loops --------------------------------------------------------------
 class _Evaluator:
-    """Frozen loops of ``loop`` for stacks of θ̄, and their exact figures in batched calls.
-
-    Both controller structures make the frozen controller affine in θ̄ (state feedback
-    K̄ + Θ̄ᵀ∂φ/∂x(0), output feedback −k̄_y), and L = C·P is linear in C, so the numerator
-    of L(s; θ̄) is affine in θ̄ and the denominator does not depend on it. The numerators
-    are therefore built from q + 1 basis loops (θ̄ = 0 and the unit vectors) instead of one
-    state-space conversion per member; this is checked against ``loop.frozen_loop`` at a
-    test point, and ``frozen_loop`` itself is used if the check fails.
-    """
+    """Frozen loops of ``loop`` for stacks of θ̄, and their exact figures in batched calls
+    (``AdaptiveLoop.frozen_loop`` builds a whole stack at once: its numerator is affine in
+    θ̄ and its denominator does not depend on it)."""
 
     def __init__(self, loop: AdaptiveLoop):
         self.loop = loop
         self.q = loop.parameter_count
-        basis = np.vstack([np.zeros(self.q), np.eye(self.q)])
-        probe = 0.37 + 0.61 * np.arange(self.q)
-        self._affine = {}
-        for true in (True, False):
-            tf = loop.frozen_loop(basis, true=true)
-            num, den = tf.stacked()
-            model = (num[0].copy(), num[1:] - num[0], den[0].copy(), float(np.atleast_1d(tf.delay)[0]))
-            shared_den = np.allclose(den, den[0], rtol=1e-12, atol=1e-14 * np.abs(den[0]).max())
-            agrees = shared_den and self._agrees(model, probe, true)
-            self._affine[true] = model if agrees else None
-
-    def _agrees(self, model, probe, true) -> bool:
-        num0, directions, den, delay = model
-        direct = self.loop.frozen_loop(probe, true=true)
-        num = num0 + probe @ directions
-        width = max(num.size, direct.num.size)
-        a = np.pad(num, (width - num.size, 0))
-        b = np.pad(direct.num, (width - direct.num.size, 0))
-        dwidth = max(den.size, direct.den.size)
-        c = np.pad(den, (dwidth - den.size, 0))
-        d = np.pad(direct.den, (dwidth - direct.den.size, 0))
-        scale = max(np.abs(b).max(), 1e-300)
-        return (np.allclose(a, b, rtol=1e-9, atol=1e-12 * scale)
-                and np.allclose(c, d, rtol=1e-9, atol=1e-12 * np.abs(d).max())
-                and abs(delay - direct.delay) <= 1e-15)
 
     def frozen_loop(self, theta, *, true: bool = True) -> TransferFunction:
         """Batched L(s; θ̄) (rows of ``theta``), same signature as ``AdaptiveLoop``'s."""
-        theta = np.atleast_2d(np.asarray(theta, dtype=float))
-        model = self._affine[true]
-        if model is None:
-            return self.loop.frozen_loop(theta, true=true)
-        num0, directions, den, delay = model
-        num = num0[None, :] + theta @ directions
-        return TransferFunction(num, den, np.full(theta.shape[0], delay))
+        return self.loop.frozen_loop(np.atleast_2d(np.asarray(theta, dtype=float)), true=true)
 
     # duck-typed for frozen.small_gain_indices
     def unmodeled(self) -> TransferFunction:

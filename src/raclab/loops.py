@@ -24,6 +24,7 @@ its standard half-sample delay approximation e^{-s·T_s/2} (``sampling_delay_s``
 
 from __future__ import annotations
 
+import functools
 import math
 import numbers
 from dataclasses import dataclass, field
@@ -586,16 +587,10 @@ class AdaptiveLoop:
         theta = np.atleast_2d(theta)
         plant = self.plant
         if self.controller.kind == "state":
-            # L = K_eff (sI − A)⁻¹ BΛ: numerator of each member from its gain vector
-            gains = self.frozen_controller(theta)
-            A_eff = plant.A + plant.input_effectiveness * plant.B @ (
-                np.asarray(plant.theta_star) @ plant.regressor.jacobian_at_zero(plant.order)).reshape(1, -1)
-            nums, den = [], None
-            for K in gains:
-                tf = _ss_to_tf(A_eff, plant.B * plant.input_effectiveness, K.reshape(1, -1), np.zeros((1, 1)))
-                nums.append(np.pad(tf.num, (plant.order + 1 - tf.num.size, 0)))
-                den = tf.den
-            loop = TransferFunction(np.array(nums), den)
+            # L = K (sI − A)⁻¹ BΛ is linear in the gain K: its numerator is K times the
+            # numerators of the n unit gains, one state-space conversion each for any batch
+            basis, den = self._state_feedback_basis
+            loop = TransferFunction(self.frozen_controller(theta) @ basis, den)
         else:
             base = plant.transfer_function()
             loop = TransferFunction(self.frozen_controller(theta) * base.num[None, :], base.den)
@@ -604,6 +599,22 @@ class AdaptiveLoop:
             # transport delays and, for a sampled controller, the ZOH's half sample
             loop = TransferFunction(loop.num, loop.den, np.full(loop.batch_size, self.unmodeled_delay_s))
         return loop[0] if single else loop
+
+    @functools.cached_property
+    def _state_feedback_basis(self):
+        """Numerators (rows, n + 1 coefficients) of e_iᵀ(sI − A_eff)⁻¹BΛ, and the common
+        denominator det(sI − A_eff), with A_eff = A + BΛθ*ᵀ∂φ/∂x(0)."""
+        plant = self.plant
+        n = plant.order
+        A_eff = plant.A + plant.input_effectiveness * plant.B @ (
+            np.asarray(plant.theta_star) @ plant.regressor.jacobian_at_zero(n)).reshape(1, -1)
+        rows, den = [], None
+        for unit in np.eye(n):
+            tf = _ss_to_tf(A_eff, plant.B * plant.input_effectiveness, unit.reshape(1, -1),
+                           np.zeros((1, 1)))
+            rows.append(np.pad(tf.num, (n + 1 - tf.num.size, 0)))
+            den = tf.den
+        return np.array(rows), den
 
     @property
     def frozen_parameters(self) -> tuple[int, ...]:
