@@ -8,3 +8,31 @@ from hypothesis import settings
 settings.register_profile("repeatable", derandomize=True)
 settings.register_profile("explore", derandomize=False)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "repeatable"))
+
+
+def kernel_signatures() -> dict:
+    """name -> compiled signatures of every numba kernel of raclab loaded in this process."""
+    import sys
+
+    from numba.core.dispatcher import Dispatcher
+
+    found = {}
+    for module_name, module in list(sys.modules.items()):
+        if module_name.startswith("raclab") and module is not None:
+            for name, value in vars(module).items():
+                if isinstance(value, Dispatcher) and value.signatures:
+                    found[f"{module_name}.{name}"] = list(value.signatures)
+    return found
+
+
+def pytest_sessionfinish(session, exitstatus):
+    """After the suite: each kernel was compiled for one signature only. A second one is a
+    second compile (30-85 s cold) for an argument not normalised at the kernel boundary
+    (a read-only view, a Fortran-ordered array), and fails the run."""
+    doubled = {name: s for name, s in kernel_signatures().items() if len(s) > 1}
+    for name, signatures in sorted(doubled.items()):
+        print(f"\nkernel {name} compiled for {len(signatures)} signatures:")
+        for signature in signatures:
+            print("   ", signature)
+    if doubled and session.exitstatus == 0:
+        session.exitstatus = 1

@@ -818,7 +818,8 @@ def simulate(loops, *, t_final: float, dt: float, method: str = "euler",
         if theta_bar_rows.shape not in ((q,), (len(batch), q)) or not np.all(np.isfinite(theta_bar_rows)):
             raise invalid_value("theta_bar", f"{q} finite values (or one row of {q} per loop)",
                                 theta_bar)
-        theta_bar_rows = np.ascontiguousarray(np.broadcast_to(theta_bar_rows, (len(batch), q)))
+        # a writable C-ordered copy: a read-only view would compile a second kernel signature
+        theta_bar_rows = np.array(np.broadcast_to(theta_bar_rows, (len(batch), q)), order="C")
     compiled_laws = [loop.law.compiled(q) for loop in batch]
     s0 = stack(lambda loop: np.concatenate([loop.x0, np.zeros(na + ns + nm), loop.theta0]))
     u_delays = np.array([_delay_steps(loop.actuator.delay_s, dt) for loop in batch], dtype=np.int64)
