@@ -5,7 +5,8 @@ Measures, with the frozen-loop metrics included (``run()`` always computes them)
 1. one scenario, ``raclab.benchmarks.actuator_poles.run(gamma=8.0, sigma=0.15)``:
    40,000 Euler steps (dt = 5e-4 s, t_final = 20 s); warmed up once, best of several;
 2. a batch of 2,000 scenarios, ``run(gamma=np.linspace(1, 60, 2000), sigma=0.15)``; best of 3;
-   then the same benchmark through the general engine (``raclab.simulate``), Euler and RK4;
+   then the same benchmark through the general engine (``raclab.simulate``), Euler and RK4,
+   the path every user loop takes;
 3. if g++ and the spec are available: the spec's C++ listing (section 12), read from the spec
    file at run time (``../shared/spec/robust-adaptive-lesson.txt`` from the repository root,
    or ``$RACLAB_SPEC``), compiled in a temporary directory with ``g++ -std=c++17 -O2`` and
@@ -41,7 +42,7 @@ PROCESS_RUNS = 50  # sequential executions of the listing's binary
 LISTING_CASES = 2  # the listing's main runs "robustified" and "aggressive_plain"
 IN_PROCESS_CASES = 1_000  # runCase calls in the patched copy's timed loop
 GOAL = 3.0  # speed-up the issue asks for
-ENGINE_BATCH = 200  # scenarios for the general engine's figure
+ENGINE_BATCH = 2_000  # scenarios for the general engine's figure (issue 13: a batch of 2,000)
 
 
 def best_time(function, repeats: int) -> float:
@@ -93,17 +94,18 @@ def time_in_process(binary: Path, cases: int) -> float:
     return seconds / cases
 
 
-def cpp_figures(batch_seconds: float) -> None:
-    """Build and time the spec's C++ listing, print the comparison with the raclab batch."""
+def cpp_figures(batch_seconds: float) -> float | None:
+    """Build and time the spec's C++ listing, print the comparison with the raclab batch;
+    return its in-process seconds per case (None when it cannot be built)."""
     root = Path(__file__).resolve().parents[1]
     spec = _spec_cpp.spec_path(root)
     compiler = _spec_cpp.find_compiler()
     if not spec.is_file():
         print(f"C++ comparison skipped: spec not found at {spec} (set ${_spec_cpp.SPEC_ENV})")
-        return
+        return None
     if compiler is None:
         print("C++ comparison skipped: g++ not found on PATH")
-        return
+        return None
 
     listing = _spec_cpp.extract_listing(spec.read_text())
     with tempfile.TemporaryDirectory(prefix="raclab-cpp-") as directory:
@@ -114,7 +116,7 @@ def cpp_figures(batch_seconds: float) -> None:
                 compiler, _spec_cpp.in_process_variant(listing), directory, "listing_looped")
         except subprocess.CalledProcessError as error:
             print(f"C++ comparison skipped: g++ failed:\n{error.stderr}")
-            return
+            return None
         time_processes(plain, 1)  # page the binary in
         one_run = time_processes(plain, 1)[0]
         runs = time_processes(plain, PROCESS_RUNS)
@@ -144,6 +146,7 @@ def cpp_figures(batch_seconds: float) -> None:
         verdict = "meets" if speedup >= GOAL else "misses"
         print(f"speed-up of the raclab batch ({BATCH:,} scenarios, {batch_seconds:.2f} s) vs "
               f"C++ sequential [{label}]: {speedup:.1f}x ({verdict} the >= {GOAL:.0f}x goal)")
+    return per_case_in_process
 
 
 def main() -> None:
@@ -162,13 +165,23 @@ def main() -> None:
           f"frozen metrics included): {batch:.3f} s best of {BATCH_REPEATS} "
           f"-> {steps / batch:,.0f} steps/s ({batch / BATCH * 1e3:.3f} ms per scenario)")
 
+    engine = {}
     for method in ("euler", "rk4"):
         seconds = time_engine(method)
         steps = ENGINE_BATCH * STEPS_PER_CASE
+        engine[method] = steps / seconds
         print(f"raclab.simulate (general engine, the same benchmark as an AdaptiveLoop), "
-              f"{method}, batch of {ENGINE_BATCH}: {seconds:.3f} s -> {steps / seconds:,.0f} steps/s")
+              f"{method}, batch of {ENGINE_BATCH:,}: {seconds:.3f} s -> {steps / seconds:,.0f} steps/s")
 
-    cpp_figures(batch)
+    cpp_case = cpp_figures(batch)
+    dedicated = BATCH * STEPS_PER_CASE / batch
+    print("\nratios, measured in this run (issue 13 asks >= 5x, >= 0.7x and >= 0.25x):")
+    if cpp_case is not None:
+        cpp_rate = STEPS_PER_CASE / cpp_case
+        print(f"  general engine (Euler) / C++ listing single thread: "
+              f"{engine['euler'] / cpp_rate:.2f}x")
+    print(f"  general engine (Euler) / dedicated kernel: {engine['euler'] / dedicated:.3f}x")
+    print(f"  general engine RK4 / Euler (steps/s): {engine['rk4'] / engine['euler']:.3f}x")
 
 
 if __name__ == "__main__":

@@ -25,11 +25,21 @@ def kernel_signatures() -> dict:
     return found
 
 
+def _arrays(signature) -> tuple:
+    """The array arguments of a signature (dtype, dimensions, layout, read-only), and a
+    marker for each scalar: numba compiles a callee once per literal constant or integer
+    width it is called with from other kernels, which is not what this check is about."""
+    from numba.core import types
+
+    return tuple(str(t) if isinstance(t, types.Array) else "scalar" for t in signature)
+
+
 def pytest_sessionfinish(session, exitstatus):
-    """After the suite: each kernel was compiled for one signature only. A second one is a
-    second compile (30-85 s cold) for an argument not normalised at the kernel boundary
-    (a read-only view, a Fortran-ordered array), and fails the run."""
-    doubled = {name: s for name, s in kernel_signatures().items() if len(s) > 1}
+    """After the suite: each kernel was compiled for one set of array arguments only. A
+    second is a second compile (30-85 s cold) for an array not normalised at the kernel
+    boundary (a read-only view, a Fortran-ordered or broadcast array), and fails the run."""
+    doubled = {name: s for name, s in kernel_signatures().items()
+               if len({_arrays(signature) for signature in s}) > 1}
     for name, signatures in sorted(doubled.items()):
         print(f"\nkernel {name} compiled for {len(signatures)} signatures:")
         for signature in signatures:

@@ -17,7 +17,7 @@ from pathlib import Path
 import pandas
 import pytest
 
-from raclab.sweep import StoreWarning, load_sweep, read_results, run_sweep, stored_count
+from raclab.sweep import StoreWarning, evaluate, load_sweep, read_results, stored_count
 
 EXAMPLES = Path(__file__).parents[1] / "examples"
 # after the interpreter's own start-up (site import, ~0.1 s), which runs before any raclab
@@ -45,14 +45,15 @@ def _assert_one_line_130(code, err, delay):
 
 
 @pytest.mark.parametrize("route", ["kernel", "general engine"])
-def test_a_sweep_interrupted_again_and_again_ends_with_the_reference_rows(tmp_path, route):
+def test_a_sweep_interrupted_again_and_again_keeps_exactly_its_rows(tmp_path, route):
     """The same sweep command, interrupted at each moment and rerun: every interruption is
-    one line and 130, the store verifies after each, and the finished rows equal an
-    uninterrupted run bit for bit."""
+    one line and 130, the store verifies after each, and the rows it holds are, bit for bit,
+    those of an uninterrupted evaluation of the same scenarios. The sweep is far larger than
+    the moments can finish (10^5 scenarios), so the test does not rely on a slow engine."""
     spec_path = tmp_path / "spec.toml"
     delay_axis = "[axes.delay_s]\nvalues = [0.0, 0.002]\n" if route == "general engine" else ""
     spec_path.write_text('benchmark = "actuator-poles"\n[base]\nt_final = 3.0\n' + delay_axis
-                         + '[axes.gamma]\nrange = [1.0, 30.0]\nsamples = 160\n')
+                         + '[axes.gamma]\nrange = [1.0, 30.0]\nsamples = 50000\n')
     out = tmp_path / "out"
     command = ["sweep", str(spec_path), "--out", str(out), "--chunk-size", "8"]
     caught = 0
@@ -66,12 +67,12 @@ def test_a_sweep_interrupted_again_and_again_ends_with_the_reference_rows(tmp_pa
             assert frame["scenario_id"].is_unique and len(frame) == stored_count(out)
             if code == 130 and "stored in" in err:
                 assert f": {len(frame)} of " in err
-    assert caught >= 3, "the sweep should have been caught several times"
+    assert caught == len(MOMENTS)
+    assert len(frame) > 0, "some chunks should have been stored"
     spec = load_sweep(spec_path)
-    run_sweep(spec, out)
-    run_sweep(spec, tmp_path / "reference", chunk_size=500)
-    pandas.testing.assert_frame_equal(read_results(out)[0],
-                                      read_results(tmp_path / "reference")[0], check_exact=True)
+    scenarios = spec.scenarios()
+    reference = evaluate(spec, scenarios[scenarios["scenario_id"].isin(frame["scenario_id"])])
+    pandas.testing.assert_frame_equal(frame, reference, check_exact=True)
 
 
 @pytest.mark.parametrize("command", [

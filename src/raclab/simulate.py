@@ -60,6 +60,12 @@ _MAX_ELEMENT_PARAMS = 64
 # zero gives inf, which the divergence check catches) lets LLVM drop a branch per division.
 # ---------------------------------------------------------------------------------------
 _JIT = dict(cache=True, error_model="numpy")
+# Without numba's reference counting (its private ``_nrt`` flag, stable since numba 0.4x):
+# for the functions that only compute on arrays they are handed.
+_NO_NRT = dict(_JIT, _nrt=False)
+# True in the kernels of a loop with a user regressor function (see _kernels_for), whose
+# arrays need reference counting; False prunes that branch from the default kernels.
+_USER_FUNCTIONS = False
 
 
 @njit(**_JIT)
@@ -79,7 +85,7 @@ def _regressor(s, n, I, codes_at, n_codes, F, map_at, map_rows, out, plant_side)
     k = 0
     for c in range(n_codes):
         code = I[codes_at + c]
-        if code == 5:  # the user function
+        if _USER_FUNCTIONS and code == 5:  # the user function (it allocates)
             values = _plant_function(s[:n]) if plant_side else _control_function(s[:n])
             for i in range(values.shape[0]):
                 out[k] = values[i]
@@ -189,7 +195,7 @@ def _theta_rate(s, t_off, q, omega, eps, F, gamma_at, law_at, ds):
             ds[t_off + i] = min(F[L + 9], max(-F[L + 9], ds[t_off + i]))
 
 
-@njit(**_JIT)
+@njit(**_NO_NRT)
 def _stage(s, n, na, ns, nm, q, r, d_in, d_out, noise, u_in, y_in, use_u_buffer, use_y_buffer,
            u_lo, u_hi, control, u_hold, F, I, o, ds, omega, phi, phi_p):
     """Rates of the packed state s = [x, z_a, z_s, x_m, θ̂] into ``ds``, ω into ``omega``.
@@ -364,6 +370,22 @@ def _run_one(s0, n, na, ns, nm, q, A, BL, Bd, C, theta_star, plant_codes, plant_
     o = ((oA, oBL, oBd, oC, oTS, p, oPM, rp, oCM, rc, oAP, Ea, oSP, Es, oAm, oBm, oCm, oLaw, oG,
           oPB, oU), (iPC, plant_codes.size, iCC, ctrl_codes.size, iAK, iAO, iSK, iSO, kind,
                      1 if lyapunov else 0))
+    return _steps(s0, n, na, ns, nm, q, u_max, sig, dt, steps, rk4, sample_steps, u_delay,
+                  y_delay, rate_limit, lower, upper, theta_bar, bound, record_every, trace,
+                  metrics, excursion_weights, windows, window_trace, start, stop, s, u_buffer,
+                  y_buffer, carry, F, I, o, ds, k2, k3, k4, trial, omega, stage_omega, phi,
+                  phi_p, moved, period, sampled, size, t_off)
+
+
+@njit(**_NO_NRT)
+def _steps(s0, n, na, ns, nm, q, u_max, sig, dt, steps, rk4, sample_steps, u_delay, y_delay,
+           rate_limit, lower, upper, theta_bar, bound, record_every, trace, metrics,
+           excursion_weights, windows, window_trace, start, stop, s, u_buffer, y_buffer, carry,
+           F, I, o, ds, k2, k3, k4, trial, omega, stage_omega, phi, phi_p, moved, period,
+           sampled, size, t_off):
+    """The step loop of :func:`_run_one`, over workspace it allocated: compiled without
+    numba's reference counting, so that handing arrays to ``_stage`` costs no atomic
+    updates (they were most of a step's time; nothing here allocates)."""
     k_metrics = metrics.shape[0] - 3 * q - 1
     k_excursion = k_metrics + 2 * q
     if start == 0:
@@ -558,8 +580,7 @@ def _run_batch(s0, dims, A, BL, Bd, C, theta_star, plant_codes, plant_map, ctrl_
 
 _KERNEL_OPTIONS = {"_regressor": dict(inline="always"), "_chain": dict(inline="always"),
                    "_theta_rate": dict(inline="always"), "_stage": {}, "_put": dict(inline="always"),
-                   "_run_one": {},
-                   "_run_batch": dict(parallel=True)}
+                   "_run_one": {}, "_steps": {}, "_run_batch": dict(parallel=True)}
 _KERNELS: dict = {}
 
 
@@ -577,6 +598,7 @@ def _kernels_for(plant_function, control_function):
         namespace = dict(globals())
         namespace["_plant_function"] = plant_function or _no_function
         namespace["_control_function"] = control_function or _no_function
+        namespace["_USER_FUNCTIONS"] = True
         for name, options in _KERNEL_OPTIONS.items():
             source = globals()[name].py_func
             copy = types.FunctionType(source.__code__, namespace, name, source.__defaults__)
