@@ -10,7 +10,12 @@ scenarios. Measured:
    command ``raclab sweep SPEC --out DIR`` (process start-up and imports included);
 2. the same sweep on an embedded Dask LocalCluster with one worker process per core (one
    numba thread each), cluster start-up included and excluded;
-3. that both stores hold the same rows, bit for bit.
+3. that both stores hold the same rows, bit for bit;
+4. a 10,000-scenario sweep of a scenario file (``examples/rohrs_sinusoid.toml`` over the
+   unmodeled mode's frequency and damping and the adaptation gain, Latin hypercube, 15 s
+   Euler runs at dt = 1e-3 as the file says, frozen margins at 100 instants along every run), as the
+   ``raclab sweep`` command, and its time as a ratio of the benchmark sweep's command above
+   (issue 13 asks at most 3x).
 
 Run: python benchmarks/sweep_throughput.py
 """
@@ -47,6 +52,29 @@ samples = 2000
 seed = 7
 """
 
+SCENARIO_TOML = """scenario = "{scenario}"
+[base]
+simulation.t_final = 15.0
+[axes.actuator.dynamics.0.wn]
+range = [8.0, 40.0]
+samples = 10000
+[axes.actuator.dynamics.0.zeta]
+range = [0.3, 1.0]
+samples = 10000
+[axes.law.gamma]
+range = [0.5, 2.0]
+samples = 10000
+[frozen]
+points = 100
+"""
+
+
+def timed_command(spec_path: Path, out: Path) -> float:
+    start = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "raclab", "sweep", str(spec_path), "--out", str(out)],
+                   check=True, stdout=subprocess.DEVNULL)
+    return time.perf_counter() - start
+
 
 def main() -> None:
     spec = parse_sweep(SPEC)
@@ -65,10 +93,7 @@ def main() -> None:
               f"{spec.size / local.wall_time_s:.0f} scenarios/s ({verdict} the {GOAL_S:g} s goal)")
 
         (tmp / "spec.toml").write_text(TOML)
-        start = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "raclab", "sweep", str(tmp / "spec.toml"), "--out",
-                        str(tmp / "cli")], check=True, stdout=subprocess.DEVNULL)
-        command = time.perf_counter() - start
+        command = timed_command(tmp / "spec.toml", tmp / "cli")
         print(f"raclab sweep (whole command, start-up and imports included): {command:.2f} s")
 
         start = time.perf_counter()
@@ -84,6 +109,14 @@ def main() -> None:
         pandas.testing.assert_frame_equal(a, b, check_exact=True)
         print(f"identical rows local / CLI / Dask: {'yes' if same else 'NO'}")
         print(f"diverged: {(a['status'] != 'ok').sum()}; dask backend: {dask.backend}")
+
+        scenario = Path(__file__).resolve().parents[1] / "examples" / "rohrs_sinusoid.toml"
+        (tmp / "scenario_sweep.toml").write_text(SCENARIO_TOML.format(scenario=scenario))
+        seconds = timed_command(tmp / "scenario_sweep.toml", tmp / "scenario")
+        print(f"raclab sweep of a scenario file (the Rohrs loop, 10,000 scenarios, 15 s, frozen "
+              f"margins at 100 instants each): {seconds:.2f} s, {10_000 / seconds:.0f} "
+              f"scenarios/s; {seconds / command:.1f}x the benchmark sweep's command "
+              "(issue 13 asks at most 3x)")
 
 
 if __name__ == "__main__":

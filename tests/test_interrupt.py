@@ -22,7 +22,7 @@ from raclab.sweep import StoreWarning, evaluate, load_sweep, read_results, store
 EXAMPLES = Path(__file__).parents[1] / "examples"
 # after the interpreter's own start-up (site import, ~0.1 s), which runs before any raclab
 # code and is not raclab's to handle
-MOMENTS = (0.2, 0.4, 0.7, 1.0, 1.4, 2.0, 2.8)
+MOMENTS = (0.2, 0.5, 1.0, 1.6, 2.4, 5.0)
 
 
 def _interrupted(command, delay):
@@ -49,11 +49,12 @@ def test_a_sweep_interrupted_again_and_again_keeps_exactly_its_rows(tmp_path, ro
     """The same sweep command, interrupted at each moment and rerun: every interruption is
     one line and 130, the store verifies after each, and the rows it holds are, bit for bit,
     those of an uninterrupted evaluation of the same scenarios. The sweep is far larger than
-    the moments can finish (10^5 scenarios), so the test does not rely on a slow engine."""
+    the moments can finish (2·10^4 or 4·10^4 scenarios): the test does not rely on a slow
+    engine."""
     spec_path = tmp_path / "spec.toml"
     delay_axis = "[axes.delay_s]\nvalues = [0.0, 0.002]\n" if route == "general engine" else ""
     spec_path.write_text('benchmark = "actuator-poles"\n[base]\nt_final = 3.0\n' + delay_axis
-                         + '[axes.gamma]\nrange = [1.0, 30.0]\nsamples = 50000\n')
+                         + '[axes.gamma]\nrange = [1.0, 30.0]\nsamples = 20000\n')
     out = tmp_path / "out"
     command = ["sweep", str(spec_path), "--out", str(out), "--chunk-size", "8"]
     caught = 0

@@ -166,14 +166,6 @@ class _Evaluator:
         """Batched L(s; θ̄) (rows of ``theta``), same signature as ``AdaptiveLoop``'s."""
         return self.loop.frozen_loop(np.atleast_2d(np.asarray(theta, dtype=float)), true=true)
 
-    # duck-typed for frozen.small_gain_indices
-    def unmodeled(self) -> TransferFunction:
-        return self.loop.unmodeled()
-
-    @property
-    def unmodeled_delay_s(self) -> float:
-        return self.loop.unmodeled_delay_s
-
     def figures(self, theta, which=None) -> dict:
         """Raw exact figures of each row; ``which`` limits the work to what is needed."""
         theta = np.atleast_2d(np.asarray(theta, dtype=float))
@@ -191,7 +183,7 @@ class _Evaluator:
                 disk_margin=m.disk_margin, closed_loop_stable=stable)
         if need_rho:
             # inf where the nominal loop is not stable (no certificate)
-            out["small_gain_index"] = np.asarray(small_gain_indices(self, theta), dtype=float)
+            out["small_gain_index"] = np.asarray(small_gain_indices(self.loop, theta), dtype=float)
         return out
 
 

@@ -44,7 +44,7 @@ from .simulate import SimResult, simulate
 from .uncertainty import neglected_delay
 
 __all__ = ["FrozenTrajectory", "FrozenSummary", "frozen_trajectory", "frozen_trajectories",
-           "small_gain_indices", "REFINED_CANDIDATES"]
+           "small_gain_indices", "frozen_figures", "REFINED_CANDIDATES"]
 
 #: Recorded local worsts per figure refined at the simulation's step by default.
 REFINED_CANDIDATES = 4
@@ -111,21 +111,22 @@ class FrozenTrajectory:
 
     @classmethod
     def from_margins(cls, t, theta_hat, margins, small_gain_index, *, t_final=math.nan,
-                     refined: bool = False) -> "FrozenTrajectory":
-        """The trajectory of instants ``t`` from the first ``len(t)`` members of a
-        ``loop_margins`` batch of their frozen loops and of their small-gain indices (what
-        :func:`frozen_trajectory` computes; a longer batch may hold other loops after them)."""
-        n = len(t)
+                     refined: bool = False, start: int = 0) -> "FrozenTrajectory":
+        """The trajectory of instants ``t`` from the ``len(t)`` members of a
+        ``loop_margins`` batch of their frozen loops, and of their small-gain indices, from
+        member ``start`` on (what :func:`frozen_trajectory` computes; the batch may hold
+        other loops, e.g. other scenarios', around them)."""
+        rows = slice(start, start + len(t))
         return cls(t=np.asarray(t, dtype=float), theta_hat=np.asarray(theta_hat, dtype=float),
-                   phase_margin_deg=margins.phase_margin_deg[:n],
-                   phase_reserve_deg=margins.phase_reserve_deg[:n],
-                   gain_margin_db=margins.gain_margin_db[:n],
-                   gain_reserve_db=margins.gain_reserve_db[:n],
-                   delay_margin_s=margins.delay_margin_s[:n],
-                   peak_sensitivity=margins.peak_sensitivity[:n],
-                   small_gain_index=np.asarray(small_gain_index)[:n],
-                   gain_crossover_rad_s=margins.phase_margin_frequency_rad_s[:n],
-                   closed_loop_stable=margins.closed_loop_stable[:n], t_final=float(t_final),
+                   phase_margin_deg=margins.phase_margin_deg[rows],
+                   phase_reserve_deg=margins.phase_reserve_deg[rows],
+                   gain_margin_db=margins.gain_margin_db[rows],
+                   gain_reserve_db=margins.gain_reserve_db[rows],
+                   delay_margin_s=margins.delay_margin_s[rows],
+                   peak_sensitivity=margins.peak_sensitivity[rows],
+                   small_gain_index=np.asarray(small_gain_index)[rows],
+                   gain_crossover_rad_s=margins.phase_margin_frequency_rad_s[rows],
+                   closed_loop_stable=margins.closed_loop_stable[rows], t_final=float(t_final),
                    refined=refined)
 
     def reserve(self, figure: str) -> np.ndarray:
@@ -183,19 +184,65 @@ def small_gain_indices(loop: AdaptiveLoop, theta) -> np.ndarray:
     The delay in Δm is ``loop.unmodeled_delay_s``, which includes the half-sample delay
     T_s/2 standing for the ZOH of a sampled controller.
     """
-    theta = np.atleast_2d(np.asarray(theta, dtype=float))
-    t0 = complementary_sensitivity(loop.frozen_loop(theta, true=False))
+    return _small_gain_all([loop], [np.atleast_2d(np.asarray(theta, dtype=float))])
+
+
+def _stacked(parts) -> TransferFunction:
+    """One batch from (numerators, denominator, delay) parts, each part's rows in order:
+    the frozen loops of many scenarios of one structure. Each member's figures depend on
+    its coefficients alone, so one batched call gives each scenario its own numbers, bit
+    for bit, whatever else is in the batch."""
+    width = max(num.shape[1] for num, _, _ in parts)
+    den_width = max(den.size for _, den, _ in parts)
+    size = sum(num.shape[0] for num, _, _ in parts)
+    nums, dens, delays = np.zeros((size, width)), np.zeros((size, den_width)), np.empty(size)
+    at = 0
+    for num, den, delay in parts:  # right-aligned: highest power first
+        rows = slice(at, at + num.shape[0])
+        nums[rows, width - num.shape[1]:] = num
+        dens[rows, den_width - den.size:] = den
+        delays[rows] = delay
+        at += num.shape[0]
+    return TransferFunction(nums, dens, delays)
+
+
+def _frozen_loops(loops, thetas, true: bool = True) -> TransferFunction:
+    """``loops[i].frozen_loop(thetas[i])`` of every i, as one batch."""
+    return _stacked([loop._frozen_parts(theta, true) for loop, theta in zip(loops, thetas)])
+
+
+def frozen_figures(loops, thetas):
+    """The exact margins (a ``LoopMarginsBatch``) and small-gain indices of the frozen loops
+    of ``loops[i]`` at the rows of ``thetas[i]``, for loops of one structure, in one batch
+    (rows in order: loop 0's, then loop 1's, ...)."""
+    thetas = [np.atleast_2d(np.asarray(theta, dtype=float)) for theta in thetas]
+    return loop_margins(_frozen_loops(loops, thetas)), _small_gain_all(loops, thetas)
+
+
+def _small_gain_all(loops, thetas) -> np.ndarray:
+    """:func:`small_gain_indices` of several loops of one structure (``thetas[i]`` the
+    rows of ``loops[i]``), in batched calls over all of them."""
+    counts = [theta.shape[0] for theta in thetas]
+    t0 = complementary_sensitivity(_frozen_loops(loops, thetas, true=False))
     nominal_stable = np.atleast_1d(is_hurwitz(t0))
-    unmodeled = loop.unmodeled()
+    unmodeled = [loop.unmodeled() for loop in loops]
+    rho = np.zeros(sum(counts))
     # G − 1 = (N − D)/D exactly
-    width = unmodeled.den.size
-    num = np.pad(unmodeled.num, (width - unmodeled.num.size, 0)) - unmodeled.den
-    rho = np.zeros(theta.shape[0])
-    if np.any(num):
-        rho = rho + peak_gain(t0 * TransferFunction(num, unmodeled.den))[0]
-    if loop.unmodeled_delay_s > 0.0:
-        cover = neglected_delay(loop.unmodeled_delay_s).weight
-        rho = rho + peak_gain(t0 * unmodeled * cover)[0]
+    misfits = [(np.pad(g.num, (g.den.size - g.num.size, 0)) - g.den, g.den) for g in unmodeled]
+    if any(np.any(num) for num, _ in misfits):
+        weight = _stacked([(np.tile(num, (count, 1)), den, 0.0)
+                           for (num, den), count in zip(misfits, counts)])
+        rho = rho + peak_gain(t0 * weight)[0]
+    delays = np.repeat([loop.unmodeled_delay_s for loop in loops], counts)
+    if np.any(delays > 0.0):
+        delayed = [i for i, loop in enumerate(loops) if loop.unmodeled_delay_s > 0.0]
+        rows = delays > 0.0
+        g = _stacked([(np.tile(unmodeled[i].num, (counts[i], 1)), unmodeled[i].den, 0.0)
+                      for i in delayed])
+        covers = [neglected_delay(loops[i].unmodeled_delay_s).weight for i in delayed]
+        cover = _stacked([(np.tile(c.num, (counts[i], 1)), c.den, 0.0)
+                          for c, i in zip(covers, delayed)])
+        rho[rows] = rho[rows] + peak_gain(t0[rows] * g * cover)[0]
     return np.where(nominal_stable, rho, math.inf)
 
 
@@ -256,8 +303,8 @@ def _trajectories(loops, result, indices, every, refine) -> list[FrozenTrajector
         if result.theta_hat.shape[2] != loop.parameter_count:
             raise invalid_value("loop", f"the loop simulated in result ({result.theta_hat.shape[2]} "
                                 "parameters)", f"a loop with {loop.parameter_count}")
-    trajectories = [_analysed(loop, *_instants(result, index, every), result.t_final)
-                    for loop, index in zip(loops, indices)]
+    trajectories = _analysed_all(loops, [_instants(result, index, every) for index in indices],
+                                 result.t_final)
     if candidates == 0 or result.steps == 0 or result.t.size < 2:
         return trajectories
     ranges = [_refinement_steps(trajectory, result, every, candidates)
@@ -265,8 +312,7 @@ def _trajectories(loops, result, indices, every, refine) -> list[FrozenTrajector
     rerun = simulate(loops, t_final=result.t_final, dt=result.dt, method=result.method,
                      record_points=1, divergence_bound=result.divergence_bound,
                      theta_bar=result.theta_bar[indices], windows=ranges)
-    return [_refined(loop, rerun, i, trajectory, spans)
-            for i, (loop, trajectory, spans) in enumerate(zip(loops, trajectories, ranges))]
+    return _refined_all(loops, rerun, trajectories, ranges)
 
 
 def _instants(result: SimResult, index: int, every: int):
@@ -289,14 +335,24 @@ def _instants(result: SimResult, index: int, every: int):
     return t, theta[first]
 
 
-def _analysed(loop, t, theta, t_final, refined: bool = False) -> FrozenTrajectory:
-    if theta.shape[0] == 0:
-        empty = np.zeros(0)
-        return FrozenTrajectory(empty, np.zeros((0, loop.parameter_count)), *(empty,) * 8,
-                                np.zeros(0, dtype=bool), t_final=t_final, refined=refined)
-    return FrozenTrajectory.from_margins(t, theta, loop_margins(loop.frozen_loop(theta)),
-                                         small_gain_indices(loop, theta), t_final=t_final,
-                                         refined=refined)
+def _analysed_all(loops, parts, t_final, refined: bool = False) -> list[FrozenTrajectory]:
+    """The trajectories of the instants ``parts[i] = (t, θ̂)`` of ``loops[i]``: the frozen
+    loops of all of them in one batch, through one ``loop_margins`` call."""
+    used = [(loop, theta) for loop, (_, theta) in zip(loops, parts) if theta.shape[0]]
+    if used:
+        margins, rho = frozen_figures(*zip(*used))
+    out, start = [], 0
+    for loop, (t, theta) in zip(loops, parts):
+        if theta.shape[0] == 0:
+            empty = np.zeros(0)
+            out.append(FrozenTrajectory(empty, np.zeros((0, loop.parameter_count)),
+                                        *(empty,) * 8, np.zeros(0, dtype=bool),
+                                        t_final=t_final, refined=refined))
+            continue
+        out.append(FrozenTrajectory.from_margins(t, theta, margins, rho, t_final=t_final,
+                                                 refined=refined, start=start))
+        start += len(t)
+    return out
 
 
 def _refinement_steps(trajectory: FrozenTrajectory, result: SimResult, every: int,
@@ -326,21 +382,36 @@ def _refinement_steps(trajectory: FrozenTrajectory, result: SimResult, every: in
     return np.array(ranges, dtype=np.int64).reshape(-1, 2)
 
 
-def _refined(loop, rerun, i, trajectory, ranges) -> FrozenTrajectory:
-    """The trajectory with the frozen loops at every step of ``ranges`` where they matter.
+def _refined_all(loops, rerun, trajectories, ranges) -> list[FrozenTrajectory]:
+    """Each trajectory with the frozen loops at every step of its ``ranges`` where they
+    matter.
 
-    ``rerun`` simulated the scenario again (the same steps, so the same θ̂, bit for bit)
-    keeping θ̂ in those windows (scenario ``i`` of it). Each window is read in two passes,
-    so that its frozen loops stay few: every ``stride``-th step, then every step within a
-    stride of the worst of the first pass (and of its first unstable step)."""
-    if ranges.size == 0:
-        return dataclasses.replace(trajectory, refined=True)
-    steps, theta = rerun.window_steps[i], rerun.window_theta[i]
-    finite = np.all(np.isfinite(theta), axis=1)
-    steps, theta = steps[finite], theta[finite]
-    stride = max(1, int(math.isqrt(max(int(np.max(ranges[:, 1] - ranges[:, 0])), 1))))
-    coarse = (steps % stride == 0)
-    first = _analysed(loop, steps[coarse] * rerun.dt, theta[coarse], rerun.t_final)
+    ``rerun`` simulated the scenarios again (the same steps, so the same θ̂, bit for bit)
+    keeping θ̂ in those windows. Each window is read in two passes, so that its frozen
+    loops stay few: every ``stride``-th step, then every step within a stride of the worst
+    of the first pass (and of its first unstable step); each pass is one batch over all
+    scenarios."""
+    windows = []
+    for i, spans in enumerate(ranges):
+        steps, theta = rerun.window_steps[i], rerun.window_theta[i]
+        finite = np.all(np.isfinite(theta), axis=1)
+        steps, theta = steps[finite], theta[finite]
+        width = int(np.max(spans[:, 1] - spans[:, 0])) if spans.size else 1
+        windows.append((steps, theta, max(1, int(math.isqrt(max(width, 1))))))
+    coarse = [steps % stride == 0 for steps, _, stride in windows]
+    first = _analysed_all(loops, [(steps[c] * rerun.dt, theta[c]) for (steps, theta, _), c
+                                  in zip(windows, coarse)], rerun.t_final)
+    near = [_near_the_worst(pass_one, steps, c, stride, spans)
+            for pass_one, (steps, _, stride), c, spans in zip(first, windows, coarse, ranges)]
+    second = _analysed_all(loops, [(steps[m] * rerun.dt, theta[m]) for (steps, theta, _), m
+                                   in zip(windows, near)], rerun.t_final)
+    return [_merged((trajectory, a, b), rerun.t_final) if spans.size
+            else dataclasses.replace(trajectory, refined=True)
+            for trajectory, a, b, spans in zip(trajectories, first, second, ranges)]
+
+
+def _near_the_worst(first, steps, coarse, stride, ranges) -> np.ndarray:
+    """The steps off the coarse grid within a stride of each window's worst coarse step."""
     near = np.zeros(steps.size, dtype=bool)
     for start, stop in ranges:
         inside = (steps[coarse] >= start) & (steps[coarse] < stop)
@@ -358,8 +429,7 @@ def _refined(loop, rerun, i, trajectory, ranges) -> FrozenTrajectory:
         for row in picks:
             center = steps[coarse][row]
             near |= (steps > center - stride) & (steps < center + stride) & ~coarse
-    second = _analysed(loop, steps[near] * rerun.dt, theta[near], rerun.t_final)
-    return _merged((trajectory, first, second), rerun.t_final)
+    return near
 
 
 def _merged(parts, t_final) -> FrozenTrajectory:

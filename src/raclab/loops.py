@@ -34,7 +34,7 @@ from scipy import linalg, signal as scipy_signal
 
 from .errors import invalid_type, invalid_value
 from .laws import GradientLaw
-from .lti import TransferFunction
+from .lti import TransferFunction, polymul_stack
 from .signals import Constant, Signal, as_signal
 
 __all__ = ["Plant", "Regressor", "FirstOrderLag", "SecondOrderMode", "StateSpaceDynamics",
@@ -545,7 +545,15 @@ class AdaptiveLoop:
     # -- frozen loops ------------------------------------------------------------------------
     def unmodeled(self) -> TransferFunction:
         """The rational unmodeled dynamics G_a·G_s (1 when there are none)."""
+        return self._unmodeled
+
+    @functools.cached_property
+    def _unmodeled(self) -> TransferFunction:  # built once: frozen analysis asks often
         return self.actuator.rational() * self.sensor.rational()
+
+    @functools.cached_property
+    def _plant_transfer_function(self) -> TransferFunction:
+        return self.plant.transfer_function()
 
     @property
     def sampling_delay_s(self) -> float:
@@ -584,21 +592,29 @@ class AdaptiveLoop:
         """
         theta = np.asarray(theta, dtype=float)
         single = theta.ndim == 1
-        theta = np.atleast_2d(theta)
-        plant = self.plant
+        num, den, delay = self._frozen_parts(np.atleast_2d(theta), true)
+        loop = TransferFunction(num, den, np.full(num.shape[0], delay))
+        return loop[0] if single else loop
+
+    def _frozen_parts(self, theta: np.ndarray, true: bool):
+        """(numerators, one per row of ``theta``; the denominator; the delay) of the frozen
+        loops, as arrays: what :meth:`frozen_loop` wraps, and what frozen analysis stacks
+        over many loops of one structure (the same coefficients, so the same figures)."""
         if self.controller.kind == "state":
             # L = K (sI − A)⁻¹ BΛ is linear in the gain K: its numerator is K times the
             # numerators of the n unit gains, one state-space conversion each for any batch
             basis, den = self._state_feedback_basis
-            loop = TransferFunction(self.frozen_controller(theta) @ basis, den)
+            num = self.frozen_controller(theta) @ basis
         else:
-            base = plant.transfer_function()
-            loop = TransferFunction(self.frozen_controller(theta) * base.num[None, :], base.den)
-        if true:
-            loop = loop * self.unmodeled()
-            # transport delays and, for a sampled controller, the ZOH's half sample
-            loop = TransferFunction(loop.num, loop.den, np.full(loop.batch_size, self.unmodeled_delay_s))
-        return loop[0] if single else loop
+            base = self._plant_transfer_function
+            num, den = self.frozen_controller(theta) * base.num[None, :], base.den
+        if not true:
+            return num, den, 0.0
+        # the unmodeled dynamics and, for a sampled controller, the ZOH's half sample
+        unmodeled = self._unmodeled
+        num = polymul_stack(num, np.atleast_2d(unmodeled.num))
+        den = polymul_stack(np.atleast_2d(den), np.atleast_2d(unmodeled.den))[0]
+        return num, den, self.unmodeled_delay_s
 
     @functools.cached_property
     def _state_feedback_basis(self):
@@ -616,7 +632,7 @@ class AdaptiveLoop:
             den = tf.den
         return np.array(rows), den
 
-    @property
+    @functools.cached_property
     def frozen_parameters(self) -> tuple[int, ...]:
         """Indices of the parameters the frozen loop depends on (k_r, for one, never does):
         those whose unit change moves the numerator of L(s; θ̄) (it is affine in θ̄)."""

@@ -177,8 +177,8 @@ class TransferFunction:
     def __mul__(self, other) -> "TransferFunction":
         if isinstance(other, TransferFunction):
             batched = self._batched or other._batched
-            num = _polymul_stack(self._num, other._num)
-            den = _polymul_stack(self._den, other._den)
+            num = polymul_stack(self._num, other._num)
+            den = polymul_stack(self._den, other._den)
             delay = self._delay + other._delay
             return _build(num, den, delay, batched)
         gain = _gain(other)
@@ -365,7 +365,9 @@ def _polyval(coefficients: np.ndarray, s: np.ndarray) -> np.ndarray:
     return result
 
 
-def _polymul_stack(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def polymul_stack(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise products of two stacks of polynomials (highest power first; a stack of
+    one row is shared by every row of the other)."""
     size = _batch_size(a.shape[0], b.shape[0])  # mismatched batches: a raclab error
     a = np.broadcast_to(a, (size, a.shape[1]))
     b = np.broadcast_to(b, (size, b.shape[1]))

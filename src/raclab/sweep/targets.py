@@ -21,7 +21,7 @@ import math
 import numpy as np
 
 from ..benchmarks import actuator_poles
-from ..frozen import frozen_trajectories, small_gain_indices
+from ..frozen import frozen_figures, frozen_trajectories
 from ..margins import loop_margins
 from ..simulate import METRICS, simulate
 from .spec import BENCHMARK_PARAMETERS, SweepSpec
@@ -113,8 +113,9 @@ def _general_engine(spec: SweepSpec, rows) -> dict:
                           record_points=record_points, divergence_bound=bound)
         along = (frozen_trajectories(loops, result, refine=spec.frozen_refine)
                  if spec.frozen_along_run else [None] * len(loops))
+        frozen = _frozen_points(spec, loops, result)
         for j, i in enumerate(members):
-            for name, value in _scenario_row(spec, loops[j], result, j, along[j]).items():
+            for name, value in _scenario_row(spec, result, j, frozen[j], along[j]).items():
                 columns.setdefault(name, [None] * len(cases))[i] = value
     return {name: np.array(values) for name, values in columns.items()}
 
@@ -138,7 +139,25 @@ def _scenario_case(spec: SweepSpec, record):
     return scenario.loop, (s.t_final, s.dt, s.method, s.divergence_bound)
 
 
-def _scenario_row(spec: SweepSpec, loop, result, j: int, trajectory) -> dict:
+def _frozen_points(spec: SweepSpec, loops, result) -> list[dict]:
+    """The frozen figures of each scenario where the benchmark freezes it (its largest k),
+    else at the final estimate: one batch for all of them."""
+    benchmark = spec.benchmark is not None
+    suffix = "_at_max_k" if benchmark else "_final"
+    points = result.theta_final.copy()
+    if benchmark:
+        points[:, 0] = np.maximum(result.theta_max_abs[:, 0], 1.0e-8)
+    finite = [j for j in range(len(loops)) if np.all(np.isfinite(points[j]))]
+    rows = [_frozen_missing(suffix) for _ in loops]
+    if finite:
+        margins, rho = frozen_figures([loops[j] for j in finite], [points[j] for j in finite])
+        figures = _frozen(margins, rho, suffix)
+        for k, j in enumerate(finite):
+            rows[j] = {name: value[k].item() for name, value in figures.items()}
+    return rows
+
+
+def _scenario_row(spec: SweepSpec, result, j: int, frozen: dict, trajectory) -> dict:
     row = {"status": str(result.status[j]), "diverged_at_s": float(result.diverged_at_s[j])}
     benchmark = spec.benchmark is not None
     names = ("k", "kr") if benchmark else result.parameter_names  # the kernel's names
@@ -147,17 +166,7 @@ def _scenario_row(spec: SweepSpec, loop, result, j: int, trajectory) -> dict:
     for i, name in enumerate(names):
         row[f"max_{name}" if benchmark else f"max_abs_{name}"] = float(result.theta_max_abs[j, i])
         row[f"final_{name}"] = float(result.theta_final[j, i])
-    # frozen where the benchmark freezes it (largest k), else at the final estimate
-    suffix = "_at_max_k" if benchmark else "_final"
-    point = result.theta_final[j].copy()
-    if benchmark:
-        point[0] = max(result.theta_max_abs[j, 0], 1.0e-8)
-    if np.all(np.isfinite(point)):
-        frozen = _frozen(loop_margins(loop.frozen_loop(point[None, :])),
-                         np.atleast_1d(small_gain_indices(loop, point)), suffix)
-        row.update({name: value[0].item() for name, value in frozen.items()})
-    else:
-        row.update(_frozen_missing(suffix))
+    row.update(frozen)
     if trajectory is not None:
         if trajectory.t.size:
             row.update(_along_run(trajectory.summary()))
