@@ -34,9 +34,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from . import _poly
+from ._threads import run_in_parts
 
 _EPS = 2.220446049250313e-16
 _STEP = math.radians(2.0)       # largest turn of a factor of L between two peak samples
@@ -743,20 +744,11 @@ def _member(k, num, den, delay, rows, gc, n_gc, pc, gm, n_pc, skew, floor, out_p
     out_status[k] = TOO_MANY_SAMPLES if samples > _MAX_SAMPLES else 0
 
 
-@njit(cache=True, parallel=True, error_model="numpy")
-def _kernel(num, den, delay, rows, gc, n_gc, pc, gm, n_pc, skew, floor, out_pc, out_gm,
-            out_count, out_total, out_peaks, out_counts, out_status):
-    """``_member`` for every row, in parallel."""
-    for k in prange(rows.shape[0]):
-        _member(k, num, den, delay, rows, gc, n_gc, pc, gm, n_pc, skew, floor, out_pc, out_gm,
-                out_count, out_total, out_peaks, out_counts, out_status)
-
-
-@njit(cache=True, error_model="numpy")
-def _kernel_serial(num, den, delay, rows, gc, n_gc, pc, gm, n_pc, skew, floor, out_pc, out_gm,
-                   out_count, out_total, out_peaks, out_counts, out_status):
-    """``_member`` for every row on one thread (the same per-loop code, so the same bits)."""
-    for k in range(rows.shape[0]):
+@njit(cache=True, nogil=True, error_model="numpy")
+def _kernel(first, last, num, den, delay, rows, gc, n_gc, pc, gm, n_pc, skew, floor, out_pc,
+            out_gm, out_count, out_total, out_peaks, out_counts, out_status):
+    """``_member`` for rows ``first`` to ``last`` (a part: see _threads.run_in_parts)."""
+    for k in range(first, last):
         _member(k, num, den, delay, rows, gc, n_gc, pc, gm, n_pc, skew, floor, out_pc, out_gm,
                 out_count, out_total, out_peaks, out_counts, out_status)
 
@@ -789,8 +781,8 @@ def analyse(num, den, delay, rows, gc, n_gc, pc, gm, n_pc, skew, floor):
     out_status = np.zeros(size, dtype=np.int64)
     args = (num, den, delay)
     tail = (gc, n_gc, pc, gm, n_pc, float(skew), float(floor))
-    kernel = _kernel if size >= PARALLEL_MIN_LOOPS else _kernel_serial
-    kernel(*args, rows, *tail, out_pc, out_gm, out_count, out_total, out_peaks, out_counts, out_status)
+    run_in_parts(_kernel, size, *args, rows, *tail, out_pc, out_gm, out_count, out_total,
+                 out_peaks, out_counts, out_status, serial_below=PARALLEL_MIN_LOOPS)
     overflow = np.flatnonzero((out_count > capacity) & (out_status == 0))
     if overflow.size:
         # more crossings than the first guess: redo those members with room for all (the
@@ -798,10 +790,10 @@ def analyse(num, den, delay, rows, gc, n_gc, pc, gm, n_pc, skew, floor):
         wide = int(out_count[overflow].max())
         again_pc = np.full((overflow.size, wide), np.nan)
         again_gm = np.full((overflow.size, wide), np.nan)
-        _kernel_serial(*args, rows[overflow], *tail, again_pc, again_gm,
-                       np.zeros(overflow.size, np.int64), np.zeros(overflow.size, np.int64),
-                       np.zeros((overflow.size, 6)),
-                       np.zeros((overflow.size, 2), np.int64), np.zeros(overflow.size, np.int64))
+        run_in_parts(_kernel, overflow.size, *args, rows[overflow], *tail, again_pc, again_gm,
+                     np.zeros(overflow.size, np.int64), np.zeros(overflow.size, np.int64),
+                     np.zeros((overflow.size, 6)), np.zeros((overflow.size, 2), np.int64),
+                     np.zeros(overflow.size, np.int64), serial_below=PARALLEL_MIN_LOOPS)
         out_pc = np.pad(out_pc, ((0, 0), (0, wide - capacity)), constant_values=np.nan)
         out_gm = np.pad(out_gm, ((0, 0), (0, wide - capacity)), constant_values=np.nan)
         out_pc[overflow] = again_pc

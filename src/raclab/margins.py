@@ -31,9 +31,10 @@ import math
 from dataclasses import dataclass, field, fields
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from . import _delayed, _poly
+from ._threads import run_in_parts
 from .errors import invalid_type, invalid_value
 from .lti import TransferFunction, as_transfer_function
 
@@ -240,26 +241,20 @@ def _rational_member(b, num, den, delay, c, gc, pm, n_gc, pc, gm, n_pc, peaks, c
     peaks[b, 5] = math.sqrt(x)
 
 
-@njit(cache=True, parallel=True)
-def _rational_kernel(num, den, delay, skew, gc, pm, n_gc, pc, gm, n_pc, peaks, counts):
-    """Fill the per-loop arrays for a stack of loops, in parallel."""
+@njit(cache=True, nogil=True)
+def _rational_kernel(first, last, num, den, delay, skew, gc, pm, n_gc, pc, gm, n_pc, peaks,
+                     counts):
+    """Fill the per-loop arrays of loops ``first`` to ``last`` (a part of the stack: see
+    _threads.run_in_parts)."""
     c = 0.5 * (skew - 1.0)
-    for b in prange(num.shape[0]):
+    for b in range(first, last):
         _rational_member(b, num, den, delay, c, gc, pm, n_gc, pc, gm, n_pc, peaks, counts)
 
 
-@njit(cache=True)
-def _rational_kernel_serial(num, den, delay, skew, gc, pm, n_gc, pc, gm, n_pc, peaks, counts):
-    """``_rational_kernel`` on one thread (the same per-loop code, so the same bits)."""
-    c = 0.5 * (skew - 1.0)
-    for b in range(num.shape[0]):
-        _rational_member(b, num, den, delay, c, gc, pm, n_gc, pc, gm, n_pc, peaks, counts)
-
-
-@njit(cache=True, parallel=True)
-def _peak_gain_kernel(num, den, out):
-    """sup_ω |N(jω)/D(jω)| and its frequency for each row (balanced polynomials)."""
-    for b in prange(num.shape[0]):
+@njit(cache=True, nogil=True)
+def _peak_gain_kernel(first, last, num, den, out):
+    """sup_ω |N(jω)/D(jω)| and its frequency for rows ``first`` to ``last`` (balanced)."""
+    for b in range(first, last):
         nr, ni = _poly.split_on_imaginary_axis(num[b])
         dr, di = _poly.split_on_imaginary_axis(den[b])
         _, axis, axis_omega = _poly.half_plane_counts(den[b])
@@ -282,16 +277,16 @@ def peak_gain(system: TransferFunction) -> tuple[np.ndarray | float, np.ndarray 
     system = as_transfer_function(system, "system")
     num, den, exponent = _poly.balance(*system.stacked(), name="system")
     out = np.zeros((num.shape[0], 2))
-    _peak_gain_kernel(num, den, out)
+    run_in_parts(_peak_gain_kernel, num.shape[0], num, den, out)
     frequency = np.ldexp(out[:, 1], exponent)
     if system.is_batched:
         return out[:, 0], frequency
     return float(out[0, 0]), float(frequency[0])
 
 
-@njit(cache=True, parallel=True)
-def _hurwitz_kernel(den, out):
-    for b in prange(den.shape[0]):
+@njit(cache=True, nogil=True)
+def _hurwitz_kernel(first, last, den, out):
+    for b in range(first, last):
         rhp, axis, _ = _poly.half_plane_counts(den[b])
         out[b] = rhp == 0 and axis == 0
 
@@ -303,7 +298,7 @@ def is_hurwitz(system: TransferFunction):
     den = system.stacked()[1]
     _, den, _ = _poly.balance(np.zeros_like(den), den, name="system")
     out = np.zeros(den.shape[0], dtype=np.bool_)
-    _hurwitz_kernel(den, out)
+    run_in_parts(_hurwitz_kernel, den.shape[0], den, out)
     return out if system.is_batched else bool(out[0])
 
 
@@ -748,8 +743,8 @@ def loop_margins(loop: TransferFunction, *, skew: float = 0.0,
     n_pc = np.zeros(size, dtype=np.int64)
     peaks = np.zeros((size, 6))
     counts = np.zeros((size, 3), dtype=np.int64)
-    kernel = _rational_kernel if size >= PARALLEL_MIN_LOOPS else _rational_kernel_serial
-    kernel(num, den, delay_hat, skew, gc, pm, n_gc, pc, gm, n_pc, peaks, counts)
+    run_in_parts(_rational_kernel, size, num, den, delay_hat, skew, gc, pm, n_gc, pc, gm, n_pc,
+                 peaks, counts, serial_below=PARALLEL_MIN_LOOPS)
     pc_total = n_pc.copy()
     delayed = np.flatnonzero(delay > 0.0)
     if delayed.size:

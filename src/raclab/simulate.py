@@ -38,8 +38,9 @@ import types
 from dataclasses import dataclass, field
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
+from ._threads import run_in_parts
 from .errors import invalid_type, invalid_value
 from .laws import LAW_FIELDS
 from .loops import (REGRESSOR_TERMS, AdaptiveLoop, FirstOrderLag, SecondOrderMode,
@@ -557,16 +558,16 @@ def _steps(s0, n, na, ns, nm, q, u_max, sig, dt, steps, rk4, sample_steps, u_del
     return diverged
 
 
-@njit(parallel=True, **_JIT)
-def _run_batch(s0, dims, A, BL, Bd, C, theta_star, plant_codes, plant_map, ctrl_codes, ctrl_map,
-               a_kinds, a_off, a_par, s_kinds, s_off, s_par, Am, Bm, Cm, law, gamma, PB, u_max,
-               kind, lyapunov, signals, group, dt, steps, rk4, sample_steps, u_delay, y_delay,
-               rate_limit, lower, upper, theta_bar, bound, record_every, traces, metrics,
-               excursion_weights, windows, window_traces, start, stop, state, u_buffers,
-               y_buffers, carry):
+@njit(nogil=True, **_JIT)
+def _run_batch(first, last, s0, dims, A, BL, Bd, C, theta_star, plant_codes, plant_map,
+               ctrl_codes, ctrl_map, a_kinds, a_off, a_par, s_kinds, s_off, s_par, Am, Bm, Cm,
+               law, gamma, PB, u_max, kind, lyapunov, signals, group, dt, steps, rk4,
+               sample_steps, u_delay, y_delay, rate_limit, lower, upper, theta_bar, bound,
+               record_every, traces, metrics, excursion_weights, windows, window_traces, start,
+               stop, state, u_buffers, y_buffers, carry, diverged):
+    """Scenarios ``first`` to ``last`` (one part of the batch, see _threads.run_in_parts)."""
     n, na, ns, nm, q = dims[0], dims[1], dims[2], dims[3], dims[4]
-    diverged = np.empty(s0.shape[0])
-    for b in prange(s0.shape[0]):
+    for b in range(first, last):
         diverged[b] = _run_one(
             s0[b], n, na, ns, nm, q, A[b], BL[b], Bd[b], C[b], theta_star[b], plant_codes,
             plant_map[b], ctrl_codes, ctrl_map[b], a_kinds, a_off, a_par[b], s_kinds, s_off,
@@ -575,12 +576,11 @@ def _run_batch(s0, dims, A, BL, Bd, C, theta_star, plant_codes, plant_map, ctrl_
             rate_limit[b], lower[b], upper[b], theta_bar[b], bound, record_every, traces[b],
             metrics[b], excursion_weights[b], windows[b], window_traces[b], start, stop,
             state[b], u_buffers[b], y_buffers[b], carry[b])
-    return diverged
 
 
 _KERNEL_OPTIONS = {"_regressor": dict(inline="always"), "_chain": dict(inline="always"),
                    "_theta_rate": dict(inline="always"), "_stage": {}, "_put": dict(inline="always"),
-                   "_run_one": {}, "_steps": {}, "_run_batch": dict(parallel=True)}
+                   "_run_one": {}, "_steps": {}, "_run_batch": dict(nogil=True)}
 _KERNELS: dict = {}
 
 
@@ -888,11 +888,12 @@ def simulate(loops, *, t_final: float, dt: float, method: str = "euler",
     y_buffers = np.zeros((len(batch), max(int(y_delays.max()), 1)))
     carry = np.zeros((len(batch), CARRY_SIZE))
     carry[:, _CARRY_DIVERGED] = np.nan
+    diverged = np.full(len(batch), np.nan)
     for start in range(0, steps, block):
         stop = min(steps, start + block)
         signals = _signal_block(streams, dt, start, stop)
-        diverged = kernel(*arguments, signals, *settings, start, stop, state, u_buffers,
-                          y_buffers, carry)
+        run_in_parts(kernel, len(batch), *arguments, signals, *settings, start, stop, state,
+                     u_buffers, y_buffers, carry, diverged)
         if not np.isnan(diverged).any():
             break  # every scenario diverged: nothing left to step
     k = len(METRICS)
