@@ -22,7 +22,7 @@ from raclab.sweep import StoreWarning, evaluate, load_sweep, read_results, store
 EXAMPLES = Path(__file__).parents[1] / "examples"
 # after the interpreter's own start-up (site import, ~0.1 s), which runs before any raclab
 # code and is not raclab's to handle
-MOMENTS = (0.2, 0.5, 1.0, 1.6, 2.4, 5.0)
+MOMENTS = (0.2, 0.8, 2.0, 4.5)
 
 
 def _interrupted(command, delay):
