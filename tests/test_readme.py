@@ -46,18 +46,22 @@ def test_python_examples_run():
 
 def console_commands() -> list[tuple[str, str]]:
     """(command, the output lines shown under it) for every `$ raclab ...` in the README."""
-    pairs = []
-    for block in blocks("console"):
-        lines = block.strip().splitlines()
-        for i, line in enumerate(lines):
-            if line.startswith("$ raclab"):
-                shown = []
-                for following in lines[i + 1:]:
-                    if following.startswith("$ "):
-                        break
-                    shown.append(following)
-                pairs.append((line[2:], "\n".join(shown)))
-    return pairs
+    return [(command, "\n".join(shown)) for block in blocks("console")
+            for command, shown in _commands(block.strip().splitlines(), "$ raclab")]
+
+
+def _commands(lines, prefix):
+    """(command, the lines under it up to the next ``$ ``) for each line starting ``prefix``."""
+    out = []
+    for i, line in enumerate(lines):
+        if line.startswith(prefix):
+            shown = []
+            for following in lines[i + 1:]:
+                if following.startswith("$ "):
+                    break
+                shown.append(following)
+            out.append((line[2:], shown))
+    return out
 
 
 @pytest.fixture(scope="module")
@@ -90,16 +94,8 @@ def text_excerpts() -> list[tuple[str, list[str]]]:
     out = []
     for block in blocks("text"):
         lines = block.rstrip().splitlines()
-        if not lines or not lines[0].startswith("$ raclab "):
-            continue
-        for i, line in enumerate(lines):
-            if line.startswith("$ raclab "):
-                shown = []
-                for following in lines[i + 1:]:
-                    if following.startswith("$ "):
-                        break
-                    shown.append(following)
-                out.append((line[2:], shown))
+        if lines and lines[0].startswith("$ raclab "):
+            out += _commands(lines, "$ raclab ")
     return out
 
 

@@ -53,8 +53,8 @@ TOO_MANY_CROSSINGS = 2
 LISTED_CROSSINGS = 10_000       # phase crossovers listed (the lowest) when there are more
 MAX_CROSSINGS = 1_000_000       # located when the cut list cannot prove the gain margins
 
-# Below this many delayed loops a batch runs on one thread: starting the parallel region
-# costs more than the loops when the cores are busy (milliseconds on a shared machine).
+# Below this many delayed loops a batch runs on the calling thread: handing parts to other
+# threads costs more than the loops when the cores are busy (see _threads.run_in_parts).
 PARALLEL_MIN_LOOPS = 128
 
 # objective kinds of _brent

@@ -56,7 +56,6 @@ from ._validate import numeric_array
 from .errors import InvalidValueError, invalid_type, invalid_value
 from .frozen import small_gain_indices
 from .loops import AdaptiveLoop
-from .lti import TransferFunction
 from .margins import loop_margins
 from .requirements import FROZEN as FROZEN_REQUIREMENTS
 
@@ -160,11 +159,6 @@ class _Evaluator:
 
     def __init__(self, loop: AdaptiveLoop):
         self.loop = loop
-        self.q = loop.parameter_count
-
-    def frozen_loop(self, theta, *, true: bool = True) -> TransferFunction:
-        """Batched L(s; θ̄) (rows of ``theta``), same signature as ``AdaptiveLoop``'s."""
-        return self.loop.frozen_loop(np.atleast_2d(np.asarray(theta, dtype=float)), true=true)
 
     def figures(self, theta, which=None) -> dict:
         """Raw exact figures of each row; ``which`` limits the work to what is needed."""
@@ -173,7 +167,7 @@ class _Evaluator:
         need_rho = which is None or "small_gain_index" in which
         out = {}
         if need_margins:
-            m = loop_margins(self.frozen_loop(theta))
+            m = loop_margins(self.loop.frozen_loop(theta))
             stable = np.asarray(m.closed_loop_stable, dtype=bool)
             # reserves: 0 where the closed loop is not stable (Ms: inf, no reserve either)
             out.update(

@@ -12,7 +12,7 @@ last step) and the instant of its largest parameter excursion (``SimResult.excur
 The figures are continuous in θ̂, but θ̂ moves between samples: with ``refine`` the run is
 simulated again (bit for bit) keeping θ̂ at every step around the worst recorded samples
 of each figure and around the first frozen-unstable one, and the worst and the first
-unstable instant are located at the simulation's own step (``_refined``).
+unstable instant are located at the simulation's own step (``_refined_all``).
 
 Requirements read the reserve figures (``phase_reserve_deg``, ``gain_reserve_db``; see
 :mod:`raclab.requirements`): the summary's worst values are worst reserves, with the
@@ -53,6 +53,16 @@ REFINED_CANDIDATES = 4
 _WORST = {"phase_reserve_deg": (False, 0.0), "gain_reserve_db": (False, 0.0),
           "delay_margin_s": (False, 0.0), "peak_sensitivity": (True, math.inf),
           "small_gain_index": (True, math.inf)}
+# the per-instant arrays of a FrozenTrajectory
+_ARRAYS = ("t", "theta_hat", "phase_margin_deg", "phase_reserve_deg", "gain_margin_db",
+           "gain_reserve_db", "delay_margin_s", "peak_sensitivity", "small_gain_index",
+           "gain_crossover_rad_s", "closed_loop_stable")
+
+
+def _worst_index(values: np.ndarray, larger_is_worse: bool) -> int:
+    """Where ``values`` is worst (NaN never is)."""
+    keyed = np.where(np.isnan(values), -np.inf if larger_is_worse else np.inf, values)
+    return int(np.argmax(keyed) if larger_is_worse else np.argmin(keyed))
 
 
 @dataclass(frozen=True)
@@ -140,10 +150,8 @@ class FrozenTrajectory:
 
     def summary(self) -> FrozenSummary:
         def worst(figure):
-            larger_is_worse, _ = _WORST[figure]
             values = self.reserve(figure)
-            keyed = np.where(np.isnan(values), -np.inf if larger_is_worse else np.inf, values)
-            i = int(np.argmax(keyed) if larger_is_worse else np.argmin(keyed))
+            i = _worst_index(values, _WORST[figure][0])
             return float(values[i]), float(self.t[i])
 
         unstable = np.flatnonzero(~self.closed_loop_stable)
@@ -156,10 +164,7 @@ class FrozenTrajectory:
             float(self.t[unstable[0]]) if unstable.size else math.nan, self.t_final, self.refined)
 
     def to_dict(self) -> dict:
-        out = {name: getattr(self, name).tolist() for name in (
-            "t", "theta_hat", "phase_margin_deg", "phase_reserve_deg", "gain_margin_db",
-            "gain_reserve_db", "delay_margin_s", "peak_sensitivity", "small_gain_index",
-            "gain_crossover_rad_s", "closed_loop_stable")}
+        out = {name: getattr(self, name).tolist() for name in _ARRAYS}
         out["summary"] = self.summary().to_dict()
         return out
 
@@ -206,6 +211,13 @@ def _stacked(parts) -> TransferFunction:
     return TransferFunction(nums, dens, delays)
 
 
+def _repeated(systems, counts) -> TransferFunction:
+    """``systems[i]`` (single transfer functions without delay) ``counts[i]`` times each,
+    as one batch."""
+    return _stacked([(np.tile(system.num, (count, 1)), system.den, 0.0)
+                     for system, count in zip(systems, counts)])
+
+
 def _frozen_loops(loops, thetas, true: bool = True) -> TransferFunction:
     """``loops[i].frozen_loop(thetas[i])`` of every i, as one batch."""
     return _stacked([loop._frozen_parts(theta, true) for loop, theta in zip(loops, thetas)])
@@ -228,20 +240,18 @@ def _small_gain_all(loops, thetas) -> np.ndarray:
     unmodeled = [loop.unmodeled() for loop in loops]
     rho = np.zeros(sum(counts))
     # G − 1 = (N − D)/D exactly
-    misfits = [(np.pad(g.num, (g.den.size - g.num.size, 0)) - g.den, g.den) for g in unmodeled]
-    if any(np.any(num) for num, _ in misfits):
-        weight = _stacked([(np.tile(num, (count, 1)), den, 0.0)
-                           for (num, den), count in zip(misfits, counts)])
-        rho = rho + peak_gain(t0 * weight)[0]
+    misfits = [TransferFunction(np.pad(g.num, (g.den.size - g.num.size, 0)) - g.den, g.den)
+               for g in unmodeled]
+    if any(np.any(misfit.num) for misfit in misfits):
+        rho = rho + peak_gain(t0 * _repeated(misfits, counts))[0]
     delays = np.repeat([loop.unmodeled_delay_s for loop in loops], counts)
     if np.any(delays > 0.0):
         delayed = [i for i, loop in enumerate(loops) if loop.unmodeled_delay_s > 0.0]
         rows = delays > 0.0
-        g = _stacked([(np.tile(unmodeled[i].num, (counts[i], 1)), unmodeled[i].den, 0.0)
-                      for i in delayed])
-        covers = [neglected_delay(loops[i].unmodeled_delay_s).weight for i in delayed]
-        cover = _stacked([(np.tile(c.num, (counts[i], 1)), c.den, 0.0)
-                          for c, i in zip(covers, delayed)])
+        delayed_counts = [counts[i] for i in delayed]
+        g = _repeated([unmodeled[i] for i in delayed], delayed_counts)
+        cover = _repeated([neglected_delay(loops[i].unmodeled_delay_s).weight for i in delayed],
+                          delayed_counts)
         rho[rows] = rho[rows] + peak_gain(t0[rows] * g * cover)[0]
     return np.where(nominal_stable, rho, math.inf)
 
@@ -420,9 +430,7 @@ def _near_the_worst(first, steps, coarse, stride, ranges) -> np.ndarray:
         rows = np.flatnonzero(inside)
         picks = []
         for figure, (larger_is_worse, _) in _WORST.items():
-            values = first.reserve(figure)[rows]
-            keyed = np.where(np.isnan(values), -np.inf if larger_is_worse else np.inf, values)
-            picks.append(rows[int(np.argmax(keyed) if larger_is_worse else np.argmin(keyed))])
+            picks.append(rows[_worst_index(first.reserve(figure)[rows], larger_is_worse)])
         unstable = rows[~first.closed_loop_stable[rows]]
         if unstable.size:
             picks.append(unstable[0])
@@ -433,10 +441,7 @@ def _near_the_worst(first, steps, coarse, stride, ranges) -> np.ndarray:
 
 
 def _merged(parts, t_final) -> FrozenTrajectory:
-    fields = ("t", "theta_hat", "phase_margin_deg", "phase_reserve_deg", "gain_margin_db",
-              "gain_reserve_db", "delay_margin_s", "peak_sensitivity", "small_gain_index",
-              "gain_crossover_rad_s", "closed_loop_stable")
-    joined = {name: np.concatenate([getattr(p, name) for p in parts]) for name in fields}
+    joined = {name: np.concatenate([getattr(p, name) for p in parts]) for name in _ARRAYS}
     t, first = np.unique(joined["t"], return_index=True)
     return FrozenTrajectory(**{name: values[first] for name, values in joined.items()},
                             t_final=t_final, refined=True)

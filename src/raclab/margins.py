@@ -125,8 +125,8 @@ def _phase_deg(nr, ni, dr, di, x, omega, delay):
     return math.degrees(math.atan2(im, re) - omega * delay)
 
 
-# Below this many loops a batch runs on one thread: starting the parallel region costs far
-# more than the loops when the cores are busy (milliseconds measured on a shared machine).
+# Below this many loops a batch runs on the calling thread: handing parts to other threads
+# costs more than the loops when the cores are busy (see _threads.run_in_parts).
 PARALLEL_MIN_LOOPS = 1024
 
 

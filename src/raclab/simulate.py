@@ -288,6 +288,24 @@ def _put(F, at, values):
     return at + flat.shape[0]
 
 
+@njit(inline="always", **_NO_NRT)
+def _excursion(s, s0, t_off, q, weights):
+    """Σ w_i (θ̂_i − θ̂_i(0))²: how far θ̂ has moved, over the frozen loop's parameters."""
+    excursion = 0.0
+    for i in range(q):
+        gap = s[t_off + i] - s0[t_off + i]
+        excursion += weights[i] * gap * gap
+    return excursion
+
+
+@njit(inline="always", **_NO_NRT)
+def _keep_excursion(s, t_off, q, metrics, at, step):
+    """Record θ̂ and its step as the largest excursion so far."""
+    for i in range(q):
+        metrics[at + i] = s[t_off + i]
+    metrics[at + q] = step
+
+
 # the step loop's scalars that carry over from one block of steps to the next
 (_CARRY_LARGEST, _CARRY_WINDOW, _CARRY_WINDOW_ROW, _CARRY_U_PREV, _CARRY_ERR2, _CARRY_CTRL2,
  _CARRY_MAX_ERR, _CARRY_MAX_U, _CARRY_SATURATED, _CARRY_RATE2, _CARRY_RATE_MAX, _CARRY_DU2,
@@ -432,15 +450,10 @@ def _steps(s0, n, na, ns, nm, q, u_max, sig, dt, steps, rk4, sample_steps, u_del
             u_buffer[step % u_delay] = u
         if y_delay > 0:
             y_buffer[step % y_delay] = y_true
-        excursion = 0.0
-        for i in range(q):
-            gap = s[t_off + i] - s0[t_off + i]
-            excursion += excursion_weights[i] * gap * gap
+        excursion = _excursion(s, s0, t_off, q, excursion_weights)
         if excursion > largest:
             largest = excursion
-            for i in range(q):
-                metrics[k_excursion + i] = s[t_off + i]
-            metrics[k_excursion + q] = step
+            _keep_excursion(s, t_off, q, metrics, k_excursion, step)
         while window < windows.shape[0] and windows[window, 0] >= 0 and step >= windows[window, 1]:
             window += 1
         if window < windows.shape[0] and windows[window, 0] >= 0 and step >= windows[window, 0]:
@@ -534,14 +547,8 @@ def _steps(s0, n, na, ns, nm, q, u_max, sig, dt, steps, rk4, sample_steps, u_del
         return diverged  # the run goes on in the next block
     if math.isnan(diverged):
         # the end of the run (after the last step) is an instant too
-        excursion = 0.0
-        for i in range(q):
-            gap = s[t_off + i] - s0[t_off + i]
-            excursion += excursion_weights[i] * gap * gap
-        if excursion > largest:
-            for i in range(q):
-                metrics[k_excursion + i] = s[t_off + i]
-            metrics[k_excursion + q] = steps
+        if _excursion(s, s0, t_off, q, excursion_weights) > largest:
+            _keep_excursion(s, t_off, q, metrics, k_excursion, steps)
     duration = done * dt
     metrics[0] = math.sqrt(err2 / duration)
     metrics[1] = max_err
@@ -580,6 +587,7 @@ def _run_batch(first, last, s0, dims, A, BL, Bd, C, theta_star, plant_codes, pla
 
 _KERNEL_OPTIONS = {"_regressor": dict(inline="always"), "_chain": dict(inline="always"),
                    "_theta_rate": dict(inline="always"), "_stage": {}, "_put": dict(inline="always"),
+                   "_excursion": dict(inline="always"), "_keep_excursion": dict(inline="always"),
                    "_run_one": {}, "_steps": {}, "_run_batch": dict(nogil=True)}
 _KERNELS: dict = {}
 

@@ -212,6 +212,7 @@ def stored_count(directory) -> int:
 
 def _verified(directory: Path, scenario_count: int):
     """The ledger's chunks that pass the check, their ids, and (file, reason) for the rest."""
+    import pyarrow as pa
     import pyarrow.parquet as pq
 
     chunks, parts, problems, seen = [], [], [], np.zeros(scenario_count, dtype=bool)
@@ -227,7 +228,8 @@ def _verified(directory: Path, scenario_count: int):
             problems.append((chunk.file, "checksum mismatch"))
             continue
         try:
-            ids = pq.read_table(path, columns=["scenario_id"]).column(0).to_numpy()
+            # from the bytes just checked: the file is read once
+            ids = pq.read_table(pa.BufferReader(data), columns=["scenario_id"]).column(0).to_numpy()
         except Exception as error:  # noqa: BLE001 - pyarrow raises several types
             problems.append((chunk.file, f"unreadable: {str(error).splitlines()[0]}"))
             continue
