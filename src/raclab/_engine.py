@@ -1,0 +1,730 @@
+"""The simulation kernel of one loop structure, generated as Python source, compiled once
+and cached on disk.
+
+:func:`kernel_for` writes the step loop of a :class:`Structure` (its sizes, element kinds,
+regressor terms, the modifications any member of the batch uses, which matrix entries are
+nonzero anywhere in the batch, the integrator) as straight-line code over scalar locals:
+the state lives in registers, the parameters are read into locals once per scenario, no
+array crosses a call inside the step loop, and a term no member uses is not there at all.
+Dropping a term that is zero in every member changes no result (at most the sign of a
+zero), so a generated kernel gives, bit for bit, the arithmetic of the same equations in
+the same order for every structure.
+
+The source goes to ``$NUMBA_CACHE_DIR/raclab-kernels`` (or ``~/.cache/raclab/kernels``), in
+a file named by a hash of the structure, the raclab and numba versions and the code of
+user regressor functions, so numba's own cache (keyed by that file) is reused by the next
+process and a change of any of them gets a new file. Where that directory is not writable
+the source goes to a temporary directory (compiled once per process).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.util
+import math
+import os
+import sys
+import tempfile
+import threading
+from dataclasses import dataclass
+from pathlib import Path
+
+import numba
+
+from ._version import __version__
+
+__all__ = ["ARGUMENTS", "CARRY_FIELDS", "Structure", "kernel_directory", "kernel_for"]
+
+#: The arrays and settings a kernel takes after (first, last), in order: the packed batch
+#: (one row per scenario), the signals and their group per scenario, the run's settings and
+#: outputs, and the state that goes on from one block of steps to the next.
+ARGUMENTS = ("s0", "A", "BL", "Bd", "C", "theta_star", "plant_map", "ctrl_map", "a_par", "s_par",
+             "Am", "Bm", "Cm", "law", "gamma", "PB", "u_max", "sample_steps", "u_delay",
+             "y_delay", "rate_limit", "lower", "upper", "theta_bar", "excursion_weights",
+             "signals", "group", "dt", "steps", "bound", "record_every", "traces", "metrics",
+             "windows", "window_traces", "start", "stop", "state", "u_buffers", "y_buffers",
+             "carry", "diverged")
+
+# The step loop's scalars that carry over from one block of steps to the next, then the
+# held θ̂' (q) and ω (q) of a sampled controller.
+CARRY_FIELDS = ("largest", "window", "window_row", "u_prev", "err2", "ctrl2", "max_err",
+                "max_u", "saturated", "rate2", "rate_max", "du2", "du_max", "diverged", "done",
+                "u_cmd", "phase")
+_C = {name: i for i, name in enumerate(CARRY_FIELDS)}
+LAG, MODE, STATE_SPACE = 0, 1, 2
+# regressor term codes (loops.REGRESSOR_TERMS)
+_BIAS, _STATE, _ABS_STATE, _CUBE, _LINEAR, _FUNCTION = range(6)
+_METRICS = 9  # len(simulate.METRICS)
+# GradientLaw.compiled's fields, in order (laws.LAW_FIELDS)
+(_SIGMA, _SIGMA_CONVENTION, _SWITCHING_SIGMA0, _SWITCHING_M0, _E_MOD_NU, _DEAD_ZONE,
+ _KAPPA, _BALL_MAX, _BALL_TOLERANCE, _RATE_MAX) = range(10)
+
+
+@dataclass(frozen=True)
+class Structure:
+    """What a batch shares and its kernel is generated for.
+
+    Sizes: plant order ``n``, actuator/sensor/reference-model states ``na``, ``ns``, ``nm``,
+    parameters ``q`` and matched terms ``p``. ``actuator`` and ``sensor`` are
+    ``(kind, states)`` per element; ``plant_terms`` and ``control_terms`` ``(code, width)``
+    per regressor term. ``law`` names the modifications any member uses, ``features`` the
+    rest (``u_delay``, ``y_delay``, ``sampled``, ``rate_limit``). ``nonzero`` maps each
+    parameter array to the flat indices nonzero in some member. ``functions`` holds the
+    user regressor functions (plant, control) or None.
+    """
+
+    n: int
+    na: int
+    ns: int
+    nm: int
+    q: int
+    p: int
+    actuator: tuple
+    sensor: tuple
+    plant_terms: tuple
+    control_terms: tuple
+    output_feedback: bool
+    lyapunov: bool
+    rk4: bool
+    law: frozenset
+    features: frozenset
+    nonzero: tuple  # ((name, indices), ...)
+    functions: tuple = (None, None)
+
+    def key(self) -> str:
+        """A hash of everything the generated source depends on."""
+        parts = [repr((self.n, self.na, self.ns, self.nm, self.q, self.p, self.actuator,
+                       self.sensor, self.plant_terms, self.control_terms, self.output_feedback,
+                       self.lyapunov, self.rk4, sorted(self.law), sorted(self.features),
+                       self.nonzero)), __version__, numba.__version__, _SOURCE_HASH]
+        parts += [_function_fingerprint(f) for f in self.functions]
+        return hashlib.sha256("\n".join(parts).encode()).hexdigest()[:24]
+
+
+def _function_fingerprint(function) -> str:
+    """The identity and code of a user function (its module, name, bytecode, constants)."""
+    if function is None:
+        return "-"
+    code = function.py_func.__code__
+    return f"{function.py_func.__module__}.{function.py_func.__qualname__}:" + hashlib.sha256(
+        code.co_code + repr((code.co_consts, code.co_names)).encode()).hexdigest()
+
+
+# ---------------------------------------------------------------------------------------
+# source generation
+# ---------------------------------------------------------------------------------------
+class _Source:
+    """Lines of Python with an indentation level."""
+
+    def __init__(self):
+        self.lines: list[str] = []
+        self.depth = 0
+
+    def __call__(self, *lines: str) -> None:
+        self.lines.extend("    " * self.depth + line for line in lines)
+
+    def block(self, header: str):
+        self(header)
+        return _Indent(self)
+
+    def text(self) -> str:
+        return "\n".join(self.lines) + "\n"
+
+
+class _Indent:
+    def __init__(self, source: _Source):
+        self.source = source
+
+    def __enter__(self):
+        self.source.depth += 1
+
+    def __exit__(self, *exc):
+        self.source.depth -= 1
+
+
+def _sum(terms, start: str = "") -> str:
+    """``start + t0 + t1 ...``, summed left to right (0.0 when there is nothing)."""
+    terms = ([start] if start else []) + list(terms)
+    return " + ".join(terms) if terms else "0.0"
+
+
+class _Generator:
+    """Writes the kernel of one structure. The stage function computes the rates of the
+    state (a tuple) and returns them with u, u_command, ‖e‖, y and ω; the batch function
+    runs the step loop over scalar locals."""
+
+    def __init__(self, st: Structure):
+        self.st = st
+        self.nonzero = {name: set(indices) for name, indices in st.nonzero}
+        n, na, ns, nm, q = st.n, st.na, st.ns, st.nm, st.q
+        self.size = n + na + ns + nm + q
+        self.x = [f"v{i}" for i in range(n)]
+        self.a = [f"v{n + i}" for i in range(na)]
+        self.z = [f"v{n + na + i}" for i in range(ns)]
+        self.m = [f"v{n + na + ns + i}" for i in range(nm)]
+        self.t = [f"v{n + na + ns + nm + i}" for i in range(q)]
+        self.params: list[tuple[str, str]] = []  # (local name, array read in the batch function)
+        self.user = st.functions != (None, None)
+
+    # -- parameters: a flat tuple P read once per scenario ---------------------------------
+    def param(self, local: str, read: str) -> str:
+        self.params.append((local, read))
+        return local
+
+    def matrix(self, name: str, rows: int, columns: int, array: str) -> dict:
+        """Locals of the nonzero entries of a (rows × columns) array: (i, j) -> name."""
+        entries = {}
+        for i in range(rows):
+            for j in range(columns):
+                if i * columns + j in self.nonzero.get(name, ()):
+                    entries[i, j] = self.param(f"{name}_{i}_{j}", f"{array}[b, {i}, {j}]")
+        return entries
+
+    def vector(self, name: str, size: int, array: str) -> dict:
+        return {i: self.param(f"{name}_{i}", f"{array}[b, {i}]") for i in range(size)
+                if i in self.nonzero.get(name, ())}
+
+    # -- pieces of the stage -------------------------------------------------------------
+    def chain(self, src: _Source, elements, states, prefix: str, signal: str, rates: dict,
+              params_array: str) -> str:
+        """Output of a chain of elements driven by ``signal``; their rates into ``rates``."""
+        at = 0
+        for e, (kind, width) in enumerate(elements):
+            o = states[at:at + width]
+            par = f"{prefix}{e}"
+            if kind == LAG:
+                tau = self.param(f"{par}_tau", f"{params_array}[b, {e}, 0]")
+                rates[o[0]] = f"(-{o[0]} + {signal}) / {tau}"
+                signal = o[0]
+            elif kind == MODE:
+                wn = self.param(f"{par}_wn", f"{params_array}[b, {e}, 0]")
+                zeta = self.param(f"{par}_zeta", f"{params_array}[b, {e}, 1]")
+                rates[o[0]] = o[1]
+                rates[o[1]] = (f"{wn} * {wn} * ({signal} - {o[0]}) - 2.0 * {zeta} * {wn} * {o[1]}")
+                signal = o[0]
+            else:
+                k = width
+                base = 1
+                A = [[self.param(f"{par}_A_{i}_{j}", f"{params_array}[b, {e}, {base + i * k + j}]")
+                      for j in range(k)] for i in range(k)]
+                B = [self.param(f"{par}_B_{i}", f"{params_array}[b, {e}, {base + k * k + i}]")
+                     for i in range(k)]
+                C = [self.param(f"{par}_C_{i}", f"{params_array}[b, {e}, {base + k * k + k + i}]")
+                     for i in range(k)]
+                D = self.param(f"{par}_D", f"{params_array}[b, {e}, {base + k * k + 2 * k}]")
+                src(f"{par}_in = {signal}")
+                for i in range(k):
+                    acc = _sum([f"{A[i][j]} * {o[j]}" for j in range(k)])
+                    rates[o[i]] = f"({acc}) + {B[i]} * {par}_in"
+                src(f"{par}_out = " + _sum([f"{C[i]} * {o[i]}" for i in range(k)],
+                                           start=f"{D} * {par}_in"))
+                signal = f"{par}_out"
+            at += width
+        return signal
+
+    def regressor(self, src: _Source, terms, side: str, map_name: str, map_array: str) -> list:
+        """Names of the values of φ(x), in order (library terms and the user function)."""
+        n = self.st.n
+        values = []
+        rows_at = 0
+        for code, width in terms:
+            if code == _BIAS:
+                values.append("1.0")
+            elif code == _STATE:
+                values.extend(self.x)
+            elif code == _ABS_STATE:
+                values.extend(f"(abs({v}) * {v})" for v in self.x)
+            elif code == _CUBE:
+                values.extend(f"({v} * {v} * {v})" for v in self.x)
+            elif code == _LINEAR:
+                K = self.matrix(map_name, width, n, map_array)
+                for row in range(width):
+                    name = f"{side}_lin{rows_at + row}"
+                    src(f"{name} = " + _sum([f"{K[row, i]} * {self.x[i]}" for i in range(n)
+                                             if (row, i) in K]))
+                    values.append(name)
+                rows_at += width
+            else:
+                for i in range(n):
+                    src(f"xw[{i}] = {self.x[i]}")
+                src(f"{side}_fv = _{side}_function(xw)")
+                for i in range(width):
+                    src(f"{side}_f{i} = {side}_fv[{i}]")
+                    values.append(f"{side}_f{i}")
+        return values
+
+    def theta_rates(self, src: _Source, omega: list, rates: dict) -> None:
+        """θ̂' = −Γωε (dead zone, normalization) + leakage terms, projection, rate limit."""
+        law, q, t = self.st.law, self.st.q, self.t
+        G = self.matrix("gamma", q, q, "gamma")
+        L = {f: self.param(f"law_{f}", f"law[b, {f}]") for f in range(10)
+             if self._law_field_used(f)}
+        src("active = True")
+        if "dead_zone" in law:
+            dz = L[_DEAD_ZONE]
+            src(f"active = abs(eps) > {dz} if {dz} >= 0.0 else True")
+        scale = ""
+        if "normalization" in law:
+            kappa = L[_KAPPA]
+            src("scale = 1.0", f"if {kappa} > 0.0:",
+                "    scale = 1.0 / (1.0 + " + f"{kappa} * (" + _sum([f"{w} * {w}" for w in omega])
+                + "))")
+            scale = " * scale"
+        if "switching" in law or "ball" in law:
+            src("theta_norm = math.sqrt(" + _sum([f"{v} * {v}" for v in t]) + ")")
+        leak = []
+        if "sigma" in law:
+            leak.append(f"{L[_SIGMA]} * {L[_SIGMA_CONVENTION]}")
+        if "switching" in law:
+            s0, M0 = L[_SWITCHING_SIGMA0], L[_SWITCHING_M0]
+            src("sw = 0.0", f"if {s0} > 0.0:",
+                f"    if theta_norm > 2.0 * {M0}:", f"        sw = {s0}",
+                f"    elif theta_norm > {M0}:", f"        sw = {s0} * (theta_norm / {M0} - 1.0)")
+            leak.append("sw")
+        if "e_mod" in law:
+            leak.append(f"{L[_E_MOD_NU]} * abs(eps)")
+        if leak:
+            src("gamma_scaled = " + " + ".join(leak))
+        for i in range(q):
+            g_omega = _sum([f"{G[i, j]} * {omega[j]}" for j in range(q) if (i, j) in G])
+            src(f"value = -(({g_omega}) * eps){scale} if active else 0.0")
+            if "sigma" in law:
+                src(f"if {L[_SIGMA_CONVENTION]} == 0.0:", f"    value = value - {L[_SIGMA]} * {t[i]}")
+            if leak:
+                g_theta = _sum([f"{G[i, j]} * {t[j]}" for j in range(q) if (i, j) in G])
+                src(f"r_t{i} = value - gamma_scaled * ({g_theta}) if gamma_scaled != 0.0 else value")
+            else:
+                src(f"r_t{i} = value")
+        if "ball" in law:
+            bmax, tol = L[_BALL_MAX], L[_BALL_TOLERANCE]
+            with src.block(f"if {bmax} < math.inf:"):
+                src(f"tmax2 = {bmax} * {bmax}",
+                    f"f = ((1.0 + {tol}) * theta_norm * theta_norm - tmax2) / ({tol} * tmax2)")
+                with src.block("if f > 0.0:"):
+                    for i in range(q):
+                        src(f"g{i} = 2.0 * (1.0 + {tol}) * {t[i]} / ({tol} * tmax2)")
+                    src("grad_dot = " + _sum([f"g{i} * r_t{i}" for i in range(q)]),
+                        "grad_norm2 = " + _sum([f"g{i} * g{i}" for i in range(q)]))
+                    with src.block("if grad_dot > 0.0:"):
+                        for i in range(q):
+                            src(f"r_t{i} -= f * g{i} * grad_dot / grad_norm2")
+        if "rate_max" in law:
+            R = L[_RATE_MAX]
+            with src.block(f"if {R} < math.inf:"):
+                for i in range(q):
+                    src(f"r_t{i} = min({R}, max(-{R}, r_t{i}))")
+        for i in range(q):
+            rates[t[i]] = f"r_t{i}"
+
+    def _law_field_used(self, field: int) -> bool:
+        law = self.st.law
+        return {_SIGMA: "sigma" in law, _SIGMA_CONVENTION: "sigma" in law,
+                _SWITCHING_SIGMA0: "switching" in law, _SWITCHING_M0: "switching" in law,
+                _E_MOD_NU: "e_mod" in law, _DEAD_ZONE: "dead_zone" in law,
+                _KAPPA: "normalization" in law, _BALL_MAX: "ball" in law,
+                _BALL_TOLERANCE: "ball" in law, _RATE_MAX: "rate_max" in law}[field]
+
+    def stage(self) -> str:
+        """The stage function: the rates of the packed state at one instant."""
+        st = self.st
+        n, nm, q = st.n, st.nm, st.q
+        f = st.features
+        src = _Source()
+        body = _Source()
+        body.depth = 1
+        rates: dict = {}
+        C = self.vector("C", n, "C")
+        body("y_true = " + _sum([f"{C[i]} * {self.x[i]}" for i in range(n) if i in C]))
+        y_in = "(y_in if y_buffered else y_true)" if "y_delay" in f else "y_true"
+        y_chain = self.chain(body, st.sensor, self.z, "se", y_in, rates, "s_par")
+        if st.output_feedback:
+            body(f"y_meas = {y_chain} + d_out + noise")
+            Cm = self.vector("Cm", nm, "Cm")
+            body("ym = " + _sum([f"{Cm[i]} * {self.m[i]}" for i in range(nm) if i in Cm]),
+                 "eps = y_meas - ym", "e_norm = abs(eps)")
+            omega = ["r", "y_meas"]
+        else:
+            PB = self.vector("PB", n, "PB") if st.lyapunov else {}
+            terms = []
+            for i in range(n):
+                body(f"e{i} = {self.x[i]} - {self.m[i]}")
+                terms.append(f"e{i} * e{i}")
+            body("e_norm = math.sqrt(" + _sum(terms) + ")")
+            if st.lyapunov:
+                body("eps = " + _sum([f"e{i} * {PB[i]}" for i in range(n) if i in PB]))
+            else:
+                body(f"eps = {self.x[0]} - {self.m[0]}")
+            omega = [f"(-{v})" for v in self.x] + ["r"]
+        names = [f"w{i}" for i in range(q)]
+        sampled = "sampled" in f
+        # a continuous controller is evaluated at every stage: no branch
+        with (body.block("if control:") if sampled else _Indent(_Source())):
+            if not st.output_feedback:
+                phi = self.regressor(body, st.control_terms, "control", "ctrl_map", "ctrl_map")
+                omega += [f"(-{v})" for v in phi]
+            for i in range(q):
+                body(f"w{i} = {omega[i]}")
+            body("u_command = " + _sum([f"{self.t[i]} * w{i}" for i in range(q)]),
+                 "u = min(u_top, max(u_bottom, u_command))")
+            self.theta_rates(body, names, rates)
+        if sampled:
+            with body.block("else:"):
+                body("u_command = u_hold", "u = u_hold")
+                for i in range(q):
+                    body(f"w{i} = 0.0", f"r_t{i} = 0.0")
+        u_drive = "(u_in if u_buffered else u)" if "u_delay" in f else "u"
+        u_act = self.chain(body, st.actuator, self.a, "ae", u_drive, rates, "a_par")
+        matched = ""
+        if st.p:
+            phi_p = self.regressor(body, st.plant_terms, "plant", "plant_map", "plant_map")
+            TS = self.vector("theta_star", st.p, "theta_star")
+            body("matched = " + _sum([f"{TS[i]} * {phi_p[i]}" for i in range(st.p) if i in TS]))
+        A = self.matrix("A", n, n, "A")
+        BL = self.vector("BL", n, "BL")
+        Bd = self.vector("Bd", n, "Bd")
+        for i in range(n):
+            terms = [f"({_sum([f'{A[i, j]} * {self.x[j]}' for j in range(n) if (i, j) in A])})"]
+            if i in BL:
+                terms.append(f"{BL[i]} * {u_act}")
+                if st.p:
+                    terms.append(f"{BL[i]} * matched")
+            if i in Bd:
+                terms.append(f"{Bd[i]} * d_in")
+            rates[self.x[i]] = " + ".join(terms)
+        Am = self.matrix("Am", nm, nm, "Am")
+        Bm = self.vector("Bm", nm, "Bm")
+        for i in range(nm):
+            acc = f"({_sum([f'{Am[i, j]} * {self.m[j]}' for j in range(nm) if (i, j) in Am])})"
+            rates[self.m[i]] = acc + (f" + {Bm[i]} * r" if i in Bm else "")
+        order = self.x + self.a + self.z + self.m + self.t
+        body("return (u, u_command, e_norm, y_true, " + ", ".join(
+            [rates.get(v, "0.0") for v in order] + names) + ",)")
+        state = ", ".join(order)
+        src("@njit(inline='always', **_OPTIONS)",
+            "def _stage(S, P, r, d_in, d_out, noise, u_in, y_in, u_buffered, y_buffered, "
+            "u_top, u_bottom, control, u_hold" + (", xw):" if self.user else "):"),
+            f"    ({state},) = S" if self.size > 1 else f"    {state} = S[0]",
+            f"    ({', '.join(p for p, _ in self.params)},) = P" if self.params else "    pass")
+        return "\n".join(src.lines + body.lines) + "\n"
+
+    # -- the batch function ----------------------------------------------------------------
+    def batch(self) -> str:
+        st = self.st
+        n, nm, q, size = st.n, st.nm, st.q, self.size
+        f = st.features
+        sampled = "sampled" in f
+        src = _Source()
+        src("@njit(nogil=True, **_OPTIONS)",
+            f"def _run_batch(first, last, {', '.join(ARGUMENTS)}):")
+        src.depth = 1
+        state = [f"v{i}" for i in range(size)]
+        t = self.t
+        t_off = size - q
+        weights = sorted(self.nonzero.get("excursion_weights", ()))
+        if self.user:
+            src(f"xw = np.empty({n})  # x handed to the user functions")
+        with src.block("for b in range(first, last):"):
+            with src.block(f"if not math.isnan(carry[b, {_C['diverged']}]):"):
+                src(f"diverged[b] = carry[b, {_C['diverged']}]", "continue")
+            src("P = (" + "".join(f"{read}, " for _, read in self.params) + ")")
+            for i in range(size):
+                src(f"v{i} = state[b, {i}]")
+            for i in weights:
+                src(f"w_ex{i} = excursion_weights[b, {i}]", f"t0_{i} = s0[b, {t_off + i}]")
+            src("um = u_max[b]", "u_top0 = min(um, math.inf)", "u_bottom0 = max(-um, -math.inf)")
+            if "rate_limit" in f:
+                src("rl = rate_limit[b]")
+            if sampled:
+                src("sample = sample_steps[b]", "is_sampled = sample > 0",
+                    "period = sample * dt if is_sampled else dt")
+            else:
+                src("period = dt")
+            if "u_delay" in f:
+                src("ud = u_delay[b]", "u_buffered = ud > 0")
+            if "y_delay" in f:
+                src("yd = y_delay[b]", "y_buffered = yd > 0")
+            for i in range(q):
+                src(f"lo{i} = lower[b, {i}]", f"hi{i} = upper[b, {i}]", f"tb{i} = theta_bar[b, {i}]")
+            src(f"k_metrics = {_METRICS}", f"k_excursion = {_METRICS + 2 * q}")
+            with src.block("if start == 0:"):
+                for i in range(q):
+                    src(f"metrics[b, {_METRICS + i}] = abs({t[i]})",
+                        f"metrics[b, {_METRICS + 2 * q + i}] = {t[i]}")
+                src(f"metrics[b, {_METRICS + 3 * q}] = 0.0")
+            for i in range(q):
+                src(f"tmax{i} = metrics[b, {_METRICS + i}]")
+            for name in CARRY_FIELDS[:_C["diverged"]] + CARRY_FIELDS[_C["diverged"] + 1:]:
+                cast = "int(" if name in ("window", "window_row", "saturated", "done", "phase") else "("
+                src(f"{name} = {cast}carry[b, {_C[name]}])")
+            held = len(CARRY_FIELDS)
+            if sampled:
+                for i in range(q):
+                    src(f"r_t{i} = carry[b, {held + i}]", f"w{i} = carry[b, {held + q + i}]")
+            # the trace's next row and the step it records (the steps k·record_every)
+            src("row = (start + record_every - 1) // record_every",
+                "next_record = row * record_every")
+            src("diverged_at = np.nan", "sig = signals[group[b]]", "win = windows[b]",
+                "window_start, window_stop = _window(win, window)",
+                "wtrace = window_traces[b]", "trace = traces[b]")
+            with src.block("for step in range(start, stop):"):
+                self._step(src, state, weights)
+            self._finish(src, state, weights)
+        return src.text()
+
+    def _stage_call(self, states: list, h: str, control: str, hold: str) -> str:
+        f = self.st.features
+        u_in = "u_in" if "u_delay" in f else "0.0"
+        y_in = "y_in" if "y_delay" in f else "0.0"
+        ub = "u_buffered" if "u_delay" in f else "False"
+        yb = "y_buffered" if "y_delay" in f else "False"
+        return (f"_stage(({', '.join(states)},), P, sig[0, {h}], sig[1, {h}], sig[2, {h}], "
+                f"sig[3, {h}], {u_in}, {y_in}, {ub}, {yb}, u_top, u_bottom, {control}, {hold}"
+                + (", xw)" if self.user else ")"))
+
+    def _step(self, src: _Source, state: list, weights: list) -> None:
+        st = self.st
+        n, nm, q, size = st.n, st.nm, st.q, self.size
+        f = st.features
+        sampled = "sampled" in f
+        t = self.t
+        t_off = size - q
+        if "u_delay" in f:
+            src("u_in = u_buffers[b, step % ud] if u_buffered else 0.0")
+        if "y_delay" in f:
+            src("y_in = y_buffers[b, step % yd] if y_buffered else 0.0")
+        if "rate_limit" in f:
+            # a rate-limited command moves at most rate_limit·period per controller update
+            src("u_lo = u_prev - rl * period if rl < math.inf else -math.inf",
+                "u_hi = u_prev + rl * period if rl < math.inf else math.inf",
+                "u_top = min(um, u_hi)", "u_bottom = max(-um, u_lo)")
+        else:
+            src("u_top = u_top0", "u_bottom = u_bottom0")
+        src("g = 2 * (step - start)" if st.rk4 else "g = step - start")  # the signals' index
+        if sampled:
+            src("control = phase == 0", "last = phase + 1 >= sample")
+        src(f"R = {self._stage_call(state, 'g', 'control' if sampled else 'True', 'u_prev')}",
+            "u = R[0]")
+        rate_at = 4
+        if sampled:
+            with src.block("if control:"):
+                src("u_cmd = R[1]")
+                for i in range(q):
+                    src(f"r_t{i} = R[{rate_at + t_off + i}]", f"w{i} = R[{rate_at + size + i}]")
+        else:
+            src("u_cmd = R[1]")
+            for i in range(q):
+                src(f"r_t{i} = R[{rate_at + t_off + i}]", f"w{i} = R[{rate_at + size + i}]")
+        src("e_norm = R[2]", "u_prev = u")
+        if "u_delay" in f:
+            with src.block("if u_buffered:"):
+                src("u_buffers[b, step % ud] = u")
+        if "y_delay" in f:
+            with src.block("if y_buffered:"):
+                src("y_buffers[b, step % yd] = R[3]")
+        if weights:
+            src("excursion = " + _sum([f"w_ex{i} * ({t[i]} - t0_{i}) * ({t[i]} - t0_{i})"
+                                       for i in weights]))
+        else:
+            src("excursion = 0.0")
+        with src.block("if excursion > largest:"):
+            src("largest = excursion")
+            for i in range(q):
+                src(f"metrics[b, k_excursion + {i}] = {t[i]}")
+            src(f"metrics[b, k_excursion + {q}] = step")
+        with src.block("while step >= window_stop:"):  # the next window (rows of -1 end them)
+            src("window += 1", "window_start, window_stop = _window(win, window)")
+        with src.block("if step >= window_start:"):
+            for i in range(q):
+                src(f"wtrace[window_row, {i}] = {t[i]}")
+            src("window_row += 1")
+        with src.block("if step == next_record:"):  # every record_every-th step
+            src("next_record += record_every", "trace[row, 0] = e_norm", "trace[row, 1] = u")
+            for i in range(q):
+                src(f"trace[row, {2 + i}] = {t[i]}")
+            for i in range(n):
+                src(f"trace[row, {2 + q + i}] = {self.x[i]}")
+            for i in range(nm):
+                src(f"trace[row, {2 + q + n + i}] = {self.m[i]}")
+            src("row += 1")
+        # metrics at the step's start, as the spec's listing accumulates them
+        src("err2 += e_norm * e_norm * dt", "ctrl2 += u * u * dt",
+            "if e_norm > max_err:", "    max_err = e_norm",
+            "if abs(u) > max_u:", "    max_u = abs(u)",
+            "if abs(u_cmd) > um:", "    saturated += 1",
+            "rate = " + _sum([f"r_t{i} * r_t{i}" for i in range(q)]),
+            "du = " + _sum([f"({t[i]} - tb{i}) * w{i}" for i in range(q)]),
+            # the largest ‖θ̂'‖² (its square root, taken at the end, is the largest ‖θ̂'‖)
+            "rate2 += rate * dt", "rate_max = max(rate_max, rate)",
+            "du2 += du * du * dt", "du_max = max(du_max, abs(du))")
+        moved = state[:t_off]  # a sampled controller's θ̂ moves by its discrete law
+        rates = [f"R[{rate_at + i}]" for i in range(size)]
+        if st.rk4:
+            previous = rates
+            stage_control = "not is_sampled" if sampled else "True"
+            for k, (weight, h) in enumerate(((0.5, "g + 1"), (0.5, "g + 1"), (1.0, "g + 2"))):
+                trial = [f"{s} + {weight} * dt * {p}" for s, p in zip(state, previous)]
+                if sampled:
+                    # stages that hold the control do not read θ̂ (nor are its rates set)
+                    trial[t_off:] = [f"({v} if not is_sampled else {s})"
+                                     for v, s in zip(trial[t_off:], t)]
+                src(f"K{k} = {self._stage_call(trial, h, stage_control, 'u')}")
+                previous = [f"K{k}[{rate_at + i}]" for i in range(size)]
+            update = [f"{s} + dt / 6.0 * ({rates[i]} + 2.0 * K0[{rate_at + i}] + 2.0 * "
+                      f"K1[{rate_at + i}] + K2[{rate_at + i}])" for i, s in enumerate(state)]
+        else:
+            update = [f"{s} + dt * {rates[i]}" for i, s in enumerate(state)]
+        for s, value in zip(moved, update):
+            src(f"{s} = {value}")
+        if sampled:
+            with src.block("if not is_sampled:"):
+                for s, value in zip(t, update[t_off:]):
+                    src(f"{s} = {value}")
+            with src.block("if is_sampled and last:"):
+                # the discrete law, θ̂_{k+1} = θ̂_k + T_s·θ̂'(t_k), with the sample's rate
+                for i in range(q):
+                    src(f"{t[i]} += period * r_t{i}")
+            cond = "if last:"
+        else:
+            for s, value in zip(t, update[t_off:]):
+                src(f"{s} = {value}")
+            cond = None
+        clamp = _Source()
+        clamp.depth = src.depth + (1 if cond else 0)
+        for i in range(q):
+            clamp(f"{t[i]} = {t[i]} if {t[i]} < hi{i} else hi{i}",
+                  f"{t[i]} = {t[i]} if {t[i]} > lo{i} else lo{i}",
+                  f"if abs({t[i]}) > tmax{i}:", f"    tmax{i} = abs({t[i]})")
+        if cond:
+            src(cond)
+        src.lines.extend(clamp.lines)
+        if sampled:
+            src("phase = 0 if last else phase + 1")
+        src("done = step + 1")
+        bounded = " & ".join(f"(abs({s}) <= bound)" for s in state)  # no branch per state
+        with src.block(f"if not ({bounded}):"):
+            src("diverged_at = done * dt", "break")
+
+    def _finish(self, src: _Source, state: list, weights: list) -> None:
+        st = self.st
+        q, size = st.q, self.size
+        t = self.t
+        t_off = size - q
+        for i, s in enumerate(state):
+            src(f"state[b, {i}] = {s}")
+        for i in range(q):
+            src(f"metrics[b, {_METRICS + i}] = tmax{i}")
+        for name in CARRY_FIELDS:
+            src(f"carry[b, {_C[name]}] = {'diverged_at' if name == 'diverged' else name}")
+        if "sampled" in st.features:
+            held = len(CARRY_FIELDS)
+            for i in range(q):
+                src(f"carry[b, {held + i}] = r_t{i}", f"carry[b, {held + q + i}] = w{i}")
+        src("diverged[b] = diverged_at")
+        with src.block("if math.isnan(diverged_at) and stop < steps:"):
+            src("continue  # the run goes on in the next block")
+        # the rows a diverged run never reached (the arrays come uninitialised)
+        with src.block("for rest in range(row, trace.shape[0]):"):
+            src("trace[rest, :] = np.nan")
+        with src.block("for rest in range(window_row, wtrace.shape[0]):"):
+            src("wtrace[rest, :] = np.nan")
+        with src.block("if math.isnan(diverged_at):"):
+            # the end of the run (after the last step) is an instant too
+            src("excursion = " + _sum([f"w_ex{i} * ({t[i]} - t0_{i}) * ({t[i]} - t0_{i})"
+                                       for i in weights]))
+            with src.block("if excursion > largest:"):
+                for i in range(q):
+                    src(f"metrics[b, k_excursion + {i}] = {t[i]}")
+                src(f"metrics[b, k_excursion + {q}] = steps")
+        src("duration = done * dt",
+            "metrics[b, 0] = math.sqrt(err2 / duration)", "metrics[b, 1] = max_err",
+            "metrics[b, 2] = math.sqrt(ctrl2 / duration)", "metrics[b, 3] = max_u",
+            "metrics[b, 4] = saturated / max(done, 1)", "metrics[b, 5] = math.sqrt(rate2 / duration)",
+            "metrics[b, 6] = math.sqrt(rate_max)", "metrics[b, 7] = math.sqrt(du2 / duration)",
+            "metrics[b, 8] = du_max")
+        for i in range(q):
+            src(f"metrics[b, {_METRICS + q + i}] = {t[i]} if math.isfinite({t[i]}) else np.nan")
+
+    def module(self) -> str:
+        stage = self.stage()  # first: it collects the parameters the batch function reads
+        batch = self.batch()
+        header = [
+            '"""Generated by raclab._engine for one loop structure; do not edit."""',
+            "import math", "import numpy as np", "from numba import njit",
+            # reference counting only where a user function hands arrays around
+            f"_OPTIONS = dict(cache=True, error_model='numpy'{'' if self.user else ', _nrt=False'})",
+            "_plant_function = None", "_control_function = None", "",
+            "",
+            "@njit(**_OPTIONS)",
+            "def _window(windows, index):",
+            '    """[start, stop) of window ``index`` (never, when there is none)."""',
+            "    if index < windows.shape[0] and windows[index, 0] >= 0:",
+            "        return windows[index, 0], windows[index, 1]",
+            "    return 1 << 62, 1 << 62", ""]
+        return "\n".join(header) + "\n" + stage + "\n\n" + batch
+
+
+_SOURCE_HASH = hashlib.sha256(Path(__file__).read_bytes()).hexdigest()
+_LOADED: dict = {}
+_LOCK = threading.Lock()
+
+
+def kernel_directory() -> Path:
+    """Where generated kernels are written (see the module docstring)."""
+    numba_cache = os.environ.get("NUMBA_CACHE_DIR")
+    if numba_cache:
+        return Path(numba_cache) / "raclab-kernels"
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "raclab" / "kernels"
+
+
+def source_for(structure: Structure) -> str:
+    """The generated source of a structure's kernel (for reading and tests)."""
+    return _Generator(structure).module()
+
+
+def kernel_for(structure: Structure):
+    """The compiled batch kernel of ``structure``: ``(first, last, *arguments)`` as
+    simulate packs them; generated and imported once per process, compiled once per
+    machine (numba's cache of the generated file)."""
+    key = structure.key()
+    with _LOCK:
+        if key in _LOADED:
+            return _LOADED[key]
+        text = source_for(structure)
+        path = _write(f"k_{key}.py", text)
+        name = f"raclab._kernels.k_{key}"
+        spec = importlib.util.spec_from_file_location(name, path)
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module
+        spec.loader.exec_module(module)
+        plant, control = structure.functions
+        if plant is not None:
+            module._plant_function = _inlined(plant)
+        if control is not None:
+            module._control_function = _inlined(control)
+        _LOADED[key] = module._run_batch
+        return module._run_batch
+
+
+def _inlined(function):
+    """The user's function compiled to be inlined where the kernel calls it."""
+    return numba.njit(inline="always", error_model="numpy")(function.py_func)
+
+
+def _write(filename: str, text: str) -> Path:
+    """The file holding ``text``: left alone when it exists with that content (rewriting it
+    would change its time stamp and void numba's cache of it); else written atomically."""
+    for directory in (kernel_directory(), Path(tempfile.gettempdir()) / f"raclab-kernels-{os.getpid()}"):
+        path = directory / filename
+        try:
+            if path.is_file() and path.read_text() == text:
+                return path
+            directory.mkdir(parents=True, exist_ok=True)
+            partial = directory / f".{filename}.{os.getpid()}.{threading.get_ident()}"
+            partial.write_text(text)
+            os.replace(partial, path)
+            return path
+        except OSError:
+            continue
+    raise OSError(f"cannot write the simulation kernel {filename} to {kernel_directory()} or "
+                  f"a temporary directory")
