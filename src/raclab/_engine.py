@@ -55,9 +55,6 @@ LAG, MODE, STATE_SPACE = 0, 1, 2
 # regressor term codes (loops.REGRESSOR_TERMS)
 _BIAS, _STATE, _ABS_STATE, _CUBE, _LINEAR, _FUNCTION = range(6)
 _METRICS = 9  # len(simulate.METRICS)
-# GradientLaw.compiled's fields, in order (laws.LAW_FIELDS)
-(_SIGMA, _SIGMA_CONVENTION, _SWITCHING_SIGMA0, _SWITCHING_M0, _E_MOD_NU, _DEAD_ZONE,
- _KAPPA, _BALL_MAX, _BALL_TOLERANCE, _RATE_MAX) = range(10)
 
 
 @dataclass(frozen=True)
@@ -67,10 +64,10 @@ class Structure:
     Sizes: plant order ``n``, actuator/sensor/reference-model states ``na``, ``ns``, ``nm``,
     parameters ``q`` and matched terms ``p``. ``actuator`` and ``sensor`` are
     ``(kind, states)`` per element; ``plant_terms`` and ``control_terms`` ``(code, width)``
-    per regressor term. ``law`` names the modifications any member uses, ``features`` the
-    rest (``u_delay``, ``y_delay``, ``sampled``, ``rate_limit``). ``nonzero`` maps each
-    parameter array to the flat indices nonzero in some member. ``functions`` holds the
-    user regressor functions (plant, control) or None.
+    per regressor term. ``features`` names what some member uses among ``u_delay``,
+    ``y_delay``, ``sampled`` and ``rate_limit``. ``nonzero`` maps each parameter array to
+    the flat indices nonzero in some member. ``functions`` holds the user regressor
+    functions (plant, control) or None.
     """
 
     n: int
@@ -86,7 +83,6 @@ class Structure:
     output_feedback: bool
     lyapunov: bool
     rk4: bool
-    law: frozenset
     features: frozenset
     nonzero: tuple  # ((name, indices), ...)
     functions: tuple = (None, None)
@@ -95,7 +91,7 @@ class Structure:
         """A hash of everything the generated source depends on."""
         parts = [repr((self.n, self.na, self.ns, self.nm, self.q, self.p, self.actuator,
                        self.sensor, self.plant_terms, self.control_terms, self.output_feedback,
-                       self.lyapunov, self.rk4, sorted(self.law), sorted(self.features),
+                       self.lyapunov, self.rk4, sorted(self.features),
                        self.nonzero)), __version__, numba.__version__, _SOURCE_HASH]
         parts += [_function_fingerprint(f) for f in self.functions]
         return hashlib.sha256("\n".join(parts).encode()).hexdigest()[:24]
@@ -254,75 +250,49 @@ class _Generator:
         return values
 
     def theta_rates(self, src: _Source, omega: list, rates: dict) -> None:
-        """θ̂' = −Γωε (dead zone, normalization) + leakage terms, projection, rate limit."""
-        law, q, t = self.st.law, self.st.q, self.t
+        """θ̂' = −Γωε (dead zone, normalization) + leakage terms, projection, rate limit.
+
+        Every modification is there, behind a branch on its parameter (a kernel per
+        combination would multiply compiles for no measurable speed)."""
+        q, t = self.st.q, self.t
         G = self.matrix("gamma", q, q, "gamma")
-        L = {f: self.param(f"law_{f}", f"law[b, {f}]") for f in range(10)
-             if self._law_field_used(f)}
-        src("active = True")
-        if "dead_zone" in law:
-            dz = L[_DEAD_ZONE]
-            src(f"active = abs(eps) > {dz} if {dz} >= 0.0 else True")
-        scale = ""
-        if "normalization" in law:
-            kappa = L[_KAPPA]
-            src("scale = 1.0", f"if {kappa} > 0.0:",
-                "    scale = 1.0 / (1.0 + " + f"{kappa} * (" + _sum([f"{w} * {w}" for w in omega])
-                + "))")
-            scale = " * scale"
-        if "switching" in law or "ball" in law:
-            src("theta_norm = math.sqrt(" + _sum([f"{v} * {v}" for v in t]) + ")")
-        leak = []
-        if "sigma" in law:
-            leak.append(f"{L[_SIGMA]} * {L[_SIGMA_CONVENTION]}")
-        if "switching" in law:
-            s0, M0 = L[_SWITCHING_SIGMA0], L[_SWITCHING_M0]
-            src("sw = 0.0", f"if {s0} > 0.0:",
-                f"    if theta_norm > 2.0 * {M0}:", f"        sw = {s0}",
-                f"    elif theta_norm > {M0}:", f"        sw = {s0} * (theta_norm / {M0} - 1.0)")
-            leak.append("sw")
-        if "e_mod" in law:
-            leak.append(f"{L[_E_MOD_NU]} * abs(eps)")
-        if leak:
-            src("gamma_scaled = " + " + ".join(leak))
+        # GradientLaw.compiled's fields, in the order of laws.LAW_FIELDS
+        (sigma, convention, sigma0, M0, nu, dead_zone, kappa, ball, tolerance,
+         rate_max) = (self.param(f"law_{f}", f"law[b, {f}]") for f in range(10))
+        src(f"active = abs(eps) > {dead_zone} if {dead_zone} >= 0.0 else True",
+            "scale = 1.0", f"if {kappa} > 0.0:",
+            f"    scale = 1.0 / (1.0 + {kappa} * ({_sum([f'{w} * {w}' for w in omega])}))",
+            "theta_norm = 0.0",
+            f"if {sigma0} > 0.0 or {ball} < math.inf:",  # ‖θ̂‖ only where it is used
+            f"    theta_norm = math.sqrt({_sum([f'{v} * {v}' for v in t])})",
+            # switching σ (Ioannou & Tsakalis): off below M0, linear up to 2M0, σ0 beyond
+            "sw = 0.0", f"if {sigma0} > 0.0:",
+            f"    if theta_norm > 2.0 * {M0}:", f"        sw = {sigma0}",
+            f"    elif theta_norm > {M0}:", f"        sw = {sigma0} * (theta_norm / {M0} - 1.0)",
+            f"gamma_scaled = {sigma} * {convention} + sw + {nu} * abs(eps)")
         for i in range(q):
             g_omega = _sum([f"{G[i, j]} * {omega[j]}" for j in range(q) if (i, j) in G])
-            src(f"value = -(({g_omega}) * eps){scale} if active else 0.0")
-            if "sigma" in law:
-                src(f"if {L[_SIGMA_CONVENTION]} == 0.0:", f"    value = value - {L[_SIGMA]} * {t[i]}")
-            if leak:
-                g_theta = _sum([f"{G[i, j]} * {t[j]}" for j in range(q) if (i, j) in G])
-                src(f"r_t{i} = value - gamma_scaled * ({g_theta}) if gamma_scaled != 0.0 else value")
-            else:
-                src(f"r_t{i} = value")
-        if "ball" in law:
-            bmax, tol = L[_BALL_MAX], L[_BALL_TOLERANCE]
-            with src.block(f"if {bmax} < math.inf:"):
-                src(f"tmax2 = {bmax} * {bmax}",
-                    f"f = ((1.0 + {tol}) * theta_norm * theta_norm - tmax2) / ({tol} * tmax2)")
-                with src.block("if f > 0.0:"):
-                    for i in range(q):
-                        src(f"g{i} = 2.0 * (1.0 + {tol}) * {t[i]} / ({tol} * tmax2)")
-                    src("grad_dot = " + _sum([f"g{i} * r_t{i}" for i in range(q)]),
-                        "grad_norm2 = " + _sum([f"g{i} * g{i}" for i in range(q)]))
-                    with src.block("if grad_dot > 0.0:"):
-                        for i in range(q):
-                            src(f"r_t{i} -= f * g{i} * grad_dot / grad_norm2")
-        if "rate_max" in law:
-            R = L[_RATE_MAX]
-            with src.block(f"if {R} < math.inf:"):
+            g_theta = _sum([f"{G[i, j]} * {t[j]}" for j in range(q) if (i, j) in G])
+            src(f"value = -(({g_omega}) * eps) * scale if active else 0.0",
+                f"if {convention} == 0.0:", f"    value = value - {sigma} * {t[i]}",
+                f"r_t{i} = value - gamma_scaled * ({g_theta}) if gamma_scaled != 0.0 else value")
+        # smooth projection onto the ball (Lavretsky & Gibson)
+        with src.block(f"if {ball} < math.inf:"):
+            src(f"tmax2 = {ball} * {ball}",
+                f"f = ((1.0 + {tolerance}) * theta_norm * theta_norm - tmax2) / ({tolerance} * tmax2)")
+            with src.block("if f > 0.0:"):
                 for i in range(q):
-                    src(f"r_t{i} = min({R}, max(-{R}, r_t{i}))")
+                    src(f"g{i} = 2.0 * (1.0 + {tolerance}) * {t[i]} / ({tolerance} * tmax2)")
+                src("grad_dot = " + _sum([f"g{i} * r_t{i}" for i in range(q)]),
+                    "grad_norm2 = " + _sum([f"g{i} * g{i}" for i in range(q)]))
+                with src.block("if grad_dot > 0.0:"):
+                    for i in range(q):
+                        src(f"r_t{i} -= f * g{i} * grad_dot / grad_norm2")
+        with src.block(f"if {rate_max} < math.inf:"):
+            for i in range(q):
+                src(f"r_t{i} = min({rate_max}, max(-{rate_max}, r_t{i}))")
         for i in range(q):
             rates[t[i]] = f"r_t{i}"
-
-    def _law_field_used(self, field: int) -> bool:
-        law = self.st.law
-        return {_SIGMA: "sigma" in law, _SIGMA_CONVENTION: "sigma" in law,
-                _SWITCHING_SIGMA0: "switching" in law, _SWITCHING_M0: "switching" in law,
-                _E_MOD_NU: "e_mod" in law, _DEAD_ZONE: "dead_zone" in law,
-                _KAPPA: "normalization" in law, _BALL_MAX: "ball" in law,
-                _BALL_TOLERANCE: "ball" in law, _RATE_MAX: "rate_max" in law}[field]
 
     def stage(self) -> str:
         """The stage function: the rates of the packed state at one instant."""
@@ -400,7 +370,7 @@ class _Generator:
         body("return (u, u_command, e_norm, y_true, " + ", ".join(
             [rates.get(v, "0.0") for v in order] + names) + ",)")
         state = ", ".join(order)
-        src("@njit(inline='always', **_OPTIONS)",
+        src(f"@njit(inline='{'never' if st.rk4 else 'always'}', **_OPTIONS)",
             "def _stage(S, P, r, d_in, d_out, noise, u_in, y_in, u_buffered, y_buffered, "
             "u_top, u_bottom, control, u_hold" + (", xw):" if self.user else "):"),
             f"    ({state},) = S" if self.size > 1 else f"    {state} = S[0]",

@@ -30,7 +30,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, objmode
 
 from .errors import invalid_value
 
@@ -187,7 +187,8 @@ def real_roots(p, lo, hi):
     found = work[degree * (degree + 2):degree * (degree + 3)]
     scratch = work[degree * (degree + 3):]
     # chain[l] holds the l-th derivative; start from the linear one and climb back up.
-    chain[0, :degree + 1] = p[:degree + 1]
+    for i in range(degree + 1):  # loops, not slice assignment: its error path compiles for 4 s
+        chain[0, i] = p[i]
     for level in range(1, degree):
         d = degree - level + 1
         for i in range(1, d + 1):
@@ -220,7 +221,8 @@ def real_roots(p, lo, hi):
             fa = fb
             if n_found == d:
                 break
-        critical[:n_found] = found[:n_found]
+        for i in range(n_found):
+            critical[i] = found[i]
         n_critical = n_found
     return critical[:n_critical]
 
@@ -298,8 +300,10 @@ def squared_magnitude(real, imag):
     rr = poly_mul(real, real)
     ii = poly_mul(imag, imag)
     out = np.zeros(max(rr.shape[0], ii.shape[0] + 1))
-    out[:rr.shape[0]] += rr
-    out[1:ii.shape[0] + 1] += ii
+    for i in range(rr.shape[0]):  # loops: slice assignment's error path compiles for 4 s
+        out[i] += rr[i]
+    for i in range(ii.shape[0]):
+        out[i + 1] += ii[i]
     return out
 
 
@@ -358,20 +362,37 @@ def _quadrant(sign_real, sign_imag):
     return 3 if sign_real > 0 else 2
 
 
+def _rhp_of_companion(descending, axis) -> int:
+    """Right-half-plane roots from the companion matrix (numpy), the ``axis`` roots nearest
+    the axis set aside."""
+    roots = np.roots(descending)
+    return int(np.count_nonzero(roots[np.argsort(np.abs(roots.real))[axis:]].real > 0.0))
+
+
 @njit(cache=True)
 def _rhp_by_eigenvalues(descending, axis):
-    """Right-half-plane roots from the companion matrix, the ``axis`` roots nearest the
-    axis set aside. Used only where the quadrant sequence is degenerate (an axis root
-    passed along a coordinate axis) or inconsistent, which exact isolation should not give.
-    """
-    roots = np.roots(descending.astype(np.complex128))
-    distance = np.abs(roots.real)
-    order = np.argsort(distance)
-    rhp = 0
-    for j in order[axis:]:
-        if roots[j].real > 0.0:
-            rhp += 1
+    """:func:`_rhp_of_companion`, called in object mode. Used only where the quadrant
+    sequence is degenerate (an axis root passed along a coordinate axis) or inconsistent,
+    which exact isolation should not give: numba's own np.roots and argsort would cost
+    6 s of compile for this rare path."""
+    with objmode(rhp="int64"):
+        rhp = _rhp_of_companion(descending, axis)
     return rhp
+
+
+@njit(cache=True)
+def ascending_order(values):
+    """Indices that sort ``values`` ascending, equal values in their order (an insertion
+    sort: the arrays are a polynomial's roots, and numba's quicksort costs 2 s of compile)."""
+    order = np.arange(values.shape[0])
+    for i in range(1, values.shape[0]):
+        current = order[i]
+        j = i
+        while j > 0 and values[order[j - 1]] > values[current]:
+            order[j] = order[j - 1]
+            j -= 1
+        order[j] = current
+    return order
 
 
 @njit(cache=True)
@@ -431,7 +452,7 @@ def half_plane_counts(descending):
         xs[count] = roots_r[j]
         kinds[count] = 2 if (imag_zero or _vanishes(imag, roots_r[j])) else 0
         count += 1
-    order = np.argsort(xs[:count])
+    order = ascending_order(xs[:count])
     xs = xs[:count][order]
     kinds = kinds[:count][order]
     # signs of R and I on each of the count + 1 intervals

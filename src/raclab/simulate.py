@@ -378,32 +378,29 @@ def _elements(kinds, offsets, _, states: int) -> tuple:
 def _engine_structure(first: AdaptiveLoop, packed: dict, actuator, sensor,
                       method: str) -> Structure:
     """The structure the generated kernel is written for: sizes and kinds from the first
-    loop, the modifications used and the nonzero entries from the whole packed batch."""
-    law = packed["law"]
+    loop, the features used and the nonzero entries from the whole packed batch."""
 
     def nonzero(array):
         flat = array.reshape(array.shape[0], -1)
         return tuple(int(i) for i in np.flatnonzero((flat != 0).any(axis=0)))
 
-    # a modification is left out when no member uses it (its neutral value everywhere)
-    modifications = {"sigma": law[:, 0] != 0, "switching": law[:, 2] > 0, "e_mod": law[:, 4] != 0,
-                     "dead_zone": law[:, 5] >= 0, "normalization": law[:, 6] > 0,
-                     "ball": law[:, 7] < math.inf, "rate_max": law[:, 9] < math.inf}
+    n, q = first.plant.order, first.parameter_count
+    gamma = nonzero(packed["gamma"])
+    if all(i % (q + 1) == 0 for i in gamma):  # a diagonal Γ: one kernel whatever its zeros
+        gamma = tuple(range(0, q * q, q + 1))
     features = {"u_delay": packed["u_delay"] > 0, "y_delay": packed["y_delay"] > 0,
                 "sampled": packed["sample_steps"] > 0, "rate_limit": packed["rate_limit"] < math.inf}
     ctrl = getattr(first.controller, "regressor", None)
-    n, q = first.plant.order, first.parameter_count
     return Structure(
         n=n, na=actuator[3], ns=sensor[3], nm=first.reference_model.order, q=q,
         p=packed["theta_star"].shape[1], actuator=_elements(*actuator),
         sensor=_elements(*sensor), plant_terms=_terms(first.plant.regressor, n),
         control_terms=_terms(ctrl, n), output_feedback=first.controller.kind == "output",
         lyapunov=first.law.error == "lyapunov", rk4=method == "rk4",
-        law=frozenset(k for k, used in modifications.items() if used.any()),
         features=frozenset(k for k, used in features.items() if used.any()),
-        nonzero=tuple((name, nonzero(packed[name])) for name in (
-            "A", "BL", "Bd", "C", "theta_star", "plant_map", "ctrl_map", "Am", "Bm", "Cm",
-            "gamma", "PB", "excursion_weights")),
+        nonzero=(("gamma", gamma),) + tuple((name, nonzero(packed[name])) for name in (
+            "A", "BL", "Bd", "C", "theta_star", "plant_map", "ctrl_map", "Am", "Bm", "Cm", "PB",
+            "excursion_weights")),
         functions=(first.plant.regressor.function, ctrl.function if ctrl is not None else None))
 
 
