@@ -600,7 +600,8 @@ def _fields_equal(a: SimResult, b: SimResult) -> None:
 def test_a_run_in_blocks_of_steps_is_the_whole_run_bit_for_bit(monkeypatch, method):
     """Signals are made and stepped in blocks (memory bounded by the batch, not the horizon);
     blocks of 256 steps give exactly the single-block run: noise continued across blocks,
-    delay buffers, a sampled controller, a diverging member, windows, the excursion."""
+    delay buffers, a sampled controller whose intervals (7 steps) straddle the blocks' ends
+    (its held θ̂' and ω carry over), a diverging member, windows, the excursion."""
     import raclab.simulate as engine
     from raclab.signals import BandLimitedNoise
 
@@ -610,7 +611,7 @@ def test_a_run_in_blocks_of_steps_is_the_whole_run_bit_for_bit(monkeypatch, meth
             actuator=Actuator(BENCH_ACTUATOR + (TransportDelay(0.003),), u_max=30.0),
             input_disturbance=BENCH_DISTURBANCE + BandLimitedNoise(0.2, 40.0, seed=3), **extra)
 
-    batch = [loop(8.0), loop(60.0, sample_period_s=0.004), loop(4000.0)]
+    batch = [loop(8.0), loop(60.0, sample_period_s=0.0035), loop(4000.0)]
     kwargs = dict(t_final=3.0, dt=5e-4, method=method, record_points=700,
                   windows=[[(100, 180), (5000, 5012)], None, [(0, 40)]])
     whole = simulate(batch, **kwargs)

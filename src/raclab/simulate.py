@@ -388,8 +388,10 @@ def _engine_structure(first: AdaptiveLoop, packed: dict, actuator, sensor,
     gamma = nonzero(packed["gamma"])
     if all(i % (q + 1) == 0 for i in gamma):  # a diagonal Γ: one kernel whatever its zeros
         gamma = tuple(range(0, q * q, q + 1))
-    features = {"u_delay": packed["u_delay"] > 0, "y_delay": packed["y_delay"] > 0,
-                "sampled": packed["sample_steps"] > 0, "rate_limit": packed["rate_limit"] < math.inf}
+    # delays, the rate limit and sampling: all in the kernel (branching per scenario) when
+    # some member uses one, else none (two kernels per structure, not sixteen)
+    used = ((packed["u_delay"] > 0) | (packed["y_delay"] > 0) | (packed["sample_steps"] > 0)
+            | (packed["rate_limit"] < math.inf)).any()
     ctrl = getattr(first.controller, "regressor", None)
     return Structure(
         n=n, na=actuator[3], ns=sensor[3], nm=first.reference_model.order, q=q,
@@ -397,7 +399,7 @@ def _engine_structure(first: AdaptiveLoop, packed: dict, actuator, sensor,
         sensor=_elements(*sensor), plant_terms=_terms(first.plant.regressor, n),
         control_terms=_terms(ctrl, n), output_feedback=first.controller.kind == "output",
         lyapunov=first.law.error == "lyapunov", rk4=method == "rk4",
-        features=frozenset(k for k, used in features.items() if used.any()),
+        features=frozenset(("u_delay", "y_delay", "sampled", "rate_limit") if used else ()),
         nonzero=(("gamma", gamma),) + tuple((name, nonzero(packed[name])) for name in (
             "A", "BL", "Bd", "C", "theta_star", "plant_map", "ctrl_map", "Am", "Bm", "Cm", "PB",
             "excursion_weights")),

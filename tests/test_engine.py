@@ -1,0 +1,132 @@
+"""The generated simulation kernel (raclab._engine): one per loop structure, the same
+numbers whatever else the batch holds, compiled once per machine."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+
+import numba
+import numpy as np
+import pytest
+
+from raclab import _engine
+from raclab.laws import (DeadZone, EModification, GradientLaw, NormBallProjection,
+                         Normalization, RateLimit, SigmaModification, SwitchingSigma)
+from raclab.loops import (Actuator, AdaptiveLoop, FirstOrderLag, Plant, ReferenceModel,
+                          StateFeedback, TransportDelay)
+from raclab.signals import Sinusoids
+import raclab.simulate as simulate_module
+from raclab.simulate import METRICS, simulate
+
+
+def loop(modifications=(), delay=0.0, rate_limit=np.inf, sample_period_s=None, gamma=5.0):
+    dynamics = (FirstOrderLag(0.05),) + ((TransportDelay(delay),) if delay else ())
+    return AdaptiveLoop(
+        plant=Plant([[0.5]], [1.0]), reference_model=ReferenceModel([[-2.0]], [2.0]),
+        controller=StateFeedback(), law=GradientLaw(gamma, "output", modifications=modifications),
+        actuator=Actuator(dynamics, u_max=3.0, rate_limit=rate_limit),
+        reference=Sinusoids((1.0, 0.5), (1.0, 3.0), offset=0.5), sample_period_s=sample_period_s)
+
+
+EVERYTHING = loop((SigmaModification(0.1), SwitchingSigma(0.2, 0.5), EModification(0.1),
+                   DeadZone(0.02), Normalization(0.5), NormBallProjection(2.0, 0.2),
+                   RateLimit(20.0)), delay=0.004, rate_limit=40.0, sample_period_s=0.007)
+
+
+@pytest.mark.parametrize("method", ["euler", "rk4"])
+def test_a_member_gives_its_own_numbers_whatever_the_batch_holds(method):
+    """A plain loop batched with one that uses every modification, a delay, a rate limit
+    and sampling runs in a kernel that has all of them; alone, in one that has none. The
+    numbers are the same to the bit (a term no member uses is left out exactly)."""
+    plain = loop()
+    both = simulate([plain, EVERYTHING], t_final=2.0, dt=1e-3, method=method)
+    for i, member in enumerate((plain, EVERYTHING)):
+        alone = simulate(member, t_final=2.0, dt=1e-3, method=method)
+        for name in ("error_norm", "control", "theta_hat", "x", "theta_final", "excursion_theta"):
+            np.testing.assert_array_equal(getattr(both, name)[i], getattr(alone, name)[0], name)
+        for metric in METRICS:
+            assert both.metrics[metric][i] == alone.metrics[metric][0], metric
+    assert both.status.tolist() == ["ok", "ok"]
+
+
+def _structure(batch, monkeypatch):
+    """The Structure simulate generates the batch's kernel for."""
+    seen = []
+    monkeypatch.setattr(simulate_module, "kernel_for",
+                        lambda structure: seen.append(structure) or _engine.kernel_for(structure))
+    simulate(batch, t_final=0.01, dt=1e-3)
+    monkeypatch.undo()
+    return seen[0]
+
+
+def test_what_no_member_uses_is_not_in_the_kernel(monkeypatch):
+    """Delay buffers, the rate limit's window and the sampling logic appear in the generated
+    source only when a member uses them; a diagonal Γ has no off-diagonal products."""
+    plain = _engine.source_for(_structure([loop()], monkeypatch))
+    full = _engine.source_for(_structure([loop(), EVERYTHING], monkeypatch))
+    for fragment in ("u_buffers[b, step % ud]", "rl * period", "is_sampled"):
+        assert fragment not in plain and fragment in full, fragment
+    assert "gamma_0_1" not in plain and "gamma_0_0" in plain
+
+
+def test_the_kernel_follows_the_code_of_a_user_function(monkeypatch):
+    """The kernel's file is named by a hash that changes with the user function's code (so
+    a cached kernel never runs an old version of it) and not with its values elsewhere."""
+    @numba.njit
+    def first(x):
+        return np.array([x[0] * x[0]])
+
+    @numba.njit
+    def second(x):
+        return np.array([x[0] * x[0] * x[0]])
+
+    base = _structure([loop()], monkeypatch)
+    keys = {name: _engine.Structure(**{**base.__dict__, "functions": (f, None)}).key()
+            for name, f in (("first", first), ("second", second), ("again", first))}
+    assert keys["first"] != keys["second"] and keys["first"] == keys["again"]
+    assert base.key() not in keys.values()
+
+
+_CHILD = textwrap.dedent("""
+    import json, sys
+    import numba, numpy as np
+    sys.path.insert(0, sys.argv[1])
+    from user_terms import sine_and_square
+    from raclab import _engine
+    from raclab.laws import GradientLaw
+    from raclab.loops import AdaptiveLoop, Plant, ReferenceModel, Regressor, StateFeedback
+    from raclab.benchmarks.actuator_poles import adaptive_loop
+    from raclab.simulate import simulate
+    regressor = Regressor(("function",), function=sine_and_square, function_size=2)
+    user = AdaptiveLoop(plant=Plant([[-1.0]], [1.0], regressor=regressor, theta_star=(2.0, -0.5)),
+                        reference_model=ReferenceModel([[-2.0]], [2.0]),
+                        controller=StateFeedback(regressor), law=GradientLaw(5.0, "output"))
+    simulate(adaptive_loop(), t_final=0.1, dt=5e-4)
+    simulate(user, t_final=0.1, dt=1e-3)
+    stats = [kernel.stats for kernel in _engine._LOADED.values()]
+    print(json.dumps({"hits": sum(sum(s.cache_hits.values()) for s in stats),
+                      "misses": sum(sum(s.cache_misses.values()) for s in stats)}))
+""")
+
+
+def test_a_second_process_loads_its_kernels_without_compiling(tmp_path):
+    """The library-term and the user-function kernels are compiled by the first process and
+    loaded from numba's cache by the next one (its generated files unchanged)."""
+    (tmp_path / "user_terms.py").write_text(textwrap.dedent("""
+        import numba, numpy as np
+
+        @numba.njit
+        def sine_and_square(x):
+            return np.array([np.sin(x[0]), x[0] * x[0]])
+    """))
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+    runs = [json.loads(subprocess.run([sys.executable, "-c", _CHILD, str(tmp_path)], env=env,
+                                      capture_output=True, text=True, check=True).stdout)
+            for _ in range(2)]
+    assert runs[0]["misses"] == 2 and runs[0]["hits"] == 0
+    assert runs[1] == {"hits": 2, "misses": 0}
+    assert len(list((tmp_path / "cache" / "raclab-kernels").glob("k_*.py"))) == 2
