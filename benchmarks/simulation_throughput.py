@@ -7,7 +7,9 @@ Measures, with the frozen-loop metrics included (``run()`` always computes them)
 2. a batch of 2,000 scenarios, ``run(gamma=np.linspace(1, 60, 2000), sigma=0.15)``; best of 3;
    then the same benchmark through the general engine (``raclab.simulate``), Euler and RK4,
    the path every user loop takes;
-3. if g++ and the spec are available: the spec's C++ listing (section 12), read from the spec
+3. the general engine with φ = (x, |x|x) as the library's terms, and as a user function
+   returning an array or a tuple (the time ratio to the library terms);
+4. if g++ and the spec are available: the spec's C++ listing (section 12), read from the spec
    file at run time (``../shared/spec/robust-adaptive-lesson.txt`` from the repository root,
    or ``$RACLAB_SPEC``), compiled in a temporary directory with ``g++ -std=c++17 -O2`` and
    timed, both as whole processes (each runs the listing's two cases) and in-process (a temp
@@ -32,6 +34,9 @@ import numpy as np
 
 import _spec_cpp
 from raclab.benchmarks import actuator_poles
+from raclab.laws import GradientLaw
+from raclab.loops import AdaptiveLoop, Plant, ReferenceModel, Regressor, StateFeedback
+from raclab.signals import Sinusoids
 from raclab.simulate import simulate
 
 STEPS_PER_CASE = 40_000  # int(t_final / dt) = int(20 / 5e-4)
@@ -149,6 +154,43 @@ def cpp_figures(batch_seconds: float) -> float | None:
     return per_case_in_process
 
 
+@numba.njit
+def state_and_abs_square(x):
+    """The library's ("state", "abs_state_times_state") terms as a user function (an array)."""
+    return np.array([x[0], abs(x[0]) * x[0]])
+
+
+@numba.njit
+def state_and_abs_square_tuple(x):
+    """The same terms returned as a tuple: no array allocated at each step."""
+    return x[0], abs(x[0]) * x[0]
+
+
+def regressor_loop(regressor, gamma: float):
+    """x' = x + u + θ*ᵀφ(x) with φ = (x, |x|x), the controller cancelling the same φ."""
+    return AdaptiveLoop(
+        plant=Plant([[1.0]], [1.0], regressor=regressor, theta_star=(0.5, -0.2)),
+        reference_model=ReferenceModel([[-2.0]], [2.0]), controller=StateFeedback(regressor),
+        law=GradientLaw(gamma, "output"), reference=Sinusoids((0.5,), (1.0,), offset=1.0))
+
+
+def time_regressors() -> dict:
+    """Best time of each form of φ over ENGINE_BATCH scenarios (40,000 Euler steps each)."""
+    forms = {
+        "library terms": Regressor(("state", "abs_state_times_state")),
+        "user function (array)": Regressor(("function",), function=state_and_abs_square,
+                                           function_size=2),
+        "user function (tuple)": Regressor(("function",), function=state_and_abs_square_tuple,
+                                           function_size=2)}
+    seconds = {}
+    for name, regressor in forms.items():
+        loops = [regressor_loop(regressor, g) for g in np.linspace(1.0, 20.0, ENGINE_BATCH)]
+        simulate(loops[:2], t_final=20.0, dt=5e-4)  # compile or load the cache
+        seconds[name] = best_time(lambda: simulate(loops, t_final=20.0, dt=5e-4), 2)
+        print(f"raclab.simulate, phi = {name}, batch of {ENGINE_BATCH:,}: {seconds[name]:.3f} s")
+    return seconds
+
+
 def main() -> None:
     print(f"cores (os.cpu_count()): {os.cpu_count()}; "
           f"numba threads (numba.get_num_threads()): {numba.get_num_threads()}")
@@ -173,6 +215,7 @@ def main() -> None:
         print(f"raclab.simulate (general engine, the same benchmark as an AdaptiveLoop), "
               f"{method}, batch of {ENGINE_BATCH:,}: {seconds:.3f} s -> {steps / seconds:,.0f} steps/s")
 
+    regressors = time_regressors()
     cpp_case = cpp_figures(batch)
     dedicated = BATCH * STEPS_PER_CASE / batch
     print("\nratios, measured in this run (issue 13 asks >= 5x, >= 0.7x and >= 0.25x):")
@@ -182,6 +225,9 @@ def main() -> None:
               f"{engine['euler'] / cpp_rate:.2f}x")
     print(f"  general engine (Euler) / dedicated kernel: {engine['euler'] / dedicated:.3f}x")
     print(f"  general engine RK4 / Euler (steps/s): {engine['rk4'] / engine['euler']:.3f}x")
+    for form in ("user function (array)", "user function (tuple)"):
+        print(f"  time of a {form} / the same library terms (issue 13 asks <= 1.5x): "
+              f"{regressors[form] / regressors['library terms']:.2f}x")
 
 
 if __name__ == "__main__":

@@ -3,6 +3,7 @@ the next); HYPOTHESIS_PROFILE=explore draws new ones, to hunt for failures."""
 
 import os
 
+import pytest
 from hypothesis import settings
 
 settings.register_profile("repeatable", derandomize=True)
@@ -34,15 +35,33 @@ def _arrays(signature) -> tuple:
     return tuple(str(t) if isinstance(t, types.Array) else "scalar" for t in signature)
 
 
+def _doubled() -> dict:
+    """The kernels of this process compiled for more than one set of array arguments."""
+    return {name: [str(signature) for signature in s] for name, s in kernel_signatures().items()
+            if len({_arrays(signature) for signature in s}) > 1}
+
+
 def pytest_sessionfinish(session, exitstatus):
     """After the suite: each kernel was compiled for one set of array arguments only. A
     second is a second compile (30-85 s cold) for an array not normalised at the kernel
-    boundary (a read-only view, a Fortran-ordered or broadcast array), and fails the run."""
-    doubled = {name: s for name, s in kernel_signatures().items()
-               if len({_arrays(signature) for signature in s}) > 1}
+    boundary (a read-only view, a Fortran-ordered or broadcast array), and fails the run.
+    Under pytest-xdist each worker hands its kernels to the controller, which decides."""
+    doubled = _doubled()
+    if hasattr(session.config, "workeroutput"):  # an xdist worker: report, do not decide
+        session.config.workeroutput["doubled_kernels"] = doubled
+        return
+    doubled.update(getattr(session.config, "_doubled_kernels", {}))
     for name, signatures in sorted(doubled.items()):
         print(f"\nkernel {name} compiled for {len(signatures)} signatures:")
         for signature in signatures:
             print("   ", signature)
     if doubled and session.exitstatus == 0:
         session.exitstatus = 1
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_testnodedown(node, error):
+    """The xdist controller collects what each worker found (see pytest_sessionfinish)."""
+    found = getattr(node.config, "_doubled_kernels", {})
+    found.update(getattr(node, "workeroutput", {}).get("doubled_kernels", {}))
+    node.config._doubled_kernels = found

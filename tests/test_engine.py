@@ -85,10 +85,26 @@ def test_the_kernel_follows_the_code_of_a_user_function(monkeypatch):
         return np.array([x[0] * x[0] * x[0]])
 
     base = _structure([loop()], monkeypatch)
-    keys = {name: _engine.Structure(**{**base.__dict__, "functions": (f, None)}).key()
-            for name, f in (("first", first), ("second", second), ("again", first))}
-    assert keys["first"] != keys["second"] and keys["first"] == keys["again"]
-    assert base.key() not in keys.values()
+
+    def key(function):
+        return _engine.Structure(**{**base.__dict__, "functions": (function, None)}).key()
+
+    assert key(first) != key(second) and key(first) == key(first) != base.key()
+    # a module constant and a helper the function calls are part of its code
+    global SCALE, helper
+    SCALE = 2.0
+
+    @numba.njit
+    def helper(v):
+        return v * SCALE
+
+    @numba.njit
+    def scaled(x):
+        return np.array([helper(x[0])])
+
+    before = key(scaled)
+    SCALE = 3.0
+    assert key(scaled) != before
 
 
 _CHILD = textwrap.dedent("""

@@ -97,13 +97,25 @@ class Structure:
         return hashlib.sha256("\n".join(parts).encode()).hexdigest()[:24]
 
 
-def _function_fingerprint(function) -> str:
-    """The identity and code of a user function (its module, name, bytecode, constants)."""
+def _function_fingerprint(function, depth: int = 0) -> str:
+    """The identity and code of a user function: its module and name, bytecode, constants,
+    and the globals it reads (numbers, strings and arrays by value, compiled functions it
+    calls by their own fingerprint), so that a change to any of them gets a new kernel."""
     if function is None:
         return "-"
-    code = function.py_func.__code__
-    return f"{function.py_func.__module__}.{function.py_func.__qualname__}:" + hashlib.sha256(
-        code.co_code + repr((code.co_consts, code.co_names)).encode()).hexdigest()
+    py_func = function.py_func
+    code = py_func.__code__
+    parts = [f"{py_func.__module__}.{py_func.__qualname__}", code.co_code.hex(),
+             repr((code.co_consts, code.co_names))]
+    for name in code.co_names:
+        value = py_func.__globals__.get(name)
+        if isinstance(value, (bool, int, float, complex, str)):
+            parts.append(f"{name}={value!r}")
+        elif hasattr(value, "tobytes"):  # a numpy array or scalar
+            parts.append(f"{name}={value.dtype}{value.shape}:{value.tobytes().hex()}")
+        elif hasattr(value, "py_func") and depth < 8:
+            parts.append(f"{name}:{_function_fingerprint(value, depth + 1)}")
+    return hashlib.sha256("\n".join(parts).encode()).hexdigest()
 
 
 # ---------------------------------------------------------------------------------------
