@@ -146,3 +146,26 @@ def test_a_second_process_loads_its_kernels_without_compiling(tmp_path):
     assert runs[0]["misses"] == 2 and runs[0]["hits"] == 0
     assert runs[1] == {"hits": 2, "misses": 0}
     assert len(list((tmp_path / "cache" / "raclab-kernels").glob("k_*.py"))) == 2
+
+
+def test_a_user_function_returning_a_literal_array_is_inlined_as_a_tuple():
+    """``return np.array([a, b])`` becomes ``return (a, b)`` in the kernel's copy (no
+    allocation per step, the same values); a function that also returns an array some other
+    way is compiled as written."""
+    @numba.njit
+    def literal(x):
+        if x[0] > 1.0:
+            return np.array([x[0], 1.0])
+        return np.array([x[0], 2.0 * x[0]])
+
+    @numba.njit
+    def mixed(x):
+        if x[0] > 1.0:
+            return np.array([x[0], 1.0])
+        return np.zeros(2)
+
+    x = np.array([0.5])
+    for function, as_tuple in ((literal, True), (mixed, False)):
+        copy = _engine._inlined(function)
+        assert isinstance(copy(x), tuple) == as_tuple
+        np.testing.assert_array_equal(np.asarray(copy(x)), function(x))

@@ -19,12 +19,15 @@ the source goes to a temporary directory (compiled once per process).
 
 from __future__ import annotations
 
+import ast
 import hashlib
 import importlib.util
+import inspect
 import math
 import os
 import sys
 import tempfile
+import textwrap
 import threading
 from dataclasses import dataclass
 from pathlib import Path
@@ -382,7 +385,7 @@ class _Generator:
         body("return (u, u_command, e_norm, y_true, " + ", ".join(
             [rates.get(v, "0.0") for v in order] + names) + ",)")
         state = ", ".join(order)
-        src(f"@njit(inline='{'never' if st.rk4 else 'always'}', **_OPTIONS)",
+        src("@njit(inline='always', **_OPTIONS)",  # numba's IR inlining: 1.4x faster steps
             "def _stage(S, P, r, d_in, d_out, noise, u_in, y_in, u_buffered, y_buffered, "
             "u_top, u_bottom, control, u_hold" + (", xw):" if self.user else "):"),
             f"    ({state},) = S" if self.size > 1 else f"    {state} = S[0]",
@@ -689,8 +692,51 @@ def kernel_for(structure: Structure):
 
 
 def _inlined(function):
-    """The user's function compiled to be inlined where the kernel calls it."""
-    return numba.njit(inline="always", error_model="numpy")(function.py_func)
+    """The user's function compiled to be inlined where the kernel calls it, its
+    ``return np.array([a, b, ...])`` statements returning the tuple ``(a, b, ...)``: the
+    kernel only indexes the result, and a tuple costs no allocation at every step."""
+    py_func = function.py_func
+    try:
+        tree = ast.parse(textwrap.dedent(inspect.getsource(py_func)))
+    except (OSError, TypeError, SyntaxError):  # no source to read (defined at a prompt)
+        tree = None
+    definition = tree.body[0] if tree is not None and tree.body else None
+    rewriter = _ArrayReturnsAsTuples()
+    if isinstance(definition, ast.FunctionDef) and not py_func.__code__.co_freevars:
+        rewritten = rewriter.visit(definition)
+    if isinstance(definition, ast.FunctionDef) and rewriter.rewritten and not rewriter.kept:
+        rewritten.decorator_list = []
+        namespace = {}
+        exec(compile(ast.fix_missing_locations(ast.Module([rewritten], [])),
+                     py_func.__code__.co_filename, "exec"), py_func.__globals__, namespace)
+        py_func = namespace[definition.name]
+    return numba.njit(inline="always", error_model="numpy")(py_func)
+
+
+class _ArrayReturnsAsTuples(ast.NodeTransformer):
+    """``return np.array([...])`` (or ``numpy.array``, ``np.asarray``) as ``return (...)``,
+    counting the returns rewritten and those kept (used only when none is kept: a
+    function returning a tuple here and an array there would not compile)."""
+
+    def __init__(self):
+        self.rewritten = self.kept = 0
+
+    def visit_Return(self, node):
+        value = node.value
+        if (isinstance(value, ast.Call) and isinstance(value.func, ast.Attribute)
+                and value.func.attr in ("array", "asarray") and isinstance(value.func.value, ast.Name)
+                and value.func.value.id in ("np", "numpy") and len(value.args) == 1
+                and not value.keywords and isinstance(value.args[0], (ast.List, ast.Tuple))):
+            node.value = ast.Tuple(elts=value.args[0].elts, ctx=ast.Load())
+            self.rewritten += 1
+        else:
+            self.kept += 1
+        return node
+
+    def visit_FunctionDef(self, node):  # nested functions keep their own returns
+        node.body = [self.visit(statement) if not isinstance(statement, ast.FunctionDef)
+                     else statement for statement in node.body]
+        return node
 
 
 def _write(filename: str, text: str) -> Path:
