@@ -30,7 +30,6 @@ import numbers
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import linalg, signal as scipy_signal
 
 from .errors import invalid_type, invalid_value
 from .laws import GradientLaw
@@ -98,8 +97,10 @@ class Regressor:
 
     Terms: ``bias`` (1), ``state`` (x), ``abs_state_times_state`` (|x_i|·x_i),
     ``cube`` (x_i³), ``linear`` (K·x, K given as ``linear_map``), ``function``: a
-    ``numba.njit`` function of x returning ``function_size`` values, called by the compiled
-    simulation (a loop with one is compiled for it, uncached).
+    ``numba.njit`` function of x returning ``function_size`` values, inlined in the
+    simulation's kernel (compiled once per machine and function code). Return a tuple, or
+    ``np.array([...])`` of the values from every ``return`` (the kernel's copy returns the
+    tuple: no allocation per step); any other array costs an allocation at every step.
     """
 
     terms: tuple[str, ...] = ()
@@ -255,7 +256,9 @@ class Plant:
 
 
 def _ss_to_tf(A, B, C, D) -> TransferFunction:
-    num, den = scipy_signal.ss2tf(A, B, C, D)
+    from scipy.signal import ss2tf  # here: scipy.signal costs 0.5 s to import
+
+    num, den = ss2tf(A, B, C, D)
     return TransferFunction(np.atleast_1d(num[0]), den)
 
 
@@ -539,7 +542,9 @@ class AdaptiveLoop:
     def lyapunov_pb(self) -> np.ndarray:
         """PB with A_mᵀP + PA_m = −Q (the law's Q): the weighting of e in ε = eᵀPB."""
         Q = self.law.Q if self.law.Q is not None else np.eye(self.reference_model.order)
-        P = linalg.solve_continuous_lyapunov(self.reference_model.A.T, -np.asarray(Q))
+        from scipy.linalg import solve_continuous_lyapunov
+
+        P = solve_continuous_lyapunov(self.reference_model.A.T, -np.asarray(Q))
         return (P @ self.plant.B).ravel()
 
     # -- frozen loops ------------------------------------------------------------------------

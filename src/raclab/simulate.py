@@ -1,7 +1,8 @@
 """Compiled, batched simulation of adaptive loops: forward Euler (the spec's order) and RK4.
 
-``simulate(loops, t_final=..., dt=...)`` packs a batch of loops of the same structure into
-arrays and runs them in one numba call, in parallel over scenarios. Each step:
+``simulate(loops, t_final=..., dt=...)`` checks a batch of loops of the same structure, packs
+them into arrays (one row per loop) and runs them, on every core, in the kernel generated for
+that structure (:mod:`raclab._engine`). Each step:
 
 1. the signals at t (sampled once per batch on the step grid, shared where equal);
 2. the measurement, the tracking error e and the regressor ω from the current states;
