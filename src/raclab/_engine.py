@@ -2,13 +2,15 @@
 and cached on disk.
 
 :func:`kernel_for` writes the step loop of a :class:`Structure` (its sizes, element kinds,
-regressor terms, the modifications any member of the batch uses, which matrix entries are
-nonzero anywhere in the batch, the integrator) as straight-line code over scalar locals:
-the state lives in registers, the parameters are read into locals once per scenario, no
-array crosses a call inside the step loop, and a term no member uses is not there at all.
-Dropping a term that is zero in every member changes no result (at most the sign of a
-zero), so a generated kernel gives, bit for bit, the arithmetic of the same equations in
-the same order for every structure.
+regressor terms, whether some member of the batch has a delay, a rate limit or a sampled
+controller, which matrix entries are nonzero anywhere in the batch, the integrator) as
+straight-line code over scalar locals: the state lives in registers, the parameters are
+read into locals once per scenario, no array crosses a call inside the step loop, and a term
+no member uses is not there at all. Dropping a term that is zero in every member changes no
+result (at most the sign of a zero), so a generated kernel gives, bit for bit, the
+arithmetic of the same equations in the same order for every structure. The law's robust
+modifications are all there, each behind a branch on its parameter (a kernel per
+combination would multiply compiles for no measurable speed).
 
 The source goes to ``$NUMBA_CACHE_DIR/raclab-kernels`` (or ``~/.cache/raclab/kernels``), in
 a file named by a hash of the structure, the raclab and numba versions and the code of
@@ -36,7 +38,7 @@ import numba
 
 from ._version import __version__
 
-__all__ = ["ARGUMENTS", "CARRY_FIELDS", "Structure", "kernel_directory", "kernel_for"]
+__all__ = ["ARGUMENTS", "CARRY_FIELDS", "METRICS", "Structure", "kernel_directory", "kernel_for"]
 
 #: The arrays and settings a kernel takes after (first, last), in order: the packed batch
 #: (one row per scenario), the signals and their group per scenario, the run's settings and
@@ -55,9 +57,10 @@ CARRY_FIELDS = ("largest", "window", "window_row", "u_prev", "err2", "ctrl2", "m
                 "u_cmd", "phase")
 _C = {name: i for i, name in enumerate(CARRY_FIELDS)}
 LAG, MODE, STATE_SPACE = 0, 1, 2
-# regressor term codes (loops.REGRESSOR_TERMS)
-_BIAS, _STATE, _ABS_STATE, _CUBE, _LINEAR, _FUNCTION = range(6)
-_METRICS = 9  # len(simulate.METRICS)
+#: The run metrics a kernel computes, in the order of its metrics rows (SimResult.metrics).
+METRICS = ("rms_error", "max_error", "rms_control", "max_abs_control", "saturated_fraction",
+           "parameter_rate_rms", "parameter_rate_max", "delta_u_rms", "delta_u_max")
+_METRICS = len(METRICS)
 
 
 @dataclass(frozen=True)
@@ -66,9 +69,9 @@ class Structure:
 
     Sizes: plant order ``n``, actuator/sensor/reference-model states ``na``, ``ns``, ``nm``,
     parameters ``q`` and matched terms ``p``. ``actuator`` and ``sensor`` are
-    ``(kind, states)`` per element; ``plant_terms`` and ``control_terms`` ``(code, width)``
-    per regressor term. ``features`` names what some member uses among ``u_delay``,
-    ``y_delay``, ``sampled`` and ``rate_limit``. ``nonzero`` maps each parameter array to
+    ``(kind, states)`` per element; ``plant_terms`` and ``control_terms`` ``(term, width)``
+    per regressor term (a name of ``loops.REGRESSOR_TERMS``). ``features`` names what some
+    member uses among ``u_delay``, ``y_delay``, ``sampled`` and ``rate_limit``. ``nonzero`` maps each parameter array to
     the flat indices nonzero in some member. ``functions`` holds the user regressor
     functions (plant, control) or None.
     """
@@ -238,16 +241,16 @@ class _Generator:
         n = self.st.n
         values = []
         rows_at = 0
-        for code, width in terms:
-            if code == _BIAS:
+        for term, width in terms:
+            if term == "bias":
                 values.append("1.0")
-            elif code == _STATE:
+            elif term == "state":
                 values.extend(self.x)
-            elif code == _ABS_STATE:
+            elif term == "abs_state_times_state":
                 values.extend(f"(abs({v}) * {v})" for v in self.x)
-            elif code == _CUBE:
+            elif term == "cube":
                 values.extend(f"({v} * {v} * {v})" for v in self.x)
-            elif code == _LINEAR:
+            elif term == "linear":
                 K = self.matrix(map_name, width, n, map_array)
                 for row in range(width):
                     name = f"{side}_lin{rows_at + row}"
@@ -701,15 +704,15 @@ def _inlined(function):
     except (OSError, TypeError, SyntaxError):  # no source to read (defined at a prompt)
         tree = None
     definition = tree.body[0] if tree is not None and tree.body else None
-    rewriter = _ArrayReturnsAsTuples()
     if isinstance(definition, ast.FunctionDef) and not py_func.__code__.co_freevars:
-        rewritten = rewriter.visit(definition)
-    if isinstance(definition, ast.FunctionDef) and rewriter.rewritten and not rewriter.kept:
-        rewritten.decorator_list = []
-        namespace = {}
-        exec(compile(ast.fix_missing_locations(ast.Module([rewritten], [])),
-                     py_func.__code__.co_filename, "exec"), py_func.__globals__, namespace)
-        py_func = namespace[definition.name]
+        rewriter = _ArrayReturnsAsTuples()
+        rewriter.visit(definition)
+        if rewriter.rewritten and not rewriter.kept:
+            definition.decorator_list = []
+            namespace = {}
+            exec(compile(ast.fix_missing_locations(ast.Module([definition], [])),
+                         py_func.__code__.co_filename, "exec"), py_func.__globals__, namespace)
+            py_func = namespace[definition.name]
     return numba.njit(inline="always", error_model="numpy")(py_func)
 
 

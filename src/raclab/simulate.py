@@ -39,17 +39,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._engine import ARGUMENTS, CARRY_FIELDS, LAG, MODE, STATE_SPACE, Structure, kernel_for
+from ._engine import (ARGUMENTS, CARRY_FIELDS, LAG, METRICS, MODE, STATE_SPACE, Structure,
+                      kernel_for)
 from ._threads import run_in_parts
 from .errors import invalid_type, invalid_value
-from .loops import (REGRESSOR_TERMS, AdaptiveLoop, FirstOrderLag, SecondOrderMode,
+from .loops import (AdaptiveLoop, FirstOrderLag, SecondOrderMode,
                     StateSpaceDynamics, TransportDelay)
 
 __all__ = ["SimResult", "simulate", "check_step", "check_sample_period", "METRICS"]
 
-METRICS = ("rms_error", "max_error", "rms_control", "max_abs_control", "saturated_fraction",
-           "parameter_rate_rms", "parameter_rate_max", "delta_u_rms", "delta_u_max")
-_LAG, _MODE, _SS = LAG, MODE, STATE_SPACE
 _MAX_ELEMENT_PARAMS = 64
 
 
@@ -160,53 +158,41 @@ class SimResult:
 # packing and the entry point
 # ---------------------------------------------------------------------------------------
 def _chain_tables(chain):
-    """Kinds, state offsets and parameter rows (``_MAX_ELEMENT_PARAMS`` wide) of a chain's
-    elements (its delay apart), and its number of states."""
-    kinds, offsets, params = [], [], []
-    offset = 0
+    """The (kind, states) of a chain's elements (its delay apart), their parameter rows
+    (``_MAX_ELEMENT_PARAMS`` wide), and the chain's number of states."""
+    elements, params = [], []
     for element in chain.dynamics:
         row = np.zeros(_MAX_ELEMENT_PARAMS)
         if isinstance(element, TransportDelay):
             continue
         if isinstance(element, FirstOrderLag):
-            kinds.append(_LAG)
+            elements.append((LAG, 1))
             row[0] = element.tau
-            width = 1
         elif isinstance(element, SecondOrderMode):
-            kinds.append(_MODE)
+            elements.append((MODE, 2))
             row[:2] = element.wn, element.zeta
-            width = 2
         else:
             k = element.A.shape[0]
             if 1 + k * k + 2 * k + 1 > _MAX_ELEMENT_PARAMS:
                 raise invalid_value("StateSpaceDynamics", "at most 6 states per block", k)
-            kinds.append(_SS)
+            elements.append((STATE_SPACE, k))
             row[0] = k
             row[1:1 + k * k] = element.A.ravel()
             row[1 + k * k:1 + k * k + k] = element.B.ravel()
             row[1 + k * k + k:1 + k * k + 2 * k] = element.C.ravel()
             row[1 + k * k + 2 * k] = element.D
-            width = k
-        offsets.append(offset)
         params.append(row)
-        offset += width
     params = np.array(params) if params else np.zeros((0, _MAX_ELEMENT_PARAMS))
-    return np.array(kinds, dtype=np.int64), np.array(offsets, dtype=np.int64), params, offset
+    return tuple(elements), params, sum(width for _, width in elements)
 
 
-def _structure(loop: AdaptiveLoop) -> tuple:
-    """What must be equal across a batch: dimensions, element kinds, codes, law form."""
-    a = _chain_tables(loop.actuator)
-    s = _chain_tables(loop.sensor)
+def _batch_key(loop: AdaptiveLoop) -> tuple:
+    """What must be equal across a batch: dimensions, element kinds, terms, law form."""
     ctrl = getattr(loop.controller, "regressor", None)
     return (loop.plant.order, loop.reference_model.order, loop.controller.kind,
             loop.plant.regressor.terms, id(loop.plant.regressor.function),
-            ctrl and ctrl.terms, ctrl and id(ctrl.function), tuple(a[0]), tuple(s[0]), a[3], s[3],
-            loop.law.error, loop.parameter_count)
-
-
-def _codes(regressor) -> np.ndarray:
-    return np.array([REGRESSOR_TERMS[t] for t in regressor.terms], dtype=np.int64)
+            ctrl and ctrl.terms, ctrl and id(ctrl.function), _chain_tables(loop.actuator)[0],
+            _chain_tables(loop.sensor)[0], loop.law.error, loop.parameter_count)
 
 
 def _linear_map(regressor, n: int) -> np.ndarray:
@@ -256,9 +242,9 @@ def simulate(loops, *, t_final: float, dt: float, method: str = "euler",
         raise invalid_value("method", "'euler' or 'rk4'", method)
     if not isinstance(record_points, int) or record_points < 1:
         raise invalid_value("record_points", "an integer >= 1", record_points)
-    structure = _structure(batch[0])
+    key = _batch_key(batch[0])
     for i, loop in enumerate(batch[1:], start=1):
-        if _structure(loop) != structure:
+        if _batch_key(loop) != key:
             raise invalid_value(f"loops[{i}]", "the structure of loops[0] (same orders, elements, "
                                 "regressors, controller and error form)", "a different structure")
     modes = _Memo(_modes, lambda loop: (loop.plant.A, loop.reference_model.A,
@@ -272,8 +258,7 @@ def simulate(loops, *, t_final: float, dt: float, method: str = "euler",
 
     first = batch[0]
     n, nm, q = first.plant.order, first.reference_model.order, first.parameter_count
-    actuator, sensor = _chain_tables(first.actuator), _chain_tables(first.sensor)
-    na, ns = actuator[3], sensor[3]
+    (actuator, _, na), (sensor, _, ns) = _chain_tables(first.actuator), _chain_tables(first.sensor)
     steps = step_count(t_final, dt)
     for i, loop in enumerate(batch):
         check_fits_run(loop, steps * dt, f"loops[{i}]." if len(batch) > 1 else "")
@@ -317,8 +302,8 @@ def simulate(loops, *, t_final: float, dt: float, method: str = "euler",
         plant_map=stack(lambda loop: _linear_map(loop.plant.regressor, n)),
         ctrl_map=stack(lambda loop: _linear_map(loop.controller.regressor, n))
         if ctrl_regressor is not None else np.zeros((len(batch), 0, n)),
-        a_par=stack(lambda loop: _chain_tables(loop.actuator)[2]).reshape(len(batch), -1, _MAX_ELEMENT_PARAMS),
-        s_par=stack(lambda loop: _chain_tables(loop.sensor)[2]).reshape(len(batch), -1, _MAX_ELEMENT_PARAMS),
+        a_par=stack(lambda loop: _chain_tables(loop.actuator)[1]).reshape(len(batch), -1, _MAX_ELEMENT_PARAMS),
+        s_par=stack(lambda loop: _chain_tables(loop.sensor)[1]).reshape(len(batch), -1, _MAX_ELEMENT_PARAMS),
         Am=stack(lambda loop: loop.reference_model.A),
         Bm=stack(lambda loop: loop.reference_model.B.ravel()),
         Cm=stack(lambda loop: loop.reference_model.C.ravel()),
@@ -328,7 +313,7 @@ def simulate(loops, *, t_final: float, dt: float, method: str = "euler",
         y_delay=y_delays, rate_limit=stack(lambda loop: loop.actuator.rate_limit),
         lower=np.array([c[1] for c in compiled_laws]), upper=np.array([c[2] for c in compiled_laws]),
         theta_bar=theta_bar_rows, excursion_weights=weights)
-    kernel = kernel_for(_engine_structure(first, packed, actuator, sensor, method))
+    kernel = kernel_for(_engine_structure(first, packed, (actuator, na), (sensor, ns), method))
     carry = np.zeros((len(batch), len(CARRY_FIELDS) + 2 * q))
     carry[:, CARRY_FIELDS.index("diverged")] = np.nan
     diverged = np.full(len(batch), np.nan)
@@ -361,19 +346,13 @@ def simulate(loops, *, t_final: float, dt: float, method: str = "euler",
 
 
 def _terms(regressor, n: int) -> tuple:
-    """(code, width) of each term of a regressor, for the generated kernel."""
+    """(term, width) of each term of a regressor, for the generated kernel."""
     if regressor is None:
         return ()
     widths = {"bias": 1, "state": n, "abs_state_times_state": n, "cube": n,
               "linear": 0 if regressor.linear_map is None else np.shape(regressor.linear_map)[0],
               "function": regressor.function_size}
-    return tuple((REGRESSOR_TERMS[t], widths[t]) for t in regressor.terms)
-
-
-def _elements(kinds, offsets, _, states: int) -> tuple:
-    """(kind, states) of each element of a chain (from its tables)."""
-    ends = list(offsets[1:]) + [states]
-    return tuple((int(k), int(end - start)) for k, start, end in zip(kinds, offsets, ends))
+    return tuple((t, widths[t]) for t in regressor.terms)
 
 
 def _engine_structure(first: AdaptiveLoop, packed: dict, actuator, sensor,
@@ -395,9 +374,9 @@ def _engine_structure(first: AdaptiveLoop, packed: dict, actuator, sensor,
             | (packed["rate_limit"] < math.inf)).any()
     ctrl = getattr(first.controller, "regressor", None)
     return Structure(
-        n=n, na=actuator[3], ns=sensor[3], nm=first.reference_model.order, q=q,
-        p=packed["theta_star"].shape[1], actuator=_elements(*actuator),
-        sensor=_elements(*sensor), plant_terms=_terms(first.plant.regressor, n),
+        n=n, na=actuator[1], ns=sensor[1], nm=first.reference_model.order, q=q,
+        p=packed["theta_star"].shape[1], actuator=actuator[0], sensor=sensor[0],
+        plant_terms=_terms(first.plant.regressor, n),
         control_terms=_terms(ctrl, n), output_feedback=first.controller.kind == "output",
         lyapunov=first.law.error == "lyapunov", rk4=method == "rk4",
         features=frozenset(("u_delay", "y_delay", "sampled", "rate_limit") if used else ()),
