@@ -329,7 +329,7 @@ class _Generator:
             body(f"y_meas = {y_chain} + d_out + noise")
             Cm = self.vector("Cm", nm, "Cm")
             body("ym = " + _sum([f"{Cm[i]} * {self.m[i]}" for i in range(nm) if i in Cm]),
-                 "eps = y_meas - ym", "e_norm = abs(eps)")
+                 "eps = y_meas - ym", "e2 = eps * eps")
             omega = ["r", "y_meas"]
         else:
             PB = self.vector("PB", n, "PB") if st.lyapunov else {}
@@ -337,7 +337,7 @@ class _Generator:
             for i in range(n):
                 body(f"e{i} = {self.x[i]} - {self.m[i]}")
                 terms.append(f"e{i} * e{i}")
-            body("e_norm = math.sqrt(" + _sum(terms) + ")")
+            body("e2 = " + _sum(terms))
             if st.lyapunov:
                 body("eps = " + _sum([f"e{i} * {PB[i]}" for i in range(n) if i in PB]))
             else:
@@ -385,7 +385,7 @@ class _Generator:
             acc = f"({_sum([f'{Am[i, j]} * {self.m[j]}' for j in range(nm) if (i, j) in Am])})"
             rates[self.m[i]] = acc + (f" + {Bm[i]} * r" if i in Bm else "")
         order = self.x + self.a + self.z + self.m + self.t
-        body("return (u, u_command, e_norm, y_true, " + ", ".join(
+        body("return (u, u_command, e2, y_true, " + ", ".join(
             [rates.get(v, "0.0") for v in order] + names) + ",)")
         state = ", ".join(order)
         src("@njit(inline='always', **_OPTIONS)",  # numba's IR inlining: 1.4x faster steps
@@ -502,7 +502,7 @@ class _Generator:
             src("u_cmd = R[1]")
             for i in range(q):
                 src(f"r_t{i} = R[{rate_at + t_off + i}]", f"w{i} = R[{rate_at + size + i}]")
-        src("e_norm = R[2]", "u_prev = u")
+        src("e2 = R[2]", "u_prev = u")  # ‖e‖²: its root only where ‖e‖ is reported
         if "u_delay" in f:
             with src.block("if u_buffered:"):
                 src("u_buffers[b, step % ud] = u")
@@ -526,7 +526,7 @@ class _Generator:
                 src(f"wtrace[window_row, {i}] = {t[i]}")
             src("window_row += 1")
         with src.block("if step == next_record:"):  # every record_every-th step
-            src("next_record += record_every", "trace[row, 0] = e_norm", "trace[row, 1] = u")
+            src("next_record += record_every", "trace[row, 0] = math.sqrt(e2)", "trace[row, 1] = u")
             for i in range(q):
                 src(f"trace[row, {2 + i}] = {t[i]}")
             for i in range(n):
@@ -535,13 +535,13 @@ class _Generator:
                 src(f"trace[row, {2 + q + n + i}] = {self.m[i]}")
             src("row += 1")
         # metrics at the step's start, as the spec's listing accumulates them
-        src("err2 += e_norm * e_norm * dt", "ctrl2 += u * u * dt",
-            "if e_norm > max_err:", "    max_err = e_norm",
+        # (the largest ‖e‖² and ‖θ̂'‖²: their roots, taken at the end, are the largest norms)
+        src("err2 += e2 * dt", "ctrl2 += u * u * dt",
+            "if e2 > max_err:", "    max_err = e2",
             "if abs(u) > max_u:", "    max_u = abs(u)",
             "if abs(u_cmd) > um:", "    saturated += 1",
             "rate = " + _sum([f"r_t{i} * r_t{i}" for i in range(q)]),
             "du = " + _sum([f"({t[i]} - tb{i}) * w{i}" for i in range(q)]),
-            # the largest ‖θ̂'‖² (its square root, taken at the end, is the largest ‖θ̂'‖)
             "rate2 += rate * dt", "rate_max = max(rate_max, rate)",
             "du2 += du * du * dt", "du_max = max(du_max, abs(du))")
         moved = state[:t_off]  # a sampled controller's θ̂ moves by its discrete law
@@ -624,7 +624,7 @@ class _Generator:
                     src(f"metrics[b, k_excursion + {i}] = {t[i]}")
                 src(f"metrics[b, k_excursion + {q}] = steps")
         src("duration = done * dt",
-            "metrics[b, 0] = math.sqrt(err2 / duration)", "metrics[b, 1] = max_err",
+            "metrics[b, 0] = math.sqrt(err2 / duration)", "metrics[b, 1] = math.sqrt(max_err)",
             "metrics[b, 2] = math.sqrt(ctrl2 / duration)", "metrics[b, 3] = max_u",
             "metrics[b, 4] = saturated / max(done, 1)", "metrics[b, 5] = math.sqrt(rate2 / duration)",
             "metrics[b, 6] = math.sqrt(rate_max)", "metrics[b, 7] = math.sqrt(du2 / duration)",
