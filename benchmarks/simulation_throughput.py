@@ -186,7 +186,7 @@ def time_regressors() -> dict:
     for name, regressor in forms.items():
         loops = [regressor_loop(regressor, g) for g in np.linspace(1.0, 20.0, ENGINE_BATCH)]
         simulate(loops[:2], t_final=20.0, dt=5e-4)  # compile or load the cache
-        seconds[name] = best_time(lambda: simulate(loops, t_final=20.0, dt=5e-4), 2)
+        seconds[name] = best_time(lambda: simulate(loops, t_final=20.0, dt=5e-4), 3)
         print(f"raclab.simulate, phi = {name}, batch of {ENGINE_BATCH:,}: {seconds[name]:.3f} s")
     return seconds
 
