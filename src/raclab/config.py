@@ -178,11 +178,13 @@ def load_scenario(path) -> Scenario:
     return parse_scenario(mapping, source=label)
 
 
-def parse_scenario(mapping, source: str = "<dict>") -> Scenario:
+def parse_scenario(mapping, source: str = "<dict>", *, sections: dict | None = None) -> Scenario:
     """Validate a scenario given as a mapping (the parsed TOML) and build it.
 
     ``source`` names the origin in messages about the top level, and gives the default
     ``name`` (the file name without its extension) when the scenario has none.
+    ``sections``, a dict kept across calls (a sweep's chunk), holds the parts already built
+    from equal tables: scenarios that differ in a few swept values parse the rest once.
     """
     if not isinstance(source, str):
         raise invalid_type("source", "a string", source)
@@ -194,15 +196,24 @@ def parse_scenario(mapping, source: str = "<dict>") -> Scenario:
     if not name.strip():
         raise invalid_value("name", "a non-empty string", name)
     description = _string("description", mapping.get("description", ""))
-    settings = _simulation("simulation", mapping["simulation"])
-    plant = _plant("plant", mapping["plant"])
-    reference_model = _reference_model("reference_model", mapping["reference_model"])
-    controller = _controller("controller", mapping["controller"], plant)
+    def part(parse, key, value, *context):
+        """``parse(key, value, *context)``, or the part built from an equal table before."""
+        if sections is None:
+            return parse(key, value, *context)
+        index = (key, _by_value(value), tuple(id(c) for c in context))
+        if index not in sections:
+            sections[index] = parse(key, value, *context)
+        return sections[index]
+
+    settings = part(_simulation, "simulation", mapping["simulation"])
+    plant = part(_plant, "plant", mapping["plant"])
+    reference_model = part(_reference_model, "reference_model", mapping["reference_model"])
+    controller = part(_controller, "controller", mapping["controller"], plant)
     sampling = _sampling("controller", mapping["controller"])
-    law, law_paths = _law("law", mapping["law"])
-    actuator = _actuator("actuator", mapping.get("actuator", {}))
-    sensor = _sensor("sensor", mapping.get("sensor", {}))
-    signals = {key: _signal(key, mapping[key]) for key in _SIGNAL_KEYS if key in mapping}
+    law, law_paths = part(_law, "law", mapping["law"])
+    actuator = part(_actuator, "actuator", mapping.get("actuator", {}))
+    sensor = part(_sensor, "sensor", mapping.get("sensor", {}))
+    signals = {key: part(_signal, key, mapping[key]) for key in _SIGNAL_KEYS if key in mapping}
     initial = {key: _vector(key, mapping[key]) for key in ("theta0", "x0") if key in mapping}
     # AdaptiveLoop checks the parts against each other; its field names become key paths
     loop = _build("", AdaptiveLoop, plant=plant, reference_model=reference_model,
@@ -220,6 +231,15 @@ def parse_scenario(mapping, source: str = "<dict>") -> Scenario:
                                         "[requirements]"))
     return Scenario(loop=loop, simulation=settings, name=name, description=description,
                     requirements=requirements, source=source)
+
+
+def _by_value(value):
+    """A hashable image of a TOML value (tables, arrays, numbers by their exact repr)."""
+    if isinstance(value, Mapping):
+        return ("table",) + tuple((k, _by_value(v)) for k, v in value.items())
+    if isinstance(value, (list, tuple)):
+        return ("array",) + tuple(_by_value(v) for v in value)
+    return type(value).__name__, repr(value)
 
 
 # -- the schema ------------------------------------------------------------------------------

@@ -21,6 +21,7 @@ This module only describes and expands a sweep; :mod:`raclab.sweep.targets` runs
 from __future__ import annotations
 
 import copy
+import functools
 import hashlib
 import itertools
 import json
@@ -203,11 +204,18 @@ class SweepSpec:
         values.update({name: float(row[name]) for name in self.parameter_names})
         return values
 
-    def scenario_mapping(self, row: Mapping) -> dict:
-        """The base scenario's TOML mapping with the overrides and ``row`` applied."""
+    @functools.cached_property
+    def _base_mapping(self) -> dict:
+        """The base scenario's TOML mapping with the overrides applied (never modified)."""
         mapping = copy.deepcopy(self.scenario)
         for path, value in self.base.items():
             _set_path(mapping, path, value, f"base.{path}")
+        return mapping
+
+    def scenario_mapping(self, row: Mapping) -> dict:
+        """The base scenario's TOML mapping with the overrides and ``row`` applied: the tables
+        along each swept path are copies, the rest is shared with the base (read only)."""
+        mapping = dict(self._base_mapping)
         for name in self.parameter_names:
             value = row[name]
             value = int(value) if isinstance(value, (int, np.integer)) else float(value)
@@ -519,16 +527,17 @@ def _set_path(mapping: dict, path: str, value, label: str) -> None:
         if isinstance(node, list):
             if not key.isdigit() or int(key) >= len(node):
                 raise invalid_value(label, f"an index below {len(node)} into '{where}'", key)
-            node = node[int(key)]
-        elif isinstance(node, dict):
-            if not isinstance(node.get(key), (dict, list)):
-                # a table the file leaves out or writes as a number (noise = 0.0) becomes
-                # a table; parse_scenario then checks it like any other
-                node[key] = {}
-            node = node[key]
-        else:
+            key = int(key)
+        elif not isinstance(node, dict):
             raise invalid_value(label, f"a key path of the scenario ('{where}' is not a table)",
                                 path)
+        child = node[key] if isinstance(node, list) else node.get(key)
+        # a copy of each table on the path (the mapping shares the rest with its base); a
+        # table the file leaves out or writes as a number (noise = 0.0) becomes a table,
+        # which parse_scenario then checks like any other
+        node[key] = child = (dict(child) if isinstance(child, dict) else list(child)
+                             if isinstance(child, list) else {})
+        node = child
     last = keys[-1]
     if isinstance(node, list):
         if not last.isdigit() or int(last) >= len(node):
