@@ -469,11 +469,11 @@ def test_a_step_admitted_by_the_check_keeps_euler_stable():
     (dict(dt=0.0), "dt"),
     (dict(dt=2.0), "dt"),          # longer than t_final
     (dict(record_points=0), "record_points"),
-    (dict(record_points=10.5), "record_points"),
     (dict(divergence_bound=0.0), "divergence_bound"),
 ])
 def test_bad_arguments_name_the_argument(kwargs, name):
-    """Each bad simulate argument raises InvalidValueError naming it."""
+    """Each bad simulate value raises InvalidValueError naming it (a wrong type, such as
+    record_points = 10.5, is an InvalidTypeError: tests/test_validate.py)."""
     settings = dict(t_final=1.0, dt=1e-3)
     settings.update(kwargs)
     with pytest.raises(InvalidValueError) as excinfo:

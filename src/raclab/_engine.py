@@ -25,7 +25,6 @@ import ast
 import hashlib
 import importlib.util
 import inspect
-import math
 import os
 import sys
 import tempfile
@@ -362,7 +361,6 @@ class _Generator:
                     body(f"w{i} = 0.0", f"r_t{i} = 0.0")
         u_drive = "(u_in if u_buffered else u)" if "u_delay" in f else "u"
         u_act = self.chain(body, st.actuator, self.a, "ae", u_drive, rates, "a_par")
-        matched = ""
         if st.p:
             phi_p = self.regressor(body, st.plant_terms, "plant", "plant_map", "plant_map")
             TS = self.vector("theta_star", st.p, "theta_star")
@@ -398,7 +396,7 @@ class _Generator:
     # -- the batch function ----------------------------------------------------------------
     def batch(self) -> str:
         st = self.st
-        n, nm, q, size = st.n, st.nm, st.q, self.size
+        n, q, size = st.n, st.q, self.size
         f = st.features
         sampled = "sampled" in f
         src = _Source()
@@ -433,7 +431,7 @@ class _Generator:
                 src("yd = y_delay[b]", "y_buffered = yd > 0")
             for i in range(q):
                 src(f"lo{i} = lower[b, {i}]", f"hi{i} = upper[b, {i}]", f"tb{i} = theta_bar[b, {i}]")
-            src(f"k_metrics = {_METRICS}", f"k_excursion = {_METRICS + 2 * q}")
+            src(f"k_excursion = {_METRICS + 2 * q}")  # θ̂ of the largest excursion, then its step
             with src.block("if start == 0:"):
                 for i in range(q):
                     src(f"metrics[b, {_METRICS + i}] = abs({t[i]})",
@@ -594,9 +592,8 @@ class _Generator:
 
     def _finish(self, src: _Source, state: list, weights: list) -> None:
         st = self.st
-        q, size = st.q, self.size
+        q = st.q
         t = self.t
-        t_off = size - q
         for i, s in enumerate(state):
             src(f"state[b, {i}] = {s}")
         for i in range(q):

@@ -1,10 +1,40 @@
-"""Array argument checks shared by the batched entry points (messages name the argument)."""
+"""Argument checks shared by raclab's entry points (messages name the argument).
+
+Scalars: :func:`real_number` and :func:`integer` take any real or integral number (Python's,
+numpy's scalars) and refuse a bool; a wrong type raises InvalidTypeError, a wrong value
+InvalidValueError, each naming the field, what was expected and what was received.
+"""
 
 from __future__ import annotations
+
+import math
+import numbers
 
 import numpy as np
 
 from .errors import invalid_type, invalid_value
+
+
+def real_number(name: str, value, condition=None, expected: str = "a finite number", *,
+                finite: bool = True) -> float:
+    """``value`` as a float: a real number (not a bool), finite unless ``finite`` is False,
+    for which ``condition`` (a predicate on the float, if given) holds."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+        raise invalid_type(name, expected, value)
+    number = float(value)
+    if math.isnan(number) or (finite and math.isinf(number)) or (
+            condition is not None and not condition(number)):
+        raise invalid_value(name, expected, value)
+    return number
+
+
+def integer(name: str, value, minimum: int | None = None, expected: str = "an integer") -> int:
+    """``value`` as an int: an integral number (not a bool), at least ``minimum`` if given."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
+        raise invalid_type(name, expected, value)
+    if minimum is not None and value < minimum:
+        raise invalid_value(name, expected, value)
+    return int(value)
 
 
 def numeric_array(name: str, value) -> np.ndarray:

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._validate import real_number
 from .errors import invalid_type, invalid_value
 
 __all__ = ["GradientLaw", "SigmaModification", "SwitchingSigma", "EModification", "DeadZone",
@@ -37,12 +38,9 @@ __all__ = ["GradientLaw", "SigmaModification", "SwitchingSigma", "EModification"
 
 
 def _nonnegative(name: str, value, *, positive: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise invalid_type(name, "a number", value)
-    value = float(value)
-    if not math.isfinite(value) or value < 0 or (positive and value == 0):
-        raise invalid_value(name, "a finite number > 0" if positive else "a finite number >= 0", value)
-    return value
+    if positive:
+        return real_number(name, value, lambda v: v > 0, "a finite number > 0")
+    return real_number(name, value, lambda v: v >= 0, "a finite number >= 0")
 
 
 @dataclass(frozen=True)

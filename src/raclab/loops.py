@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ._validate import real_number
 from .errors import invalid_type, invalid_value
 from .laws import GradientLaw
 from .lti import TransferFunction, polymul_stack
@@ -72,11 +73,7 @@ def _column(name: str, value, rows: int) -> np.ndarray:
 
 
 def _positive(name: str, value) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise invalid_type(name, "a number", value)
-    if not math.isfinite(value) or value <= 0:
-        raise invalid_value(name, "a finite number > 0", value)
-    return float(value)
+    return real_number(name, value, lambda v: v > 0, "a finite number > 0")
 
 
 def _hurwitz(name: str, A: np.ndarray) -> None:
@@ -323,10 +320,8 @@ class TransportDelay:
     seconds: float
 
     def __post_init__(self):
-        value = self.seconds
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
-            raise invalid_value("seconds", "a finite delay >= 0 s", value)
-        object.__setattr__(self, "seconds", float(value))
+        object.__setattr__(self, "seconds", real_number("seconds", self.seconds, lambda v: v >= 0,
+                                                        "a finite delay >= 0 s"))
 
 
 DYNAMICS = (FirstOrderLag, SecondOrderMode, StateSpaceDynamics, TransportDelay)
@@ -370,10 +365,8 @@ class Actuator(_Chain):
     def __post_init__(self):
         object.__setattr__(self, "dynamics", _chain("dynamics", self.dynamics))
         for name in ("u_max", "rate_limit"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0:
-                raise invalid_value(name, "a number > 0 (inf for none)", value)
-            object.__setattr__(self, name, float(value))
+            object.__setattr__(self, name, real_number(name, getattr(self, name), lambda v: v > 0,
+                                                       "a number > 0 (inf for none)", finite=False))
 
 
 @dataclass(frozen=True)

@@ -42,6 +42,7 @@ import numpy as np
 from ._engine import (ARGUMENTS, CARRY_FIELDS, LAG, METRICS, MODE, STATE_SPACE, Structure,
                       kernel_for)
 from ._threads import run_in_parts
+from ._validate import integer, real_number
 from .errors import invalid_type, invalid_value
 from .loops import (AdaptiveLoop, FirstOrderLag, SecondOrderMode,
                     StateSpaceDynamics, TransportDelay)
@@ -233,15 +234,14 @@ def simulate(loops, *, t_final: float, dt: float, method: str = "euler",
     batch = [loops] if isinstance(loops, AdaptiveLoop) else list(loops)
     if not batch or not all(isinstance(loop, AdaptiveLoop) for loop in batch):
         raise invalid_type("loops", "an AdaptiveLoop or a non-empty sequence of them", loops)
-    for name, value in (("t_final", t_final), ("dt", dt), ("divergence_bound", divergence_bound)):
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
-            raise invalid_value(name, "a finite number > 0", value)
+    t_final, dt, divergence_bound = (
+        real_number(name, value, lambda v: v > 0, "a finite number > 0") for name, value in
+        (("t_final", t_final), ("dt", dt), ("divergence_bound", divergence_bound)))
     if dt > t_final:
         raise invalid_value("dt", f"a step no longer than t_final ({t_final:g} s)", dt)
     if method not in ("euler", "rk4"):
         raise invalid_value("method", "'euler' or 'rk4'", method)
-    if not isinstance(record_points, int) or record_points < 1:
-        raise invalid_value("record_points", "an integer >= 1", record_points)
+    record_points = integer("record_points", record_points, 1, "an integer >= 1")
     key = _batch_key(batch[0])
     for i, loop in enumerate(batch[1:], start=1):
         if _batch_key(loop) != key:

@@ -58,7 +58,7 @@ from ._format import jsonable
 from ._html import format_value
 from .config import Scenario
 from .design import design_projection, design_projection_box, frozen_family
-from .errors import InvalidValueError, RaclabError, invalid_type
+from .errors import RaclabError, invalid_type
 from .frozen import frozen_trajectory
 from .laws import (BoxProjection, DeadZone, EModification, NormBallProjection, SigmaModification,
                    SwitchingSigma)
