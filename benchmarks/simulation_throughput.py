@@ -73,12 +73,15 @@ def time_batch() -> float:
     return best_time(lambda: actuator_poles.run(gamma=gamma, sigma=0.15), BATCH_REPEATS)
 
 
-def time_engine(method: str) -> float:
-    """Best time of the benchmark through the general engine, ENGINE_BATCH scenarios."""
+def time_engine(method: str, record_points: int = 2000) -> float:
+    """Best time of the benchmark through the general engine, ENGINE_BATCH scenarios, with
+    the default trace of 2,000 points per run, or ``record_points`` (1: what the dedicated
+    kernel keeps, as a sweep runs it)."""
     loops = [actuator_poles.adaptive_loop(gamma=g, sigma=0.15)
              for g in np.linspace(1.0, 60.0, ENGINE_BATCH)]
-    simulate(loops[:2], t_final=20.0, dt=5e-4, method=method)  # compile or load the cache
-    return best_time(lambda: simulate(loops, t_final=20.0, dt=5e-4, method=method), 2)
+    kwargs = dict(t_final=20.0, dt=5e-4, method=method, record_points=record_points)
+    simulate(loops[:2], **kwargs)  # compile or load the cache
+    return best_time(lambda: simulate(loops, **kwargs), 3)
 
 
 def time_processes(binary: Path, runs: int) -> list[float]:
@@ -208,12 +211,13 @@ def main() -> None:
           f"-> {steps / batch:,.0f} steps/s ({batch / BATCH * 1e3:.3f} ms per scenario)")
 
     engine = {}
-    for method in ("euler", "rk4"):
-        seconds = time_engine(method)
+    for method, record_points in (("euler", 2000), ("euler", 1), ("rk4", 2000)):
+        seconds = time_engine(method, record_points)
         steps = ENGINE_BATCH * STEPS_PER_CASE
-        engine[method] = steps / seconds
+        engine[method, record_points] = steps / seconds
         print(f"raclab.simulate (general engine, the same benchmark as an AdaptiveLoop), "
-              f"{method}, batch of {ENGINE_BATCH:,}: {seconds:.3f} s -> {steps / seconds:,.0f} steps/s")
+              f"{method}, batch of {ENGINE_BATCH:,}, {record_points:,}-point trace: "
+              f"{seconds:.3f} s -> {steps / seconds:,.0f} steps/s")
 
     regressors = time_regressors()
     cpp_case = cpp_figures(batch)
@@ -222,9 +226,12 @@ def main() -> None:
     if cpp_case is not None:
         cpp_rate = STEPS_PER_CASE / cpp_case
         print(f"  general engine (Euler) / C++ listing single thread: "
-              f"{engine['euler'] / cpp_rate:.2f}x")
-    print(f"  general engine (Euler) / dedicated kernel: {engine['euler'] / dedicated:.3f}x")
-    print(f"  general engine RK4 / Euler (steps/s): {engine['rk4'] / engine['euler']:.3f}x")
+              f"{engine['euler', 2000] / cpp_rate:.2f}x")
+    print(f"  general engine (Euler) / dedicated kernel: {engine['euler', 2000] / dedicated:.3f}x "
+          f"with the default trace, {engine['euler', 1] / dedicated:.3f}x keeping what the "
+          f"dedicated kernel keeps")
+    print(f"  general engine RK4 / Euler (steps/s): "
+          f"{engine['rk4', 2000] / engine['euler', 2000]:.3f}x")
     for form in ("user function (array)", "user function (tuple)"):
         print(f"  time of a {form} / the same library terms (issue 13 asks <= 1.5x): "
               f"{regressors[form] / regressors['library terms']:.2f}x")

@@ -64,11 +64,13 @@ def _structure(batch, monkeypatch):
 
 
 def test_what_no_member_uses_is_not_in_the_kernel(monkeypatch):
-    """Delay buffers, the rate limit's window and the sampling logic appear in the generated
-    source only when a member uses them; a diagonal Γ has no off-diagonal products."""
-    plain = _engine.source_for(_structure([loop()], monkeypatch))
+    """Delay buffers, the rate limit's window, the sampling logic and the law modifications
+    beyond σ-leakage appear in the generated source only when a member uses them; a
+    diagonal Γ has no off-diagonal products."""
+    plain = _engine.source_for(_structure([loop((SigmaModification(0.1),))], monkeypatch))
     full = _engine.source_for(_structure([loop(), EVERYTHING], monkeypatch))
-    for fragment in ("u_buffers[b, step % ud]", "rl * period", "is_sampled"):
+    for fragment in ("u_buffers[b, step % ud]", "rl * period", "is_sampled", "theta_norm",
+                     "active = abs(eps)"):
         assert fragment not in plain and fragment in full, fragment
     assert "gamma_0_1" not in plain and "gamma_0_0" in plain
 

@@ -8,9 +8,10 @@ straight-line code over scalar locals: the state lives in registers, the paramet
 read into locals once per scenario, no array crosses a call inside the step loop, and a term
 no member uses is not there at all. Dropping a term that is zero in every member changes no
 result (at most the sign of a zero), so a generated kernel gives, bit for bit, the
-arithmetic of the same equations in the same order for every structure. The law's robust
-modifications are all there, each behind a branch on its parameter (a kernel per
-combination would multiply compiles for no measurable speed).
+arithmetic of the same equations in the same order for every structure. A structure has two
+kernels at most: without delays, rate limit, sampling and law modifications beyond
+σ-leakage and the box (the spec's loop: 10% faster), and with all of them, each behind a
+branch on its parameter (a kernel per combination would multiply compiles).
 
 The source goes to ``$NUMBA_CACHE_DIR/raclab-kernels`` (or ``~/.cache/raclab/kernels``), in
 a file named by a hash of the structure, the raclab and numba versions and the code of
@@ -70,7 +71,8 @@ class Structure:
     parameters ``q`` and matched terms ``p``. ``actuator`` and ``sensor`` are
     ``(kind, states)`` per element; ``plant_terms`` and ``control_terms`` ``(term, width)``
     per regressor term (a name of ``loops.REGRESSOR_TERMS``). ``features`` names what some
-    member uses among ``u_delay``, ``y_delay``, ``sampled`` and ``rate_limit``. ``nonzero`` maps each parameter array to
+    member uses among ``u_delay``, ``y_delay``, ``sampled``, ``rate_limit`` and
+    ``law_modifications`` (beyond σ-leakage and the box). ``nonzero`` maps each parameter array to
     the flat indices nonzero in some member. ``functions`` holds the user regressor
     functions (plant, control) or None.
     """
@@ -269,10 +271,13 @@ class _Generator:
     def theta_rates(self, src: _Source, omega: list, rates: dict) -> None:
         """θ̂' = −Γωε (dead zone, normalization) + leakage terms, projection, rate limit.
 
-        Every modification is there, behind a branch on its parameter (a kernel per
-        combination would multiply compiles for no measurable speed)."""
+        With ``law_modifications`` among the features every modification is there, behind
+        a branch on its parameter (not a kernel per combination, which would multiply
+        compiles); without, the leakage alone (:meth:`_leakage_only`)."""
         q, t = self.st.q, self.t
         G = self.matrix("gamma", q, q, "gamma")
+        if "law_modifications" not in self.st.features:
+            return self._leakage_only(src, omega, rates, G)
         # GradientLaw.compiled's fields, in the order of laws.LAW_FIELDS
         (sigma, convention, sigma0, M0, nu, dead_zone, kappa, ball, tolerance,
          rate_max) = (self.param(f"law_{f}", f"law[b, {f}]") for f in range(10))
@@ -309,6 +314,20 @@ class _Generator:
             for i in range(q):
                 src(f"r_t{i} = min({rate_max}, max(-{rate_max}, r_t{i}))")
         for i in range(q):
+            rates[t[i]] = f"r_t{i}"
+
+    def _leakage_only(self, src: _Source, omega: list, rates: dict, G: dict) -> None:
+        """θ̂' = −Γωε − σθ̂ (or −σΓθ̂): the law of a batch with no other modification (the
+        full law with its neutral values, to the bit: a scale of 1.0 and zero terms)."""
+        q, t = self.st.q, self.t
+        sigma, convention = (self.param(f"law_{f}", f"law[b, {f}]") for f in range(2))
+        src(f"gamma_scaled = {sigma} * {convention}")
+        for i in range(q):
+            g_omega = _sum([f"{G[i, j]} * {omega[j]}" for j in range(q) if (i, j) in G])
+            g_theta = _sum([f"{G[i, j]} * {t[j]}" for j in range(q) if (i, j) in G])
+            src(f"value = -(({g_omega}) * eps)",
+                f"if {convention} == 0.0:", f"    value = value - {sigma} * {t[i]}",
+                f"r_t{i} = value - gamma_scaled * ({g_theta}) if gamma_scaled != 0.0 else value")
             rates[t[i]] = f"r_t{i}"
 
     def stage(self) -> str:

@@ -152,6 +152,12 @@ LAW_FIELDS = ("sigma", "sigma_gamma_scaled", "switching_sigma0", "switching_M0",
               "dead_zone", "normalization_kappa", "ball_max", "ball_tolerance", "rate_max")
 
 
+def _read_only(array: np.ndarray) -> np.ndarray:
+    array = np.array(array, dtype=float)
+    array.flags.writeable = False
+    return array
+
+
 @dataclass(frozen=True)
 class GradientLaw:
     """θ̂' = −Γωε plus modifications.
@@ -224,7 +230,14 @@ class GradientLaw:
         return np.diag(self.gamma) if self.gamma.ndim == 1 else np.array(self.gamma)
 
     def compiled(self, size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(parameters by LAW_FIELDS, box lower, box upper) for the kernel."""
+        """(parameters by LAW_FIELDS, box lower, box upper) for the kernel (computed once per
+        size: the law is immutable; the arrays are read only)."""
+        known = self.__dict__.setdefault("_compiled", {})
+        if size not in known:
+            known[size] = tuple(_read_only(a) for a in self._compile(size))
+        return known[size]
+
+    def _compile(self, size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         values = dict.fromkeys(LAW_FIELDS, 0.0)
         values["dead_zone"] = -1.0  # no dead zone: even |ε| = 0 adapts
         values["ball_max"] = math.inf

@@ -631,6 +631,20 @@ class AdaptiveLoop:
         return np.array(rows), den
 
     @functools.cached_property
+    def linear_modes(self) -> np.ndarray:
+        """Eigenvalues of the loop's linear parts (plant, reference model, unmodeled
+        elements): the modes a simulation step must follow."""
+        modes = [np.linalg.eigvals(self.plant.A), np.linalg.eigvals(self.reference_model.A)]
+        for element in self.actuator.dynamics + self.sensor.dynamics:
+            if isinstance(element, FirstOrderLag):
+                modes.append(np.array([-1.0 / element.tau]))
+            elif isinstance(element, SecondOrderMode):
+                modes.append(np.roots([1.0, 2.0 * element.zeta * element.wn, element.wn ** 2]))
+            elif isinstance(element, StateSpaceDynamics):
+                modes.append(np.linalg.eigvals(element.A))
+        return np.concatenate(modes)
+
+    @functools.cached_property
     def frozen_parameters(self) -> tuple[int, ...]:
         """Indices of the parameters the frozen loop depends on (k_r, for one, never does):
         those whose unit change moves the numerator of L(s; θ̄) (it is affine in θ̄)."""

@@ -44,8 +44,7 @@ from ._engine import (ARGUMENTS, CARRY_FIELDS, LAG, METRICS, MODE, STATE_SPACE, 
 from ._threads import run_in_parts
 from ._validate import integer, real_number
 from .errors import invalid_type, invalid_value
-from .loops import (AdaptiveLoop, FirstOrderLag, SecondOrderMode,
-                    StateSpaceDynamics, TransportDelay)
+from .loops import AdaptiveLoop, FirstOrderLag, SecondOrderMode, TransportDelay
 
 __all__ = ["SimResult", "simulate", "check_step", "check_sample_period", "METRICS"]
 
@@ -160,7 +159,14 @@ class SimResult:
 # ---------------------------------------------------------------------------------------
 def _chain_tables(chain):
     """The (kind, states) of a chain's elements (its delay apart), their parameter rows
-    (``_MAX_ELEMENT_PARAMS`` wide), and the chain's number of states."""
+    (``_MAX_ELEMENT_PARAMS`` wide), and the chain's number of states (kept on the chain,
+    which is immutable: a batch asks for them several times)."""
+    if "_simulation_tables" not in chain.__dict__:
+        chain.__dict__["_simulation_tables"] = _tables_of(chain)
+    return chain.__dict__["_simulation_tables"]
+
+
+def _tables_of(chain):
     elements, params = [], []
     for element in chain.dynamics:
         row = np.zeros(_MAX_ELEMENT_PARAMS)
@@ -247,8 +253,8 @@ def simulate(loops, *, t_final: float, dt: float, method: str = "euler",
         if _batch_key(loop) != key:
             raise invalid_value(f"loops[{i}]", "the structure of loops[0] (same orders, elements, "
                                 "regressors, controller and error form)", "a different structure")
-    modes = _Memo(_modes, lambda loop: (loop.plant.A, loop.reference_model.A,
-                                        loop.actuator.dynamics, loop.sensor.dynamics))
+    modes = _Memo("linear_modes", lambda loop: (loop.plant.A, loop.reference_model.A,
+                                                loop.actuator.dynamics, loop.sensor.dynamics))
     for i, loop in enumerate(batch):
         _check_modes(modes(loop), dt, method, f"loops[{i}]" if len(batch) > 1 else "dt")
     # N of each sampled controller (T_s = N·dt), 0 when continuous; a batch may mix them
@@ -286,10 +292,10 @@ def simulate(loops, *, t_final: float, dt: float, method: str = "euler",
     traces = np.empty((len(batch), rows, 2 + q + n + nm))  # NaN where a run never reached
     metrics = np.zeros((len(batch), len(METRICS) + 3 * q + 1))
     weights = np.zeros((len(batch), q))
-    frozen_parameters = _Memo(lambda loop: list(loop.frozen_parameters),
+    frozen_parameters = _Memo("frozen_parameters",
                               lambda loop: (loop.plant, loop.controller, loop.actuator, loop.sensor))
     for i, loop in enumerate(batch):
-        weights[i, frozen_parameters(loop)] = 1.0
+        weights[i, list(frozen_parameters(loop))] = 1.0
     ranges, window_steps = _windows(windows, len(batch), steps)
     window_traces = np.empty((len(batch), max(max((w.size for w in window_steps), default=0), 1), q))
     ctrl_regressor = getattr(first.controller, "regressor", None)
@@ -368,10 +374,14 @@ def _engine_structure(first: AdaptiveLoop, packed: dict, actuator, sensor,
     gamma = nonzero(packed["gamma"])
     if all(i % (q + 1) == 0 for i in gamma):  # a diagonal Γ: one kernel whatever its zeros
         gamma = tuple(range(0, q * q, q + 1))
-    # delays, the rate limit and sampling: all in the kernel (branching per scenario) when
-    # some member uses one, else none (two kernels per structure, not sixteen)
+    # delays, the rate limit, sampling and law modifications beyond σ-leakage: all in the
+    # kernel (branching per scenario) when some member uses one, else none (two kernels per
+    # structure, not one per combination)
+    law = packed["law"]  # by laws.LAW_FIELDS: a modification at its neutral value is unused
     used = ((packed["u_delay"] > 0) | (packed["y_delay"] > 0) | (packed["sample_steps"] > 0)
-            | (packed["rate_limit"] < math.inf)).any()
+            | (packed["rate_limit"] < math.inf) | (law[:, 2] > 0) | (law[:, 4] != 0)
+            | (law[:, 5] >= 0) | (law[:, 6] > 0) | (law[:, 7] < math.inf)
+            | (law[:, 9] < math.inf)).any()
     ctrl = getattr(first.controller, "regressor", None)
     return Structure(
         n=n, na=actuator[1], ns=sensor[1], nm=first.reference_model.order, q=q,
@@ -379,7 +389,8 @@ def _engine_structure(first: AdaptiveLoop, packed: dict, actuator, sensor,
         plant_terms=_terms(first.plant.regressor, n),
         control_terms=_terms(ctrl, n), output_feedback=first.controller.kind == "output",
         lyapunov=first.law.error == "lyapunov", rk4=method == "rk4",
-        features=frozenset(("u_delay", "y_delay", "sampled", "rate_limit") if used else ()),
+        features=frozenset(("u_delay", "y_delay", "sampled", "rate_limit", "law_modifications")
+                           if used else ()),
         nonzero=(("gamma", gamma),) + tuple((name, nonzero(packed[name])) for name in (
             "A", "BL", "Bd", "C", "theta_star", "plant_map", "ctrl_map", "Am", "Bm", "Cm", "PB",
             "excursion_weights")),
@@ -387,16 +398,21 @@ def _engine_structure(first: AdaptiveLoop, packed: dict, actuator, sensor,
 
 
 class _Memo:
-    """``function(loop)`` computed once per distinct ``key(loop)`` (by value: the loops of a
-    sweep share their plant, say, in equal but distinct objects)."""
+    """A cached property of the loops, computed once per distinct ``key(loop)`` (by value:
+    the loops of a sweep share their plant, say, in equal but distinct objects). A loop
+    that has it already (simulated before) gives it at once."""
 
-    def __init__(self, function, key):
-        self.function, self.key, self.known = function, key, {}
+    def __init__(self, attribute: str, key):
+        self.attribute, self.key, self.known = attribute, key, {}
 
     def __call__(self, loop):
+        if self.attribute in loop.__dict__:
+            return loop.__dict__[self.attribute]
         key = _by_value(self.key(loop))
         if key not in self.known:
-            self.known[key] = self.function(loop)
+            self.known[key] = getattr(loop, self.attribute)
+        # the property depends on the key's parts alone: this loop's value is the same
+        loop.__dict__[self.attribute] = self.known[key]
         return self.known[key]
 
 
@@ -526,19 +542,6 @@ def _check_size(size: int, steps: int, signal_sets: int, rows: int, columns: int
     return block
 
 
-def _modes(loop: AdaptiveLoop) -> np.ndarray:
-    """Eigenvalues of the loop's linear parts: plant, reference model, unmodeled elements."""
-    modes = [np.linalg.eigvals(loop.plant.A), np.linalg.eigvals(loop.reference_model.A)]
-    for element in loop.actuator.dynamics + loop.sensor.dynamics:
-        if isinstance(element, FirstOrderLag):
-            modes.append(np.array([-1.0 / element.tau]))
-        elif isinstance(element, SecondOrderMode):
-            modes.append(np.roots([1.0, 2.0 * element.zeta * element.wn, element.wn ** 2]))
-        elif isinstance(element, StateSpaceDynamics):
-            modes.append(np.linalg.eigvals(element.A))
-    return np.concatenate(modes)
-
-
 def check_fits_run(loop: AdaptiveLoop, t_final: float, prefix: str = "") -> None:
     """Refuse a sampling period or a transport delay longer than the run: the controller
     would never sample, or the input never arrive (and the delay's buffer would be the
@@ -563,7 +566,7 @@ def check_step(loop: AdaptiveLoop, dt: float, method: str, name: str) -> None:
     dynamics and reference model, which are integrated at dt whatever T_s (the discrete
     closed loop's own stability is the loop's property, reported by the run, not refused).
     """
-    _check_modes(_modes(loop), dt, method, name)
+    _check_modes(loop.linear_modes, dt, method, name)
 
 
 def _check_modes(modes: np.ndarray, dt: float, method: str, name: str) -> None:
