@@ -266,7 +266,7 @@ def test_scenario_is_frozen_and_validated():
     scenario = parse_scenario(output_loop())
     with pytest.raises(dataclasses.FrozenInstanceError):
         scenario.name = "other"
-    with pytest.raises(InvalidTypeError, match=r"^requirements\.rho: expected a number"):
+    with pytest.raises(InvalidTypeError, match=r"^requirements\.rho: expected a finite number"):
         Scenario(scenario.loop, scenario.simulation, requirements={"rho": "1"})
     with pytest.raises(InvalidValueError, match=r"^dt: expected a step no longer than t_final"):
         SimulationSettings(t_final=1.0, dt=2.0)
@@ -316,7 +316,7 @@ BAD = [
      "law.modifications", "an array of tables"),
     (_set("plant", "A", [[-1.0, 0.0]]), InvalidValueError, "plant.A", "a square matrix"),
     (_set("plant", "A", [[-1.0], [0.0, 1.0]]), InvalidValueError, "plant.A", "rows of lengths [1, 2]"),
-    (_set("plant", "B", [[1.0, "x"]]), InvalidTypeError, "plant.B[0][1]", "expected a number"),
+    (_set("plant", "B", [[1.0, "x"]]), InvalidTypeError, "plant.B[0][1]", "expected a finite number"),
     (_set("plant", "A0", [[-1.0]]), InvalidValueError, "plant", "received both"),
     (_set("plant", "regressor", ["bias", "square"]), InvalidValueError,
      "plant.regressor[1]", "received 'square'"),

@@ -119,3 +119,25 @@ def _alive(pid: str) -> bool:
     except FileNotFoundError:
         return False
     return "\nState:\tZ" not in status  # a zombie has ended; only its parent's reaping is left
+
+
+_DEFERRED = """
+import os, signal, sys, time
+from raclab import _interrupt
+_interrupt.install()
+with _interrupt.deferred():
+    os.kill(os.getpid(), signal.SIGINT)
+    time.sleep(0.2)  # the signal has been handled by now: it waits
+    print("block finished", flush=True)
+print("after the block", flush=True)
+"""
+
+
+def test_an_interruption_inside_a_deferred_block_waits_for_its_end():
+    """A Ctrl-C between a chunk's rename and its ledger line waits for the line: the block
+    finishes, then the process ends with the one line and 130 (nothing after the block)."""
+    done = subprocess.run([sys.executable, "-c", _DEFERRED], capture_output=True, text=True,
+                          timeout=60)
+    assert done.returncode == 130
+    assert done.stdout.splitlines() == ["block finished"]
+    assert done.stderr.splitlines() == ["raclab: interrupted"]

@@ -282,7 +282,7 @@ def test_zero_sigma_says_the_bound_needs_leakage():
 
 def test_bad_types_name_the_argument():
     """A non-number raises InvalidTypeError naming the argument."""
-    with pytest.raises(InvalidTypeError, match=r"^sigma: expected a real number"):
+    with pytest.raises(InvalidTypeError, match=r"^sigma: expected a finite number"):
         scalar_bound(sigma="0.5")
     with pytest.raises(InvalidTypeError, match=r"^A_m: "):
         ultimate_bound("A", 1.0, 1.0, **SCALAR)

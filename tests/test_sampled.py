@@ -266,7 +266,7 @@ def test_toml_key_sets_the_sample_period():
 @pytest.mark.parametrize("value, error, fragment", [
     (0.0, InvalidValueError, "expected a sampling period > 0 s"),
     (math.inf, InvalidValueError, "expected a finite number"),
-    ("20 ms", InvalidTypeError, "expected a number"),
+    ("20 ms", InvalidTypeError, "expected a finite number"),
     (0.0025, InvalidValueError, "an integer multiple of dt = 0.001 s (nearest: 0.002 s or 0.003 s)"),
     (5.0, InvalidValueError, "expected at most the run's length (t_final = 2 s)"),
 ])

@@ -207,7 +207,6 @@ def test_noise_zero_std_and_empty_grid():
     (lambda: BandLimitedNoise(std=-1.0), "std"),
     (lambda: BandLimitedNoise(bandwidth_rad_s=0.0), "bandwidth_rad_s"),
     (lambda: BandLimitedNoise(seed=-1), "seed"),
-    (lambda: BandLimitedNoise(seed=1.5), "seed"),
     (lambda: Sampled((0.0, 1.0), (1.0,)), "values"),
     (lambda: Sampled((0.0, 0.0), (1.0, 2.0)), "times_s"),
     (lambda: Sampled((1.0, 0.0), (1.0, 2.0)), "times_s"),
@@ -226,6 +225,7 @@ def test_bad_values_name_the_field(make, name):
     (lambda: as_signal("x", "reference"), "reference"),
     (lambda: as_signal(None, "noise"), "noise"),
     (lambda: Step() + "x", "other"),
+    (lambda: BandLimitedNoise(seed=1.5), "seed"),  # a seed is an integer
 ])
 def test_bad_types_name_the_field(make, name):
     """A non-number or non-signal raises InvalidTypeError naming the field."""

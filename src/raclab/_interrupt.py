@@ -22,6 +22,8 @@ import signal
 import sys
 
 _notes: list = []  # callables that say what was kept, innermost last
+_deferring = 0  # depth of the blocks an interruption waits for
+_pending = False  # an interruption came inside one
 
 
 def install() -> None:
@@ -39,6 +41,21 @@ def note(say):
         _notes.remove(say)
 
 
+@contextlib.contextmanager
+def deferred():
+    """While inside, an interruption waits for the block to end, then exits: for steps that
+    go together (a chunk renamed into place and its ledger line), so that an interrupted
+    store reads clean, not only repairably."""
+    global _deferring
+    _deferring += 1
+    try:
+        yield
+    finally:
+        _deferring -= 1
+        if not _deferring and _pending:
+            _exit(signal.SIGINT, None)
+
+
 def finish(status: int) -> None:
     """End the process with ``status`` now, output flushed: Python's own shutdown (numba's
     and llvmlite's teardown) runs with SIGINT back at its default, where a Ctrl-C would end
@@ -50,6 +67,10 @@ def finish(status: int) -> None:
 
 
 def _exit(signum, frame) -> None:
+    global _pending
+    if _deferring:
+        _pending = True
+        return
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C while the line is written
     text = "raclab: interrupted"
     if _notes:

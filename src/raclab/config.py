@@ -13,7 +13,6 @@ their messages (which name their own field) are re-raised with the path in front
 
 from __future__ import annotations
 
-import math
 import numbers
 import re
 import tomllib
@@ -21,6 +20,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+from ._validate import integer, real_number
 from .errors import InvalidValueError, RaclabError, invalid_type, invalid_value
 from .laws import (BoxProjection, DeadZone, EModification, GradientLaw, NormBallProjection,
                    Normalization, RateLimit, SigmaModification, SwitchingSigma)
@@ -63,24 +63,16 @@ class SimulationSettings:
 
     def __post_init__(self):
         for name in ("t_final", "dt", "divergence_bound"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, numbers.Real):
-                raise invalid_type(name, "a number", value)
-            if not math.isfinite(value) or value <= 0:
-                raise invalid_value(name, "a finite number > 0", value)
-            object.__setattr__(self, name, float(value))
+            object.__setattr__(self, name, real_number(name, getattr(self, name), lambda v: v > 0,
+                                                       "a finite number > 0"))
         if self.dt > self.t_final:
             raise invalid_value("dt", f"a step no longer than t_final ({self.t_final:g} s)", self.dt)
         if not isinstance(self.method, str):
             raise invalid_type("method", "'euler' or 'rk4'", self.method)
         if self.method not in METHODS:
             raise invalid_value("method", "'euler' or 'rk4'", self.method)
-        points = self.record_points
-        if isinstance(points, bool) or not isinstance(points, numbers.Integral):
-            raise invalid_type("record_points", "an integer >= 1", points)
-        if points < 1:
-            raise invalid_value("record_points", "an integer >= 1", points)
-        object.__setattr__(self, "record_points", int(points))
+        object.__setattr__(self, "record_points",
+                           integer("record_points", self.record_points, 1, "an integer >= 1"))
 
     @property
     def steps(self) -> int:
@@ -533,19 +525,12 @@ def _is_number(value) -> bool:
 
 
 def _number(path, value, *, allow_inf: bool = False) -> float:
-    if not _is_number(value):
-        raise invalid_type(path, "a number", value)
-    value = float(value)
-    if math.isnan(value) or (math.isinf(value) and not allow_inf):
-        raise invalid_value(path, "a finite number" if not allow_inf else "a number (not nan)",
-                            value)
-    return value
+    return real_number(path, value, expected="a number (not nan)" if allow_inf else
+                       "a finite number", finite=not allow_inf)
 
 
 def _integer(path, value) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        raise invalid_type(path, "an integer", value)
-    return int(value)
+    return integer(path, value)
 
 
 def _string(path, value) -> str:

@@ -52,7 +52,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import optimize
 
-from ._validate import numeric_array
+from ._validate import integer, numeric_array, real_number
 from .errors import InvalidValueError, invalid_type, invalid_value
 from .frozen import small_gain_indices
 from .loops import AdaptiveLoop
@@ -367,10 +367,8 @@ def frozen_family(loop: AdaptiveLoop, lower=None, upper=None, *, grid: int = 33,
             i = int(np.argmax(hi < lo))
             raise invalid_value("upper", f"upper >= lower for every parameter ({names[i]}: "
                                 f"lower {lo[i]:g})", float(hi[i]))
-        if isinstance(grid, bool) or not isinstance(grid, numbers.Integral) or grid < 2:
-            raise invalid_value("grid", "an integer >= 2 (points per free axis)", grid)
-        if isinstance(max_loops, bool) or not isinstance(max_loops, numbers.Integral) or max_loops < 2:
-            raise invalid_value("max_loops", "an integer >= 2", max_loops)
+        grid = integer("grid", grid, 2, "an integer >= 2 (points per free axis)")
+        max_loops = integer("max_loops", max_loops, 2, "an integer >= 2")
         free = np.flatnonzero(hi > lo)
         d = free.size
         if d and 2 ** d > max_loops:
@@ -619,20 +617,10 @@ def _theta_template(loop: AdaptiveLoop, other_parameters) -> np.ndarray:
         for name, value in other_parameters.items():
             if name not in names:
                 raise invalid_value("other_parameters", f"names among {', '.join(names)}", name)
-            if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
-                raise invalid_value(f"other_parameters[{name!r}]", "a finite number", value)
-            theta[names.index(name)] = float(value)
+            theta[names.index(name)] = real_number(f"other_parameters[{name!r}]", value)
         return theta
     return _bounds_vector("other_parameters", other_parameters, q)
 
-
-def _real(name: str, value, condition=None, expected: str = "a finite number") -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise invalid_type(name, expected, value)
-    value = float(value)
-    if not math.isfinite(value) or (condition is not None and not condition(value)):
-        raise invalid_value(name, expected, value)
-    return value
 
 
 def _infeasible_at_start(req: str, requirements: Requirements, figures: dict, where: str):
@@ -732,11 +720,10 @@ def design_projection(loop: AdaptiveLoop, *, parameter=0, k_min: float = 0.0,
     if not requirements.active:
         raise invalid_value("requirements", "at least one of pm_min_deg, gm_min_db, rho_max, "
                             "ms_max, delay_margin_min_s", "none")
-    k_min = _real("k_min", k_min)
-    search_max = _real("search_max", search_max, lambda v: v > k_min,
+    k_min = real_number("k_min", k_min)
+    search_max = real_number("search_max", search_max, lambda v: v > k_min,
                        f"a number > k_min = {k_min:g}")
-    if isinstance(samples, bool) or not isinstance(samples, numbers.Integral) or samples < 3:
-        raise invalid_value("samples", "an integer >= 3", samples)
+    samples = integer("samples", samples, 3, "an integer >= 3")
     ideal_values = None
     if ideal is not None:
         ideal_values = tuple(np.atleast_1d(numeric_array("ideal", ideal)).ravel().tolist())
@@ -883,8 +870,8 @@ def design_projection_box(loop: AdaptiveLoop, nominal, scales, *, pm_min_deg=Non
     scales = _bounds_vector("scales", scales, q)
     if np.any(scales < 0) or not np.any(scales > 0):
         raise invalid_value("scales", "half-widths >= 0, at least one > 0", scales.tolist())
-    search_max = _real("search_max", search_max, lambda v: v > 0, "a number > 0")
-    rtol = _real("rtol", rtol, lambda v: 0 < v < 0.5, "a tolerance in (0, 0.5)")
+    search_max = real_number("search_max", search_max, lambda v: v > 0, "a number > 0")
+    rtol = real_number("rtol", rtol, lambda v: 0 < v < 0.5, "a tolerance in (0, 0.5)")
     evaluator = _Evaluator(loop)
 
     def family_at(s):

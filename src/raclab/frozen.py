@@ -36,6 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._validate import integer
 from .errors import invalid_type, invalid_value
 from .loops import AdaptiveLoop
 from .lti import TransferFunction, complementary_sensitivity
@@ -285,8 +286,9 @@ def frozen_trajectory(loop: AdaptiveLoop, result: SimResult, *, every: int = 1,
         raise invalid_type("loop", "an AdaptiveLoop", loop)
     if not isinstance(result, SimResult):
         raise invalid_type("result", "a SimResult from raclab.simulate", result)
-    if isinstance(index, bool) or not isinstance(index, int) or not 0 <= index < len(result):
-        raise invalid_value("index", f"a scenario index in [0, {len(result)})", index)
+    expected = f"a scenario index in [0, {len(result)})"
+    if integer("index", index, 0, expected) >= len(result):
+        raise invalid_value("index", expected, index)
     return _trajectories([loop], result, [index], every, refine)[0]
 
 
@@ -304,8 +306,7 @@ def frozen_trajectories(loops, result: SimResult, *, every: int = 1,
 
 
 def _trajectories(loops, result, indices, every, refine) -> list[FrozenTrajectory]:
-    if isinstance(every, bool) or not isinstance(every, int) or every < 1:
-        raise invalid_value("every", "an integer >= 1", every)
+    every = integer("every", every, 1, "an integer >= 1")
     if isinstance(refine, float) or not isinstance(refine, (bool, int)) or refine < 0:
         raise invalid_value("refine", "True, False or a number of candidates >= 0", refine)
     candidates = REFINED_CANDIDATES if refine is True else int(refine)

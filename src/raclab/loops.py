@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._validate import real_number
+from ._validate import integer, real_number
 from .errors import invalid_type, invalid_value
 from .laws import GradientLaw
 from .lti import TransferFunction, polymul_stack
@@ -121,10 +121,9 @@ class Regressor:
         if self.function is not None:
             if not hasattr(self.function, "py_func"):
                 raise invalid_type("function", "a numba.njit-compiled function of x", self.function)
-            if isinstance(self.function_size, bool) or not isinstance(self.function_size, int) \
-                    or self.function_size < 1:
-                raise invalid_value("function_size", "the number of values the function returns (>= 1)",
-                                    self.function_size)
+            object.__setattr__(self, "function_size", integer(
+                "function_size", self.function_size, 1,
+                "the number of values the function returns (>= 1)"))
         object.__setattr__(self, "terms", terms)
         if self.linear_map is not None:
             object.__setattr__(self, "linear_map", _matrix("linear_map", self.linear_map, (None, None)))
@@ -204,9 +203,9 @@ class Plant:
                                 "input never reaches the plant)", self.B.ravel().tolist())
         C = np.eye(1, n) if self.C is None else self.C
         object.__setattr__(self, "C", _matrix("C", np.atleast_2d(np.asarray(C, dtype=float)), (1, n)))
-        lam = self.input_effectiveness
-        if isinstance(lam, bool) or not isinstance(lam, numbers.Real) or not math.isfinite(lam) or lam == 0:
-            raise invalid_value("input_effectiveness", "a finite non-zero number", lam)
+        object.__setattr__(self, "input_effectiveness", real_number(
+            "input_effectiveness", self.input_effectiveness, lambda v: v != 0,
+            "a finite non-zero number"))
         if not isinstance(self.regressor, Regressor):
             raise invalid_type("regressor", "a raclab Regressor", self.regressor)
         theta = tuple(float(v) for v in np.atleast_1d(np.asarray(self.theta_star, dtype=float)))

@@ -32,14 +32,14 @@ state must stay in.
 from __future__ import annotations
 
 import math
-import numbers
 from dataclasses import dataclass, fields
 
 import numpy as np
 from scipy import linalg
 
 from ._validate import numeric_array
-from .errors import invalid_type, invalid_value
+from ._validate import real_number
+from .errors import invalid_value
 
 __all__ = ["UltimateBound", "ultimate_bound"]
 
@@ -361,14 +361,10 @@ def ultimate_bound(A_m, B, Q, *, sigma, d_max, theta_star_norm, eps_d=None, eps_
 
 # -- argument checks --------------------------------------------------------------------------
 def _real(name: str, value) -> float:
+    """A finite number; a 0-d array counts as its value."""
     if isinstance(value, np.ndarray) and value.ndim == 0:
         value = value.item()
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise invalid_type(name, "a real number", value)
-    value = float(value)
-    if not math.isfinite(value):
-        raise invalid_value(name, "a finite number", value)
-    return value
+    return real_number(name, value)
 
 
 def _square(name: str, value) -> np.ndarray:

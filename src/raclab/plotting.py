@@ -43,6 +43,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from ._validate import integer
 from .errors import invalid_type, invalid_value
 from .requirements import FROZEN as FROZEN_REQUIREMENTS
 
@@ -110,8 +111,9 @@ def _root_figure(ax):
 
 
 def _index(name: str, value, size: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or not 0 <= value < size:
-        raise invalid_value(name, f"a scenario index in [0, {size})", value)
+    expected = f"a scenario index in [0, {size})"
+    if integer(name, value, 0, expected) >= size:
+        raise invalid_value(name, expected, value)
     return int(value)
 
 

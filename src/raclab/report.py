@@ -54,6 +54,7 @@ import numpy as np
 
 from ._version import __version__
 from ._html import format_value, table as html_table
+from ._validate import integer
 from .errors import invalid_type, invalid_value
 from .requirements import REGISTRY
 
@@ -204,7 +205,7 @@ class Report:
         if figure_format not in FIGURE_FORMATS:
             raise invalid_value("figure_format", " or ".join(repr(f) for f in FIGURE_FORMATS),
                                 figure_format)
-        if isinstance(dpi, bool) or not isinstance(dpi, int) or not 20 <= dpi <= 600:
+        if integer("dpi", dpi, 20, "an integer in [20, 600]") > 600:
             raise invalid_value("dpi", "an integer in [20, 600]", dpi)
         self.figure_format = figure_format
         self.dpi = dpi
@@ -847,8 +848,7 @@ def benchmark_report(table, *, max_cases: int = 4, record_points: int = 1000,
     if not isinstance(table, actuator_poles.ActuatorPolesTable):
         raise invalid_type("table", "an ActuatorPolesTable (actuator_poles.run)", table)
     for name, value, low in (("max_cases", max_cases, 0), ("record_points", record_points, 2)):
-        if isinstance(value, bool) or not isinstance(value, int) or value < low:
-            raise invalid_value(name, f"an integer >= {low}", value)
+        integer(name, value, low, f"an integer >= {low}")
     requirements = {k: v for k, v in DEFAULT_REQUIREMENTS.items() if REGISTRY[k].frozen}
     report = Report(title or "raclab benchmark: actuator poles (spec section 9)",
                     subtitle="Scalar plant x' = −a x + z2 + d through two actuator poles the "

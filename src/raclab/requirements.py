@@ -24,10 +24,10 @@ in ``LoopMargins.phase_margin_deg`` for display and interop; a requirement never
 from __future__ import annotations
 
 import math
-import numbers
 from collections.abc import Mapping
 from dataclasses import dataclass
 
+from ._validate import real_number
 from .errors import InvalidValueError, invalid_type
 
 __all__ = ["Requirement", "REGISTRY", "FROZEN", "DEFAULTS", "merged", "effective_bound"]
@@ -83,12 +83,7 @@ class Requirement:
     def checked(self, value, where: str = "requirements") -> float:
         """``value`` as a float, or an error naming ``where.key``."""
         name = f"{where}.{self.key}" if where else self.key
-        if isinstance(value, bool) or not isinstance(value, numbers.Real):
-            raise invalid_type(name, self.expected, value)
-        value = float(value)
-        if not self.accepts(value):
-            raise InvalidValueError(f"{name}: expected {self.expected}, received {value!r}")
-        return value
+        return real_number(name, value, self.accepts, self.expected, finite=False)
 
     def met(self, value: float, bound: float) -> bool:
         """Whether ``value`` meets ``bound`` (rounding on the bound tolerated; ρ < 1 strict)."""

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
+from ._validate import integer, real_number
 from .errors import invalid_type, invalid_value
 
 __all__ = ["Signal", "Constant", "Step", "Sinusoids", "SquareWave", "BandLimitedNoise",
@@ -20,16 +21,11 @@ __all__ = ["Signal", "Constant", "Step", "Sinusoids", "SquareWave", "BandLimited
 
 
 def _number(name: str, value, *, positive: bool = False, nonnegative: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise invalid_type(name, "a number", value)
-    value = float(value)
-    if not math.isfinite(value):
-        raise invalid_value(name, "a finite number", value)
-    if positive and value <= 0:
-        raise invalid_value(name, "a number > 0", value)
-    if nonnegative and value < 0:
-        raise invalid_value(name, "a number >= 0", value)
-    return value
+    if positive:
+        return real_number(name, value, lambda v: v > 0, "a finite number > 0")
+    if nonnegative:
+        return real_number(name, value, lambda v: v >= 0, "a finite number >= 0")
+    return real_number(name, value)
 
 
 def _vector(name: str, value) -> tuple[float, ...]:
@@ -173,8 +169,7 @@ class BandLimitedNoise(Signal):
         object.__setattr__(self, "std", _number("std", self.std, nonnegative=True))
         object.__setattr__(self, "bandwidth_rad_s",
                            _number("bandwidth_rad_s", self.bandwidth_rad_s, positive=True))
-        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
-            raise invalid_value("seed", "an integer >= 0", self.seed)
+        object.__setattr__(self, "seed", integer("seed", self.seed, 0, "an integer >= 0"))
 
     def sample(self, t):
         t = np.asarray(t, dtype=float)

@@ -10,11 +10,11 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from ._validate import real_number
 from .errors import invalid_type, invalid_value
 from .lti import TransferFunction, as_transfer_function
 from .margins import is_hurwitz, peak_gain
@@ -91,9 +91,7 @@ def neglected_delay(tau: float) -> NeglectedDynamics:
     frequency is ωτ ≈ 3.0, where the error is 1.9957 while 2.1τs/(τs + 1) gives 1.9929);
     c = 2.11 keeps a small reserve. Tests check the cover on a dense grid.
     """
-    if isinstance(tau, bool) or not isinstance(tau, (int, float, np.floating)) \
-            or not math.isfinite(tau) or tau <= 0:
-        raise invalid_value("tau", "a finite delay > 0 s", tau)
+    tau = real_number("tau", tau, lambda v: v > 0, "a finite delay > 0 s")
     weight = TransferFunction([DELAY_COVER_GAIN * tau, 0.0], [tau, 1.0])
     return NeglectedDynamics(weight, False, -float(tau), f"neglected delay of {tau:g} s",
                              delay_s=float(tau))
@@ -127,9 +125,7 @@ def first_order_weight(low_frequency_error: float, high_frequency_error: float,
     for name, value in (("low_frequency_error", low_frequency_error),
                         ("high_frequency_error", high_frequency_error),
                         ("crossover_rad_s", crossover_rad_s)):
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0 \
-                or not math.isfinite(value):
-            raise invalid_value(name, "a finite number > 0", value)
+        real_number(name, value, lambda v: v > 0, "a finite number > 0")
     if not low_frequency_error < 1.0 < high_frequency_error:
         raise invalid_value("low_frequency_error/high_frequency_error",
                             "r0 < 1 < r∞ so that |W| crosses 1",

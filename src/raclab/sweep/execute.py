@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._validate import integer
 from ..errors import InvalidValueError, invalid_type, invalid_value
 from .spec import SweepSpec
 from .store import ResultStore
@@ -99,9 +100,8 @@ def run_sweep(spec: SweepSpec, out, *, workers: int | None = None,
         raise invalid_type("spec", "a SweepSpec (raclab.sweep.load_sweep)", spec)
     for name, value in (("chunk_size", chunk_size), ("workers", workers),
                         ("dask_local", dask_local)):
-        if value is not None and (isinstance(value, bool) or not isinstance(value, int)
-                                  or value < 1):
-            raise invalid_value(name, "an integer >= 1", value)
+        if value is not None:
+            integer(name, value, 1, "an integer >= 1")
     if scheduler is not None and dask_local is not None:
         raise invalid_value("scheduler", "either a scheduler address or dask_local, not both",
                             scheduler)

@@ -33,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._validate import integer
 from ..errors import InvalidValueError, RaclabError, invalid_type, invalid_value
 from ..requirements import REGISTRY
 
@@ -296,8 +297,7 @@ def parse_sweep(mapping, source: str = "<dict>", directory=".") -> SweepSpec:
     sampling = _table("sampling", mapping.get("sampling", {}))
     _known("sampling", sampling, ("seed",), "[sampling]")
     seed = sampling.get("seed", 0)
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise invalid_value("sampling.seed", "an integer >= 0", seed)
+    seed = integer("sampling.seed", seed, 0, "an integer >= 0")
 
     frozen = _table("frozen", mapping.get("frozen", {}))
     _known("frozen", frozen, ("along_run", "points", "refine"), "[frozen]")
@@ -305,12 +305,10 @@ def parse_sweep(mapping, source: str = "<dict>", directory=".") -> SweepSpec:
     if not isinstance(along_run, bool):
         raise invalid_type("frozen.along_run", "true or false", along_run)
     points = frozen.get("points", FROZEN_DEFAULTS["points"])
-    if isinstance(points, bool) or not isinstance(points, int) or points < 2:
-        raise invalid_value("frozen.points", "an integer >= 2", points)
+    points = integer("frozen.points", points, 2, "an integer >= 2")
     refine = frozen.get("refine", FROZEN_DEFAULTS["refine"])
-    if isinstance(refine, bool) or not isinstance(refine, int) or refine < 0:
-        raise invalid_value("frozen.refine", "an integer >= 0 (recorded worsts per figure "
-                            "located at the simulation's step)", refine)
+    refine = integer("frozen.refine", refine, 0, "an integer >= 0 (recorded worsts per figure "
+                     "located at the simulation's step)")
 
     requirements = _table("requirements", mapping.get("requirements", {}))
     _known("requirements", requirements, tuple(REGISTRY), "[requirements]")
@@ -489,9 +487,9 @@ def _axis(path: str, name: str, table: Mapping) -> Axis:
         return Axis(name, (low, high))
     count = table[form]
     least = 2 if form == "points" else 1
-    if isinstance(count, bool) or not isinstance(count, int) or not least <= count <= MAX_SCENARIOS:
-        raise invalid_value(f"{path}.{form}", f"an integer from {least} to {MAX_SCENARIOS:,} "
-                            "(the most scenarios of one sweep)", count)
+    expected = f"an integer from {least} to {MAX_SCENARIOS:,} (the most scenarios of one sweep)"
+    if integer(f"{path}.{form}", count, least, expected) > MAX_SCENARIOS:
+        raise invalid_value(f"{path}.{form}", expected, count)
     if form == "samples":
         return Axis(name, low=low, high=high, samples=count, log=log)
     grid = np.geomspace(low, high, count) if log else np.linspace(low, high, count)

@@ -36,6 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import _interrupt
 from .._version import __version__
 from ..errors import InvalidValueError
 from .spec import SweepSpec
@@ -163,12 +164,13 @@ class ResultStore:
         try:
             frame.to_parquet(temporary, index=False)
             digest = _fsync_and_hash(temporary)
-            os.replace(temporary, self.directory / name)
             chunk = _Chunk(name, digest, int(ids.size), int(ids.min()), int(ids.max()))
-            with open(self.directory / LEDGER, "ab") as ledger:
-                ledger.write(_line(chunk))
-                ledger.flush()
-                os.fsync(ledger.fileno())
+            with _interrupt.deferred():  # a Ctrl-C here waits for the ledger line
+                os.replace(temporary, self.directory / name)
+                with open(self.directory / LEDGER, "ab") as ledger:
+                    ledger.write(_line(chunk))
+                    ledger.flush()
+                    os.fsync(ledger.fileno())
         except OSError as error:  # a full disk, a lost mount: say where, keep what is stored
             temporary.unlink(missing_ok=True)
             reason = error.strerror or str(error).split("Detail: ")[-1]
