@@ -28,14 +28,13 @@ cvxpy (with its open-source SDP solvers CLARABEL and SCS) is imported when
 from __future__ import annotations
 
 import math
-import numbers
 from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import linalg, optimize
 
 from . import _poly
-from ._validate import numeric_array
+from ._validate import integer, numeric_array, real_number
 from .errors import invalid_type, invalid_value
 from .laws import LAW_FIELDS, BoxProjection
 from .lti import TransferFunction, as_transfer_function
@@ -790,9 +789,7 @@ def slow_variation_bound(system, lower=None, upper=None, *, Q=None, norm: str = 
     lower, upper = _box(lower, upper, p)
     if norm not in ("2", "inf"):
         raise invalid_value("norm", "'2' or 'inf'", norm)
-    if isinstance(points_per_axis, bool) or not isinstance(points_per_axis, numbers.Integral) \
-            or points_per_axis < 2:
-        raise invalid_value("points_per_axis", "an integer >= 2", points_per_axis)
+    points_per_axis = integer("points_per_axis", points_per_axis, 2, "an integer >= 2")
     Q = np.eye(family.order) if Q is None else _spd("Q", Q, family.order)
     lambda_min_Q = float(np.linalg.eigvalsh(Q)[0])
     active = family.active
@@ -1294,16 +1291,12 @@ def _positive_number(name: str, value) -> float:
 
 
 def _nonnegative_number(name: str, value) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise invalid_type(name, "a real number", value)
-    number = float(value)
-    if not math.isfinite(number) or number < 0:
-        raise invalid_value(name, "a finite number >= 0", value)
-    return number
+    return real_number(name, value, lambda v: v >= 0, "a finite number >= 0")
 
 
 def _require_result(result, index) -> None:
     if not isinstance(result, SimResult):
         raise invalid_type("result", "a SimResult from raclab.simulate", result)
-    if isinstance(index, bool) or not isinstance(index, numbers.Integral) or not 0 <= index < len(result):
-        raise invalid_value("index", f"a scenario index in [0, {len(result)})", index)
+    expected = f"a scenario index in [0, {len(result)})"
+    if integer("index", index, 0, expected) >= len(result):
+        raise invalid_value("index", expected, index)

@@ -510,15 +510,10 @@ class AdaptiveLoop:
             raise invalid_value("x0", f"{n} finite values", self.x0)
         object.__setattr__(self, "x0", tuple(x0.tolist()))
         self.law.check_size(q)
-        period = self.sample_period_s
-        if period is not None:
-            if isinstance(period, bool) or not isinstance(period, numbers.Real):
-                raise invalid_type("sample_period_s", "None (a continuous controller) or a "
-                                   "sampling period in seconds", period)
-            if not math.isfinite(period) or period <= 0:
-                raise invalid_value("sample_period_s", "None (a continuous controller) or a "
-                                    "finite sampling period > 0 s", period)
-            object.__setattr__(self, "sample_period_s", float(period))
+        if self.sample_period_s is not None:
+            object.__setattr__(self, "sample_period_s", real_number(
+                "sample_period_s", self.sample_period_s, lambda v: v > 0,
+                "None (a continuous controller) or a finite sampling period > 0 s"))
         if self.law.Q is not None and self.law.Q.shape[0] != self.reference_model.order:
             raise invalid_value("law.Q", f"a {self.reference_model.order}x{self.reference_model.order} "
                                 "matrix (the reference model's order)", f"shape {self.law.Q.shape}")

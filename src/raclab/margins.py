@@ -35,7 +35,8 @@ from numba import njit
 
 from . import _delayed, _poly
 from ._threads import run_in_parts
-from .errors import invalid_type, invalid_value
+from ._validate import real_number
+from .errors import invalid_value
 from .lti import TransferFunction, as_transfer_function
 
 __all__ = ["LoopMargins", "LoopMarginsBatch", "DiskMargin", "loop_margins", "disk_margin",
@@ -796,11 +797,7 @@ def disk_margin(loop: TransferFunction, skew: float = 0.0) -> DiskMargin | list[
 
 
 def _checked_skew(skew) -> float:
-    if isinstance(skew, bool) or not isinstance(skew, (int, float, np.floating)):
-        raise invalid_type("skew", "a number in [-1, 1]", skew)
-    if not -1.0 <= float(skew) <= 1.0:
-        raise invalid_value("skew", "a number in [-1, 1]", skew)
-    return float(skew)
+    return real_number("skew", skew, lambda v: -1.0 <= v <= 1.0, "a number in [-1, 1]")
 
 
 def _assemble(loop, skew, delay, gc, pm, n_gc, pc, gm, n_pc, pc_total, peaks, counts,

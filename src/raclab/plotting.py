@@ -43,7 +43,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from ._validate import integer
+from ._validate import integer, real_number
 from .errors import invalid_type, invalid_value
 from .requirements import FROZEN as FROZEN_REQUIREMENTS
 
@@ -347,10 +347,7 @@ def _requirements(value) -> dict:
     out = {}
     for key, bound in value.items():
         if key in REQUIREMENT_PANELS:
-            if isinstance(bound, bool) or not isinstance(bound, numbers.Real) \
-                    or not math.isfinite(bound):
-                raise invalid_value(f"requirements.{key}", "a finite number", bound)
-            out[key] = float(bound)
+            out[key] = real_number(f"requirements.{key}", bound)
     return out
 
 

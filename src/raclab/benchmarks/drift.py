@@ -102,7 +102,7 @@ import numba
 import numpy as np
 
 from .._format import jsonable
-from .._validate import broadcast_columns, numeric_array, require
+from .._validate import broadcast_columns, integer, numeric_array, require
 from ..errors import invalid_type, invalid_value
 
 __all__ = [
@@ -474,11 +474,7 @@ def run(*, theta_star=2.0, gamma=1.0, sigma=0.0, dt=1.0e-3, t_final=1000.0, thet
     steps = max(1, round(t_final / dt))
     if record_every is None:
         record_every = max(1, steps // _DEFAULT_RECORDS)
-    elif isinstance(record_every, bool) or not isinstance(record_every, (int, np.integer)):
-        raise invalid_type("record_every", "a positive integer number of steps", record_every)
-    elif record_every < 1:
-        raise invalid_value("record_every", "a positive integer number of steps", record_every)
-    record_every = int(record_every)
+    record_every = integer("record_every", record_every, 1, "a positive integer number of steps")
     record_steps = np.arange(0, steps + 1, record_every, dtype=np.int64)
     if record_steps[-1] != steps:
         record_steps = np.append(record_steps, np.int64(steps))
