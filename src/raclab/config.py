@@ -21,6 +21,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from ._validate import integer, real_number
+from ._values import by_value
 from .errors import InvalidValueError, RaclabError, invalid_type, invalid_value
 from .laws import (BoxProjection, DeadZone, EModification, GradientLaw, NormBallProjection,
                    Normalization, RateLimit, SigmaModification, SwitchingSigma)
@@ -192,7 +193,7 @@ def parse_scenario(mapping, source: str = "<dict>", *, sections: dict | None = N
         """``parse(key, value, *context)``, or the part built from an equal table before."""
         if sections is None:
             return parse(key, value, *context)
-        index = (key, _by_value(value), tuple(id(c) for c in context))
+        index = (key, by_value(value), tuple(id(c) for c in context))
         if index not in sections:
             sections[index] = parse(key, value, *context)
         return sections[index]
@@ -223,15 +224,6 @@ def parse_scenario(mapping, source: str = "<dict>", *, sections: dict | None = N
                                         "[requirements]"))
     return Scenario(loop=loop, simulation=settings, name=name, description=description,
                     requirements=requirements, source=source)
-
-
-def _by_value(value):
-    """A hashable image of a TOML value (tables, arrays, numbers by their exact repr)."""
-    if isinstance(value, Mapping):
-        return ("table",) + tuple((k, _by_value(v)) for k, v in value.items())
-    if isinstance(value, (list, tuple)):
-        return ("array",) + tuple(_by_value(v) for v in value)
-    return type(value).__name__, repr(value)
 
 
 # -- the schema ------------------------------------------------------------------------------

@@ -43,6 +43,7 @@ from ._engine import (ARGUMENTS, CARRY_FIELDS, LAG, METRICS, MODE, STATE_SPACE, 
                       kernel_for)
 from ._threads import run_in_parts
 from ._validate import integer, real_number
+from ._values import by_value
 from .errors import invalid_type, invalid_value
 from .loops import AdaptiveLoop, FirstOrderLag, SecondOrderMode, TransportDelay
 
@@ -408,27 +409,12 @@ class _Memo:
     def __call__(self, loop):
         if self.attribute in loop.__dict__:
             return loop.__dict__[self.attribute]
-        key = _by_value(self.key(loop))
+        key = by_value(self.key(loop))
         if key not in self.known:
             self.known[key] = getattr(loop, self.attribute)
         # the property depends on the key's parts alone: this loop's value is the same
         loop.__dict__[self.attribute] = self.known[key]
         return self.known[key]
-
-
-def _by_value(value):
-    """A hashable image of nested dataclasses, tuples, arrays and numbers, exact to the bit
-    (functions by identity)."""
-    if isinstance(value, np.ndarray):
-        return value.shape, value.dtype.str, value.tobytes()
-    if isinstance(value, (tuple, list)):
-        return tuple(_by_value(v) for v in value)
-    if hasattr(value, "__dataclass_fields__"):
-        return (type(value),) + tuple(_by_value(getattr(value, f))
-                                      for f in value.__dataclass_fields__)
-    if isinstance(value, float):
-        return value.hex()  # -0.0 and 0.0 apart, as the bytes of an array are
-    return value if isinstance(value, (int, str, bool, type(None))) else id(value)
 
 
 def _windows(windows, size: int, steps: int):
