@@ -147,9 +147,11 @@ class RateLimit:
 MODIFICATIONS = (SigmaModification, SwitchingSigma, EModification, DeadZone, Normalization,
                  BoxProjection, NormBallProjection, RateLimit)
 
-# Layout of the compiled law's parameter vector (see simulate.py)
+# Layout of the compiled law's parameter vector (see simulate.py), and each field's value
+# when its modification is absent: a law at these values is the plain gradient law
 LAW_FIELDS = ("sigma", "sigma_gamma_scaled", "switching_sigma0", "switching_M0", "e_mod_nu",
               "dead_zone", "normalization_kappa", "ball_max", "ball_tolerance", "rate_max")
+LAW_NEUTRAL = (0.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0, math.inf, 0.0, math.inf)
 
 
 def _read_only(array: np.ndarray) -> np.ndarray:
@@ -238,10 +240,7 @@ class GradientLaw:
         return known[size]
 
     def _compile(self, size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        values = dict.fromkeys(LAW_FIELDS, 0.0)
-        values["dead_zone"] = -1.0  # no dead zone: even |ε| = 0 adapts
-        values["ball_max"] = math.inf
-        values["rate_max"] = math.inf
+        values = dict(zip(LAW_FIELDS, LAW_NEUTRAL))  # a dead zone of -1: even |ε| = 0 adapts
         if (mod := self.modification(SigmaModification)) is not None:
             values["sigma"] = mod.sigma
             values["sigma_gamma_scaled"] = 1.0 if mod.convention == "gamma_scaled" else 0.0

@@ -44,6 +44,7 @@ from ._engine import (ARGUMENTS, CARRY_FIELDS, LAG, METRICS, MODE, STATE_SPACE, 
 from ._threads import run_in_parts
 from ._validate import integer, real_number
 from ._values import by_value
+from .laws import LAW_FIELDS, LAW_NEUTRAL
 from .errors import invalid_type, invalid_value
 from .loops import AdaptiveLoop, FirstOrderLag, SecondOrderMode, TransportDelay
 
@@ -378,11 +379,12 @@ def _engine_structure(first: AdaptiveLoop, packed: dict, actuator, sensor,
     # delays, the rate limit, sampling and law modifications beyond σ-leakage: all in the
     # kernel (branching per scenario) when some member uses one, else none (two kernels per
     # structure, not one per combination)
-    law = packed["law"]  # by laws.LAW_FIELDS: a modification at its neutral value is unused
+    beyond_leakage = [i for i, name in enumerate(LAW_FIELDS)
+                      if name not in ("sigma", "sigma_gamma_scaled")]
     used = ((packed["u_delay"] > 0) | (packed["y_delay"] > 0) | (packed["sample_steps"] > 0)
-            | (packed["rate_limit"] < math.inf) | (law[:, 2] > 0) | (law[:, 4] != 0)
-            | (law[:, 5] >= 0) | (law[:, 6] > 0) | (law[:, 7] < math.inf)
-            | (law[:, 9] < math.inf)).any()
+            | (packed["rate_limit"] < math.inf)
+            | (packed["law"][:, beyond_leakage] != np.array(LAW_NEUTRAL)[beyond_leakage]).any(axis=1)
+            ).any()
     ctrl = getattr(first.controller, "regressor", None)
     return Structure(
         n=n, na=actuator[1], ns=sensor[1], nm=first.reference_model.order, q=q,
