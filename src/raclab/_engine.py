@@ -273,31 +273,40 @@ class _Generator:
 
         With ``law_modifications`` among the features every modification is there, behind
         a branch on its parameter (not a kernel per combination, which would multiply
-        compiles); without, the leakage alone (:meth:`_leakage_only`)."""
+        compiles); without, the σ-leakage alone: the full law at its neutral values, to
+        the bit (a scale of 1.0 and zero terms left out)."""
         q, t = self.st.q, self.t
         G = self.matrix("gamma", q, q, "gamma")
-        if "law_modifications" not in self.st.features:
-            return self._leakage_only(src, omega, rates, G)
+        full = "law_modifications" in self.st.features
         # GradientLaw.compiled's fields, in the order of laws.LAW_FIELDS
-        (sigma, convention, sigma0, M0, nu, dead_zone, kappa, ball, tolerance,
-         rate_max) = (self.param(f"law_{f}", f"law[b, {f}]") for f in range(10))
-        src(f"active = abs(eps) > {dead_zone} if {dead_zone} >= 0.0 else True",
-            "scale = 1.0", f"if {kappa} > 0.0:",
-            f"    scale = 1.0 / (1.0 + {kappa} * ({_sum([f'{w} * {w}' for w in omega])}))",
-            "theta_norm = 0.0",
-            f"if {sigma0} > 0.0 or {ball} < math.inf:",  # ‖θ̂‖ only where it is used
-            f"    theta_norm = math.sqrt({_sum([f'{v} * {v}' for v in t])})",
-            # switching σ (Ioannou & Tsakalis): off below M0, linear up to 2M0, σ0 beyond
-            "sw = 0.0", f"if {sigma0} > 0.0:",
-            f"    if theta_norm > 2.0 * {M0}:", f"        sw = {sigma0}",
-            f"    elif theta_norm > {M0}:", f"        sw = {sigma0} * (theta_norm / {M0} - 1.0)",
-            f"gamma_scaled = {sigma} * {convention} + sw + {nu} * abs(eps)")
+        sigma, convention, *others = [self.param(f"law_{f}", f"law[b, {f}]")
+                                      for f in range(10 if full else 2)]
+        scaled = ""
+        if full:
+            sigma0, M0, nu, dead_zone, kappa, ball, tolerance, rate_max = others
+            src(f"active = abs(eps) > {dead_zone} if {dead_zone} >= 0.0 else True",
+                "scale = 1.0", f"if {kappa} > 0.0:",
+                f"    scale = 1.0 / (1.0 + {kappa} * ({_sum([f'{w} * {w}' for w in omega])}))",
+                "theta_norm = 0.0",
+                f"if {sigma0} > 0.0 or {ball} < math.inf:",  # ‖θ̂‖ only where it is used
+                f"    theta_norm = math.sqrt({_sum([f'{v} * {v}' for v in t])})",
+                # switching σ (Ioannou & Tsakalis): off below M0, linear up to 2M0, σ0 beyond
+                "sw = 0.0", f"if {sigma0} > 0.0:",
+                f"    if theta_norm > 2.0 * {M0}:", f"        sw = {sigma0}",
+                f"    elif theta_norm > {M0}:", f"        sw = {sigma0} * (theta_norm / {M0} - 1.0)",
+                f"gamma_scaled = {sigma} * {convention} + sw + {nu} * abs(eps)")
+            scaled = " * scale if active else 0.0"
+        else:
+            src(f"gamma_scaled = {sigma} * {convention}")
         for i in range(q):
             g_omega = _sum([f"{G[i, j]} * {omega[j]}" for j in range(q) if (i, j) in G])
             g_theta = _sum([f"{G[i, j]} * {t[j]}" for j in range(q) if (i, j) in G])
-            src(f"value = -(({g_omega}) * eps) * scale if active else 0.0",
+            src(f"value = -(({g_omega}) * eps){scaled}",
                 f"if {convention} == 0.0:", f"    value = value - {sigma} * {t[i]}",
                 f"r_t{i} = value - gamma_scaled * ({g_theta}) if gamma_scaled != 0.0 else value")
+            rates[t[i]] = f"r_t{i}"
+        if not full:
+            return
         # smooth projection onto the ball (Lavretsky & Gibson)
         with src.block(f"if {ball} < math.inf:"):
             src(f"tmax2 = {ball} * {ball}",
@@ -313,22 +322,6 @@ class _Generator:
         with src.block(f"if {rate_max} < math.inf:"):
             for i in range(q):
                 src(f"r_t{i} = min({rate_max}, max(-{rate_max}, r_t{i}))")
-        for i in range(q):
-            rates[t[i]] = f"r_t{i}"
-
-    def _leakage_only(self, src: _Source, omega: list, rates: dict, G: dict) -> None:
-        """θ̂' = −Γωε − σθ̂ (or −σΓθ̂): the law of a batch with no other modification (the
-        full law with its neutral values, to the bit: a scale of 1.0 and zero terms)."""
-        q, t = self.st.q, self.t
-        sigma, convention = (self.param(f"law_{f}", f"law[b, {f}]") for f in range(2))
-        src(f"gamma_scaled = {sigma} * {convention}")
-        for i in range(q):
-            g_omega = _sum([f"{G[i, j]} * {omega[j]}" for j in range(q) if (i, j) in G])
-            g_theta = _sum([f"{G[i, j]} * {t[j]}" for j in range(q) if (i, j) in G])
-            src(f"value = -(({g_omega}) * eps)",
-                f"if {convention} == 0.0:", f"    value = value - {sigma} * {t[i]}",
-                f"r_t{i} = value - gamma_scaled * ({g_theta}) if gamma_scaled != 0.0 else value")
-            rates[t[i]] = f"r_t{i}"
 
     def stage(self) -> str:
         """The stage function: the rates of the packed state at one instant."""
@@ -526,16 +519,7 @@ class _Generator:
         if "y_delay" in f:
             with src.block("if y_buffered:"):
                 src("y_buffers[b, step % yd] = R[3]")
-        if weights:
-            src("excursion = " + _sum([f"w_ex{i} * ({t[i]} - t0_{i}) * ({t[i]} - t0_{i})"
-                                       for i in weights]))
-        else:
-            src("excursion = 0.0")
-        with src.block("if excursion > largest:"):
-            src("largest = excursion")
-            for i in range(q):
-                src(f"metrics[b, k_excursion + {i}] = {t[i]}")
-            src(f"metrics[b, k_excursion + {q}] = step")
+        self._keep_excursion(src, weights, "step")
         with src.block("while step >= window_stop:"):  # the next window (rows of -1 end them)
             src("window += 1", "window_start, window_stop = _window(win, window)")
         with src.block("if step >= window_start:"):
@@ -609,6 +593,18 @@ class _Generator:
         with src.block(f"if not ({bounded}):"):
             src("diverged_at = done * dt", "break")
 
+    def _keep_excursion(self, src: _Source, weights: list, instant: str) -> None:
+        """Record θ̂ and ``instant`` (a step) where Σ w_i (θ̂_i − θ̂_i(0))² is the largest
+        so far: how far θ̂ has moved over the frozen loop's parameters."""
+        t, q = self.t, self.st.q
+        src("excursion = " + _sum([f"w_ex{i} * ({t[i]} - t0_{i}) * ({t[i]} - t0_{i})"
+                                   for i in weights]))
+        with src.block("if excursion > largest:"):
+            src("largest = excursion")
+            for i in range(q):
+                src(f"metrics[b, k_excursion + {i}] = {t[i]}")
+            src(f"metrics[b, k_excursion + {q}] = {instant}")
+
     def _finish(self, src: _Source, state: list, weights: list) -> None:
         st = self.st
         q = st.q
@@ -632,13 +628,7 @@ class _Generator:
         with src.block("for rest in range(window_row, wtrace.shape[0]):"):
             src("wtrace[rest, :] = np.nan")
         with src.block("if math.isnan(diverged_at):"):
-            # the end of the run (after the last step) is an instant too
-            src("excursion = " + _sum([f"w_ex{i} * ({t[i]} - t0_{i}) * ({t[i]} - t0_{i})"
-                                       for i in weights]))
-            with src.block("if excursion > largest:"):
-                for i in range(q):
-                    src(f"metrics[b, k_excursion + {i}] = {t[i]}")
-                src(f"metrics[b, k_excursion + {q}] = steps")
+            self._keep_excursion(src, weights, "steps")  # the end of the run is an instant too
         src("duration = done * dt",
             "metrics[b, 0] = math.sqrt(err2 / duration)", "metrics[b, 1] = math.sqrt(max_err)",
             "metrics[b, 2] = math.sqrt(ctrl2 / duration)", "metrics[b, 3] = max_u",
