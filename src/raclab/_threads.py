@@ -11,9 +11,12 @@ member's numbers are its own, so they do not depend on the parts (bit for bit).
 
 from __future__ import annotations
 
+import threading
+
 import numba
 
 _POOL = None
+_POOL_LOCK = threading.Lock()
 
 
 def run_in_parts(kernel, size: int, *args, serial_below: int = 0) -> None:
@@ -26,11 +29,12 @@ def run_in_parts(kernel, size: int, *args, serial_below: int = 0) -> None:
     if threads <= 1:
         kernel(0, size, *args)
         return
-    if _POOL is None:
-        from concurrent.futures import ThreadPoolExecutor
+    with _POOL_LOCK:  # callers may be threads themselves (a sweep's chunks in flight)
+        if _POOL is None:
+            from concurrent.futures import ThreadPoolExecutor
 
-        _POOL = ThreadPoolExecutor(max_workers=numba.config.NUMBA_NUM_THREADS,
-                                   thread_name_prefix="raclab-kernel")
+            _POOL = ThreadPoolExecutor(max_workers=numba.config.NUMBA_NUM_THREADS,
+                                       thread_name_prefix="raclab-kernel")
     parts = min(size, 4 * threads)
     bounds = [size * i // parts for i in range(parts + 1)]
     pending = iter(zip(bounds[:-1], bounds[1:]))  # shared: each thread takes the next part

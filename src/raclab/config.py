@@ -177,7 +177,10 @@ def parse_scenario(mapping, source: str = "<dict>", *, sections: dict | None = N
     ``source`` names the origin in messages about the top level, and gives the default
     ``name`` (the file name without its extension) when the scenario has none.
     ``sections``, a dict kept across calls (a sweep's chunk), holds the parts already built
-    from equal tables: scenarios that differ in a few swept values parse the rest once.
+    from equal tables: scenarios that differ in a few swept values parse the rest once. A
+    table that is the very object of an earlier call is taken as unchanged without being
+    compared (the sweep shares the tables it does not sweep): do not modify a table in
+    place between calls that share ``sections``.
     """
     if not isinstance(source, str):
         raise invalid_type("source", "a string", source)
@@ -193,9 +196,14 @@ def parse_scenario(mapping, source: str = "<dict>", *, sections: dict | None = N
         """``parse(key, value, *context)``, or the part built from an equal table before."""
         if sections is None:
             return parse(key, value, *context)
-        index = (key, by_value(value), tuple(id(c) for c in context))
+        contexts = tuple(id(c) for c in context)
+        same = sections.get((key, "object", id(value), contexts))
+        if same is not None and same[0] is value:  # kept alive with it: its id is not reused
+            return same[1]
+        index = (key, by_value(value), contexts)
         if index not in sections:
             sections[index] = parse(key, value, *context)
+        sections[(key, "object", id(value), contexts)] = (value, sections[index])
         return sections[index]
 
     settings = part(_simulation, "simulation", mapping["simulation"])
@@ -219,11 +227,13 @@ def parse_scenario(mapping, source: str = "<dict>", *, sections: dict | None = N
     # and a sampling period that is not a whole number of steps
     check_sample_period(loop, settings.dt, "controller.sample_period_s")
     check_fits_run(loop, settings.steps * settings.dt)
-    requirements = _requirements("requirements",
-                                 _table("requirements", mapping.get("requirements", {}),
-                                        "[requirements]"))
+    requirements = dict(part(_requirements_table, "requirements", mapping.get("requirements", {})))
     return Scenario(loop=loop, simulation=settings, name=name, description=description,
                     requirements=requirements, source=source)
+
+
+def _requirements_table(path, value):
+    return _requirements(path, _table(path, value, "[requirements]"))
 
 
 # -- the schema ------------------------------------------------------------------------------

@@ -40,7 +40,7 @@ from ._validate import integer
 from .errors import invalid_type, invalid_value
 from .loops import AdaptiveLoop
 from .lti import TransferFunction, complementary_sensitivity
-from .margins import is_hurwitz, loop_margins, peak_gain
+from .margins import is_hurwitz, loop_margins, peak_gain, sensitivity_margins
 from .simulate import SimResult, simulate
 from .uncertainty import neglected_delay
 
@@ -212,11 +212,11 @@ def _stacked(parts) -> TransferFunction:
     return TransferFunction(nums, dens, delays)
 
 
-def _repeated(systems, counts) -> TransferFunction:
-    """``systems[i]`` (single transfer functions without delay) ``counts[i]`` times each,
-    as one batch."""
-    return _stacked([(np.tile(system.num, (count, 1)), system.den, 0.0)
-                     for system, count in zip(systems, counts)])
+def _repeated(parts, counts) -> TransferFunction:
+    """The rational functions ``parts[i] = (num, den)`` ``counts[i]`` times each, as one
+    batch."""
+    return _stacked([(np.tile(num, (count, 1)), den, 0.0)
+                     for (num, den), count in zip(parts, counts)])
 
 
 def _frozen_loops(loops, thetas, true: bool = True) -> TransferFunction:
@@ -232,6 +232,11 @@ def frozen_figures(loops, thetas):
     return loop_margins(_frozen_loops(loops, thetas)), _small_gain_all(loops, thetas)
 
 
+def _trajectory_figures(loops, thetas):
+    """:func:`frozen_figures` with only the margins a FrozenTrajectory keeps."""
+    return sensitivity_margins(_frozen_loops(loops, thetas)), _small_gain_all(loops, thetas)
+
+
 def _small_gain_all(loops, thetas) -> np.ndarray:
     """:func:`small_gain_indices` of several loops of one structure (``thetas[i]`` the
     rows of ``loops[i]``), in batched calls over all of them."""
@@ -241,18 +246,17 @@ def _small_gain_all(loops, thetas) -> np.ndarray:
     unmodeled = [loop.unmodeled() for loop in loops]
     rho = np.zeros(sum(counts))
     # G − 1 = (N − D)/D exactly
-    misfits = [TransferFunction(np.pad(g.num, (g.den.size - g.num.size, 0)) - g.den, g.den)
-               for g in unmodeled]
-    if any(np.any(misfit.num) for misfit in misfits):
+    misfits = [(np.pad(g.num, (g.den.size - g.num.size, 0)) - g.den, g.den) for g in unmodeled]
+    if any(np.any(num) for num, _ in misfits):
         rho = rho + peak_gain(t0 * _repeated(misfits, counts))[0]
     delays = np.repeat([loop.unmodeled_delay_s for loop in loops], counts)
     if np.any(delays > 0.0):
         delayed = [i for i, loop in enumerate(loops) if loop.unmodeled_delay_s > 0.0]
         rows = delays > 0.0
         delayed_counts = [counts[i] for i in delayed]
-        g = _repeated([unmodeled[i] for i in delayed], delayed_counts)
-        cover = _repeated([neglected_delay(loops[i].unmodeled_delay_s).weight for i in delayed],
-                          delayed_counts)
+        g = _repeated([(unmodeled[i].num, unmodeled[i].den) for i in delayed], delayed_counts)
+        weights = [neglected_delay(loops[i].unmodeled_delay_s).weight for i in delayed]
+        cover = _repeated([(w.num, w.den) for w in weights], delayed_counts)
         rho[rows] = rho[rows] + peak_gain(t0[rows] * g * cover)[0]
     return np.where(nominal_stable, rho, math.inf)
 
@@ -351,7 +355,7 @@ def _analysed_all(loops, parts, t_final, refined: bool = False) -> list[FrozenTr
     loops of all of them in one batch, through one ``loop_margins`` call."""
     used = [(loop, theta) for loop, (_, theta) in zip(loops, parts) if theta.shape[0]]
     if used:
-        margins, rho = frozen_figures(*zip(*used))
+        margins, rho = _trajectory_figures(*zip(*used))
     out, start = [], 0
     for loop, (t, theta) in zip(loops, parts):
         if theta.shape[0] == 0:
@@ -422,23 +426,29 @@ def _refined_all(loops, rerun, trajectories, ranges) -> list[FrozenTrajectory]:
 
 
 def _near_the_worst(first, steps, coarse, stride, ranges) -> np.ndarray:
-    """The steps off the coarse grid within a stride of each window's worst coarse step."""
-    near = np.zeros(steps.size, dtype=bool)
-    for start, stop in ranges:
-        inside = (steps[coarse] >= start) & (steps[coarse] < stop)
-        if not np.any(inside):
-            continue
-        rows = np.flatnonzero(inside)
-        picks = []
-        for figure, (larger_is_worse, _) in _WORST.items():
-            picks.append(rows[_worst_index(first.reserve(figure)[rows], larger_is_worse)])
-        unstable = rows[~first.closed_loop_stable[rows]]
-        if unstable.size:
-            picks.append(unstable[0])
-        for row in picks:
-            center = steps[coarse][row]
-            near |= (steps > center - stride) & (steps < center + stride) & ~coarse
-    return near
+    """The steps off the coarse grid within a stride of each window's worst coarse step
+    (``steps`` ascending)."""
+    grid = steps[coarse]
+    inside = (grid >= ranges[:, :1]) & (grid < ranges[:, 1:])  # (windows, coarse steps)
+    used = inside.any(axis=1)
+    inside = inside[used]
+    picks = []
+    for figure, (larger_is_worse, _) in _WORST.items():
+        # _worst_index in each window: outside it every value is +inf, so the first
+        # least value is the window's unless all of the window's are +inf too
+        keyed = first.reserve(figure)
+        keyed = np.where(np.isnan(keyed), np.inf, -keyed if larger_is_worse else keyed)
+        best = np.argmin(np.where(inside, keyed, np.inf), axis=1)
+        none_finite = ~inside[np.arange(best.size), best]
+        picks.append(np.where(none_finite, np.argmax(inside, axis=1), best))
+    unstable = inside & ~first.closed_loop_stable
+    picks.append(np.argmax(unstable, axis=1)[unstable.any(axis=1)])
+    centers = grid[np.concatenate(picks)]
+    # every step in (center − stride, center + stride): a slice of the ascending steps
+    marks = np.zeros(steps.size + 1, dtype=np.int64)
+    np.add.at(marks, np.searchsorted(steps, centers - stride, side="right"), 1)
+    np.add.at(marks, np.searchsorted(steps, centers + stride, side="left"), -1)
+    return (np.cumsum(marks[:-1]) > 0) & ~coarse
 
 
 def _merged(parts, t_final) -> FrozenTrajectory:

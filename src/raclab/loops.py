@@ -24,9 +24,11 @@ its standard half-sample delay approximation e^{-s·T_s/2} (``sampling_delay_s``
 
 from __future__ import annotations
 
+import cmath
 import functools
 import math
 import numbers
+import operator
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -218,6 +220,11 @@ class Plant:
     def order(self) -> int:
         return self.A.shape[0]
 
+    @functools.cached_property
+    def eigenvalues(self) -> np.ndarray:
+        """The eigenvalues of A (once per object: the loops of a sweep's chunk share it)."""
+        return np.linalg.eigvals(self.A)
+
     @classmethod
     def from_parametric(cls, A0, A_terms, theta_star, B, C=None) -> "Plant":
         """x' = (A0 + Σθ*_i A_i)x + Bu with the matching condition checked.
@@ -246,9 +253,33 @@ class Plant:
 
     def transfer_function(self) -> TransferFunction:
         """P(s) = Λ·C(sI − A)⁻¹B with the matched term frozen at its linear part."""
-        A = self.A + self.input_effectiveness * self.B @ (
+        return self._transfer_function
+
+    # Built once per plant: the loops of a sweep's chunk share their plant object (see
+    # config.parse_scenario's section memo), and frozen analysis asks for these per loop.
+    @functools.cached_property
+    def _transfer_function(self) -> TransferFunction:
+        return _ss_to_tf(self._effective_A, self.B * self.input_effectiveness, self.C,
+                         np.zeros((1, 1)))
+
+    @property
+    def _effective_A(self) -> np.ndarray:
+        """A + BΛθ*ᵀ∂φ/∂x(0): the state matrix with the matched term at its linear part."""
+        return self.A + self.input_effectiveness * self.B @ (
             np.asarray(self.theta_star) @ self.regressor.jacobian_at_zero(self.order)).reshape(1, -1)
-        return _ss_to_tf(A, self.B * self.input_effectiveness, self.C, np.zeros((1, 1)))
+
+    @functools.cached_property
+    def state_feedback_basis(self) -> tuple[np.ndarray, np.ndarray]:
+        """Numerators (rows, n + 1 coefficients) of e_iᵀ(sI − A_eff)⁻¹BΛ, and their common
+        denominator det(sI − A_eff): a state-feedback gain K gives the loop K·rows/den."""
+        n = self.order
+        rows, den = [], None
+        for unit in np.eye(n):
+            tf = _ss_to_tf(self._effective_A, self.B * self.input_effectiveness,
+                           unit.reshape(1, -1), np.zeros((1, 1)))
+            rows.append(np.pad(tf.num, (n + 1 - tf.num.size, 0)))
+            den = tf.den
+        return np.array(rows), den
 
 
 def _ss_to_tf(A, B, C, D) -> TransferFunction:
@@ -347,11 +378,19 @@ class _Chain:
 
     def rational(self) -> TransferFunction:
         """The product of the rational elements (1 when there are none)."""
-        tf = TransferFunction([1.0], [1.0])
-        for element in self.dynamics:
-            if not isinstance(element, TransportDelay):
-                tf = tf * element.transfer_function()
-        return tf
+        return self._rational
+
+    @functools.cached_property
+    def _rational(self) -> TransferFunction:
+        parts = [e.transfer_function() for e in self.dynamics if not isinstance(e, TransportDelay)]
+        if not parts:
+            return TransferFunction([1.0], [1.0])
+        return functools.reduce(operator.mul, parts)  # products with the unit 1 are exact
+
+    @property
+    def is_rational_unity(self) -> bool:
+        """No rational element (delays aside): the chain's rational part is 1."""
+        return all(isinstance(element, TransportDelay) for element in self.dynamics)
 
 
 @dataclass(frozen=True)
@@ -397,6 +436,11 @@ class ReferenceModel:
     @property
     def order(self) -> int:
         return self.A.shape[0]
+
+    @functools.cached_property
+    def eigenvalues(self) -> np.ndarray:
+        """The eigenvalues of A (once per object: the loops of a sweep's chunk share it)."""
+        return np.linalg.eigvals(self.A)
 
 
 # -- controller structures ---------------------------------------------------------------------
@@ -541,11 +585,11 @@ class AdaptiveLoop:
 
     @functools.cached_property
     def _unmodeled(self) -> TransferFunction:  # built once: frozen analysis asks often
+        if self.sensor.is_rational_unity:
+            return self.actuator.rational()
+        if self.actuator.is_rational_unity:
+            return self.sensor.rational()
         return self.actuator.rational() * self.sensor.rational()
-
-    @functools.cached_property
-    def _plant_transfer_function(self) -> TransferFunction:
-        return self.plant.transfer_function()
 
     @property
     def sampling_delay_s(self) -> float:
@@ -595,10 +639,10 @@ class AdaptiveLoop:
         if self.controller.kind == "state":
             # L = K (sI − A)⁻¹ BΛ is linear in the gain K: its numerator is K times the
             # numerators of the n unit gains, one state-space conversion each for any batch
-            basis, den = self._state_feedback_basis
+            basis, den = self.plant.state_feedback_basis
             num = self.frozen_controller(theta) @ basis
         else:
-            base = self._plant_transfer_function
+            base = self.plant.transfer_function()
             num, den = self.frozen_controller(theta) * base.num[None, :], base.den
         if not true:
             return num, den, 0.0
@@ -609,31 +653,16 @@ class AdaptiveLoop:
         return num, den, self.unmodeled_delay_s
 
     @functools.cached_property
-    def _state_feedback_basis(self):
-        """Numerators (rows, n + 1 coefficients) of e_iᵀ(sI − A_eff)⁻¹BΛ, and the common
-        denominator det(sI − A_eff), with A_eff = A + BΛθ*ᵀ∂φ/∂x(0)."""
-        plant = self.plant
-        n = plant.order
-        A_eff = plant.A + plant.input_effectiveness * plant.B @ (
-            np.asarray(plant.theta_star) @ plant.regressor.jacobian_at_zero(n)).reshape(1, -1)
-        rows, den = [], None
-        for unit in np.eye(n):
-            tf = _ss_to_tf(A_eff, plant.B * plant.input_effectiveness, unit.reshape(1, -1),
-                           np.zeros((1, 1)))
-            rows.append(np.pad(tf.num, (n + 1 - tf.num.size, 0)))
-            den = tf.den
-        return np.array(rows), den
-
-    @functools.cached_property
     def linear_modes(self) -> np.ndarray:
         """Eigenvalues of the loop's linear parts (plant, reference model, unmodeled
         elements): the modes a simulation step must follow."""
-        modes = [np.linalg.eigvals(self.plant.A), np.linalg.eigvals(self.reference_model.A)]
+        modes = [self.plant.eigenvalues, self.reference_model.eigenvalues]
         for element in self.actuator.dynamics + self.sensor.dynamics:
             if isinstance(element, FirstOrderLag):
                 modes.append(np.array([-1.0 / element.tau]))
-            elif isinstance(element, SecondOrderMode):
-                modes.append(np.roots([1.0, 2.0 * element.zeta * element.wn, element.wn ** 2]))
+            elif isinstance(element, SecondOrderMode):  # ω_n(−ζ ± √(ζ² − 1))
+                root = cmath.sqrt(element.zeta * element.zeta - 1.0)
+                modes.append(element.wn * np.array([-element.zeta + root, -element.zeta - root]))
             elif isinstance(element, StateSpaceDynamics):
                 modes.append(np.linalg.eigvals(element.A))
         return np.concatenate(modes)
@@ -643,7 +672,7 @@ class AdaptiveLoop:
         """Indices of the parameters the frozen loop depends on (k_r, for one, never does):
         those whose unit change moves the numerator of L(s; θ̄) (it is affine in θ̄)."""
         q = self.parameter_count
-        num, _ = self.frozen_loop(np.vstack([np.zeros(q), np.eye(q)]), true=False).stacked()
+        num, _, _ = self._frozen_parts(np.vstack([np.zeros(q), np.eye(q)]), true=False)
         moves = np.abs(num[1:] - num[0]).max(axis=1)
         scale = max(float(np.abs(num).max()), 1e-300)
         return tuple(j for j in range(q) if moves[j] > 1e-12 * scale)

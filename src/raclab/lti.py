@@ -32,15 +32,15 @@ def _coefficients(name: str, value) -> np.ndarray:
         raise invalid_value(
             name, "a non-empty 1-D coefficient vector or a 2-D (batch, order+1) stack", value
         )
-    if not np.all(np.isfinite(array)):
+    if not np.isfinite(array).all():
         raise invalid_value(name, "finite coefficients", value)
     return array
 
 
 def _strip_leading_zeros(array: np.ndarray) -> np.ndarray:
     """Drop leading coefficient columns that are zero in every member of the stack."""
-    nonzero = np.flatnonzero(np.any(array != 0.0, axis=0))
-    first = nonzero[0] if nonzero.size else array.shape[-1] - 1
+    used = (array != 0.0).any(axis=0)
+    first = int(used.argmax()) if used.any() else array.shape[-1] - 1
     return array[:, first:]
 
 
@@ -74,29 +74,27 @@ class TransferFunction:
     __array_ufunc__ = None  # so that ndarray * TransferFunction reaches __rmul__ (a batch)
 
     def __init__(self, num, den, delay=0.0):
-        num_array = _coefficients("num", num)
-        den_array = _coefficients("den", den)
-        batched = num_array.ndim == 2 or den_array.ndim == 2
+        num2 = _coefficients("num", num)
+        den2 = _coefficients("den", den)
         delay_array = _delay_array(delay)
-        batched = batched or delay_array.ndim == 1
-        num2 = np.atleast_2d(num_array)
-        den2 = np.atleast_2d(den_array)
+        batched = num2.ndim == 2 or den2.ndim == 2 or delay_array.ndim == 1
+        num2 = num2.reshape(-1, num2.shape[-1])
+        den2 = den2.reshape(-1, den2.shape[-1])
         size = _batch_size(num2.shape[0], den2.shape[0], delay_array.size if delay_array.ndim else 1)
-        num2 = np.broadcast_to(num2, (size, num2.shape[1]))
-        den2 = np.broadcast_to(den2, (size, den2.shape[1]))
+        # checked before a shared side is repeated over the batch: the same verdicts, less work
         den_degree = _degrees(den2)
-        if np.any(den_degree < 0):
+        if (den_degree < 0).any():
             raise invalid_value("den", "a denominator that is not identically zero", den)
         num2 = _strip_leading_zeros(num2)
         den2 = _strip_leading_zeros(den2)
-        if np.any(_degrees(num2) > _degrees(den2)):
+        if (_degrees(num2) > den_degree).any():
             raise invalid_value(
                 "num", f"a proper function: degree of num at most degree of den ({den_degree.max()})",
                 num,
             )
-        self._num = _frozen(num2)
-        self._den = _frozen(den2)
-        self._delay = _frozen(np.broadcast_to(delay_array, (size,)).astype(float))
+        self._num = _frozen(num2, size)
+        self._den = _frozen(den2, size)
+        self._delay = _frozen(delay_array.reshape(-1), size)
         self._batched = batched
 
     # -- shape -------------------------------------------------------------------
@@ -327,7 +325,7 @@ def _delay_array(delay) -> np.ndarray:
         array = np.asarray(delay, dtype=float)
     except (TypeError, ValueError):
         raise invalid_type("delay", "a number of seconds >= 0", delay) from None
-    if array.ndim > 1 or not np.all(np.isfinite(array)) or np.any(array < 0.0):
+    if array.ndim > 1 or not np.isfinite(array).all() or (array < 0.0).any():
         raise invalid_value("delay", "a finite number of seconds >= 0 (one per batch member)", delay)
     return array
 
@@ -351,7 +349,10 @@ def _gain(value) -> np.ndarray:
     return gain
 
 
-def _frozen(array: np.ndarray) -> np.ndarray:
+def _frozen(array: np.ndarray, rows: int | None = None) -> np.ndarray:
+    """A read-only float copy of ``array``; a single row (or value) repeated to ``rows``."""
+    if rows is not None and array.shape[0] != rows:
+        array = np.repeat(array, rows, axis=0)
     array = np.array(array, dtype=float)
     array.setflags(write=False)
     return array
@@ -369,9 +370,7 @@ def polymul_stack(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Row-wise products of two stacks of polynomials (highest power first; a stack of
     one row is shared by every row of the other)."""
     size = _batch_size(a.shape[0], b.shape[0])  # mismatched batches: a raclab error
-    a = np.broadcast_to(a, (size, a.shape[1]))
-    b = np.broadcast_to(b, (size, b.shape[1]))
-    out = np.zeros((size, a.shape[1] + b.shape[1] - 1))
+    out = np.zeros((size, a.shape[1] + b.shape[1] - 1))  # a shared row broadcasts below
     for i in range(a.shape[1]):
         out[:, i:i + b.shape[1]] += a[:, i:i + 1] * b
     return out

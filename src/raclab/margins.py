@@ -40,7 +40,7 @@ from .errors import invalid_value
 from .lti import TransferFunction, as_transfer_function
 
 __all__ = ["LoopMargins", "LoopMarginsBatch", "DiskMargin", "loop_margins", "disk_margin",
-           "describe_closed_loop",
+           "sensitivity_margins", "describe_closed_loop",
            "disk_gain_interval", "disk_gain_margin_db", "disk_phase_margin_deg", "peak_gain",
            "is_hurwitz"]
 
@@ -176,10 +176,12 @@ def _leading_index(descending):
 
 
 @njit(cache=True)
-def _rational_member(b, num, den, delay, c, gc, pm, n_gc, pc, gm, n_pc, peaks, counts):
+def _rational_member(b, num, den, delay, c, gc, pm, n_gc, pc, gm, n_pc, peaks, counts,
+                     all_peaks):
     """Fill row ``b`` of the per-loop arrays (num padded to den's width).
 
     ``counts[b]`` gets (open right-half-plane, imaginary-axis closed-loop poles, well posed).
+    Without ``all_peaks`` the peaks of T and of the disk's S + c are left NaN.
     """
     nr, ni = _poly.split_on_imaginary_axis(num[b])
     dr, di = _poly.split_on_imaginary_axis(den[b])
@@ -233,6 +235,10 @@ def _rational_member(b, num, den, delay, c, gc, pm, n_gc, pc, gm, n_pc, peaks, c
     value, x = _peak(dr, di, d_sq, cr, ci, c_sq)
     peaks[b, 0] = math.sqrt(value)
     peaks[b, 1] = math.sqrt(x)
+    if not all_peaks:
+        for j in range(2, 6):
+            peaks[b, j] = math.nan
+        return
     value, x = _peak(nr, ni, n_sq, cr, ci, c_sq)
     peaks[b, 2] = math.sqrt(value)
     peaks[b, 3] = math.sqrt(x)
@@ -244,12 +250,13 @@ def _rational_member(b, num, den, delay, c, gc, pm, n_gc, pc, gm, n_pc, peaks, c
 
 @njit(cache=True, nogil=True)
 def _rational_kernel(first, last, num, den, delay, skew, gc, pm, n_gc, pc, gm, n_pc, peaks,
-                     counts):
+                     counts, all_peaks):
     """Fill the per-loop arrays of loops ``first`` to ``last`` (a part of the stack: see
     _threads.run_in_parts)."""
     c = 0.5 * (skew - 1.0)
     for b in range(first, last):
-        _rational_member(b, num, den, delay, c, gc, pm, n_gc, pc, gm, n_pc, peaks, counts)
+        _rational_member(b, num, den, delay, c, gc, pm, n_gc, pc, gm, n_pc, peaks, counts,
+                         all_peaks)
 
 
 @njit(cache=True, nogil=True)
@@ -729,6 +736,17 @@ def loop_margins(loop: TransferFunction, *, skew: float = 0.0,
     skew = _checked_skew(skew)
     if not (isinstance(crossover_floor, (int, float)) and 0.0 < crossover_floor < 1.0):
         raise invalid_value("crossover_floor", "a number in (0, 1)", crossover_floor)
+    return _margins(loop, skew, crossover_floor, True)
+
+
+def sensitivity_margins(loop: TransferFunction) -> LoopMarginsBatch:
+    """:func:`loop_margins` of a batch without the peaks of T and the disk margins (NaN in
+    the result): the figures a frozen trajectory keeps, a third faster for rational loops
+    (frozen analysis, :mod:`raclab.frozen`, asks this for every instant)."""
+    return _margins(as_transfer_function(loop), 0.0, CROSSOVER_FLOOR, False)
+
+
+def _margins(loop, skew, crossover_floor, all_peaks):
     if loop.has_delay and not loop.is_strictly_proper:
         raise invalid_value("loop", "a strictly proper loop when it has a delay (a delayed "
                             "biproper loop is of neutral type, outside this analysis)", loop)
@@ -745,7 +763,7 @@ def loop_margins(loop: TransferFunction, *, skew: float = 0.0,
     peaks = np.zeros((size, 6))
     counts = np.zeros((size, 3), dtype=np.int64)
     run_in_parts(_rational_kernel, size, num, den, delay_hat, skew, gc, pm, n_gc, pc, gm, n_pc,
-                 peaks, counts, serial_below=PARALLEL_MIN_LOOPS)
+                 peaks, counts, all_peaks, serial_below=PARALLEL_MIN_LOOPS)
     pc_total = n_pc.copy()
     delayed = np.flatnonzero(delay > 0.0)
     if delayed.size:

@@ -1,7 +1,8 @@
 """Running a sweep into its result store: locally on every core, or on a Dask cluster.
 
-The missing scenarios are cut into chunks of ``chunk_size`` rows. Locally the chunks run
-one after the other, each as one batched numba call over ``workers`` threads. On Dask,
+The missing scenarios are cut into chunks of ``chunk_size`` rows. Locally two chunks are
+in flight at a time (one's Python work overlaps the other's compiled kernels), each as
+batched numba calls over ``workers`` threads, and they are stored in order. On Dask,
 each chunk is a task (retried on another worker when its worker dies); the client writes
 every finished chunk to the store as it arrives, so the cluster's workers need no access
 to the output directory. Either way an interrupted sweep keeps every chunk written.
@@ -134,22 +135,50 @@ def run_sweep(spec: SweepSpec, out, *, workers: int | None = None,
 def _run_local(spec, store, chunks, workers, bar) -> list[int]:
     import numba
 
-    previous = numba.get_num_threads()
-    if workers is not None:
-        numba.set_num_threads(min(workers, numba.config.NUMBA_NUM_THREADS))
+    threads = numba.get_num_threads() if workers is None else min(
+        workers, numba.config.NUMBA_NUM_THREADS)
     written = []
-    try:
-        for chunk in chunks:
-            store.write(evaluate(spec, chunk))
-            written.append(len(chunk))
-            bar.advance(len(chunk))
-    finally:
-        numba.set_num_threads(previous)
+
+    def store_result(chunk, rows):
+        store.write(rows)
+        written.append(len(chunk))
+        bar.advance(len(chunk))
+
+    if threads == 1:
+        previous = numba.get_num_threads()
+        numba.set_num_threads(1)
+        try:
+            for chunk in chunks:
+                store_result(chunk, evaluate(spec, chunk))
+        finally:
+            numba.set_num_threads(previous)
+        return written
+    # Two chunks in flight: one's Python work (which holds the GIL) runs while the other's
+    # compiled kernels (which release it) keep the cores busy. Each chunk's rows are its
+    # own, and they are stored in order, from this thread, as they would be one by one.
+    from collections import deque
+    from concurrent.futures import ThreadPoolExecutor
+
+    pending = deque()
+    with ThreadPoolExecutor(max_workers=2, thread_name_prefix="raclab-chunk") as pool:
+        try:
+            for chunk in chunks:
+                pending.append((chunk, pool.submit(_evaluate_task, spec, chunk, threads)))
+                if len(pending) == 2:
+                    chunk, future = pending.popleft()
+                    store_result(chunk, future.result())
+            while pending:
+                chunk, future = pending.popleft()
+                store_result(chunk, future.result())
+        finally:
+            for _, future in pending:  # an error or an interruption: start nothing more
+                future.cancel()
     return written
 
 
 def _evaluate_task(spec, chunk, threads):
-    """A Dask task: one chunk, on the worker's share of its machine's cores."""
+    """One chunk on ``threads`` numba threads (a Dask task: the worker's share of its
+    machine's cores; numba's thread count is per calling thread)."""
     import numba
 
     if threads is not None:
