@@ -1,0 +1,161 @@
+"""Figures of frozen loops against time or a parameter: the phase and gain reserves, the delay
+margin, Ms and ρ of a run's frozen loops (``FrozenTrajectory.plot()``) or of a batch of them
+(``LoopMarginsBatch.plot()``), with the requirement lines."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+import numpy as np
+
+from .._validate import real_number
+from ..errors import invalid_type, invalid_value
+from ..frozen import FrozenTrajectory
+from ..margins import LoopMarginsBatch
+from ..requirements import FROZEN as FROZEN_REQUIREMENTS
+from ._common import (_REQUIREMENT_COLOR, _UNSTABLE_COLOR, _axes, _fmt, _require, _shade,
+                      saturation_intervals)
+from ._dispatch import plot
+
+#: Requirement names (:mod:`raclab.requirements`, as in the scenario's ``[requirements]``)
+#: drawn on the margin panels: name -> (the reserve figure of its panel, "min" or "max").
+REQUIREMENT_PANELS = {key: (r.figure, r.sense) for key, r in FROZEN_REQUIREMENTS.items()}
+
+# the panels show reserves, the figures requirements are held to
+_MARGIN_PANELS = (
+    ("phase_reserve_deg", "phase reserve (deg)"),
+    ("gain_reserve_db", "gain reserve (dB)"),
+    ("delay_margin_s", "delay margin (s)"),
+    ("peak_sensitivity", "Ms"),
+    ("small_gain_index", "ρ = sup|T0·Wm|"),
+)
+
+
+def _unstable_intervals(t, stable) -> list[tuple[float, float]]:
+    """Sample-and-hold intervals of the instants whose frozen loop is unstable."""
+    unstable = ~np.asarray(stable, dtype=bool)
+    return saturation_intervals(t, unstable.astype(float), 1.0)
+
+
+def _requirements(value) -> dict:
+    if value is None:
+        return {}
+    if not isinstance(value, Mapping):
+        raise invalid_type("requirements", "a mapping such as {'pm_min_deg': 45.0}", value)
+    out = {}
+    for key, bound in value.items():
+        if key in REQUIREMENT_PANELS:
+            out[key] = real_number(f"requirements.{key}", bound)
+    return out
+
+
+def _margin_panels(axes, x, values: dict, stable, reqs: dict, *, markers: bool) -> None:
+    """Draw the five figures against x on ``axes``, with requirement lines and instability."""
+    style = dict(marker="o", ms=3, lw=1.0) if markers else dict(lw=1.3)
+    for panel, (name, label) in zip(axes, _MARGIN_PANELS):
+        y = np.asarray(values[name], dtype=float)
+        panel.plot(x, y, gid=name, **style)
+        if np.any(np.isinf(y)):
+            panel.text(0.01, 0.95, "∞ where not drawn", transform=panel.transAxes, va="top",
+                       fontsize="small", color="0.4",
+                       bbox=dict(boxstyle="round", fc="white", ec="none", alpha=0.8))
+        for key, (figure_name, sense) in REQUIREMENT_PANELS.items():
+            if figure_name == name and key in reqs:
+                word = "≥" if sense == "min" else "≤"
+                panel.axhline(reqs[key], color=_REQUIREMENT_COLOR, ls="--", lw=1.0,
+                              gid=f"requirement[{key}]", label=f"required {word} {_fmt(reqs[key])}")
+                panel.legend(loc="best", fontsize="small")
+        panel.set_ylabel(label)
+        panel.grid(True, alpha=0.3)
+    stable = np.asarray(stable, dtype=bool)
+    if not np.all(stable):
+        first = x[int(np.argmax(~stable))]
+        for k, panel in enumerate(axes):
+            panel.axvline(first, color=_UNSTABLE_COLOR, lw=1.4, gid="first_unstable",
+                          label=f"frozen loop unstable from {_fmt(first)}" if k == 0 else None)
+        axes[0].legend(loc="best", fontsize="small")
+
+
+@plot.register(FrozenTrajectory)
+def frozen_margins(trajectory, *, requirements=None, ax=None):
+    """The frozen figures of a run against time: phase and gain reserves (min_i |PM_i| and
+    the two-sided gain reserve, :mod:`raclab.requirements`), delay margin, Ms and ρ.
+
+    Parameters
+    ----------
+    trajectory : FrozenTrajectory
+    requirements : mapping, optional
+        Requirement lines, by the names of the scenario's ``[requirements]``
+        (:data:`REQUIREMENT_PANELS`: ``pm_min_deg``, ``gm_min_db``, ``delay_margin_min_s``,
+        ``ms_max``, ``rho_max``); other keys are ignored.
+    ax : sequence of 5 Axes, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The instants whose frozen loop is unstable are shaded (gid ``frozen_unstable``) and
+        the first of them marked on every panel (gid ``first_unstable``). Margins of an
+        unstable frozen loop are crossings, not a reserve.
+    """
+    _require("trajectory", trajectory, FrozenTrajectory, "a FrozenTrajectory (frozen_trajectory)")
+    reqs = _requirements(requirements)
+    figure, axes = _axes(ax, 5, (8.0, 10.0))
+    values = {name: getattr(trajectory, name) for name, _ in _MARGIN_PANELS}
+    _margin_panels(axes, trajectory.t, values, trajectory.closed_loop_stable, reqs, markers=False)
+    intervals = _unstable_intervals(trajectory.t, trajectory.closed_loop_stable)
+    for panel in axes:
+        _shade(panel, intervals, _UNSTABLE_COLOR, "frozen_unstable", None)
+    summary = trajectory.summary()
+    first = summary.first_frozen_unstable_at_s
+    axes[0].set_title("frozen loop along the run: "
+                      + ("stable at every instant" if math.isnan(first)
+                         else f"first unstable at t = {_fmt(first)} s"), fontsize="medium")
+    axes[-1].set_xlabel("t (s)")
+    return figure
+
+
+@plot.register(LoopMarginsBatch)
+def margin_family(batch, x=None, *, xlabel: str = "loop", small_gain_index=None,
+                  requirements=None, ax=None):
+    """Phase and gain reserves, delay margin and Ms of a batch of frozen loops against a
+    parameter.
+
+    Parameters
+    ----------
+    batch : LoopMarginsBatch
+    x : array_like, optional
+        One abscissa per loop (e.g. the frozen gain k); the loop index by default.
+    xlabel : str
+    small_gain_index : array_like, optional
+        ρ per loop (e.g. :func:`raclab.frozen.small_gain_indices`): adds a fifth panel.
+    requirements : mapping, optional
+        As in :func:`frozen_margins`.
+    ax : sequence of 4 (5 with ρ) Axes, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    _require("batch", batch, LoopMarginsBatch, "a LoopMarginsBatch (loop_margins of a batch)")
+    size = len(batch)
+    x = np.arange(size, dtype=float) if x is None else np.asarray(x, dtype=float)
+    if x.shape != (size,):
+        raise invalid_value("x", f"one value per loop ({size})", f"shape {x.shape}")
+    values = {name: getattr(batch, name) for name, _ in _MARGIN_PANELS[:4]}
+    count = 4
+    if small_gain_index is not None:
+        rho = np.asarray(small_gain_index, dtype=float)
+        if rho.shape != (size,):
+            raise invalid_value("small_gain_index", f"one value per loop ({size})",
+                                f"shape {rho.shape}")
+        values["small_gain_index"] = rho
+        count = 5
+    figure, axes = _axes(ax, count, (8.0, 2.0 * count))
+    order = np.argsort(x, kind="stable")
+    _margin_panels(axes, x[order], {k: np.asarray(v)[order] for k, v in values.items()},
+                   np.asarray(batch.closed_loop_stable)[order], _requirements(requirements),
+                   markers=size <= 60)
+    axes[0].set_title(f"frozen loops of a family ({size})", fontsize="medium")
+    axes[-1].set_xlabel(xlabel)
+    return figure
