@@ -344,6 +344,29 @@ def test_result_methods_plot_and_show_html():
         m.plot(PEAK_LOOP, kind="polar")
 
 
+def test_results_draw_through_the_drawer_registered_for_their_type():
+    """A result's .plot is the Plottable mixin's, handing it to the one drawer plotting.plot
+    registers for its type (whose signature checks the arguments); other objects are refused."""
+    from raclab._plottable import Plottable
+    from raclab.margins import LoopMargins, LoopMarginsBatch
+    from raclab.sweep import SweepSummary
+
+    results = (SimResult, FrozenTrajectory, LoopMargins, LoopMarginsBatch, SweepSummary,
+               actuator_poles.ActuatorPolesTable)
+    for cls in results:
+        assert cls.plot is Plottable.plot, cls
+        assert plotting.plot.dispatch(cls) is not plotting.plot.dispatch(object), cls
+    assert plotting.plot.dispatch(FrozenTrajectory) is plotting.frozen_margins
+    assert plotting.plot.dispatch(Verdict) is plotting.verdict_overview
+    trajectory = synthetic_trajectory([True, True])
+    assert isinstance(plotting.plot(trajectory), Figure)
+    with pytest.raises(TypeError, match="xlabel"):
+        trajectory.plot(xlabel="t")
+    with pytest.raises(InvalidTypeError, match="^result: expected a raclab result with a figure "
+                       r"\(ActuatorPolesTable, FrozenTrajectory, "):
+        plotting.plot("not a result")
+
+
 def test_analysis_modules_do_not_import_matplotlib():
     """Importing raclab, its analysis modules, the CLI and the report module loads no
     matplotlib and no raclab.plotting (they are imported when a figure is drawn)."""

@@ -36,6 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._plottable import Plottable
 from ._validate import integer
 from .errors import invalid_type, invalid_value
 from .loops import AdaptiveLoop
@@ -98,7 +99,7 @@ class FrozenSummary:
 
 
 @dataclass(frozen=True)
-class FrozenTrajectory:
+class FrozenTrajectory(Plottable):
     """Frozen figures at the instants ``t`` of one simulated scenario (arrays over t).
 
     ``phase_margin_deg`` and ``gain_margin_db`` are the signed conventional figures (for
@@ -175,12 +176,6 @@ class FrozenTrajectory:
 
         return table(self.summary().to_dict(), caption=f"FrozenTrajectory: {self.t.size} frozen "
                      "loops along the run (worst values and their times)")
-
-    def plot(self, *, requirements=None, ax=None):
-        """Reserves, delay margin, Ms and ρ against t (:func:`raclab.plotting.frozen_margins`)."""
-        from . import plotting
-
-        return plotting.frozen_margins(self, requirements=requirements, ax=ax)
 
 
 def small_gain_indices(loop: AdaptiveLoop, theta) -> np.ndarray:

@@ -34,6 +34,7 @@ import numpy as np
 from numba import njit
 
 from . import _delayed, _poly
+from ._plottable import Plottable
 from ._threads import run_in_parts
 from ._validate import real_number
 from .errors import invalid_value
@@ -426,7 +427,7 @@ class DiskMargin:
 
 
 @dataclass(frozen=True)
-class LoopMargins:
+class LoopMargins(Plottable):
     """Exact frozen-loop analysis of one loop L(s) (see the module docstring).
 
     Margins of an unstable closed loop are not a reserve: ``closed_loop_stable`` is then
@@ -571,17 +572,6 @@ class LoopMargins:
             state += " (figures are crossings, not a reserve)"
         return table(self.to_dict(), caption=f"LoopMargins: closed loop {state}")
 
-    def plot(self, loop: TransferFunction, *, kind: str = "bode", ax=None):
-        """Draw ``loop`` (the L these margins are of) annotated with them: ``kind="bode"``
-        (:func:`raclab.plotting.bode`) or ``"nyquist"`` (:func:`raclab.plotting.nyquist`)."""
-        from . import plotting
-
-        if kind == "bode":
-            return plotting.bode(loop, margins=self, ax=ax)
-        if kind == "nyquist":
-            return plotting.nyquist(loop, margins=self, ax=ax)
-        raise invalid_value("kind", "'bode' or 'nyquist'", kind)
-
 
 _SCALARS = [f.name for f in fields(LoopMargins)
             if f.name not in ("gain_crossovers_rad_s", "phase_margins_deg",
@@ -589,7 +579,7 @@ _SCALARS = [f.name for f in fields(LoopMargins)
 
 
 @dataclass(frozen=True)
-class LoopMarginsBatch:
+class LoopMarginsBatch(Plottable):
     """``loop_margins`` of a batch: every scalar field of LoopMargins as an array.
 
     The per-crossover fields are ragged; they are held padded (with a count per loop)
@@ -686,13 +676,6 @@ class LoopMarginsBatch:
         return table(rows, caption=f"LoopMarginsBatch: {len(self)} frozen loops, "
                      f"{int(np.sum(~self.closed_loop_stable))} unstable", max_rows=MAX_ROWS,
                      total_rows=len(self))
-
-    def plot(self, x=None, *, xlabel: str = "loop", requirements=None, ax=None):
-        """PM, GM, delay margin and Ms against ``x`` (one value per loop, e.g. the gain k):
-        :func:`raclab.plotting.margin_family`."""
-        from . import plotting
-
-        return plotting.margin_family(self, x, xlabel=xlabel, requirements=requirements, ax=ax)
 
 
 def _ragged(padded: np.ndarray, counts: np.ndarray) -> list[np.ndarray]:

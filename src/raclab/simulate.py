@@ -41,6 +41,7 @@ import numpy as np
 
 from ._engine import (ARGUMENTS, CARRY_FIELDS, LAG, METRICS, MODE, STATE_SPACE, Structure,
                       kernel_for)
+from ._plottable import Plottable
 from ._threads import run_in_parts
 from ._validate import integer, real_number
 from ._values import by_value
@@ -57,7 +58,7 @@ _MAX_ELEMENT_PARAMS = 64
 # results
 # ---------------------------------------------------------------------------------------
 @dataclass(frozen=True)
-class SimResult:
+class SimResult(Plottable):
     """A batch of simulated loops (a single loop is a batch of one).
 
     Attributes
@@ -139,21 +140,6 @@ class SimResult:
         return table(rows, caption=f"SimResult: {len(self)} scenario(s), {self.t.size} samples, "
                      f"{self.method}, dt = {self.dt:g} s", max_rows=MAX_ROWS,
                      total_rows=len(self))
-
-    def plot(self, index: int = 0, *, kind: str = "response", loop=None, ax=None):
-        """Draw scenario ``index`` with :mod:`raclab.plotting` and return the Figure.
-
-        ``kind="response"``: x, x_m, e and u (``time_response``; ``loop`` gives the
-        saturation limit); ``kind="parameters"``: θ̂(t) (``parameter_trajectories``;
-        ``loop`` gives the projection bounds).
-        """
-        from . import plotting
-
-        if kind == "response":
-            return plotting.time_response(self, index, loop=loop, ax=ax)
-        if kind == "parameters":
-            return plotting.parameter_trajectories(self, index, loop=loop, ax=ax)
-        raise invalid_value("kind", "'response' or 'parameters'", kind)
 
 
 # ---------------------------------------------------------------------------------------

@@ -24,6 +24,7 @@ import numba
 import numpy as np
 
 from .._format import cell, fixed6, jsonable
+from .._plottable import Plottable
 from .._validate import broadcast_columns, numeric_array, require
 from ..errors import invalid_type, invalid_value
 from ..lti import TransferFunction, complementary_sensitivity
@@ -248,7 +249,7 @@ def neglected_actuator_poles(tau1, tau2) -> TransferFunction:
 
 # -- result ------------------------------------------------------------------------------
 @dataclass(frozen=True, eq=False)
-class ActuatorPolesTable:
+class ActuatorPolesTable(Plottable):
     """Benchmark results, one row per scenario, as read-only numpy columns.
 
     Attributes
@@ -378,12 +379,6 @@ class ActuatorPolesTable:
                 for i in range(min(len(self), MAX_ROWS))]
         return table(rows, caption=f"actuator-poles benchmark: {len(self)} scenario(s)",
                      max_rows=MAX_ROWS, total_rows=len(self))
-
-    def plot(self, *, ax=None):
-        """The cases side by side (:func:`raclab.plotting.benchmark_summary`)."""
-        from .. import plotting
-
-        return plotting.benchmark_summary(self, ax=ax)
 
 
 # -- entry points --------------------------------------------------------------------------

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._format import jsonable
+from .._plottable import Plottable
 from ..requirements import REGISTRY
 from .store import read_results
 
@@ -50,7 +51,7 @@ class WorstCase:
 
 
 @dataclass(frozen=True)
-class SweepSummary:
+class SweepSummary(Plottable):
     """Summary of a sweep directory (see :func:`summarize`).
 
     Attributes
@@ -142,32 +143,6 @@ class SweepSummary:
                 + table(self.pareto.sort_values("rms_error"), caption=f"Pareto front "
                         f"({len(self.pareto)} scenarios)", max_rows=20,
                         total_rows=len(self.pareto)))
-
-    def plot(self, kind: str = "pareto", *, x: str | None = None, y: str | None = None,
-             metric: str | None = None, ax=None):
-        """Draw the sweep with :mod:`raclab.plotting` (reads the rows from the directory).
-
-        ``kind``: ``"pareto"`` (:func:`~raclab.plotting.sweep_pareto`), ``"scatter"``
-        (``metric`` against the swept ``x``), ``"heatmap"`` (the worst ``metric`` over ``x``
-        and ``y``) or ``"diverged"`` (the diverged region over ``x`` and ``y``). ``x`` and
-        ``y`` default to the first two swept parameters, ``metric`` to ``rms_error``.
-        """
-        from .. import plotting
-        from ..errors import invalid_value
-
-        frame, _ = read_results(self.directory)
-        x = x or self.parameters[0]
-        y = y or (self.parameters[1] if len(self.parameters) > 1 else "rms_error")
-        metric = metric or "rms_error"
-        if kind == "pareto":
-            return plotting.sweep_pareto(frame, self, ax=ax)
-        if kind == "scatter":
-            return plotting.sweep_scatter(frame, x, metric, ax=ax)
-        if kind == "heatmap":
-            return plotting.sweep_heatmap(frame, x, y, metric, ax=ax)
-        if kind == "diverged":
-            return plotting.diverged_region(frame, x, y, ax=ax)
-        raise invalid_value("kind", "'pareto', 'scatter', 'heatmap' or 'diverged'", kind)
 
     def _pm_column(self) -> str:
         columns = [c for c in self.pareto.columns if "phase_reserve" in c]
