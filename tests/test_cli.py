@@ -148,6 +148,25 @@ def test_simulate_missing_file(capsys, tmp_path):
     assert code == 2 and "nothing.toml" in err and len(err.strip().splitlines()) == 1
 
 
+@pytest.mark.parametrize("text, place", [
+    ('name = "x"\n[simulation]\nt_final = \n', "at line 3, column 11: Invalid value"),
+    ('name = "x"\ntheta0 = [1.0,\n2.0', "at line 3 (the end of the file): "),
+])
+def test_malformed_toml_reads_the_same_in_check_and_sweep(capsys, tmp_path, text, place):
+    """One TOML reader: `check`, `simulate` and `sweep` give one line of the same shape."""
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    errors = []
+    for argv in (["check", str(path)], ["simulate", str(path)],
+                 ["sweep", str(path), "--out", str(tmp_path / "out")]):
+        code, out, err = run(capsys, *argv)
+        assert code == 2 and out == "", argv
+        errors.append(err)
+    assert errors[0].startswith(f"raclab: error: {path}: invalid TOML {place}"), errors[0]
+    assert errors[0].count("\n") == 1 and errors.count(errors[0]) == 3, errors
+    assert not (tmp_path / "out").exists()
+
+
 def test_benchmark_trajectory_json(capsys):
     """--trajectory adds the frozen summaries: the aggressive case's worst PM is at k = 10."""
     code, out, _ = run(capsys, "benchmark", "--trajectory", "--format", "json")

@@ -402,3 +402,12 @@ def test_missing_file_and_non_table_input(tmp_path):
         load_scenario(tmp_path)
     with pytest.raises(InvalidTypeError, match=r"^<dict>: expected a table"):
         parse_scenario([1, 2])
+
+
+def test_a_file_that_is_not_utf8_names_its_line(tmp_path):
+    """Bytes that are not UTF-8 are refused like a TOML error: the file name and the line."""
+    path = tmp_path / "scenario.toml"
+    path.write_bytes(b'name = "x"\ndescription = "\xff"\n')
+    with pytest.raises(InvalidValueError) as caught:
+        load_scenario(path)
+    assert str(caught.value) == f"{path}: invalid TOML at line 2: the file is not UTF-8 text"

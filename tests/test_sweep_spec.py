@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from raclab.cli import main
-from raclab.errors import RaclabError
+from raclab.errors import InvalidValueError, RaclabError
 from raclab.sweep import load_sweep, parse_sweep
 
 from support import assert_names
@@ -208,6 +208,33 @@ def test_cli_bad_spec_one_line_exit_2(tmp_path, capsys):
     assert code == 2 and out == ""
     assert err.count("\n") == 1 and err.startswith("raclab: error: axes.gamma.range: expected")
     assert not (tmp_path / "out").exists()
+
+
+def test_file_errors_name_the_file_like_a_scenario(tmp_path):
+    """A sweep file that is missing, a directory, not UTF-8 or not TOML: the scenario's messages."""
+    with pytest.raises(InvalidValueError, match=r"nothing\.toml: no such sweep file$"):
+        load_sweep(tmp_path / "nothing.toml")
+    with pytest.raises(InvalidValueError, match=r": expected a sweep file \(\.toml\), received a "
+                       "directory$"):
+        load_sweep(tmp_path)
+    path = tmp_path / "spec.toml"
+    path.write_bytes(b'benchmark = "actuator-poles"\n# \xff\n')
+    with pytest.raises(InvalidValueError) as caught:
+        load_sweep(path)
+    assert str(caught.value) == f"{path}: invalid TOML at line 2: the file is not UTF-8 text"
+    path.write_text('benchmark = "actuator-poles"\n[axes.gamma]\nvalues = \n')
+    with pytest.raises(InvalidValueError) as caught:
+        load_sweep(path)
+    assert str(caught.value) == f"{path}: invalid TOML at line 3, column 10: Invalid value"
+
+
+def test_a_malformed_base_scenario_names_its_own_file(tmp_path):
+    """The scenario a sweep starts from is read by the same reader: its file and line."""
+    scenario = tmp_path / "base.toml"
+    scenario.write_text('name = "x"\ntheta0 = [1.0,\n2.0')
+    with pytest.raises(InvalidValueError) as caught:
+        _spec('scenario = "base.toml"\n[axes."law.gamma"]\nvalues = [1.0]\n', tmp_path)
+    assert str(caught.value).startswith(f"{scenario}: invalid TOML at line 3 (the end of the file)")
 
 
 @pytest.mark.parametrize("argv, text", [

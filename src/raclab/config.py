@@ -15,11 +15,11 @@ from __future__ import annotations
 
 import numbers
 import re
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+from ._toml import read_toml
 from ._validate import integer, real_number
 from ._values import by_value
 from .errors import InvalidValueError, RaclabError, invalid_type, invalid_value
@@ -140,35 +140,7 @@ def load_scenario(path) -> Scenario:
     InvalidTypeError
         A key has a value of the wrong type.
     """
-    try:
-        file = Path(path)
-    except TypeError:
-        raise invalid_type("path", "a path to a .toml scenario file", path) from None
-    label = str(path)
-    try:
-        raw = file.read_bytes()
-    except FileNotFoundError:
-        raise InvalidValueError(f"{label}: no such scenario file") from None
-    except IsADirectoryError:
-        raise InvalidValueError(f"{label}: expected a scenario file (.toml), received a "
-                                "directory") from None
-    except OSError as error:
-        raise InvalidValueError(f"{label}: cannot read the scenario file "
-                                f"({error.strerror or error})") from None
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as error:
-        line = raw[:error.start].count(b"\n") + 1
-        raise InvalidValueError(f"{label}: invalid TOML at line {line}: the file is not "
-                                "UTF-8 text") from None
-    try:
-        mapping = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as error:
-        raise _toml_error(label, error, text) from None
-    except RecursionError:
-        raise InvalidValueError(f"{label}: invalid TOML: tables or arrays nested too deeply "
-                                "to read") from None
-    return parse_scenario(mapping, source=label)
+    return parse_scenario(read_toml(path, "scenario"), source=str(path))
 
 
 def parse_scenario(mapping, source: str = "<dict>", *, sections: dict | None = None) -> Scenario:
@@ -614,21 +586,6 @@ def _located(error: RaclabError, path: str, rename: dict) -> RaclabError:
         return type(error)(f"{path}: {message}" if path else message)
     name, rest = match.groups()
     return type(error)(f"{_join(path, rename.get(name, name))}: {rest}")
-
-
-def _toml_error(label: str, error: tomllib.TOMLDecodeError, text: str) -> InvalidValueError:
-    """tomllib's 'reason (at line L, column C)' as 'file: invalid TOML at line L, column C: reason'."""
-    message = str(error)
-    match = re.match(r"^(.*) \(at line (\d+), column (\d+)\)$", message, re.S)
-    if match:
-        reason, line, column = match.groups()
-        return InvalidValueError(f"{label}: invalid TOML at line {line}, column {column}: {reason}")
-    match = re.match(r"^(.*) \(at end of document\)$", message, re.S)
-    if match:
-        line = max(len(text.splitlines()), 1)
-        return InvalidValueError(f"{label}: invalid TOML at line {line} (the end of the file): "
-                                 f"{match.group(1)}")
-    return InvalidValueError(f"{label}: invalid TOML: {message}")
 
 
 def _default_name(source: str) -> str:

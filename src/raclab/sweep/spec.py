@@ -26,13 +26,13 @@ import hashlib
 import itertools
 import json
 import math
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from .._toml import read_toml
 from .._validate import integer
 from ..errors import InvalidValueError, RaclabError, invalid_type, invalid_value
 from ..requirements import REGISTRY
@@ -227,25 +227,8 @@ class SweepSpec:
 # -- entry points ------------------------------------------------------------------------------
 def load_sweep(path) -> SweepSpec:
     """Read and validate a sweep specification file (TOML); errors name the key."""
-    try:
-        file = Path(path)
-    except TypeError:
-        raise invalid_type("path", "a path to a .toml sweep file", path) from None
-    label = str(path)
-    try:
-        text = file.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InvalidValueError(f"{label}: no such sweep file") from None
-    except (OSError, UnicodeDecodeError) as error:
-        raise InvalidValueError(f"{label}: cannot read the sweep file ({error})") from None
-    try:
-        mapping = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as error:
-        raise InvalidValueError(f"{label}: invalid TOML ({error})") from None
-    except RecursionError:
-        raise InvalidValueError(f"{label}: invalid TOML: tables or arrays nested too deeply "
-                                "to read") from None
-    return parse_sweep(mapping, source=label, directory=file.parent)
+    mapping = read_toml(path, "sweep")
+    return parse_sweep(mapping, source=str(path), directory=Path(path).parent)
 
 
 def parse_sweep(mapping, source: str = "<dict>", directory=".") -> SweepSpec:
@@ -426,10 +409,11 @@ def _read_scenario(value, directory: Path) -> dict:
     if not isinstance(value, str) or not value:
         raise invalid_type("scenario", "a path to a scenario .toml file", value)
     path = Path(value) if Path(value).is_absolute() else directory / value
-    from ..config import load_scenario
+    from ..config import parse_scenario
 
-    load_scenario(path)  # validates the base as it is, with the file's own messages
-    return tomllib.loads(path.read_text(encoding="utf-8"))
+    mapping = read_toml(path, "scenario")
+    parse_scenario(mapping, source=str(path))  # the base as it is, with the file's own messages
+    return mapping
 
 
 def _axis_tables(table: Mapping, prefix: str = ""):
