@@ -428,7 +428,13 @@ def test_dt_above_the_stability_bound_names_dt_and_the_largest_safe_step():
         simulate(loop, t_final=1.0, dt=0.03)
     assert_names(excinfo, "dt")
     assert "at most 0.02 s" in str(excinfo.value)
-    assert simulate(loop, t_final=1.0, dt=0.02).status[0] in ("ok", "diverged")  # the limit itself
+    # At the limit itself each lag's Euler step z += (dt/tau)(u - z) is a convex combination
+    # (dt/tau = 0.4 and 1), so with |u| <= u_max = 30 the actuator states stay within 30, x
+    # (factor 1 - dt = 0.98) within 30.05 and θ̂ in its box: nothing can reach the divergence
+    # bound 1e6, and the run must finish ok.
+    result = simulate(loop, t_final=1.0, dt=0.02)
+    assert result.status.tolist() == ["ok"] and np.isnan(result.diverged_at_s[0])
+    assert np.max(np.abs(result.x)) <= 30.05
 
 
 def test_rk4_step_bound_and_batch_naming():
