@@ -1,4 +1,5 @@
-"""The README's promises: two quick-start commands, CI runs the second, examples run."""
+"""The README's promises: two quick-start commands, CI runs the second, examples print what
+is shown."""
 
 from __future__ import annotations
 
@@ -37,11 +38,26 @@ def test_ci_runs_the_readme_test_command():
     assert ci[-1].strip() == quick_start()[1]
 
 
-def test_python_examples_run():
-    """Every python block of the README runs as written."""
-    for code in blocks("python"):
-        subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True,
-                       cwd=ROOT)
+def python_examples() -> list[tuple[str, str]]:
+    """(code, the output shown for it): each python block and the ```text block after it, with
+    at most one line of prose between ("It prints:")."""
+    return re.findall(r"```python\n(.*?)```\n\n(?:[^`\n]+\n\n)?```text\n(.*?)```", README,
+                      flags=re.S)
+
+
+def test_every_python_example_shows_its_output():
+    """No python block of the README is left without the output it prints."""
+    assert len(python_examples()) == len(blocks("python"))
+
+
+@pytest.mark.parametrize("code, shown", python_examples(),
+                         ids=[f"example-{i}" for i in range(len(python_examples()))])
+def test_python_examples_print_what_is_shown(code, shown):
+    """Every python block runs as written and prints, line for line, the output shown under it."""
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
+    assert done.returncode == 0, done.stderr
+    printed = [line.rstrip() for line in done.stdout.rstrip().splitlines()]
+    assert printed == [line.rstrip() for line in shown.rstrip().splitlines()]
 
 
 def console_commands() -> list[tuple[str, str]]:
