@@ -42,6 +42,8 @@ PLACES = {
     "_interrupt": ("shared helpers", "the command line's Ctrl-C handling, used by the sweep store"),
     "_format": ("shared helpers", "number formatting of text, CSV and JSON tables"),
     "_html": ("shared helpers", "HTML tables of plain values, for the results' _repr_html_"),
+    "_plottable": ("shared helpers", "the results' .plot(): it reaches plotting at call time "
+                                     "(the one display link, see the display test)"),
     "_toml": ("shared helpers", "the TOML reader of scenario and sweep files; needs errors"),
     "requirements": ("shared helpers", "the registry of requirements design, workflow, sweep, "
                                        "plots and reports all read; needs only _validate"),
