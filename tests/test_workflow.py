@@ -71,16 +71,17 @@ def test_robustified_passes_every_criterion(robustified):
 def test_sampled_controller_is_listed_as_unmodeled_dynamics():
     """A sampled controller shows in the uncertainty row (T_s and its ZOH as the delay T_s/2)
     and its ZOH corner 2/T_s counts among the unmodeled dynamics."""
-    from raclab import workflow
+    from raclab.workflow._boundedness import slowest_unmodeled_rad_s, uncertainty_row
+    from raclab.workflow._context import Context
 
     data = mapping(ROBUSTIFIED)
     data["controller"]["sample_period_s"] = 0.005
     loop = parse_scenario(data).loop
-    assert workflow._slowest_unmodeled_rad_s(loop) == pytest.approx(20.0, rel=1e-15)  # 1/0.05 s
+    assert slowest_unmodeled_rad_s(loop) == pytest.approx(20.0, rel=1e-15)  # 1/0.05 s
     data["actuator"]["dynamics"] = []
     loop = parse_scenario(data).loop
-    assert workflow._slowest_unmodeled_rad_s(loop) == pytest.approx(400.0, rel=1e-15)  # 2/T_s
-    row = workflow._uncertainty(workflow._Context(loop, dict(DEFAULT_REQUIREMENTS)))
+    assert slowest_unmodeled_rad_s(loop) == pytest.approx(400.0, rel=1e-15)  # 2/T_s
+    row = uncertainty_row(Context(loop, dict(DEFAULT_REQUIREMENTS)))
     assert "sampled controller T_s = 5 ms, ZOH ≈ delay T_s/2 = 0.0025 s" in row.value
     assert "no unmodeled dynamics" not in row.detail
 

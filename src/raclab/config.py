@@ -80,6 +80,13 @@ class SimulationSettings:
         """The number of steps a run takes."""
         return step_count(self.t_final, self.dt)
 
+    def simulate(self, loop, *, theta_bar=None) -> SimResult:
+        """Run ``loop`` (or a batch of loops) with these settings (see
+        :func:`raclab.simulate.simulate`)."""
+        return _simulate(loop, t_final=self.t_final, dt=self.dt, method=self.method,
+                         record_points=self.record_points,
+                         divergence_bound=self.divergence_bound, theta_bar=theta_bar)
+
     def to_dict(self) -> dict:
         return {"t_final": self.t_final, "dt": self.dt, "method": self.method,
                 "record_points": self.record_points, "divergence_bound": self.divergence_bound}
@@ -122,10 +129,7 @@ class Scenario:
 
     def simulate(self, *, theta_bar=None) -> SimResult:
         """Run the loop with the scenario's settings (see :func:`raclab.simulate.simulate`)."""
-        s = self.simulation
-        return _simulate(self.loop, t_final=s.t_final, dt=s.dt, method=s.method,
-                         record_points=s.record_points, divergence_bound=s.divergence_bound,
-                         theta_bar=theta_bar)
+        return self.simulation.simulate(self.loop, theta_bar=theta_bar)
 
 
 # -- entry points ----------------------------------------------------------------------------

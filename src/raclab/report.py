@@ -441,17 +441,13 @@ def _section7(loop):
     and σ, which modifications keep the proof); it is reused here rather than restated.
     """
     from .errors import RaclabError
-    from .laws import SigmaModification
-    from .workflow import DEFAULT_REQUIREMENTS, _Context, _error_model, _section7_bound
+    from .workflow import error_model
 
-    sigma = loop.law.modification(SigmaModification)
-    if sigma is None or sigma.sigma <= 0:
-        return None, None
-    model, _ = _error_model(_Context(loop, dict(DEFAULT_REQUIREMENTS)), sigma)
+    model = error_model(loop).model
     if model is None:
         return None, None
     try:
-        return _section7_bound(model), np.asarray(model.theta_star, dtype=float)
+        return model.ultimate_bound(), np.asarray(model.theta_star, dtype=float)
     except RaclabError:
         return None, None
 
@@ -460,13 +456,13 @@ def _omega_grid(loop, points: int = 25):
     """Rows θ̄ over the projection box Ω on the parameters the frozen loop depends on (the
     others held at θ̂(0), clipped into Ω), at most ``points`` rows; None when Ω is unbounded
     there. Also the indices of those parameters."""
-    from .workflow import _projected_box
+    from .workflow import projected_box
 
-    box, _ = _projected_box(loop)
+    box = projected_box(loop)
     relevant = list(loop.frozen_parameters)
     if box is None or not relevant:
         return None, relevant
-    lower, upper = box
+    lower, upper = box.lower, box.upper
     if not all(math.isfinite(lower[j]) and math.isfinite(upper[j]) for j in relevant):
         return None, relevant
     base = np.clip(np.array(loop.theta0, dtype=float), lower, upper)
@@ -716,7 +712,7 @@ def simulation_report(scenario, result=None, *, trajectory=None, title: str | No
         residual set), the frozen loop at the worst instant (Bode, Nyquist, |T0·Wm|), and
         the family over Ω when the projection bounds it.
     """
-    from .workflow import DEFAULT_REQUIREMENTS, _ideal_parameters
+    from .workflow import DEFAULT_REQUIREMENTS, ideal_parameters
 
     scenario = _check_scenario(scenario)
     loop = scenario.loop
@@ -729,7 +725,7 @@ def simulation_report(scenario, result=None, *, trajectory=None, title: str | No
     _parameters_section(report, scenario, requirements)
     report.section("Metrics", "Figures of the nonlinear run (SimResult.summary).").table(
         result.summary(0), "simulation metrics", id="table-metrics")
-    ideal, _ = _ideal_parameters(loop)
+    ideal = ideal_parameters(loop).theta
     bound, theta_star = _section7(loop)
     _run_figures(report, "The run", loop, result, 0, trajectory, requirements=requirements,
                  ideal=ideal, bound=bound, theta_star=theta_star, key="run")
@@ -769,7 +765,7 @@ def check_report(scenario, verdict, *, result=None, title: str | None = None,
         the worst θ̄), the run (metrics, time response, θ̂(t), frozen margins, residual set).
     """
     from . import plotting
-    from .workflow import Verdict, _ideal_parameters
+    from .workflow import Verdict, ideal_parameters
 
     scenario = _check_scenario(scenario)
     if not isinstance(verdict, Verdict):
@@ -804,7 +800,7 @@ def check_report(scenario, verdict, *, result=None, title: str | None = None,
                              "reserve (the family certificate).", "omega-worst")
     report.section("Simulation metrics", "The nonlinear run (SimResult.summary).").table(
         verdict.simulation or result.summary(0), "simulation metrics", id="table-metrics")
-    ideal, _ = _ideal_parameters(loop)
+    ideal = ideal_parameters(loop).theta
     bound = verdict.ultimate_bound
     theta_star = ideal if bound is not None else None
     trajectory = _trajectory_of(loop, result)

@@ -1,0 +1,329 @@
+"""Step A of the workflow: the reduced model and its matched parameters, read off a loop.
+
+What every later step (and :mod:`raclab.report`) needs to know about a loop before judging
+it, each as a named result:
+
+* :func:`ideal_parameters` — the ideal gains θ* that match the plant to the reference model
+  (:class:`IdealParameters`, or why they are not known);
+* :func:`projected_box` — the projected set Ω of the law as a box (:class:`ProjectedBox`);
+* :func:`signal_bound` — sup |s(t)| of a disturbance or reference signal;
+* :func:`error_model` — the loop as the spec's section-7 matched error model
+  (:class:`MatchedErrorModel`), from which :meth:`MatchedErrorModel.ultimate_bound` gives
+  the Lyapunov ultimate-bound constants; or why the loop is outside that model
+  (:class:`ErrorModelFit`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from ..laws import BoxProjection, NormBallProjection, SigmaModification
+from ..lyapunov import UltimateBound, ultimate_bound
+from ..signals import Constant, Sampled, Sinusoids, SquareWave, Step, Sum
+
+__all__ = ["IdealParameters", "ideal_parameters", "ProjectedBox", "projected_box",
+           "signal_bound", "MatchedErrorModel", "ErrorModelFit", "error_model"]
+
+
+def _plain_fields(result) -> dict:
+    """A result's fields as plain values (arrays as lists, nested results as dicts)."""
+    out = {}
+    for f in fields(result):
+        value = getattr(result, f.name)
+        if isinstance(value, np.ndarray):
+            value = value.tolist()
+        elif hasattr(value, "to_dict"):
+            value = value.to_dict()
+        out[f.name] = value
+    return out
+
+
+# -- the ideal gains θ* ----------------------------------------------------------------------
+@dataclass(frozen=True)
+class IdealParameters:
+    """The ideal parameters θ* of a loop, in the order of ``loop.parameter_names``.
+
+    Attributes
+    ----------
+    theta : numpy.ndarray or None
+        θ* (feedback gains, feedforward gains, then the regressor's Θ*); None when they
+        are not known.
+    note : str
+        Why θ* is not known (empty when it is).
+    """
+
+    theta: np.ndarray | None
+    note: str
+
+    def to_dict(self) -> dict:
+        return _plain_fields(self)
+
+
+def ideal_parameters(loop) -> IdealParameters:
+    """θ* of a state-feedback loop: A − BΛK* = A_m, BΛk_r* = B_m and Θ* = θ*_plant.
+
+    Parameters
+    ----------
+    loop : AdaptiveLoop
+
+    Returns
+    -------
+    IdealParameters
+        θ* when the matching conditions hold and the controller's regressor is the
+        plant's; otherwise None and the reason (output feedback, matching conditions
+        off the range of BΛ, a different regressor).
+    """
+    if loop.controller.kind != "state":
+        return IdealParameters(None, "output feedback: the ideal gains are not computed")
+    plant, model = loop.plant, loop.reference_model
+    B = plant.B * plant.input_effectiveness
+    K, *_ = np.linalg.lstsq(B, plant.A - model.A, rcond=None)
+    kr, *_ = np.linalg.lstsq(B, model.B, rcond=None)
+    residual = max(float(np.abs(B @ K - (plant.A - model.A)).max()),
+                   float(np.abs(B @ kr - model.B).max()))
+    if residual > 1e-9 * (1.0 + float(np.abs(plant.A).max()) + float(np.abs(model.A).max())):
+        return IdealParameters(None, f"the matching conditions fail (A − A_m and B_m are off "
+                               f"the range of BΛ by {residual:.3g}): no ideal gains exist")
+    ctrl, plant_reg = loop.controller.regressor, plant.regressor
+    p = ctrl.size(plant.order)
+    if p == 0 and plant_reg.size(plant.order) == 0:
+        theta_c = np.zeros(0)
+    elif not plant_reg.terms:
+        theta_c = np.zeros(p)
+    elif _same_regressor(ctrl, plant_reg):
+        theta_c = np.asarray(plant.theta_star, dtype=float)
+    else:
+        return IdealParameters(None, "the controller's regressor differs from the plant's: "
+                               "Θ* is not known")
+    return IdealParameters(np.concatenate([K.ravel(), kr.ravel(), theta_c]), "")
+
+
+def _same_regressor(a, b) -> bool:
+    """The controller cancels the plant's φ term by term (then Θ* = θ*)."""
+    def linear(r):
+        return np.zeros(0) if r.linear_map is None else np.asarray(r.linear_map)
+
+    return (a.terms == b.terms and a.function is b.function
+            and np.array_equal(linear(a), linear(b)))
+
+
+# -- the projected set Ω ---------------------------------------------------------------------
+@dataclass(frozen=True)
+class ProjectedBox:
+    """The projected set Ω of a law as the box [lower, upper] (bounds may be infinite).
+
+    Attributes
+    ----------
+    lower, upper : numpy.ndarray
+        One bound per parameter, in the order of ``loop.parameter_names``.
+    note : str
+        How Ω was obtained when it is not exactly the law's box (a norm ball enters as
+        its enclosing box); empty otherwise.
+    """
+
+    lower: np.ndarray
+    upper: np.ndarray
+    note: str
+
+    def to_dict(self) -> dict:
+        return _plain_fields(self)
+
+
+def projected_box(loop) -> ProjectedBox | None:
+    """Ω of the loop's law: its box projection, the enclosing box of its ball projection,
+    or their intersection.
+
+    Parameters
+    ----------
+    loop : AdaptiveLoop
+
+    Returns
+    -------
+    ProjectedBox or None
+        None when the law projects onto no set.
+    """
+    q = loop.parameter_count
+    lower, upper = np.full(q, -math.inf), np.full(q, math.inf)
+    notes = []
+    box = loop.law.modification(BoxProjection)
+    if box is not None:
+        lower, upper = box.bounds(q)
+    ball = loop.law.modification(NormBallProjection)
+    if ball is not None:
+        lower = np.maximum(lower, -ball.theta_max)
+        upper = np.minimum(upper, ball.theta_max)
+        notes.append(f"the ball ‖θ̂‖ <= {ball.theta_max:g} enters as its enclosing box "
+                     "(conservative)")
+    if box is None and ball is None:
+        return None
+    return ProjectedBox(lower, upper, "; ".join(notes))
+
+
+# -- signal bounds ---------------------------------------------------------------------------
+def signal_bound(signal) -> float | None:
+    """sup |s(t)| of a signal, or None when it has no hard bound (Gaussian noise)."""
+    if isinstance(signal, Constant):
+        return abs(signal.value)
+    if isinstance(signal, Step):
+        return max(abs(signal.before), abs(signal.after))
+    if isinstance(signal, Sinusoids):
+        return abs(signal.offset) + float(np.sum(np.abs(signal.amplitudes)))
+    if isinstance(signal, SquareWave):
+        return abs(signal.offset) + abs(signal.amplitude)
+    if isinstance(signal, Sampled):
+        return float(np.max(np.abs(signal.values)))
+    if isinstance(signal, Sum):
+        bounds = [signal_bound(term) for term in signal.terms]
+        return None if any(b is None for b in bounds) else float(sum(bounds))
+    return None
+
+
+# -- the section-7 matched error model -------------------------------------------------------
+@dataclass(frozen=True)
+class MatchedErrorModel:
+    """The section-7 matched error model of a loop, in the spec's symbols.
+
+    ė = A_m e + B_s(θ̃ᵀω + d_s), |d_s| <= d_max, θ̂' = −Γ_s ω eᵀPB_s − σ_sΓ_sθ̂ (P from Q).
+
+    Attributes
+    ----------
+    A_m, B_s, Q : numpy.ndarray
+        The reference model's matrix, the scaled input matrix BΛ and the Lyapunov weight.
+    gamma_s : float or numpy.ndarray
+        The adaptation gain of the model (a scalar γ_s or the matrix Γ_s).
+    sigma_s : float
+        The leakage of the model.
+    d_max : float
+        The bound of the scaled disturbance d_s = d/Λ.
+    theta_star : numpy.ndarray
+        The ideal parameters θ*.
+    """
+
+    A_m: np.ndarray
+    B_s: np.ndarray
+    Q: np.ndarray
+    gamma_s: object
+    sigma_s: float
+    d_max: float
+    theta_star: np.ndarray
+
+    def ultimate_bound(self) -> UltimateBound:
+        """The section-7 ultimate-bound constants (:func:`raclab.lyapunov.ultimate_bound`)."""
+        return ultimate_bound(self.A_m, self.B_s, self.Q, sigma=self.sigma_s, d_max=self.d_max,
+                              theta_star_norm=float(np.linalg.norm(self.theta_star)),
+                              Gamma=self.gamma_s)
+
+    def to_dict(self) -> dict:
+        return _plain_fields(self)
+
+
+@dataclass(frozen=True)
+class ErrorModelFit:
+    """Whether a loop is the section-7 matched error model, and the model when it is.
+
+    Attributes
+    ----------
+    model : MatchedErrorModel or None
+        The model; None when the loop is outside it.
+    reason : str
+        Why the loop is outside the model (empty when it fits).
+    """
+
+    model: MatchedErrorModel | None
+    reason: str
+
+    def to_dict(self) -> dict:
+        return _plain_fields(self)
+
+
+def error_model(loop, leakage: SigmaModification | None = None) -> ErrorModelFit:
+    """The loop as the spec's section-7 matched error model, with leakage ``leakage``.
+
+    raclab's law is θ̂' = −Γωε plus modifications, and the plant error is
+    ė = A_m e + BΛθ̃ᵀω + Bd. With B_s = BΛ and d_s = d/Λ (Λ > 0) this is the spec's model:
+    ε = eᵀPB = eᵀPB_s/Λ (Lyapunov error) gives Γ_s = Γ/Λ; the scalar output error ε = e is
+    eᵀPB_s with P = 1/(BΛ), Q = −2a_mP, and Γ_s = Γ. Leakage −σΓθ̂ is −σ_sΓ_sθ̂ with
+    σ_s = σΓ/Γ_s; leakage −σθ̂ needs Γ_s = γ_s·I and gives σ_s = σ/γ_s. Projection keeps the
+    proof (V̇ only decreases) when θ* lies in the set and the projection is orthogonal in
+    Γ_s's metric: box clipping with a diagonal Γ, the ball with Γ = γI. Any other
+    modification changes V̇, and the constants are then not the theorem's.
+
+    Parameters
+    ----------
+    loop : AdaptiveLoop
+    leakage : SigmaModification, optional
+        The leakage to model: the loop's own σ-modification when not given (a different
+        one answers "what bound would this σ give?").
+
+    Returns
+    -------
+    ErrorModelFit
+        The model, or None and why the loop is outside it (no leakage, output feedback,
+        unknown θ*, Λ <= 0, another modification, θ* outside the projection, an unbounded
+        disturbance, ...).
+    """
+    law = loop.law
+    if leakage is None:
+        leakage = law.modification(SigmaModification)
+        if leakage is None or leakage.sigma <= 0:
+            return ErrorModelFit(None, "no σ-modification: the section-7 law has leakage")
+    if loop.controller.kind != "state":
+        return ErrorModelFit(None, "output feedback is outside the section-7 error model")
+    ideal = ideal_parameters(loop)
+    if ideal.theta is None:
+        return ErrorModelFit(None, ideal.note)
+    q = loop.parameter_count
+    plant, model = loop.plant, loop.reference_model
+    lam = plant.input_effectiveness
+    if lam <= 0:
+        return ErrorModelFit(None, "Λ < 0 is outside the section-7 error model")
+    B_s = (plant.B * lam).ravel()
+    if law.error == "lyapunov":
+        Q = law.Q if law.Q is not None else np.eye(model.order)
+        ratio = 1.0 / lam
+    else:
+        if B_s[0] <= 0:
+            return ErrorModelFit(None, "the output error with BΛ < 0 is outside the section-7 "
+                                 "error model")
+        Q = -2.0 * model.A / B_s[0]
+        ratio = 1.0
+    Gamma = law.gamma_matrix(q) * ratio
+    scalar = np.allclose(Gamma, Gamma[0, 0] * np.eye(q), rtol=1e-12, atol=0.0)
+    if leakage.convention == "gamma_scaled":
+        sigma_s, gamma_s = leakage.sigma / ratio, Gamma
+    else:
+        if not scalar:
+            return ErrorModelFit(None, "leakage −σθ̂ with a non-scalar Γ is not of the section-7 "
+                                 "form −σΓθ̂ (use convention 'gamma_scaled')")
+        gamma_s = float(Gamma[0, 0])
+        if gamma_s <= 0:
+            return ErrorModelFit(None, "Γ = 0: nothing adapts")
+        sigma_s = leakage.sigma / gamma_s
+    others = [type(m).__name__ for m in law.modifications
+              if not isinstance(m, (SigmaModification, BoxProjection, NormBallProjection))]
+    if others:
+        return ErrorModelFit(None, f"the law also has {', '.join(others)}, outside the "
+                             "section-7 law")
+    theta_star = ideal.theta
+    box, ball = law.modification(BoxProjection), law.modification(NormBallProjection)
+    if box is not None:
+        lower, upper = box.bounds(q)
+        if not np.all((lower <= theta_star) & (theta_star <= upper)):
+            return ErrorModelFit(None, "θ* lies outside the projection box")
+        if not np.allclose(Gamma, np.diag(np.diag(Gamma))):
+            return ErrorModelFit(None, "box clipping with a non-diagonal Γ is not an orthogonal "
+                                 "projection")
+    if ball is not None:
+        if (1.0 + ball.tolerance) * float(theta_star @ theta_star) > ball.theta_max ** 2:
+            return ErrorModelFit(None, "θ* lies outside the projection ball's inner set")
+        if not scalar:
+            return ErrorModelFit(None, "the ball projection with a non-scalar Γ is not "
+                                 "orthogonal in Γ's metric")
+    d_max = signal_bound(loop.input_disturbance)
+    if d_max is None:
+        return ErrorModelFit(None, "the input disturbance has no hard bound (d_max)")
+    return ErrorModelFit(MatchedErrorModel(model.A, B_s, np.atleast_2d(Q), gamma_s, sigma_s,
+                                           d_max / lam, theta_star), "")
