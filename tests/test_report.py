@@ -281,7 +281,7 @@ def test_loop_table_says_whether_the_controller_is_sampled():
     """The parameters table names a sampled controller's T_s and its frozen ZOH delay."""
     import dataclasses
 
-    from raclab.report import _loop_rows
+    from raclab.report._sections import loop_rows as _loop_rows
 
     loop = actuator_poles.adaptive_loop()
     rows = {row["part"]: row["value"] for row in _loop_rows(loop)}
