@@ -204,6 +204,55 @@ def test_bad_requirements_name_the_key(requirements, message):
         check(load_scenario(ROBUSTIFIED), requirements=requirements)
 
 
+def test_check_of_a_loop_built_in_python_is_the_verdict_of_its_toml_scenario(robustified):
+    """check(loop, settings, requirements) on Python objects gives, figure for figure, the
+    verdict of the equivalent TOML scenario (the scenario path is an adapter over it)."""
+    from raclab.config import SimulationSettings
+    from raclab.laws import BoxProjection, GradientLaw, SigmaModification
+    from raclab.loops import (Actuator, AdaptiveLoop, FirstOrderLag, Plant, ReferenceModel,
+                              StateFeedback)
+    from raclab.signals import Sinusoids
+
+    # examples/actuator_poles_robustified.toml, written out in Python
+    loop = AdaptiveLoop(
+        plant=Plant([[-1.0]], [1.0]), reference_model=ReferenceModel([[-2.0]], [2.0]),
+        controller=StateFeedback(),
+        law=GradientLaw(8.0, "output", modifications=(SigmaModification(0.15),
+                                                      BoxProjection(0.0, 10.0))),
+        actuator=Actuator((FirstOrderLag(0.05), FirstOrderLag(0.02)), u_max=30.0),
+        reference=Sinusoids((0.30, 0.15), (0.5, 1.7), offset=1.0),
+        input_disturbance=Sinusoids((0.05,), (8.0,)))
+    settings = SimulationSettings(t_final=20.0, dt=5e-4, method="euler")
+    verdict = check(loop, settings, {"pm_min_deg": 45.0, "gm_min_db": 6.0, "rho_max": 1.0},
+                    name="robustified, in Python")
+    assert verdict.scenario == "robustified, in Python" and verdict.source == "<python>"
+
+    def figures(v):
+        return {k: value for k, value in v.to_dict().items() if k not in ("scenario", "source")}
+
+    # same loop, same settings, same requirements: exact equality of every figure
+    assert figures(verdict) == figures(robustified)
+    assert verdict.table().splitlines()[1:] == robustified.table().splitlines()[1:]
+
+
+def test_check_takes_settings_with_a_loop_only():
+    """A loop needs its SimulationSettings; a scenario brings its own and refuses others."""
+    from raclab.config import SimulationSettings
+    from raclab.workflow import check_scenario
+
+    scenario = load_scenario(ROBUSTIFIED)
+    with pytest.raises(InvalidValueError, match="^settings: expected none with a Scenario"):
+        check(scenario, scenario.simulation)
+    with pytest.raises(InvalidTypeError, match="^scenario: expected a raclab Scenario"):
+        check(scenario.loop)
+    with pytest.raises(InvalidTypeError, match="^settings: expected a raclab SimulationSettings"):
+        check(scenario.loop, {"t_final": 20.0, "dt": 5e-4})
+    with pytest.raises(InvalidTypeError, match="^loop: expected a raclab AdaptiveLoop"):
+        check("loop", SimulationSettings(1.0, 0.1))
+    with pytest.raises(InvalidTypeError, match="^scenario: expected a raclab Scenario"):
+        check_scenario(scenario.loop)
+
+
 def test_check_refuses_what_is_not_a_scenario():
     """check() takes a Scenario, not a path."""
     with pytest.raises(InvalidTypeError, match="scenario: expected a raclab Scenario"):
