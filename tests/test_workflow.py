@@ -207,21 +207,14 @@ def test_bad_requirements_name_the_key(requirements, message):
 def test_check_of_a_loop_built_in_python_is_the_verdict_of_its_toml_scenario(robustified):
     """check(loop, settings, requirements) on Python objects gives, figure for figure, the
     verdict of the equivalent TOML scenario (the scenario path is an adapter over it)."""
+    from raclab.benchmarks.actuator_poles import adaptive_loop
     from raclab.config import SimulationSettings
-    from raclab.laws import BoxProjection, GradientLaw, SigmaModification
-    from raclab.loops import (Actuator, AdaptiveLoop, FirstOrderLag, Plant, ReferenceModel,
-                              StateFeedback)
-    from raclab.signals import Sinusoids
 
-    # examples/actuator_poles_robustified.toml, written out in Python
-    loop = AdaptiveLoop(
-        plant=Plant([[-1.0]], [1.0]), reference_model=ReferenceModel([[-2.0]], [2.0]),
-        controller=StateFeedback(),
-        law=GradientLaw(8.0, "output", modifications=(SigmaModification(0.15),
-                                                      BoxProjection(0.0, 10.0))),
-        actuator=Actuator((FirstOrderLag(0.05), FirstOrderLag(0.02)), u_max=30.0),
-        reference=Sinusoids((0.30, 0.15), (0.5, 1.7), offset=1.0),
-        input_disturbance=Sinusoids((0.05,), (8.0,)))
+    # examples/actuator_poles_robustified.toml, built in Python (test_config checks that the
+    # file and this loop simulate alike)
+    loop = adaptive_loop(gamma=8.0, sigma=0.15, a=1.0, am=2.0, bm=2.0, tau1=0.05, tau2=0.02,
+                         k_bounds=(0.0, 10.0), u_max=30.0, disturbance_amplitude=0.05,
+                         disturbance_frequency_rad_s=8.0)
     settings = SimulationSettings(t_final=20.0, dt=5e-4, method="euler")
     verdict = check(loop, settings, {"pm_min_deg": 45.0, "gm_min_db": 6.0, "rho_max": 1.0},
                     name="robustified, in Python")

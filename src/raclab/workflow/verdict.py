@@ -75,7 +75,8 @@ class Verdict:
     Attributes
     ----------
     scenario : str
-        The scenario's name; ``source`` where it came from.
+        The scenario's name (or the ``name`` given to :func:`~raclab.workflow.check`);
+        ``source`` where it came from.
     criteria : tuple of Criterion
     requirements : dict
         The requirements applied (defaults merged with the scenario's and the caller's).
