@@ -71,16 +71,17 @@ def test_robustified_passes_every_criterion(robustified):
 def test_sampled_controller_is_listed_as_unmodeled_dynamics():
     """A sampled controller shows in the uncertainty row (T_s and its ZOH as the delay T_s/2)
     and its ZOH corner 2/T_s counts among the unmodeled dynamics."""
-    from raclab import workflow
+    from raclab.workflow._boundedness import slowest_unmodeled_rad_s, uncertainty_row
+    from raclab.workflow._context import Context
 
     data = mapping(ROBUSTIFIED)
     data["controller"]["sample_period_s"] = 0.005
     loop = parse_scenario(data).loop
-    assert workflow._slowest_unmodeled_rad_s(loop) == pytest.approx(20.0, rel=1e-15)  # 1/0.05 s
+    assert slowest_unmodeled_rad_s(loop) == pytest.approx(20.0, rel=1e-15)  # 1/0.05 s
     data["actuator"]["dynamics"] = []
     loop = parse_scenario(data).loop
-    assert workflow._slowest_unmodeled_rad_s(loop) == pytest.approx(400.0, rel=1e-15)  # 2/T_s
-    row = workflow._uncertainty(workflow._Context(loop, dict(DEFAULT_REQUIREMENTS)))
+    assert slowest_unmodeled_rad_s(loop) == pytest.approx(400.0, rel=1e-15)  # 2/T_s
+    row = uncertainty_row(Context(loop, dict(DEFAULT_REQUIREMENTS)))
     assert "sampled controller T_s = 5 ms, ZOH ≈ delay T_s/2 = 0.0025 s" in row.value
     assert "no unmodeled dynamics" not in row.detail
 
@@ -201,6 +202,48 @@ def test_bad_requirements_name_the_key(requirements, message):
     with pytest.raises(InvalidValueError, match=message.replace("(", r"\(").replace(")", r"\)")
                        .replace("[", r"\[").replace("]", r"\]")):
         check(load_scenario(ROBUSTIFIED), requirements=requirements)
+
+
+def test_check_of_a_loop_built_in_python_is_the_verdict_of_its_toml_scenario(robustified):
+    """check(loop, settings, requirements) on Python objects gives, figure for figure, the
+    verdict of the equivalent TOML scenario (the scenario path is an adapter over it)."""
+    from raclab.benchmarks.actuator_poles import adaptive_loop
+    from raclab.config import SimulationSettings
+
+    # examples/actuator_poles_robustified.toml, built in Python (test_config checks that the
+    # file and this loop simulate alike)
+    loop = adaptive_loop(gamma=8.0, sigma=0.15, a=1.0, am=2.0, bm=2.0, tau1=0.05, tau2=0.02,
+                         k_bounds=(0.0, 10.0), u_max=30.0, disturbance_amplitude=0.05,
+                         disturbance_frequency_rad_s=8.0)
+    settings = SimulationSettings(t_final=20.0, dt=5e-4, method="euler")
+    verdict = check(loop, settings, {"pm_min_deg": 45.0, "gm_min_db": 6.0, "rho_max": 1.0},
+                    name="robustified, in Python")
+    assert verdict.scenario == "robustified, in Python" and verdict.source == "<python>"
+
+    def figures(v):
+        return {k: value for k, value in v.to_dict().items() if k not in ("scenario", "source")}
+
+    # same loop, same settings, same requirements: exact equality of every figure
+    assert figures(verdict) == figures(robustified)
+    assert verdict.table().splitlines()[1:] == robustified.table().splitlines()[1:]
+
+
+def test_check_takes_settings_with_a_loop_only():
+    """A loop needs its SimulationSettings; a scenario brings its own and refuses others."""
+    from raclab.config import SimulationSettings
+    from raclab.workflow import check_scenario
+
+    scenario = load_scenario(ROBUSTIFIED)
+    with pytest.raises(InvalidValueError, match="^settings: expected none with a Scenario"):
+        check(scenario, scenario.simulation)
+    with pytest.raises(InvalidTypeError, match="^scenario: expected a raclab Scenario"):
+        check(scenario.loop)
+    with pytest.raises(InvalidTypeError, match="^settings: expected a raclab SimulationSettings"):
+        check(scenario.loop, {"t_final": 20.0, "dt": 5e-4})
+    with pytest.raises(InvalidTypeError, match="^loop: expected a raclab AdaptiveLoop"):
+        check("loop", SimulationSettings(1.0, 0.1))
+    with pytest.raises(InvalidTypeError, match="^scenario: expected a raclab Scenario"):
+        check_scenario(scenario.loop)
 
 
 def test_check_refuses_what_is_not_a_scenario():
