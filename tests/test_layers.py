@@ -11,8 +11,6 @@ import ast
 from dataclasses import dataclass
 from pathlib import Path
 
-import pytest
-
 PACKAGE = Path(__file__).resolve().parents[1] / "src" / "raclab"
 
 LAYERS = (
@@ -234,25 +232,14 @@ def test_imports_point_down_the_layers():
     assert [str(i) for i in upward(IMPORTS) if not is_display(i)] == []
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "result display methods import the top layer: the .plot() methods of margins, frozen, "
-    "simulate, sweep/summary, benchmarks/actuator_poles and workflow import plotting (i14-plotting "
-    "replaces them with one mixin), workflow.Verdict._repr_html_ imports report.verdict_html "
-    "(workflow.py is being split in i14-workflow)"))
-def test_result_display_methods_import_no_higher_layer():
-    """A result's .plot() and _repr_html_ do not import plotting or the report either."""
-    assert [str(i) for i in upward(IMPORTS) if is_display(i)] == []
+def test_result_display_methods_reach_plotting_through_the_mixin_only():
+    """A result's .plot() and _repr_html_ import nothing above them: the one display link
+    is raclab._plottable, which hands a result to plotting when it is drawn."""
+    display = [i for i in upward(IMPORTS) if is_display(i)]
+    assert [(i.importer, i.target) for i in display] == [("raclab._plottable", "raclab.plotting")]
 
 
-def test_no_module_takes_private_names_of_another_outside_the_report():
-    """Private names of a public module are used by that module (or its package) only."""
-    assert [f"{i} {i.names}" for i in private_names(IMPORTS)
-            if place(i.importer) != "report"] == []
-
-
-@pytest.mark.xfail(strict=True, reason=(
-    "report imports private workflow names (_Context, _error_model, _section7_bound, "
-    "_projected_box, _ideal_parameters); i14-workflow gives workflow a public API for them"))
-def test_the_report_uses_public_names_only():
-    """report reads the workflow through its public API (DESIGN.md: public API only)."""
-    assert [f"{i} {i.names}" for i in private_names(IMPORTS) if place(i.importer) == "report"] == []
+def test_no_module_takes_private_names_of_another():
+    """Private names of a public module are used by that module (or its package) only: the
+    report, for one, reads the workflow through its public API."""
+    assert [f"{i} {i.names}" for i in private_names(IMPORTS)] == []

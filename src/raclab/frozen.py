@@ -39,8 +39,8 @@ import numpy as np
 from ._plottable import Plottable
 from ._validate import integer
 from .errors import invalid_type, invalid_value
-from .loops import AdaptiveLoop
-from .lti import TransferFunction, complementary_sensitivity
+from .loops import AdaptiveLoop, frozen_loops
+from .lti import TransferFunction, complementary_sensitivity, stack
 from .margins import is_hurwitz, loop_margins, peak_gain, sensitivity_margins
 from .simulate import SimResult, simulate
 from .uncertainty import neglected_delay
@@ -188,35 +188,10 @@ def small_gain_indices(loop: AdaptiveLoop, theta) -> np.ndarray:
     return _small_gain_all([loop], [np.atleast_2d(np.asarray(theta, dtype=float))])
 
 
-def _stacked(parts) -> TransferFunction:
-    """One batch from (numerators, denominator, delay) parts, each part's rows in order:
-    the frozen loops of many scenarios of one structure. Each member's figures depend on
-    its coefficients alone, so one batched call gives each scenario its own numbers, bit
-    for bit, whatever else is in the batch."""
-    width = max(num.shape[1] for num, _, _ in parts)
-    den_width = max(den.size for _, den, _ in parts)
-    size = sum(num.shape[0] for num, _, _ in parts)
-    nums, dens, delays = np.zeros((size, width)), np.zeros((size, den_width)), np.empty(size)
-    at = 0
-    for num, den, delay in parts:  # right-aligned: highest power first
-        rows = slice(at, at + num.shape[0])
-        nums[rows, width - num.shape[1]:] = num
-        dens[rows, den_width - den.size:] = den
-        delays[rows] = delay
-        at += num.shape[0]
-    return TransferFunction(nums, dens, delays)
-
-
 def _repeated(parts, counts) -> TransferFunction:
     """The rational functions ``parts[i] = (num, den)`` ``counts[i]`` times each, as one
     batch."""
-    return _stacked([(np.tile(num, (count, 1)), den, 0.0)
-                     for (num, den), count in zip(parts, counts)])
-
-
-def _frozen_loops(loops, thetas, true: bool = True) -> TransferFunction:
-    """``loops[i].frozen_loop(thetas[i])`` of every i, as one batch."""
-    return _stacked([loop._frozen_parts(theta, true) for loop, theta in zip(loops, thetas)])
+    return stack([(np.tile(num, (count, 1)), den, 0.0) for (num, den), count in zip(parts, counts)])
 
 
 def frozen_figures(loops, thetas):
@@ -224,19 +199,19 @@ def frozen_figures(loops, thetas):
     of ``loops[i]`` at the rows of ``thetas[i]``, for loops of one structure, in one batch
     (rows in order: loop 0's, then loop 1's, ...)."""
     thetas = [np.atleast_2d(np.asarray(theta, dtype=float)) for theta in thetas]
-    return loop_margins(_frozen_loops(loops, thetas)), _small_gain_all(loops, thetas)
+    return loop_margins(frozen_loops(loops, thetas)), _small_gain_all(loops, thetas)
 
 
 def _trajectory_figures(loops, thetas):
     """:func:`frozen_figures` with only the margins a FrozenTrajectory keeps."""
-    return sensitivity_margins(_frozen_loops(loops, thetas)), _small_gain_all(loops, thetas)
+    return sensitivity_margins(frozen_loops(loops, thetas)), _small_gain_all(loops, thetas)
 
 
 def _small_gain_all(loops, thetas) -> np.ndarray:
     """:func:`small_gain_indices` of several loops of one structure (``thetas[i]`` the
     rows of ``loops[i]``), in batched calls over all of them."""
     counts = [theta.shape[0] for theta in thetas]
-    t0 = complementary_sensitivity(_frozen_loops(loops, thetas, true=False))
+    t0 = complementary_sensitivity(frozen_loops(loops, thetas, true=False))
     nominal_stable = np.atleast_1d(is_hurwitz(t0))
     unmodeled = [loop.unmodeled() for loop in loops]
     rho = np.zeros(sum(counts))

@@ -36,12 +36,12 @@ import numpy as np
 from ._validate import integer, real_number
 from .errors import invalid_type, invalid_value
 from .laws import GradientLaw
-from .lti import TransferFunction, polymul_stack
+from .lti import TransferFunction, polymul_stack, right_aligned, stack
 from .signals import Constant, Signal, as_signal
 
 __all__ = ["Plant", "Regressor", "FirstOrderLag", "SecondOrderMode", "StateSpaceDynamics",
            "TransportDelay", "Actuator", "Sensor", "ReferenceModel", "StateFeedback",
-           "OutputFeedback", "AdaptiveLoop"]
+           "OutputFeedback", "AdaptiveLoop", "frozen_loops"]
 
 
 def _matrix(name: str, value, shape: tuple[int | None, int | None]) -> np.ndarray:
@@ -627,30 +627,19 @@ class AdaptiveLoop:
         approximation: see ``sampling_delay_s``).
         """
         theta = np.asarray(theta, dtype=float)
-        single = theta.ndim == 1
-        num, den, delay = self._frozen_parts(np.atleast_2d(theta), true)
-        loop = TransferFunction(num, den, np.full(num.shape[0], delay))
-        return loop[0] if single else loop
+        loop = frozen_loops([self], [np.atleast_2d(theta)], true=true)
+        return loop[0] if theta.ndim == 1 else loop
 
-    def _frozen_parts(self, theta: np.ndarray, true: bool):
-        """(numerators, one per row of ``theta``; the denominator; the delay) of the frozen
-        loops, as arrays: what :meth:`frozen_loop` wraps, and what frozen analysis stacks
-        over many loops of one structure (the same coefficients, so the same figures)."""
+    def _nominal_parts(self, theta: np.ndarray):
+        """(numerators, one per row of ``theta``; their denominator) of the nominal frozen
+        loops L0, as arrays: what :func:`frozen_loops` stacks over many loops."""
         if self.controller.kind == "state":
             # L = K (sI − A)⁻¹ BΛ is linear in the gain K: its numerator is K times the
             # numerators of the n unit gains, one state-space conversion each for any batch
             basis, den = self.plant.state_feedback_basis
-            num = self.frozen_controller(theta) @ basis
-        else:
-            base = self.plant.transfer_function()
-            num, den = self.frozen_controller(theta) * base.num[None, :], base.den
-        if not true:
-            return num, den, 0.0
-        # the unmodeled dynamics and, for a sampled controller, the ZOH's half sample
-        unmodeled = self._unmodeled
-        num = polymul_stack(num, np.atleast_2d(unmodeled.num))
-        den = polymul_stack(np.atleast_2d(den), np.atleast_2d(unmodeled.den))[0]
-        return num, den, self.unmodeled_delay_s
+            return self.frozen_controller(theta) @ basis, den
+        base = self.plant.transfer_function()
+        return self.frozen_controller(theta) * base.num[None, :], base.den
 
     @functools.cached_property
     def linear_modes(self) -> np.ndarray:
@@ -672,7 +661,7 @@ class AdaptiveLoop:
         """Indices of the parameters the frozen loop depends on (k_r, for one, never does):
         those whose unit change moves the numerator of L(s; θ̄) (it is affine in θ̄)."""
         q = self.parameter_count
-        num, _, _ = self._frozen_parts(np.vstack([np.zeros(q), np.eye(q)]), true=False)
+        num, _ = self._nominal_parts(np.vstack([np.zeros(q), np.eye(q)]))
         moves = np.abs(num[1:] - num[0]).max(axis=1)
         scale = max(float(np.abs(num).max()), 1e-300)
         return tuple(j for j in range(q) if moves[j] > 1e-12 * scale)
@@ -681,3 +670,26 @@ class AdaptiveLoop:
         from .lti import complementary_sensitivity
 
         return complementary_sensitivity(self.frozen_loop(theta, true=False))
+
+
+def frozen_loops(loops, thetas, *, true: bool = True) -> TransferFunction:
+    """``loops[i].frozen_loop(thetas[i])`` of every i (``thetas[i]`` 2-D, one θ̄ per row),
+    as one batch, rows in order: loop 0's, then loop 1's, ...
+
+    The nominal loops come from each loop; the unmodeled dynamics of all of them enter in
+    two row-wise products (and, for a sampled controller, the ZOH's half sample in the
+    delay). Each row's coefficients are those of its own loop alone: bit for bit the same
+    whatever else is in the batch.
+    """
+    parts = [loop._nominal_parts(theta) for loop, theta in zip(loops, thetas)]
+    if not true:
+        return stack([(num, den, 0.0) for num, den in parts])
+    counts = [num.shape[0] for num, _ in parts]
+    unmodeled = [loop.unmodeled() for loop in loops]
+    num = polymul_stack(right_aligned([num for num, _ in parts]),
+                        np.repeat(right_aligned([np.atleast_2d(g.num) for g in unmodeled]),
+                                  counts, axis=0))
+    den = polymul_stack(right_aligned([np.atleast_2d(den) for _, den in parts]),
+                        right_aligned([np.atleast_2d(g.den) for g in unmodeled]))
+    return TransferFunction(num, np.repeat(den, counts, axis=0),
+                            np.repeat([loop.unmodeled_delay_s for loop in loops], counts))

@@ -15,7 +15,7 @@ import numpy as np
 from .errors import InvalidValueError, invalid_type, invalid_value
 
 __all__ = ["TransferFunction", "sensitivity", "complementary_sensitivity", "FeedbackTransfer",
-           "as_transfer_function"]
+           "as_transfer_function", "stack", "right_aligned"]
 
 
 def _coefficients(name: str, value) -> np.ndarray:
@@ -364,6 +364,30 @@ def _polyval(coefficients: np.ndarray, s: np.ndarray) -> np.ndarray:
     for column in coefficients.T:
         result = result * s + column.reshape((-1,) + (1,) * s.ndim)
     return result
+
+
+def right_aligned(stacks) -> np.ndarray:
+    """Coefficient stacks (2-D, highest power first) of any widths as one 2-D array, their
+    rows in order, each padded on the left with zeros to the widest."""
+    width = max(rows.shape[1] for rows in stacks)
+    out = np.zeros((sum(rows.shape[0] for rows in stacks), width))
+    at = 0
+    for rows in stacks:
+        out[at:at + rows.shape[0], width - rows.shape[1]:] = rows
+        at += rows.shape[0]
+    return out
+
+
+def stack(parts) -> TransferFunction:
+    """One batch from ``(numerators, denominator, delay)`` parts (a 2-D stack of numerators
+    sharing a 1-D denominator and a delay), each part's rows in order. Each member's figures
+    depend on its coefficients alone, so one batched call gives each part its own numbers,
+    bit for bit, whatever else is in the batch."""
+    counts = [num.shape[0] for num, _, _ in parts]
+    dens = right_aligned([np.atleast_2d(den) for _, den, _ in parts])
+    return TransferFunction(right_aligned([num for num, _, _ in parts]),
+                            np.repeat(dens, counts, axis=0),
+                            np.repeat([delay for _, _, delay in parts], counts))
 
 
 def polymul_stack(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -4,7 +4,6 @@ run), taken from the public API of the analysis layers."""
 
 from __future__ import annotations
 
-import html
 import math
 
 import numpy as np
@@ -18,35 +17,12 @@ __all__ = ["verdict_html"]
 
 # -- the verdict ------------------------------------------------------------------------------
 def verdict_html(verdict) -> str:
-    """A verdict as HTML: the PASS/FAIL banner and its criteria by flowchart step, with hints."""
+    """A verdict as HTML (:meth:`raclab.workflow.Verdict.to_html`), refusing anything else."""
     from ..workflow import Verdict
 
     if not isinstance(verdict, Verdict):
         raise invalid_type("verdict", "a Verdict (raclab.workflow.check)", verdict)
-    word = "PASS" if verdict.passed else "FAIL"
-    out = [f'<div id="verdict"><p class="verdict-banner verdict-{word.lower()}">verdict: {word} '
-           f"({verdict.counts()})</p>",
-           '<table class="raclab-table" id="verdict-criteria">',
-           "<caption>Criteria of the spec's analysis workflow (section 10), in its order</caption>",
-           "<thead><tr><th>result</th><th>criterion</th><th>value</th><th>where / how</th>"
-           "<th>requirement</th></tr></thead><tbody>"]
-    step = None
-    for c in verdict.criteria:
-        if c.step != step:
-            step = c.step
-            out.append(f'<tr class="step"><td colspan="5">{html.escape(step)}</td></tr>')
-        result = c.status.upper()
-        value = "not evaluated" if c.value is None else format_value(c.value)
-        out.append(f'<tr><td class="{result.lower()}">{result}</td><td>{html.escape(c.name)}</td>'
-                   f"<td>{html.escape(value)}</td><td>{html.escape(c.detail)}</td>"
-                   f"<td>{html.escape(c.requirement)}</td></tr>")
-        if c.hint:
-            out.append(f'<tr class="hint"><td></td><td colspan="4">hint: {html.escape(c.hint)}'
-                       "</td></tr>")
-    out.append("</tbody></table>")
-    out.append('<p class="note">Frozen figures are diagnostics, not a proof: the boundedness row '
-               "carries the time-varying loop (spec sections 5 and 10).</p></div>")
-    return "\n".join(out)
+    return verdict.to_html()
 
 
 # -- what the reports share -------------------------------------------------------------------

@@ -7,6 +7,7 @@ only holds and shows them.
 
 from __future__ import annotations
 
+import html
 import textwrap
 from dataclasses import dataclass, field
 
@@ -14,6 +15,7 @@ import numpy as np
 
 from .._format import jsonable
 from .._html import format_value
+from .._plottable import Plottable
 from ..lyapunov import UltimateBound
 
 __all__ = ["Criterion", "Verdict"]
@@ -69,7 +71,7 @@ class Criterion:
 
 
 @dataclass(frozen=True)
-class Verdict:
+class Verdict(Plottable):
     """The workflow's verdict on one scenario: its criteria, in the flowchart's order.
 
     Attributes
@@ -161,17 +163,37 @@ class Verdict:
                      "time-varying loop (spec sections 5 and 10).")
         return "\n".join(lines)
 
-    def _repr_html_(self) -> str:
-        """Notebook display: the verdict banner and the criteria with their hints."""
-        from ..report import verdict_html
+    def to_html(self) -> str:
+        """The PASS/FAIL banner and the criteria by flowchart step, with hints, as HTML (the
+        reports' verdict section and the notebook display)."""
+        word = "PASS" if self.passed else "FAIL"
+        out = [f'<div id="verdict"><p class="verdict-banner verdict-{word.lower()}">'
+               f"verdict: {word} ({self.counts()})</p>",
+               '<table class="raclab-table" id="verdict-criteria">',
+               "<caption>Criteria of the spec's analysis workflow (section 10), in its order"
+               "</caption>",
+               "<thead><tr><th>result</th><th>criterion</th><th>value</th><th>where / how</th>"
+               "<th>requirement</th></tr></thead><tbody>"]
+        step = None
+        for c in self.criteria:
+            if c.step != step:
+                step = c.step
+                out.append(f'<tr class="step"><td colspan="5">{html.escape(step)}</td></tr>')
+            result = c.status.upper()
+            value = "not evaluated" if c.value is None else format_value(c.value)
+            out.append(f'<tr><td class="{result.lower()}">{result}</td>'
+                       f"<td>{html.escape(c.name)}</td>"
+                       f"<td>{html.escape(value)}</td><td>{html.escape(c.detail)}</td>"
+                       f"<td>{html.escape(c.requirement)}</td></tr>")
+            if c.hint:
+                out.append(f'<tr class="hint"><td></td><td colspan="4">hint: {html.escape(c.hint)}'
+                           "</td></tr>")
+        out.append("</tbody></table>")
+        out.append('<p class="note">Frozen figures are diagnostics, not a proof: the boundedness '
+                   "row carries the time-varying loop (spec sections 5 and 10).</p></div>")
+        return "\n".join(out)
 
-        return verdict_html(self)
-
-    def plot(self, *, ax=None):
-        """Each numeric criterion relative to its bound (:func:`raclab.plotting.verdict_overview`)."""
-        from .. import plotting
-
-        return plotting.verdict_overview(self, ax=ax)
+    _repr_html_ = to_html
 
 
 def _row(cells, widths) -> str:
