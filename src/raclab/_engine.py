@@ -36,6 +36,7 @@ from pathlib import Path
 
 import numba
 
+from ._values import ValueEquality
 from ._version import __version__
 
 __all__ = ["ARGUMENTS", "CARRY_FIELDS", "METRICS", "Structure", "kernel_directory", "kernel_for"]
@@ -63,8 +64,8 @@ METRICS = ("rms_error", "max_error", "rms_control", "max_abs_control", "saturate
 _METRICS = len(METRICS)
 
 
-@dataclass(frozen=True)
-class Structure:
+@dataclass(frozen=True, eq=False)
+class Structure(ValueEquality):
     """What a batch shares and its kernel is generated for.
 
     Sizes: plant order ``n``, actuator/sensor/reference-model states ``na``, ``ns``, ``nm``,

@@ -21,7 +21,7 @@ from pathlib import Path
 
 from ._toml import read_toml
 from ._validate import integer, real_number
-from ._values import by_value
+from ._values import by_value, ValueEquality
 from .errors import InvalidValueError, RaclabError, invalid_type, invalid_value
 from .laws import (BoxProjection, DeadZone, EModification, GradientLaw, NormBallProjection,
                    Normalization, RateLimit, SigmaModification, SwitchingSigma)
@@ -40,8 +40,8 @@ METHODS = ("euler", "rk4")
 
 
 # -- the settings and the scenario -----------------------------------------------------------
-@dataclass(frozen=True)
-class SimulationSettings:
+@dataclass(frozen=True, eq=False)
+class SimulationSettings(ValueEquality):
     """How a scenario is simulated: the arguments of :func:`raclab.simulate.simulate`.
 
     Parameters
@@ -92,8 +92,8 @@ class SimulationSettings:
                 "record_points": self.record_points, "divergence_bound": self.divergence_bound}
 
 
-@dataclass(frozen=True)
-class Scenario:
+@dataclass(frozen=True, eq=False)
+class Scenario(ValueEquality):
     """A loop, how to simulate it, and the requirements the analysis will hold it to.
 
     Attributes

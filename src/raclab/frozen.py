@@ -38,6 +38,7 @@ import numpy as np
 
 from ._plottable import Plottable
 from ._validate import integer
+from ._values import ValueEquality
 from .errors import invalid_type, invalid_value
 from .loops import AdaptiveLoop, frozen_loops
 from .lti import TransferFunction, complementary_sensitivity, stack
@@ -67,8 +68,8 @@ def _worst_index(values: np.ndarray, larger_is_worse: bool) -> int:
     return int(np.argmax(keyed) if larger_is_worse else np.argmin(keyed))
 
 
-@dataclass(frozen=True)
-class FrozenSummary:
+@dataclass(frozen=True, eq=False)
+class FrozenSummary(ValueEquality):
     """The worst of each frozen reserve along the run, when it occurred, and stability.
 
     ``worst_phase_reserve_deg`` and ``worst_gain_reserve_db`` are reserves (>= 0; see
@@ -98,8 +99,8 @@ class FrozenSummary:
         return dict(self.__dict__)
 
 
-@dataclass(frozen=True)
-class FrozenTrajectory(Plottable):
+@dataclass(frozen=True, eq=False)
+class FrozenTrajectory(Plottable, ValueEquality):
     """Frozen figures at the instants ``t`` of one simulated scenario (arrays over t).
 
     ``phase_margin_deg`` and ``gain_margin_db`` are the signed conventional figures (for

@@ -31,6 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._validate import real_number
+from ._values import ValueEquality
 from .errors import invalid_type, invalid_value
 
 __all__ = ["GradientLaw", "SigmaModification", "SwitchingSigma", "EModification", "DeadZone",
@@ -43,8 +44,8 @@ def _nonnegative(name: str, value, *, positive: bool = False) -> float:
     return real_number(name, value, lambda v: v >= 0, "a finite number >= 0")
 
 
-@dataclass(frozen=True)
-class SigmaModification:
+@dataclass(frozen=True, eq=False)
+class SigmaModification(ValueEquality):
     """Leakage: −σθ̂ (``"leakage"``, spec section 9) or −σΓθ̂ (``"gamma_scaled"``, section 7)."""
 
     sigma: float
@@ -57,8 +58,8 @@ class SigmaModification:
                                 self.convention)
 
 
-@dataclass(frozen=True)
-class SwitchingSigma:
+@dataclass(frozen=True, eq=False)
+class SwitchingSigma(ValueEquality):
     """−σ_s Γθ̂ with σ_s switching on smoothly above ‖θ̂‖ = M0 (Ioannou & Tsakalis 1986)."""
 
     sigma0: float
@@ -69,8 +70,8 @@ class SwitchingSigma:
         object.__setattr__(self, "M0", _nonnegative("M0", self.M0, positive=True))
 
 
-@dataclass(frozen=True)
-class EModification:
+@dataclass(frozen=True, eq=False)
+class EModification(ValueEquality):
     """−ν|ε|Γθ̂: leakage that fades as the error does (Narendra & Annaswamy 1987)."""
 
     nu: float
@@ -79,8 +80,8 @@ class EModification:
         object.__setattr__(self, "nu", _nonnegative("nu", self.nu))
 
 
-@dataclass(frozen=True)
-class DeadZone:
+@dataclass(frozen=True, eq=False)
+class DeadZone(ValueEquality):
     """No adaptation while |ε| <= width (the noise and disturbance level)."""
 
     width: float
@@ -89,8 +90,8 @@ class DeadZone:
         object.__setattr__(self, "width", _nonnegative("width", self.width))
 
 
-@dataclass(frozen=True)
-class Normalization:
+@dataclass(frozen=True, eq=False)
+class Normalization(ValueEquality):
     """Divide the gradient term by m² = 1 + κ·ωᵀω."""
 
     kappa: float = 1.0
@@ -99,8 +100,8 @@ class Normalization:
         object.__setattr__(self, "kappa", _nonnegative("kappa", self.kappa, positive=True))
 
 
-@dataclass(frozen=True)
-class BoxProjection:
+@dataclass(frozen=True, eq=False)
+class BoxProjection(ValueEquality):
     """Clip θ̂ to [lower, upper] after each step (scalars or one bound per parameter)."""
 
     lower: float | tuple = -math.inf
@@ -119,8 +120,8 @@ class BoxProjection:
         return lower, upper
 
 
-@dataclass(frozen=True)
-class NormBallProjection:
+@dataclass(frozen=True, eq=False)
+class NormBallProjection(ValueEquality):
     """Smooth projection onto ‖θ̂‖ <= θ_max (Lavretsky & Gibson 2011), tolerance ε in (0, 1]."""
 
     theta_max: float
@@ -134,8 +135,8 @@ class NormBallProjection:
         object.__setattr__(self, "tolerance", tol)
 
 
-@dataclass(frozen=True)
-class RateLimit:
+@dataclass(frozen=True, eq=False)
+class RateLimit(ValueEquality):
     """|θ̂'_i| <= max_rate for every component."""
 
     max_rate: float
@@ -160,8 +161,8 @@ def _read_only(array: np.ndarray) -> np.ndarray:
     return array
 
 
-@dataclass(frozen=True)
-class GradientLaw:
+@dataclass(frozen=True, eq=False)
+class GradientLaw(ValueEquality):
     """θ̂' = −Γωε plus modifications.
 
     Parameters

@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ._validate import integer, real_number
+from ._values import ValueEquality
 from .errors import invalid_type, invalid_value
 from .laws import GradientLaw
 from .lti import TransferFunction, polymul_stack, right_aligned, stack
@@ -90,8 +91,8 @@ REGRESSOR_TERMS = {"bias": 0, "state": 1, "abs_state_times_state": 2, "cube": 3,
                    "function": 5}
 
 
-@dataclass(frozen=True)
-class Regressor:
+@dataclass(frozen=True, eq=False)
+class Regressor(ValueEquality):
     """φ(x): a concatenation of compiled library terms, and optionally a user function.
 
     Terms: ``bias`` (1), ``state`` (x), ``abs_state_times_state`` (|x_i|·x_i),
@@ -174,8 +175,8 @@ class Regressor:
 
 
 # -- plant ---------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class Plant:
+@dataclass(frozen=True, eq=False)
+class Plant(ValueEquality):
     """x' = A x + B(Λ(u + θ*ᵀφ(x)) + d_in), y = C x; single input, single output.
 
     Parameters
@@ -290,8 +291,8 @@ def _ss_to_tf(A, B, C, D) -> TransferFunction:
 
 
 # -- unmodeled dynamics ----------------------------------------------------------------------
-@dataclass(frozen=True)
-class FirstOrderLag:
+@dataclass(frozen=True, eq=False)
+class FirstOrderLag(ValueEquality):
     """1/(1 + τs): z' = (in − z)/τ."""
 
     tau: float
@@ -303,8 +304,8 @@ class FirstOrderLag:
         return TransferFunction([1.0], [self.tau, 1.0])
 
 
-@dataclass(frozen=True)
-class SecondOrderMode:
+@dataclass(frozen=True, eq=False)
+class SecondOrderMode(ValueEquality):
     """ω_n²/(s² + 2ζω_n s + ω_n²), ζ > 0."""
 
     wn: float
@@ -319,8 +320,8 @@ class SecondOrderMode:
         return TransferFunction([w2], [1.0, 2 * self.zeta * self.wn, w2])
 
 
-@dataclass(frozen=True)
-class StateSpaceDynamics:
+@dataclass(frozen=True, eq=False)
+class StateSpaceDynamics(ValueEquality):
     """A stable SISO block z' = A z + B·in, out = C z + D·in."""
 
     A: np.ndarray
@@ -343,8 +344,8 @@ class StateSpaceDynamics:
         return _ss_to_tf(self.A, self.B, self.C, np.array([[self.D]]))
 
 
-@dataclass(frozen=True)
-class TransportDelay:
+@dataclass(frozen=True, eq=False)
+class TransportDelay(ValueEquality):
     """e^{-s·seconds}: a buffer of round(seconds/dt) steps in the simulation."""
 
     seconds: float
@@ -366,8 +367,8 @@ def _chain(name: str, elements) -> tuple:
     return elements
 
 
-@dataclass(frozen=True)
-class _Chain:
+@dataclass(frozen=True, eq=False)
+class _Chain(ValueEquality):
     """Shared by Actuator and Sensor: a series of unmodeled elements."""
 
     dynamics: tuple = ()
@@ -393,7 +394,7 @@ class _Chain:
         return all(isinstance(element, TransportDelay) for element in self.dynamics)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Actuator(_Chain):
     """Unmodeled input dynamics, with control saturation |u| <= u_max and a rate limit."""
 
@@ -407,7 +408,7 @@ class Actuator(_Chain):
                                                        "a number > 0 (inf for none)", finite=False))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Sensor(_Chain):
     """Unmodeled output (measurement) dynamics."""
 
@@ -416,8 +417,8 @@ class Sensor(_Chain):
 
 
 # -- reference model -------------------------------------------------------------------------
-@dataclass(frozen=True)
-class ReferenceModel:
+@dataclass(frozen=True, eq=False)
+class ReferenceModel(ValueEquality):
     """x_m' = A_m x_m + B_m r, y_m = C_m x_m, with A_m Hurwitz."""
 
     A: np.ndarray
@@ -444,8 +445,8 @@ class ReferenceModel:
 
 
 # -- controller structures ---------------------------------------------------------------------
-@dataclass(frozen=True)
-class StateFeedback:
+@dataclass(frozen=True, eq=False)
+class StateFeedback(ValueEquality):
     """u = −K̂x + k̂_r r − Θ̂ᵀφ(x); θ̂ = [K̂ (n), k̂_r, Θ̂ (p)], e = x − x_m.
 
     ``regressor`` is the φ the controller cancels (usually the plant's).
@@ -468,8 +469,8 @@ class StateFeedback:
         return theta[..., :n] + theta[..., n + 1:] @ self.regressor.jacobian_at_zero(n)
 
 
-@dataclass(frozen=True)
-class OutputFeedback:
+@dataclass(frozen=True, eq=False)
+class OutputFeedback(ValueEquality):
     """u = k̂_r r + k̂_y y (the Rohrs form); θ̂ = [k̂_r, k̂_y], e = y − y_m."""
 
     kind = "output"
@@ -482,8 +483,8 @@ class OutputFeedback:
 
 
 # -- the loop ------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class AdaptiveLoop:
+@dataclass(frozen=True, eq=False)
+class AdaptiveLoop(ValueEquality):
     """A complete adaptive loop: everything ``simulate`` and the frozen analysis need.
 
     Parameters

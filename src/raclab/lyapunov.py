@@ -39,6 +39,7 @@ from scipy import linalg
 
 from ._validate import numeric_array
 from ._validate import real_number
+from ._values import ValueEquality
 from .errors import invalid_value
 
 __all__ = ["UltimateBound", "ultimate_bound"]
@@ -47,8 +48,8 @@ __all__ = ["UltimateBound", "ultimate_bound"]
 _SYMMETRY_RTOL = 1e-10
 
 
-@dataclass(frozen=True)
-class UltimateBound:
+@dataclass(frozen=True, eq=False)
+class UltimateBound(ValueEquality):
     """Constants of the spec's ultimate bound (section 7) and, with Γ, of its envelope.
 
     Attributes

@@ -37,6 +37,7 @@ from . import _delayed, _poly
 from ._plottable import Plottable
 from ._threads import run_in_parts
 from ._validate import real_number
+from ._values import ValueEquality
 from .errors import invalid_value
 from .lti import TransferFunction, as_transfer_function
 
@@ -398,8 +399,8 @@ def _maybe_scalar(array: np.ndarray):
     return float(array) if array.ndim == 0 else array
 
 
-@dataclass(frozen=True)
-class DiskMargin:
+@dataclass(frozen=True, eq=False)
+class DiskMargin(ValueEquality):
     """Disk margin α of a loop for one skew σ, with the gain and phase variation it allows.
 
     Attributes
@@ -433,8 +434,8 @@ class DiskMargin:
                 "phase_margin_deg": self.phase_margin_deg}
 
 
-@dataclass(frozen=True)
-class LoopMargins(Plottable):
+@dataclass(frozen=True, eq=False)
+class LoopMargins(Plottable, ValueEquality):
     """Exact frozen-loop analysis of one loop L(s) (see the module docstring).
 
     Margins of an unstable closed loop are not a reserve: ``closed_loop_stable`` is then
@@ -585,8 +586,8 @@ _SCALARS = [f.name for f in fields(LoopMargins)
                               "phase_crossovers_rad_s", "gain_margins", "disk_gain_interval")]
 
 
-@dataclass(frozen=True)
-class LoopMarginsBatch(Plottable):
+@dataclass(frozen=True, eq=False)
+class LoopMarginsBatch(Plottable, ValueEquality):
     """``loop_margins`` of a batch: every scalar field of LoopMargins as an array.
 
     The per-crossover fields are ragged; they are held padded (with a count per loop)

@@ -28,6 +28,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 from ._validate import real_number
+from ._values import ValueEquality
 from .errors import InvalidValueError, invalid_type
 
 __all__ = ["Requirement", "REGISTRY", "FROZEN", "DEFAULTS", "merged", "effective_bound"]
@@ -36,8 +37,8 @@ __all__ = ["Requirement", "REGISTRY", "FROZEN", "DEFAULTS", "merged", "effective
 RTOL = 1e-9
 
 
-@dataclass(frozen=True)
-class Requirement:
+@dataclass(frozen=True, eq=False)
+class Requirement(ValueEquality):
     """One requirement: ``figure`` >= bound (``sense == "min"``) or <= bound (``"max"``).
 
     Attributes

@@ -14,6 +14,7 @@ import numpy as np
 from numba import njit
 
 from ._validate import integer, real_number
+from ._values import ValueEquality
 from .errors import invalid_type, invalid_value
 
 __all__ = ["Signal", "Constant", "Step", "Sinusoids", "SquareWave", "BandLimitedNoise",
@@ -38,7 +39,7 @@ def _vector(name: str, value) -> tuple[float, ...]:
     return tuple(values.tolist())
 
 
-class Signal:
+class Signal(ValueEquality):
     """Base of all signals: ``sample(t)`` returns the values at the times ``t``.
 
     ``stream()`` samples one increasing time grid block after block (how a long simulation
@@ -59,7 +60,7 @@ class Signal:
         return Sum((as_signal(other, "other"), self))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Constant(Signal):
     """r(t) = value."""
 
@@ -72,7 +73,7 @@ class Constant(Signal):
         return np.full(np.shape(t), self.value)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Step(Signal):
     """``before`` until ``time``, ``after`` from then on."""
 
@@ -99,7 +100,7 @@ def _sines(t, offset, amplitudes, frequencies, phases):
     return out
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Sinusoids(Signal):
     """offset + Σ a_i·sin(ω_i t + φ_i), frequencies in rad/s.
 
@@ -134,7 +135,7 @@ class Sinusoids(Signal):
                       np.array(self.phases_rad, dtype=float)).reshape(t.shape)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class SquareWave(Signal):
     """offset ± amplitude, switching every half period (+ first)."""
 
@@ -152,7 +153,7 @@ class SquareWave(Signal):
         return self.offset + np.where(phase < 0.5 * self.period_s, self.amplitude, -self.amplitude)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class BandLimitedNoise(Signal):
     """Seeded Gaussian noise of standard deviation ``std`` passed through a first-order
     low-pass filter of bandwidth ``bandwidth_rad_s`` (the filter is stepped exactly, so the
@@ -179,7 +180,7 @@ class BandLimitedNoise(Signal):
         return _NoiseStream(self)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Sampled(Signal):
     """Values given at times, linearly interpolated (held constant outside the range)."""
 
@@ -200,7 +201,7 @@ class Sampled(Signal):
         return np.interp(np.asarray(t, dtype=float), self.times_s, self.values)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Sum(Signal):
     """The sum of several signals."""
 

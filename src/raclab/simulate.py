@@ -44,7 +44,7 @@ from ._engine import (ARGUMENTS, CARRY_FIELDS, LAG, METRICS, MODE, STATE_SPACE, 
 from ._plottable import Plottable
 from ._threads import run_in_parts
 from ._validate import integer, real_number
-from ._values import by_value
+from ._values import by_value, ValueEquality
 from .laws import LAW_FIELDS, LAW_NEUTRAL
 from .errors import invalid_type, invalid_value
 from .loops import AdaptiveLoop, FirstOrderLag, SecondOrderMode, TransportDelay
@@ -57,8 +57,8 @@ _MAX_ELEMENT_PARAMS = 64
 # ---------------------------------------------------------------------------------------
 # results
 # ---------------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class SimResult(Plottable):
+@dataclass(frozen=True, eq=False)
+class SimResult(Plottable, ValueEquality):
     """A batch of simulated loops (a single loop is a batch of one).
 
     Attributes

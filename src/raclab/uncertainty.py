@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._validate import real_number
+from ._values import ValueEquality
 from .errors import invalid_type, invalid_value
 from .lti import TransferFunction, as_transfer_function
 from .margins import is_hurwitz, peak_gain
@@ -26,8 +27,8 @@ __all__ = ["NeglectedDynamics", "SmallGainIndex", "neglected_poles", "neglected_
            "multiplicative_error", "additive_error", "first_order_weight", "small_gain_index"]
 
 
-@dataclass(frozen=True)
-class NeglectedDynamics:
+@dataclass(frozen=True, eq=False)
+class NeglectedDynamics(ValueEquality):
     """Unmodeled dynamics written as a relative (multiplicative) plant error.
 
     Attributes
@@ -134,8 +135,8 @@ def first_order_weight(low_frequency_error: float, high_frequency_error: float,
     return TransferFunction([tau, low_frequency_error], [tau / high_frequency_error, 1.0])
 
 
-@dataclass(frozen=True)
-class SmallGainIndex:
+@dataclass(frozen=True, eq=False)
+class SmallGainIndex(ValueEquality):
     """ρ = sup_ω |T0(jω)·W(jω)| with its frequency, and the certificate it gives.
 
     ``certified`` is ρ < 1 with T0 stable: robust stability for every admissible Δ

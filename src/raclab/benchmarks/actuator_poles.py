@@ -26,6 +26,7 @@ import numpy as np
 from .._format import cell, fixed6, jsonable
 from .._plottable import Plottable
 from .._validate import broadcast_columns, numeric_array, require
+from .._values import ValueEquality
 from ..errors import invalid_type, invalid_value
 from ..lti import TransferFunction, complementary_sensitivity
 from ..margins import loop_margins
@@ -249,7 +250,7 @@ def neglected_actuator_poles(tau1, tau2) -> TransferFunction:
 
 # -- result ------------------------------------------------------------------------------
 @dataclass(frozen=True, eq=False)
-class ActuatorPolesTable(Plottable):
+class ActuatorPolesTable(Plottable, ValueEquality):
     """Benchmark results, one row per scenario, as read-only numpy columns.
 
     Attributes

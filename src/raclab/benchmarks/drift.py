@@ -103,6 +103,7 @@ import numpy as np
 
 from .._format import jsonable
 from .._validate import broadcast_columns, integer, numeric_array, require
+from .._values import ValueEquality
 from ..errors import invalid_type, invalid_value
 
 __all__ = [
@@ -273,7 +274,7 @@ def _closed_form_args(t, theta_star, gamma, theta0):
 
 # -- result ------------------------------------------------------------------------------
 @dataclass(frozen=True, eq=False)
-class DriftResult:
+class DriftResult(ValueEquality):
     """Recorded trajectories and figures of a batch of drift scenarios (one row each).
 
     Attributes

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._format import cell, jsonable
+from .._values import ValueEquality
 from ..errors import invalid_value
 from ..frozen import frozen_trajectory
 from ..laws import EModification, GradientLaw, SigmaModification
@@ -75,8 +76,8 @@ def rohrs_loop(case: str = "sinusoid-16.1", law: str = "plain", *, gamma: float 
         reference=reference, noise=noise, theta0=(1.14, -0.65))
 
 
-@dataclass(frozen=True)
-class RohrsRow:
+@dataclass(frozen=True, eq=False)
+class RohrsRow(ValueEquality):
     """One case under one law."""
 
     case: str
@@ -95,8 +96,8 @@ class RohrsRow:
         return dict(self.__dict__)
 
 
-@dataclass(frozen=True)
-class RohrsTable:
+@dataclass(frozen=True, eq=False)
+class RohrsTable(ValueEquality):
     rows: tuple[RohrsRow, ...]
 
     def to_json(self, indent: int | None = 2) -> str:

@@ -9,6 +9,7 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
+from .._values import ValueEquality
 from .._version import __version__
 from .._html import table as html_table
 from .._validate import integer
@@ -65,8 +66,8 @@ def _text(name: str, value) -> str:
     return value
 
 
-@dataclass
-class _FigureItem:
+@dataclass(eq=False)
+class _FigureItem(ValueEquality):
     id: str
     figure: object
     caption: str

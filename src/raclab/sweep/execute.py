@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from .._validate import integer
+from .._values import ValueEquality
 from ..errors import InvalidValueError, invalid_type, invalid_value
 from .spec import SweepSpec
 from .store import ResultStore
@@ -31,8 +32,8 @@ DEFAULT_CHUNK_SIZE = 1000
 _DASK_RETRIES = 3
 
 
-@dataclass(frozen=True)
-class SweepRun:
+@dataclass(frozen=True, eq=False)
+class SweepRun(ValueEquality):
     """What one call of :func:`run_sweep` did."""
 
     directory: Path

@@ -34,6 +34,7 @@ import numpy as np
 
 from .._toml import read_toml
 from .._validate import integer
+from .._values import ValueEquality
 from ..errors import InvalidValueError, RaclabError, invalid_type, invalid_value
 from ..requirements import REGISTRY
 
@@ -72,8 +73,8 @@ MAX_SCENARIOS = 10 ** 7
 _AXIS_KEYS = ("values", "range", "points", "samples", "corners", "log")
 _TOP_KEYS = ("benchmark", "scenario", "name", "base", "axes", "sampling", "frozen",
              "requirements")
-@dataclass(frozen=True)
-class Axis:
+@dataclass(frozen=True, eq=False)
+class Axis(ValueEquality):
     """One swept parameter: fixed ``values`` (a grid axis) or a sampled range.
 
     A sampled axis has ``values == ()`` and draws ``samples`` points from ``[low, high]``
@@ -97,8 +98,8 @@ class Axis:
         return {"values": list(self.values)}
 
 
-@dataclass(frozen=True)
-class SweepSpec:
+@dataclass(frozen=True, eq=False)
+class SweepSpec(ValueEquality):
     """A validated sweep: what to run, never how (see :func:`raclab.sweep.run_sweep`).
 
     Attributes

@@ -37,6 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import _interrupt
+from .._values import ValueEquality
 from .._version import __version__
 from ..errors import InvalidValueError
 from .spec import SweepSpec
@@ -54,8 +55,8 @@ class StoreWarning(UserWarning):
     """A stored chunk that is not counted (damaged, unrecorded, or overlapping another)."""
 
 
-@dataclass(frozen=True)
-class _Chunk:
+@dataclass(frozen=True, eq=False)
+class _Chunk(ValueEquality):
     """A ledger line: a chunk file the store vouches for."""
 
     file: str

@@ -16,6 +16,7 @@ import numpy as np
 
 from .._format import jsonable
 from .._plottable import Plottable
+from .._values import ValueEquality
 from ..requirements import REGISTRY
 from .store import read_results
 
@@ -37,8 +38,8 @@ _FROZEN = {"phase_reserve_deg": False, "gain_reserve_db": False, "delay_margin_s
 _SUFFIXES = ("_at_max_k", "_final")
 
 
-@dataclass(frozen=True)
-class WorstCase:
+@dataclass(frozen=True, eq=False)
+class WorstCase(ValueEquality):
     """The worst value of one metric over the scenarios that ran to the end."""
 
     metric: str
@@ -50,8 +51,8 @@ class WorstCase:
         return dict(self.__dict__)
 
 
-@dataclass(frozen=True)
-class SweepSummary(Plottable):
+@dataclass(frozen=True, eq=False)
+class SweepSummary(Plottable, ValueEquality):
     """Summary of a sweep directory (see :func:`summarize`).
 
     Attributes

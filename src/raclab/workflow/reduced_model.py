@@ -20,6 +20,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from .._values import ValueEquality
 from ..laws import BoxProjection, NormBallProjection, SigmaModification
 from ..lyapunov import UltimateBound, ultimate_bound
 from ..signals import Constant, Sampled, Sinusoids, SquareWave, Step, Sum
@@ -42,8 +43,8 @@ def _plain_fields(result) -> dict:
 
 
 # -- the ideal gains θ* ----------------------------------------------------------------------
-@dataclass(frozen=True)
-class IdealParameters:
+@dataclass(frozen=True, eq=False)
+class IdealParameters(ValueEquality):
     """The ideal parameters θ* of a loop, in the order of ``loop.parameter_names``.
 
     Attributes
@@ -111,8 +112,8 @@ def _same_regressor(a, b) -> bool:
 
 
 # -- the projected set Ω ---------------------------------------------------------------------
-@dataclass(frozen=True)
-class ProjectedBox:
+@dataclass(frozen=True, eq=False)
+class ProjectedBox(ValueEquality):
     """The projected set Ω of a law as the box [lower, upper] (bounds may be infinite).
 
     Attributes
@@ -182,8 +183,8 @@ def signal_bound(signal) -> float | None:
 
 
 # -- the section-7 matched error model -------------------------------------------------------
-@dataclass(frozen=True)
-class MatchedErrorModel:
+@dataclass(frozen=True, eq=False)
+class MatchedErrorModel(ValueEquality):
     """The section-7 matched error model of a loop, in the spec's symbols.
 
     ė = A_m e + B_s(θ̃ᵀω + d_s), |d_s| <= d_max, θ̂' = −Γ_s ω eᵀPB_s − σ_sΓ_sθ̂ (P from Q).
@@ -220,8 +221,8 @@ class MatchedErrorModel:
         return _plain_fields(self)
 
 
-@dataclass(frozen=True)
-class ErrorModelFit:
+@dataclass(frozen=True, eq=False)
+class ErrorModelFit(ValueEquality):
     """Whether a loop is the section-7 matched error model, and the model when it is.
 
     Attributes

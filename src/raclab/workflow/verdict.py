@@ -16,13 +16,14 @@ import numpy as np
 from .._format import jsonable
 from .._html import format_value
 from .._plottable import Plottable
+from .._values import ValueEquality
 from ..lyapunov import UltimateBound
 
 __all__ = ["Criterion", "Verdict"]
 
 
-@dataclass(frozen=True)
-class Criterion:
+@dataclass(frozen=True, eq=False)
+class Criterion(ValueEquality):
     """One row of the verdict.
 
     Attributes
@@ -70,8 +71,8 @@ class Criterion:
                 "detail": self.detail, "step": self.step}
 
 
-@dataclass(frozen=True)
-class Verdict(Plottable):
+@dataclass(frozen=True, eq=False)
+class Verdict(Plottable, ValueEquality):
     """The workflow's verdict on one scenario: its criteria, in the flowchart's order.
 
     Attributes
