@@ -34,6 +34,7 @@ import numpy as np
 from scipy import linalg, optimize
 
 from . import _poly
+from ._box_search import grid_points, refine_maximum
 from ._validate import integer, numeric_array, real_number
 from .errors import invalid_type, invalid_value
 from .laws import LAW_FIELDS, BoxProjection
@@ -804,11 +805,6 @@ def slow_variation_bound(system, lower=None, upper=None, *, Q=None, norm: str = 
         raise invalid_value("points_per_axis", f"a grid of at most {_MAX_GRID_POINTS} points over "
                             f"the {len(active)} moving parameters", f"{count} points")
 
-    def point(values) -> np.ndarray:
-        theta = np.where(np.isfinite(lower), lower, 0.0)
-        theta[list(active)] = values
-        return theta
-
     def combine(norms: np.ndarray) -> float:
         return float(np.sqrt(np.sum(norms ** 2)) if norm == "2" else np.sum(norms))
 
@@ -820,13 +816,15 @@ def slow_variation_bound(system, lower=None, upper=None, *, Q=None, norm: str = 
         norms = np.array([float(np.max(np.abs(np.linalg.eigvalsh(D)))) for D in derivatives])
         return P, norms
 
-    grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, len(active)) \
-        if axes else np.zeros((1, 0))
+    def g_at(theta) -> float:
+        frozen = derivative_norms(theta)
+        return math.inf if frozen is None else combine(frozen[1])   # no P: no rate at all
+
+    grid = grid_points(np.where(np.isfinite(lower), lower, 0.0), active, axes)
     sup_each = np.zeros(p)
-    sup_g, worst, c1, c2 = 0.0, None, math.inf, 0.0
+    sup_g, worst, worst_row, c1, c2 = 0.0, None, 0, math.inf, 0.0
     unstable_at = None
-    for values in grid:
-        theta = point(values)
+    for row, theta in enumerate(grid):
         frozen = derivative_norms(theta)
         if frozen is None:
             unstable_at = theta
@@ -837,10 +835,9 @@ def slow_variation_bound(system, lower=None, upper=None, *, Q=None, norm: str = 
         sup_each = np.maximum(sup_each, norms)
         g = combine(norms)
         if worst is None or g > sup_g:
-            sup_g, worst = g, theta
+            sup_g, worst, worst_row = g, theta, row
     if unstable_at is None and active:
-        sup_g, worst = _refine(lambda v: derivative_norms(point(v)), combine, worst, active,
-                               lower, upper, axes, sup_g, point)
+        sup_g, worst = refine_maximum(g_at, worst, sup_g, active, axes, worst_row)
     lower_t, upper_t = tuple(lower.tolist()), tuple(upper.tolist())
 
     simulated = inside = None
@@ -880,37 +877,6 @@ def slow_variation_bound(system, lower=None, upper=None, *, Q=None, norm: str = 
         allowed, norm, tuple(sup_each.tolist()),
         None if worst is None else tuple(np.asarray(worst).tolist()), c1, c2, True, count,
         lower_t, upper_t, simulated, inside, satisfied, decay, statement)
-
-
-def _refine(evaluate, combine, worst, active, lower, upper, axes, sup_g, point):
-    """A bounded local search for sup g from the worst grid point (between its neighbours)."""
-    start = np.asarray(worst)[list(active)]
-    bounds = []
-    for j, i in enumerate(active):
-        axis = axes[j]
-        k = int(np.argmin(np.abs(axis - start[j])))
-        bounds.append((float(axis[max(k - 1, 0)]), float(axis[min(k + 1, axis.size - 1)])))
-
-    def negative_g(values):
-        values = np.clip(np.atleast_1d(values), [b[0] for b in bounds], [b[1] for b in bounds])
-        frozen = evaluate(values)
-        return -math.inf if frozen is None else -combine(frozen[1])
-
-    if len(active) == 1:
-        lo, hi = bounds[0]
-        if hi <= lo:
-            return sup_g, worst
-        found = optimize.minimize_scalar(negative_g, bounds=(lo, hi), method="bounded",
-                                         options={"xatol": 1e-10 * max(1.0, abs(hi), abs(lo))})
-        candidate = np.array([found.x])
-    else:
-        found = optimize.minimize(negative_g, start, method="Nelder-Mead", bounds=bounds,
-                                  options={"xatol": 1e-10, "fatol": 1e-12, "maxiter": 2000})
-        candidate = np.atleast_1d(found.x)
-    value = -negative_g(candidate)
-    if value > sup_g:
-        return value, point(np.clip(candidate, [b[0] for b in bounds], [b[1] for b in bounds]))
-    return sup_g, worst
 
 
 def _simulated_rate(result, index, p, lower, upper, active):

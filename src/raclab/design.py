@@ -52,6 +52,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import optimize
 
+from ._box_search import grid_points, refine_maximum
 from ._validate import integer, numeric_array, real_number
 from .errors import InvalidValueError, invalid_type, invalid_value
 from .frozen import small_gain_indices
@@ -324,7 +325,7 @@ def frozen_family(loop: AdaptiveLoop, lower=None, upper=None, *, grid: int = 33,
         ``result.theta_hat[i]``; rows that are not finite are skipped. No refinement.
     refine : bool
         Box only: refine the worst grid point of each figure by bounded local optimization
-        (``minimize_scalar`` on one free axis, L-BFGS-B on several) on the exact figure of a
+        (Brent's method on one free axis, Nelder–Mead on several) on the exact figure of a
         single frozen loop, within the neighbouring grid cells. The refined worst is kept
         only when it is worse than the grid's.
     max_loops : int
@@ -378,11 +379,7 @@ def frozen_family(loop: AdaptiveLoop, lower=None, upper=None, *, grid: int = 33,
         while d and per_axis > 2 and per_axis ** d > max_loops:
             per_axis -= 1
         axes = [np.linspace(lo[j], hi[j], per_axis) for j in free]
-        theta = np.tile(lo, (per_axis ** d if d else 1, 1))
-        if d:
-            mesh = np.meshgrid(*axes, indexing="ij")
-            for j, column in zip(free, mesh):
-                theta[:, j] = column.ravel()
+        theta = grid_points(lo, free, axes)
         box = (lo, hi)
 
     raw = evaluator.figures(theta)
@@ -393,8 +390,7 @@ def frozen_family(loop: AdaptiveLoop, lower=None, upper=None, *, grid: int = 33,
         i = int(np.argmin(keyed) if sense == "min" else np.argmax(keyed))
         case = WorstCase(figure, sense, float(values[i]), tuple(theta[i].tolist()))
         if refine and box is not None and free.size and math.isfinite(case.value):
-            case = _refine(evaluator, figure, sense, case, np.unravel_index(i, (per_axis,) * free.size),
-                           axes, free, theta[i])
+            case = _refine(evaluator, case, axes, free, theta[i], i)
         worst[figure] = case
 
     stable = raw["closed_loop_stable"]
@@ -422,38 +418,17 @@ def _show_theta(names, theta) -> str:
     return ", ".join(f"{n} = {v:.6g}" for n, v in zip(names, theta))
 
 
-def _refine(evaluator, figure, sense, case, index, axes, free, start) -> WorstCase:
-    """Bounded local search for a worse value of ``figure`` around a grid point."""
-    which = _needed(figure)
-    low = np.array([axis[max(i - 1, 0)] for axis, i in zip(axes, index)])
-    high = np.array([axis[min(i + 1, axis.size - 1)] for axis, i in zip(axes, index)])
-    width = high - low
-    sign = 1.0 if sense == "min" else -1.0
-    best = {"value": case.value, "theta": np.array(start)}
-    cap = abs(case.value) + _BIG
+def _refine(evaluator, case: WorstCase, axes, free, start, row: int) -> WorstCase:
+    """The grid's worst of one figure, made worse by a local search around its grid point."""
+    which = _needed(case.figure)
+    sign = -1.0 if case.sense == "min" else 1.0    # refine_maximum maximizes
 
-    def theta_of(u):
-        theta = np.array(start)
-        theta[free] = low + np.clip(u, 0.0, 1.0) * width
-        return theta
+    def value(theta):
+        return sign * float(evaluator.figures(theta, which)[case.figure][0])
 
-    def objective(u):
-        theta = theta_of(np.atleast_1d(u))
-        value = float(evaluator.figures(theta, which)[figure][0])
-        if sign * value < sign * best["value"]:
-            best["value"], best["theta"] = value, theta
-        # finite for the optimizer; the recorded best keeps the true value
-        return float(np.clip(sign * value, -cap, cap)) if not math.isnan(value) else cap
-
-    if free.size == 1:
-        optimize.minimize_scalar(objective, bounds=(0.0, 1.0), method="bounded",
-                                 options={"xatol": 1e-10, "maxiter": 200})
-    else:
-        u0 = (np.asarray(start)[free] - low) / np.where(width > 0, width, 1.0)
-        optimize.minimize(objective, u0, method="L-BFGS-B", bounds=[(0.0, 1.0)] * free.size,
-                          options={"maxiter": 60})
-    moved = best["value"] != case.value
-    return WorstCase(figure, sense, best["value"], tuple(best["theta"].tolist()), moved)
+    found, theta = refine_maximum(value, start, sign * case.value, free, axes, row)
+    return WorstCase(case.figure, case.sense, sign * found, tuple(theta.tolist()),
+                     sign * found != case.value)
 
 
 # -- projection design, one parameter -------------------------------------------------------
