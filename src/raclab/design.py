@@ -61,7 +61,7 @@ from .margins import loop_margins
 from .requirements import FROZEN as FROZEN_REQUIREMENTS
 
 __all__ = [
-    "FIGURES", "REQUIREMENTS", "Requirements", "WorstCase", "FamilyCertificate",
+    "FIGURES", "REQUIREMENTS", "Requirements", "FamilyWorstCase", "FamilyCertificate",
     "RequirementCheck", "ProjectionDesign", "BoxDesign", "frozen_family", "design_projection",
     "design_projection_box",
 ]
@@ -199,8 +199,9 @@ def _needed(name: str) -> set:
 
 # -- frozen family --------------------------------------------------------------------------
 @dataclass(frozen=True)
-class WorstCase:
-    """The worst value of one figure over a family and a θ̄ where it occurs.
+class FamilyWorstCase:
+    """The worst value of one frozen-loop figure over a parameter set Ω and a θ̄ where it
+    occurs (an entry of :attr:`FamilyCertificate.worst`).
 
     ``refined`` says whether the local optimization moved the point off the grid.
     """
@@ -233,7 +234,7 @@ class FamilyCertificate:
         Frozen loops of the batched call (the refinement evaluates more, one at a time).
     skipped : int
         Rows of ``points`` left out because they were not finite (a diverged run).
-    worst : dict of str to WorstCase
+    worst : dict of str to FamilyWorstCase
         One entry per figure of :data:`FIGURES` (zero-reserve convention for unstable
         members, see the module docstring).
     any_unstable : bool
@@ -259,7 +260,7 @@ class FamilyCertificate:
     unstable_example: tuple[float, ...] | None
     note: str
 
-    def __getitem__(self, figure: str) -> WorstCase:
+    def __getitem__(self, figure: str) -> FamilyWorstCase:
         return self.worst[figure]
 
     def worst_value(self, figure: str) -> float:
@@ -388,7 +389,7 @@ def frozen_family(loop: AdaptiveLoop, lower=None, upper=None, *, grid: int = 33,
         values = raw[figure]
         keyed = np.where(np.isnan(values), -np.inf if sense == "max" else np.inf, values)
         i = int(np.argmin(keyed) if sense == "min" else np.argmax(keyed))
-        case = WorstCase(figure, sense, float(values[i]), tuple(theta[i].tolist()))
+        case = FamilyWorstCase(figure, sense, float(values[i]), tuple(theta[i].tolist()))
         if refine and box is not None and free.size and math.isfinite(case.value):
             case = _refine(evaluator, case, axes, free, theta[i], i)
         worst[figure] = case
@@ -418,7 +419,7 @@ def _show_theta(names, theta) -> str:
     return ", ".join(f"{n} = {v:.6g}" for n, v in zip(names, theta))
 
 
-def _refine(evaluator, case: WorstCase, axes, free, start, row: int) -> WorstCase:
+def _refine(evaluator, case: FamilyWorstCase, axes, free, start, row: int) -> FamilyWorstCase:
     """The grid's worst of one figure, made worse by a local search around its grid point."""
     which = _needed(case.figure)
     sign = -1.0 if case.sense == "min" else 1.0    # refine_maximum maximizes
@@ -427,7 +428,7 @@ def _refine(evaluator, case: WorstCase, axes, free, start, row: int) -> WorstCas
         return sign * float(evaluator.figures(theta, which)[case.figure][0])
 
     found, theta = refine_maximum(value, start, sign * case.value, free, axes, row)
-    return WorstCase(case.figure, case.sense, sign * found, tuple(theta.tolist()),
+    return FamilyWorstCase(case.figure, case.sense, sign * found, tuple(theta.tolist()),
                      sign * found != case.value)
 
 

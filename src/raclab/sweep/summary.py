@@ -18,8 +18,8 @@ from .._format import jsonable
 from ..requirements import REGISTRY
 from .store import read_results
 
-__all__ = ["SweepSummary", "WorstCase", "summarize", "pareto_front", "most_demanding_column",
-           "DEFAULT_REQUIREMENTS"]
+__all__ = ["SweepSummary", "SweepWorstCase", "summarize", "pareto_front",
+           "most_demanding_column", "DEFAULT_REQUIREMENTS"]
 
 #: The frequency-domain requirements of ``raclab check`` (:mod:`raclab.requirements`), used
 #: when the sweep names none.
@@ -37,8 +37,9 @@ _SUFFIXES = ("_at_max_k", "_final")
 
 
 @dataclass(frozen=True)
-class WorstCase:
-    """The worst value of one metric over the scenarios that ran to the end."""
+class SweepWorstCase:
+    """The worst value of one result column over the scenarios of a sweep that ran to the
+    end, and the scenario where it occurs (an entry of :attr:`SweepSummary.worst`)."""
 
     metric: str
     value: float
@@ -61,7 +62,7 @@ class SweepSummary:
     diverged : int
     diverged_ranges : dict
         Swept parameter -> (min, max) over the diverged scenarios: where divergence lives.
-    worst : tuple of WorstCase
+    worst : tuple of SweepWorstCase
     requirements : dict
         The certificate requirements applied, and which column each was read from.
     meeting_fraction : dict
@@ -199,7 +200,7 @@ def summarize(directory) -> SweepSummary:
         i = int(np.argmax(ranked) if larger_is_worse else np.argmin(ranked))
         if np.isfinite(ranked[i]):
             row = ok.iloc[i]
-            worst.append(WorstCase(column, float(values[i]), int(row["scenario_id"]),
+            worst.append(SweepWorstCase(column, float(values[i]), int(row["scenario_id"]),
                                    {name: row[name].item() for name in parameters}))
 
     requirements = dict(spec.get("requirements") or DEFAULT_REQUIREMENTS)
