@@ -1,0 +1,308 @@
+"""Frozen families: the worst frozen-loop figures over a parameter set Ω.
+
+:func:`frozen_family` evaluates the frozen loops over a box (corners and a grid, then a
+bounded local refinement of each worst point, :mod:`raclab._box_search`) or over given rows
+θ̄, and reduces them to a :class:`FamilyCertificate` of :class:`FamilyWorstCase` entries.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .._box_search import grid_points, refine_maximum
+from .._validate import integer
+from ..errors import invalid_type, invalid_value
+from ..frozen import small_gain_indices
+from ..loops import AdaptiveLoop
+from ..margins import loop_margins
+from .requirements import REQUIREMENT_ENTRIES, Requirements
+
+__all__ = ["FIGURES", "MAX_LOOPS", "FamilyWorstCase", "FamilyCertificate", "frozen_family"]
+
+
+#: The figures of a frozen family and whether their worst value is the smallest ("min") or
+#: the largest ("max").
+FIGURES = {
+    "phase_reserve_deg": "min",
+    "gain_reserve_db": "min",
+    "delay_margin_s": "min",
+    "peak_sensitivity": "max",
+    "disk_margin": "min",
+    "small_gain_index": "max",
+}
+
+
+#: Default cap on the frozen loops one box family evaluates in its batched call.
+MAX_LOOPS = 20_000
+
+
+# -- fast batched frozen loops --------------------------------------------------------------
+class FigureEvaluator:
+    """Frozen loops of ``loop`` for stacks of θ̄, and their exact figures in batched calls
+    (``AdaptiveLoop.frozen_loop`` builds a whole stack at once: its numerator is affine in
+    θ̄ and its denominator does not depend on it)."""
+
+    def __init__(self, loop: AdaptiveLoop):
+        self.loop = loop
+
+    def figures(self, theta, which=None) -> dict:
+        """Raw exact figures of each row; ``which`` limits the work to what is needed."""
+        theta = np.atleast_2d(np.asarray(theta, dtype=float))
+        need_margins = which is None or which != {"small_gain_index"}
+        need_rho = which is None or "small_gain_index" in which
+        out = {}
+        if need_margins:
+            m = loop_margins(self.loop.frozen_loop(theta))
+            stable = np.asarray(m.closed_loop_stable, dtype=bool)
+            # reserves: 0 where the closed loop is not stable (Ms: inf, no reserve either)
+            out.update(
+                phase_reserve_deg=m.phase_reserve_deg, gain_reserve_db=m.gain_reserve_db,
+                delay_margin_s=m.delay_margin_s,
+                peak_sensitivity=np.where(stable, m.peak_sensitivity, math.inf),
+                disk_margin=m.disk_margin, closed_loop_stable=stable)
+        if need_rho:
+            # inf where the nominal loop is not stable (no certificate)
+            out["small_gain_index"] = np.asarray(small_gain_indices(self.loop, theta), dtype=float)
+        return out
+
+
+def _needed(name: str) -> set:
+    return {"small_gain_index"} if name == "small_gain_index" else {"phase_reserve_deg"}
+
+
+# -- frozen family --------------------------------------------------------------------------
+@dataclass(frozen=True)
+class FamilyWorstCase:
+    """The worst value of one frozen-loop figure over a parameter set Ω and a θ̄ where it
+    occurs (an entry of :attr:`FamilyCertificate.worst`).
+
+    ``refined`` says whether the local optimization moved the point off the grid.
+    """
+
+    figure: str
+    sense: str
+    value: float
+    theta: tuple[float, ...]
+    refined: bool = False
+
+    def to_dict(self) -> dict:
+        return {"figure": self.figure, "sense": self.sense, "value": self.value,
+                "theta": list(self.theta), "refined": self.refined}
+
+
+@dataclass(frozen=True)
+class FamilyCertificate:
+    """The frozen loops over a parameter set Ω, reduced to their worst figures.
+
+    Attributes
+    ----------
+    parameter_names : tuple of str
+    kind : str
+        ``"box"`` (Ω = [lower, upper]) or ``"points"`` (a given set of rows θ̄).
+    lower, upper : tuple of float or None
+        The box (None for points).
+    grid_per_axis : int or None
+        Grid points per free axis of a box.
+    evaluated : int
+        Frozen loops of the batched call (the refinement evaluates more, one at a time).
+    skipped : int
+        Rows of ``points`` left out because they were not finite (a diverged run).
+    worst : dict of str to FamilyWorstCase
+        One entry per figure of :data:`FIGURES` (zero-reserve convention for unstable
+        members, see the module docstring).
+    any_unstable : bool
+        Some frozen loop of Ω is closed-loop unstable.
+    unstable_count : int
+        How many of the evaluated frozen loops are.
+    unstable_example : tuple of float or None
+        One θ̄ with an unstable frozen loop.
+    note : str
+        What the figures mean (and that they are not reserves when ``any_unstable``).
+    """
+
+    parameter_names: tuple[str, ...]
+    kind: str
+    lower: tuple[float, ...] | None
+    upper: tuple[float, ...] | None
+    grid_per_axis: int | None
+    evaluated: int
+    skipped: int
+    worst: dict = field(repr=False)
+    any_unstable: bool
+    unstable_count: int
+    unstable_example: tuple[float, ...] | None
+    note: str
+
+    def __getitem__(self, figure: str) -> FamilyWorstCase:
+        return self.worst[figure]
+
+    def worst_value(self, figure: str) -> float:
+        return self.worst[figure].value
+
+    def meets(self, requirements: Requirements) -> dict:
+        """Per requirement (stability included): does the worst over Ω meet it? (To
+        rounding, relative 1e-9, on its bound; ρ < 1 strictly for a bound of 1.)"""
+        out = {"stability": not self.any_unstable}
+        for name in requirements.active:
+            requirement = REQUIREMENT_ENTRIES[name]
+            value = self.worst[requirement.figure].value
+            out[name] = requirement.met(value, requirements.bound(name))
+        return out
+
+    def to_dict(self) -> dict:
+        return {
+            "parameter_names": list(self.parameter_names), "kind": self.kind,
+            "lower": None if self.lower is None else list(self.lower),
+            "upper": None if self.upper is None else list(self.upper),
+            "grid_per_axis": self.grid_per_axis, "evaluated": self.evaluated,
+            "skipped": self.skipped,
+            "worst": {name: case.to_dict() for name, case in self.worst.items()},
+            "any_unstable": self.any_unstable, "unstable_count": self.unstable_count,
+            "unstable_example": None if self.unstable_example is None else list(self.unstable_example),
+            "note": self.note,
+        }
+
+
+def check_loop(loop) -> None:
+    if not isinstance(loop, AdaptiveLoop):
+        raise invalid_type("loop", "a raclab.loops.AdaptiveLoop", loop)
+
+
+def bounds_vector(name: str, value, q: int) -> np.ndarray:
+    try:
+        array = np.atleast_1d(np.asarray(value, dtype=float))
+    except (TypeError, ValueError):
+        raise invalid_type(name, f"{q} real numbers (one per parameter)", value) from None
+    if array.shape == (1,) and q > 1:
+        array = np.full(q, array[0])
+    if array.shape != (q,) or not np.all(np.isfinite(array)):
+        raise invalid_value(name, f"{q} finite numbers (one per parameter)", value)
+    return array
+
+
+def frozen_family(loop: AdaptiveLoop, lower=None, upper=None, *, grid: int = 33, points=None,
+                  refine: bool = True, max_loops: int = MAX_LOOPS,
+                  _evaluator: FigureEvaluator | None = None) -> FamilyCertificate:
+    """Worst frozen figures of ``loop`` over a parameter set Ω.
+
+    Parameters
+    ----------
+    loop : AdaptiveLoop
+    lower, upper : array_like
+        The box Ω = [lower, upper], one bound per parameter (``loop.parameter_names``
+        order); an equal pair fixes that parameter.
+    grid : int
+        Points per free axis, corners included (default 33). Lowered so that the grid
+        stays within ``max_loops`` loops (never below 2: the corners are always evaluated).
+    points : array_like, optional
+        Instead of a box: rows θ̄ (shape (n, q)), e.g. a simulated trajectory
+        ``result.theta_hat[i]``; rows that are not finite are skipped. No refinement.
+    refine : bool
+        Box only: refine the worst grid point of each figure by bounded local optimization
+        (Brent's method on one free axis, Nelder–Mead on several) on the exact figure of a
+        single frozen loop, within the neighbouring grid cells. The refined worst is kept
+        only when it is worse than the grid's.
+    max_loops : int
+        Cap on the batched grid.
+
+    Returns
+    -------
+    FamilyCertificate
+    """
+    check_loop(loop)
+    q = loop.parameter_count
+    names = tuple(loop.parameter_names)
+    evaluator = _evaluator or FigureEvaluator(loop)
+    skipped = 0
+    if points is not None:
+        if lower is not None or upper is not None:
+            raise invalid_value("points", "either points or a box (lower, upper), not both",
+                                "both")
+        try:
+            theta = np.asarray(points, dtype=float)
+        except (TypeError, ValueError):
+            raise invalid_type("points", f"rows of {q} real numbers", points) from None
+        if theta.ndim == 1 and theta.size == q:
+            theta = theta[None, :]
+        if theta.ndim != 2 or theta.shape[1] != q:
+            raise invalid_value("points", f"an array of shape (n, {q}) ({', '.join(names)})",
+                                f"shape {theta.shape}")
+        finite = np.all(np.isfinite(theta), axis=1)
+        skipped = int(np.sum(~finite))
+        theta = theta[finite]
+        if theta.shape[0] == 0:
+            raise invalid_value("points", "at least one finite row", f"{skipped} non-finite rows")
+        axes, free, per_axis, box = None, None, None, None
+    else:
+        if lower is None or upper is None:
+            raise invalid_value("lower/upper", "a box (both bounds) or points=", "a missing bound")
+        lo = bounds_vector("lower", lower, q)
+        hi = bounds_vector("upper", upper, q)
+        if np.any(hi < lo):
+            i = int(np.argmax(hi < lo))
+            raise invalid_value("upper", f"upper >= lower for every parameter ({names[i]}: "
+                                f"lower {lo[i]:g})", float(hi[i]))
+        grid = integer("grid", grid, 2, "an integer >= 2 (points per free axis)")
+        max_loops = integer("max_loops", max_loops, 2, "an integer >= 2")
+        free = np.flatnonzero(hi > lo)
+        d = free.size
+        if d and 2 ** d > max_loops:
+            raise invalid_value("lower/upper", f"at most {int(math.log2(max_loops))} free "
+                                f"parameters (2**d corners within max_loops={max_loops})", d)
+        per_axis = int(grid)
+        while d and per_axis > 2 and per_axis ** d > max_loops:
+            per_axis -= 1
+        axes = [np.linspace(lo[j], hi[j], per_axis) for j in free]
+        theta = grid_points(lo, free, axes)
+        box = (lo, hi)
+
+    raw = evaluator.figures(theta)
+    worst = {}
+    for figure, sense in FIGURES.items():
+        values = raw[figure]
+        keyed = np.where(np.isnan(values), -np.inf if sense == "max" else np.inf, values)
+        i = int(np.argmin(keyed) if sense == "min" else np.argmax(keyed))
+        case = FamilyWorstCase(figure, sense, float(values[i]), tuple(theta[i].tolist()))
+        if refine and box is not None and free.size and math.isfinite(case.value):
+            case = _refine(evaluator, case, axes, free, theta[i], i)
+        worst[figure] = case
+
+    stable = raw["closed_loop_stable"]
+    unstable = np.flatnonzero(~stable)
+    any_unstable = bool(unstable.size)
+    if any_unstable:
+        example = tuple(theta[unstable[0]].tolist())
+        note = (f"{unstable.size} of {theta.shape[0]} frozen loops are closed-loop unstable "
+                f"(e.g. at {_show_theta(names, example)}): over this set the margins are not "
+                "reserves; unstable members count as zero reserve.")
+    else:
+        example = None
+        note = ("Every evaluated frozen loop is closed-loop stable. Worst frozen figures are "
+                "frozen-set design checks, not a stability proof of the time-varying loop.")
+    return FamilyCertificate(
+        parameter_names=names, kind="points" if box is None else "box",
+        lower=None if box is None else tuple(box[0].tolist()),
+        upper=None if box is None else tuple(box[1].tolist()),
+        grid_per_axis=per_axis, evaluated=int(theta.shape[0]), skipped=skipped, worst=worst,
+        any_unstable=any_unstable, unstable_count=int(unstable.size), unstable_example=example,
+        note=note)
+
+
+def _show_theta(names, theta) -> str:
+    return ", ".join(f"{n} = {v:.6g}" for n, v in zip(names, theta))
+
+
+def _refine(evaluator, case: FamilyWorstCase, axes, free, start, row: int) -> FamilyWorstCase:
+    """The grid's worst of one figure, made worse by a local search around its grid point."""
+    which = _needed(case.figure)
+    sign = -1.0 if case.sense == "min" else 1.0    # refine_maximum maximizes
+
+    def value(theta):
+        return sign * float(evaluator.figures(theta, which)[case.figure][0])
+
+    found, theta = refine_maximum(value, start, sign * case.value, free, axes, row)
+    return FamilyWorstCase(case.figure, case.sense, sign * found, tuple(theta.tolist()),
+                     sign * found != case.value)
