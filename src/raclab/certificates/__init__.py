@@ -31,7 +31,8 @@ from .bandwidth import BandwidthSeparation, bandwidth_separation, closed_loop_ba
 from .cqlf import CQLFResult, common_lyapunov
 from .rate_bound import ParameterRateBound, parameter_rate_bound
 from .realization import AffineFamily, closed_loop_matrices
-from .slow_variation import FrozenLyapunov, SlowVariationCheck, frozen_lyapunov, slow_variation_bound
+from .slow_variation import (FrozenLyapunov, SlowVariationCheck, frozen_lyapunov,
+                             slow_variation_bound)
 
 __all__ = [
     "CQLFResult", "common_lyapunov", "closed_loop_matrices", "AffineFamily",

@@ -42,16 +42,16 @@ checked again as a family (grid plus local refinement), and a violation found in
 These are frozen-set design checks, not a stability proof of the time-varying loop
 (spec sections 5 and 8): the Lyapunov argument remains responsible for that.
 
-One module a concept: :mod:`.requirements` (what is required), :mod:`.family` (the worst
-frozen figures over Ω), :mod:`.projection` and :mod:`.box` (the two designs) and
-:mod:`.results` (what a design found, and its explanation). Every public name is importable
-from ``raclab.design`` itself.
+One module a concept: :mod:`.frozen_requirements` (what every frozen loop must meet),
+:mod:`.family` (the worst frozen figures over Ω), :mod:`.projection` and :mod:`.box` (the
+two designs) and :mod:`.results` (what a design found, and its explanation). Every public
+name is importable from ``raclab.design`` itself.
 """
 
 from .box import design_projection_box
 from .family import FIGURES, MAX_LOOPS, FamilyCertificate, FamilyWorstCase, frozen_family
 from .projection import design_projection
-from .requirements import REQUIREMENTS, Requirements
+from .frozen_requirements import REQUIREMENTS, Requirements
 from .results import BoxDesign, ProjectionDesign, RequirementCheck
 
 __all__ = [

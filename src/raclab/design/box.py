@@ -9,7 +9,8 @@ from .._validate import real_number
 from ..errors import invalid_value
 from ..loops import AdaptiveLoop
 from .family import FigureEvaluator, bounds_vector, check_loop, frozen_family
-from .requirements import REQUIREMENT_ENTRIES, REQUIREMENTS, Requirements, infeasible_at_start
+from .frozen_requirements import (REQUIREMENT_ENTRIES, REQUIREMENTS, Requirements,
+                                  infeasible_at_start)
 from .results import BoxDesign, RequirementCheck
 
 __all__ = ["design_projection_box"]

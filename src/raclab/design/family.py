@@ -18,7 +18,7 @@ from ..errors import invalid_type, invalid_value
 from ..frozen import small_gain_indices
 from ..loops import AdaptiveLoop
 from ..margins import loop_margins
-from .requirements import REQUIREMENT_ENTRIES, Requirements
+from .frozen_requirements import REQUIREMENT_ENTRIES, Requirements
 
 __all__ = ["FIGURES", "MAX_LOOPS", "FamilyWorstCase", "FamilyCertificate", "frozen_family"]
 

@@ -13,8 +13,8 @@ from .._validate import integer, numeric_array, real_number
 from ..errors import InvalidValueError, invalid_type, invalid_value
 from ..loops import AdaptiveLoop
 from .family import FigureEvaluator, FamilyCertificate, bounds_vector, check_loop, frozen_family
-from .requirements import (REQUIREMENT_ENTRIES, REQUIREMENTS, Requirements, infeasible_at_start,
-                           signed_slack)
+from .frozen_requirements import (REQUIREMENT_ENTRIES, REQUIREMENTS, Requirements,
+                                  infeasible_at_start, signed_slack)
 from .results import ProjectionDesign, RequirementCheck
 
 __all__ = ["design_projection"]

@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from .family import FamilyCertificate
-from .requirements import LABELS
+from .frozen_requirements import LABELS
 
 __all__ = ["RequirementCheck", "ProjectionDesign", "BoxDesign"]
 
