@@ -66,15 +66,6 @@ _SLOPE = 1
 # roots and the continuous phase
 # ---------------------------------------------------------------------------------------
 @njit(cache=True, error_model="numpy")
-def _trimmed(descending):
-    """Drop leading zero coefficients (keeps one entry)."""
-    first = 0
-    while first < descending.shape[0] - 1 and descending[first] == 0.0:
-        first += 1
-    return descending[first:]
-
-
-@njit(cache=True, error_model="numpy")
 def _roots(descending):
     """(re, im, count at the origin, count in the right half-plane) of a polynomial's roots,
     those nearest the axis put on it as many as ``_poly.half_plane_counts`` counts there, so
@@ -668,8 +659,9 @@ def _member(k, num, den, delay, rows, gc, n_gc, pc, gm, n_pc, skew, floor, out_p
     capacity = out_pc.shape[1]
     b = rows[k]
     tau = delay[b]
-    n_desc = _trimmed(num[b])
-    d_desc = _trimmed(den[b])
+    # without leading zero coefficients (one is kept)
+    n_desc = num[b][_poly.leading_index(num[b]):]
+    d_desc = den[b][_poly.leading_index(den[b]):]
     zr, zi, z_origin, _ = _roots(n_desc)
     pr, pi_, p_origin, open_loop_rhp = _roots(d_desc)
     origin_order = p_origin - z_origin

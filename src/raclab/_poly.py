@@ -62,10 +62,23 @@ def _value_and_scale(p, degree, x):
 
 @njit(cache=True)
 def trimmed_degree(p):
+    """The degree of an ascending polynomial without its zero top coefficients (0 for p = 0)."""
     degree = p.shape[0] - 1
     while degree > 0 and p[degree] == 0.0:
         degree -= 1
     return degree
+
+
+@njit(cache=True)
+def leading_index(descending):
+    """The index of the first nonzero coefficient of a descending polynomial (the last
+    index for p = 0): ``trimmed_degree`` for the other storage order. (Not written as
+    ``trimmed_degree`` of a reversed view: that would compile it a second time, for a
+    non-contiguous array.)"""
+    first = 0
+    while first < descending.shape[0] - 1 and descending[first] == 0.0:
+        first += 1
+    return first
 
 
 @njit(cache=True)

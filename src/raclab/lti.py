@@ -38,10 +38,9 @@ def _coefficients(name: str, value) -> np.ndarray:
 
 
 def _strip_leading_zeros(array: np.ndarray) -> np.ndarray:
-    """Drop leading coefficient columns that are zero in every member of the stack."""
-    nonzero = np.flatnonzero(np.any(array != 0.0, axis=0))
-    first = nonzero[0] if nonzero.size else array.shape[-1] - 1
-    return array[:, first:]
+    """Drop leading coefficient columns that are zero in every member of the stack (one
+    column is kept)."""
+    return array[:, array.shape[-1] - 1 - max(int(_degrees(array).max()), 0):]
 
 
 def _degrees(array: np.ndarray) -> np.ndarray:

@@ -168,14 +168,6 @@ def _polish(nr, ni, dr, di, x, gain):
 
 
 @njit(cache=True)
-def _leading_index(descending):
-    first = 0
-    while first < descending.shape[0] - 1 and descending[first] == 0.0:
-        first += 1
-    return first
-
-
-@njit(cache=True)
 def _rational_member(b, num, den, delay, c, gc, pm, n_gc, pc, gm, n_pc, peaks, counts):
     """Fill row ``b`` of the per-loop arrays (num padded to den's width).
 
@@ -210,7 +202,7 @@ def _rational_member(b, num, den, delay, c, gc, pm, n_gc, pc, gm, n_pc, peaks, c
             count += 1
     n_pc[b] = count
     # 1 + L(∞) = 0 (the coefficients of s^deg D cancel in D + N): the loop is ill-posed
-    lead = _leading_index(den[b])
+    lead = _poly.leading_index(den[b])
     top = den[b, lead] + num[b, lead]
     posed = abs(top) > 64.0 * _poly._EPS * (abs(den[b, lead]) + abs(num[b, lead]))
     counts[b, 2] = 1 if posed else 0
