@@ -92,7 +92,10 @@ def refine_maximum(value, start: np.ndarray, start_value: float, free, axes, row
         # a simplex one cell wide, pointing into the box (the default's 5 % of u0, or
         # 0.00025 at u0 = 0, would start degenerate on a box face)
         simplex = np.vstack([u0, u0 + np.diag(np.where(u0 <= 0.5, 0.5, -0.5))])
+        # converged when the values agree to 1e-12 of the start's scale; the location is
+        # not asked to converge (xatol: the whole cell), or a parameter the figure ignores
+        # would keep the simplex shrinking along it for nothing
         optimize.minimize(objective, u0, method="Nelder-Mead", bounds=[(0.0, 1.0)] * u0.size,
-                          options={"initial_simplex": simplex, "xatol": 1e-10, "fatol": 1e-12,
+                          options={"initial_simplex": simplex, "xatol": 1.0, "fatol": 1e-12,
                                    "maxiter": 2000})
     return best["value"], best["theta"]
