@@ -42,6 +42,8 @@ PLACES = {
     "_html": ("shared helpers", "HTML tables of plain values, for the results' _repr_html_"),
     "_plottable": ("shared helpers", "the results' .plot(): it reaches plotting at call time "
                                      "(the one display link, see the display test)"),
+    "_box_search": ("shared helpers", "the worst point over a box (a grid, then a local search) "
+                                      "of design and certificates; needs numpy and scipy only"),
     "_toml": ("shared helpers", "the TOML reader of scenario and sweep files; needs errors"),
     "requirements": ("shared helpers", "the registry of requirements design, workflow, sweep, "
                                        "plots and reports all read; needs only _validate"),

@@ -15,6 +15,7 @@ from scipy import optimize
 
 from .. import _poly
 from .._validate import numeric_array
+from .._values import ValueEquality
 from ..errors import invalid_value
 from ..lti import TransferFunction, as_transfer_function
 from ..loops import AdaptiveLoop
@@ -29,8 +30,8 @@ __all__ = ["BandwidthSeparation", "bandwidth_separation", "closed_loop_bandwidth
 _EPS = np.finfo(float).eps
 
 
-@dataclass(frozen=True)
-class BandwidthSeparation:
+@dataclass(frozen=True, eq=False)
+class BandwidthSeparation(ValueEquality):
     r"""ω_cmd ≪ ω_cl ≪ ω_unmodeled at one frozen θ̄ (spec section 8).
 
     Attributes

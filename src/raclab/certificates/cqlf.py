@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import linalg
 
+from .._values import ValueEquality
 from ..errors import invalid_type, invalid_value
 from ._checks import matrix_stack, positive_number, symmetric_positive_definite
 
@@ -24,7 +25,7 @@ _SDP_SOLVERS = ("CLARABEL", "SCS", "MOSEK", "CVXOPT", "COPT", "SDPA")
 
 
 @dataclass(frozen=True, eq=False)
-class CQLFResult:
+class CQLFResult(ValueEquality):
     """Outcome of the LMI search for one P over every vertex.
 
     Attributes

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._values import ValueEquality
 from ..errors import invalid_value
 from ..laws import LAW_FIELDS
 from ..loops import AdaptiveLoop
@@ -19,8 +20,8 @@ from ._checks import require_loop, require_result
 __all__ = ["ParameterRateBound", "parameter_rate_bound"]
 
 
-@dataclass(frozen=True)
-class ParameterRateBound:
+@dataclass(frozen=True, eq=False)
+class ParameterRateBound(ValueEquality):
     r"""The spec's rate bound ‖θ̂'‖ <= ‖Γ‖‖ω‖|ε| along a run, against the simulated rate.
 
     Attributes

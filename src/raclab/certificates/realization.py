@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._validate import numeric_array
+from .._values import ValueEquality
 from ..errors import invalid_type, invalid_value
 from ..loops import AdaptiveLoop, FirstOrderLag, SecondOrderMode, StateSpaceDynamics, TransportDelay
 from ._checks import parameter_box, require_loop
@@ -207,7 +208,7 @@ def _require_controllable(A: np.ndarray, b: np.ndarray) -> None:
 
 # -- the affine family A(θ) -----------------------------------------------------------------
 @dataclass(frozen=True, eq=False)
-class AffineFamily:
+class AffineFamily(ValueEquality):
     r"""A(θ) = A0 + Σ_i θ_i A_i: the closed-loop matrices as a function of the frozen θ̄.
 
     Parameters

@@ -17,6 +17,7 @@ from scipy import linalg
 
 from .._box_search import grid_points, refine_maximum
 from .._validate import integer, numeric_array
+from .._values import ValueEquality
 from ..errors import invalid_type, invalid_value
 from ..laws import BoxProjection
 from ..loops import AdaptiveLoop
@@ -31,7 +32,7 @@ _MAX_GRID_POINTS = 100_000
 
 
 @dataclass(frozen=True, eq=False)
-class FrozenLyapunov:
+class FrozenLyapunov(ValueEquality):
     r"""P(θ) with A(θ)ᵀP + PA(θ) = −Q, and ∂P/∂θ_i for every parameter.
 
     Attributes
@@ -106,8 +107,8 @@ def _frozen_lyapunov(family, theta, Q, indices):
     return P, derivatives
 
 
-@dataclass(frozen=True)
-class SlowVariationCheck:
+@dataclass(frozen=True, eq=False)
+class SlowVariationCheck(ValueEquality):
     r"""The slow-variation rate bound over Ω and its comparison with a simulated ‖θ̂'‖.
 
     Attributes

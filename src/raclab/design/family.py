@@ -14,6 +14,7 @@ import numpy as np
 
 from .._box_search import grid_points, refine_maximum
 from .._validate import integer
+from .._values import ValueEquality
 from ..errors import invalid_type, invalid_value
 from ..frozen import small_gain_indices
 from ..loops import AdaptiveLoop
@@ -74,8 +75,8 @@ def _needed(name: str) -> set:
 
 
 # -- frozen family --------------------------------------------------------------------------
-@dataclass(frozen=True)
-class FamilyWorstCase:
+@dataclass(frozen=True, eq=False)
+class FamilyWorstCase(ValueEquality):
     """The worst value of one frozen-loop figure over a parameter set Ω and a θ̄ where it
     occurs (an entry of :attr:`FamilyCertificate.worst`).
 
@@ -93,8 +94,8 @@ class FamilyWorstCase:
                 "theta": list(self.theta), "refined": self.refined}
 
 
-@dataclass(frozen=True)
-class FamilyCertificate:
+@dataclass(frozen=True, eq=False)
+class FamilyCertificate(ValueEquality):
     """The frozen loops over a parameter set Ω, reduced to their worst figures.
 
     Attributes

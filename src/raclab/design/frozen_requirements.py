@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._values import ValueEquality
 from ..errors import invalid_value
 from ..requirements import FROZEN as FROZEN_REQUIREMENTS
 
@@ -38,8 +39,8 @@ LABELS = {
 }
 
 
-@dataclass(frozen=True)
-class Requirements:
+@dataclass(frozen=True, eq=False)
+class Requirements(ValueEquality):
     """Frequency-domain requirements on every frozen loop of a set (``None``: not required).
 
     Parameters

@@ -9,14 +9,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from .._values import ValueEquality
 from .family import FamilyCertificate
 from .frozen_requirements import LABELS
 
 __all__ = ["RequirementCheck", "ProjectionDesign", "BoxDesign"]
 
 
-@dataclass(frozen=True)
-class RequirementCheck:
+@dataclass(frozen=True, eq=False)
+class RequirementCheck(ValueEquality):
     """One requirement at the designed bound.
 
     Attributes
@@ -74,8 +75,8 @@ _REASONS = {
 }
 
 
-@dataclass(frozen=True)
-class ProjectionDesign:
+@dataclass(frozen=True, eq=False)
+class ProjectionDesign(ValueEquality):
     """The largest projection bound k_max of one parameter (spec section 8, Problem 5).
 
     Every frozen loop with the parameter in [k_min, k_max] (the others at
@@ -149,8 +150,8 @@ def _fmt(value) -> str:
 
 
 # -- projection design, a box of several parameters -----------------------------------------
-@dataclass(frozen=True)
-class BoxDesign:
+@dataclass(frozen=True, eq=False)
+class BoxDesign(ValueEquality):
     """The largest box nominal ± scale·scales whose frozen family meets the requirements.
 
     ``binding`` is the requirement the family fails just beyond ``scale`` (or
