@@ -111,7 +111,7 @@ def test_rk4_matches_general_gain_closed_form(gamma):
     run = dr.run(gamma=gamma, theta0=0.0, t_final=200.0)
     # RK4 as above; gamma = 10 makes the early transient 10x stiffer, still gamma*dt = 0.01.
     np.testing.assert_allclose(run.theta_hat, run.closed_form(), rtol=RK4_RTOL, atol=1e-12)
-    assert run.status[0] == "drifting"
+    assert run.status[0] == "ok" and run.drifting[0]
 
 
 # -- drift and leakage ---------------------------------------------------------------------
@@ -126,13 +126,13 @@ def test_plain_law_drifts_while_error_vanishes(drift):
     assert drift.final_abs_epsilon[0] == pytest.approx(0.25 * 1001 ** -0.25, abs=RK4_EPS_ATOL)
     assert eps[0] == pytest.approx(0.25, abs=RK4_EPS_ATOL)  # eps(1000) is 5.6x smaller
     assert drift.max_abs_theta_hat[0] == drift.final_theta_hat[0]
-    assert drift.status[0] == "drifting"
+    assert drift.status[0] == "ok" and drift.drifting[0]
     assert drift.leakage_bound[0] == np.inf
 
 
 def test_leakage_stays_below_its_bound(leakage):
     """With sigma > 0, max |theta_hat| stays below the analytical leakage bound."""
-    assert list(leakage.status) == ["bounded", "bounded"]
+    assert list(leakage.status) == ["ok", "ok"] and not leakage.drifting.any()
     assert np.all(leakage.max_abs_theta_hat <= leakage.leakage_bound)
     # sigma = 0.1: theta_hat falls from theta0 = 3 at once (rate -0.05 at t = 0), so the max
     # is the start; the bound is 2 + (5/16) 3^(3/4) 10^(1/4) = 3.26675.
@@ -178,7 +178,7 @@ def test_arguments_broadcast_to_flattened_batch():
 def test_divergence_is_a_status_not_an_exception():
     """An unstable Euler step (gamma dt = 100) yields status 'diverged', not NaN figures."""
     run = dr.run(gamma=[1.0, 1e5], method="euler", t_final=10.0)
-    assert list(run.status) == ["drifting", "diverged"]
+    assert list(run.status) == ["ok", "diverged"] and list(run.drifting) == [True, False]
     assert np.isnan(run.diverged_at_s[0]) and 0.0 < run.diverged_at_s[1] < 10.0
     assert np.isnan(run.theta_hat[1, -1]) and run.max_abs_theta_hat[1] == np.inf
     data = json.loads(run.to_json())
@@ -252,7 +252,7 @@ def test_to_dict_and_json_agree(leakage):
     """to_dict has every field; to_json is strict JSON of the same values, NaN as null."""
     data = leakage.to_dict()
     assert list(data) == [field.name for field in dataclasses.fields(leakage)]
-    assert data["method"] == "rk4" and data["status"] == ["bounded", "bounded"]
+    assert data["method"] == "rk4" and data["status"] == ["ok", "ok"]
     assert np.shape(data["theta_hat"]) == leakage.theta_hat.shape
     parsed = json.loads(leakage.to_json())
     # NaN (no divergence) becomes null; every other value here is finite and survives exactly.

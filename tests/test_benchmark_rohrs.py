@@ -33,7 +33,7 @@ def test_plain_law_drifts_slowly_with_output_noise(table):
 def test_plain_law_settles_on_a_constant_reference(table):
     """Without excitation at 16.1 rad/s the plain law stays bounded and k_y stays moderate."""
     row = table[("constant", "plain")]
-    assert row.status == "bounded" and math.isnan(row.frozen_unstable_at_s)
+    assert row.status == "ok" and math.isnan(row.frozen_unstable_at_s)
     assert -2.0 < row.final_k_y < 0.0
 
 
@@ -42,7 +42,7 @@ def test_plain_law_settles_on_a_constant_reference(table):
 def test_robust_laws_stay_bounded(table, case, law):
     """σ-modification and e-modification keep every case bounded, the frozen loop stable."""
     row = table[(case, law)]
-    assert row.status == "bounded" and math.isnan(row.frozen_unstable_at_s)
+    assert row.status == "ok" and math.isnan(row.frozen_unstable_at_s)
     assert row.min_k_y > -5.0
 
 
@@ -54,7 +54,7 @@ def test_cli_json_rows(capsys):
     for row in rows:
         assert {"case", "law", "status", "diverged_at_s", "frozen_unstable_at_s", "final_k_r",
                 "final_k_y"} <= set(row)
-        assert row["status"] in ("bounded", "diverged")
+        assert row["status"] in ("ok", "diverged")
 
 
 def test_cli_table_explains_the_mechanism(capsys):

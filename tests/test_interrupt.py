@@ -25,10 +25,16 @@ EXAMPLES = Path(__file__).parents[1] / "examples"
 MOMENTS = (0.2, 0.8, 2.0, 4.5)
 
 
-def _interrupted(command, delay):
+def _interrupted(command, delay, until=None):
+    """Run ``command`` and send SIGINT after ``delay`` s (or, with ``until``, once it holds:
+    polled, so that the moment does not depend on how loaded the machine is)."""
     process = subprocess.Popen([sys.executable, "-m", "raclab", *command],
                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     time.sleep(delay)
+    deadline = time.monotonic() + 120
+    while until is not None and not until() and process.poll() is None:
+        assert time.monotonic() < deadline, "the condition to interrupt at never came"
+        time.sleep(0.05)
     process.send_signal(signal.SIGINT)
     _, err = process.communicate(timeout=300)
     return process.returncode, err
@@ -58,8 +64,11 @@ def test_a_sweep_interrupted_again_and_again_keeps_exactly_its_rows(tmp_path, ro
     out = tmp_path / "out"
     command = ["sweep", str(spec_path), "--out", str(out), "--chunk-size", "8"]
     caught = 0
-    for delay in MOMENTS:
-        code, err = _interrupted(command, delay)
+    for i, delay in enumerate(MOMENTS):
+        # the last interruption comes once this run has stored a chunk of its own
+        before = stored_count(out) if out.exists() and (out / "_manifest.json").exists() else 0
+        newer = (lambda: (out / "_manifest.json").exists() and stored_count(out) > before)
+        code, err = _interrupted(command, delay, newer if i == len(MOMENTS) - 1 else None)
         caught += _assert_one_line_130(code, err, delay)
         if out.exists() and (out / "_manifest.json").exists():
             with warnings.catch_warnings():

@@ -44,6 +44,7 @@ PLACES = {
                                      "(the one display link, see the display test)"),
     "_box_search": ("shared helpers", "the worst point over a box (a grid, then a local search) "
                                       "of design and certificates; needs numpy and scipy only"),
+    "status": ("shared helpers", "RunStatus, the one vocabulary of every result's status"),
     "_toml": ("shared helpers", "the TOML reader of scenario and sweep files; needs errors"),
     "requirements": ("shared helpers", "the registry of requirements design, workflow, sweep, "
                                        "plots and reports all read; needs only _validate"),

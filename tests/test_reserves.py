@@ -90,7 +90,7 @@ def test_robust_loop_passes_its_phase_requirement(mass_spring_damper):
     and it passes the 45° requirement over Ω and along the run, although some of its frozen
     loops read a signed PM below −150°."""
     scenario, verdict = mass_spring_damper
-    assert verdict.passed, verdict.table()
+    assert verdict.passed, verdict.to_text()
     for name in ("family: worst phase reserve (deg)", "run: worst frozen phase reserve (deg)"):
         assert verdict[name].passed and verdict[name].value >= 45.0
     trajectory = frozen_trajectory(scenario.loop, scenario.simulate())

@@ -55,7 +55,7 @@ def tight_rho() -> Verdict:
 # -- the benchmark verdicts -------------------------------------------------------------------
 def test_robustified_passes_every_criterion(robustified):
     """The spec's robustified case meets PM >= 45, GM >= 6 dB, rho < 1 and every other row."""
-    assert robustified.passed, robustified.table()
+    assert robustified.passed, robustified.to_text()
     assert robustified.requirements == {"pm_min_deg": 45.0, "gm_min_db": 6.0, "rho_max": 1.0,
                                         "saturation_max": 0.05}
     names = robustified.names()
@@ -225,7 +225,7 @@ def test_check_of_a_loop_built_in_python_is_the_verdict_of_its_toml_scenario(rob
 
     # same loop, same settings, same requirements: exact equality of every figure
     assert figures(verdict) == figures(robustified)
-    assert verdict.table().splitlines()[1:] == robustified.table().splitlines()[1:]
+    assert verdict.to_text().splitlines()[1:] == robustified.to_text().splitlines()[1:]
 
 
 def test_check_takes_settings_with_a_loop_only():
@@ -263,7 +263,7 @@ def test_verdict_to_dict_is_strict_json(aggressive):
 
 def test_table_shows_each_row_result_and_hint(tight_rho):
     """table() lists every criterion with PASS/FAIL, its requirement and the hint."""
-    text = tight_rho.table()
+    text = tight_rho.to_text()
     for criterion in tight_rho.criteria:
         assert criterion.name in text
     assert "FAIL    family: worst small-gain index rho" in text
@@ -331,7 +331,7 @@ def test_informational_rows_whose_condition_fails_warn(robustified):
     assert robustified["CQLF over the corners of Ω"].status == "pass"
     assert robustified.passed and {c.name for c in robustified.warnings} == {
         "slow variation: allowed rate", "bandwidth separation (largest gains)"}
-    assert robustified.table().splitlines()[-2] == \
+    assert robustified.to_text().splitlines()[-2] == \
         f"verdict: PASS ({robustified.counts()})" == "verdict: PASS (19 pass, 2 warn, 0 fail)"
     assert robustified.to_dict()["criteria"][-1]["status"] == "warn"
 

@@ -18,6 +18,7 @@ from ._version import __version__
 from .errors import RaclabError, invalid_value
 from .lti import TransferFunction
 from .margins import CROSSOVER_FLOOR, LoopMargins, loop_margins
+from .status import RunStatus
 
 BENCHMARKS = ("actuator-poles", "rohrs")
 FORMATS = ("table", "csv", "json")
@@ -505,8 +506,8 @@ def _interpretation(table) -> str:
     """What the rows show, in the spec's reading (section 16), with this run's numbers; a
     diverged row proves nothing, so only the rows that ran to the end are read."""
     lines = ["What the numbers show:"]
-    diverged = [str(name) for name, status in zip(table.case, table.status) if status != "ok"]
-    ok = np.flatnonzero(np.asarray(table.status) == "ok")
+    diverged = [str(name) for name, status in zip(table.case, table.status) if status != RunStatus.OK]
+    ok = np.flatnonzero(np.asarray(table.status) == RunStatus.OK)
     if diverged:
         lines.append(f"- Diverged: {', '.join(diverged)}. Their metrics cover the time before the "
                      "divergence and their frozen figures are no reserve: nothing below is said "
@@ -594,7 +595,7 @@ def _run_check(args) -> int:
     if fmt == "json":
         print(json.dumps(verdict.to_dict(), indent=2, allow_nan=False))
     else:
-        print(verdict.table())
+        print(verdict.to_text())
     return 0 if verdict.passed else 1
 
 

@@ -44,6 +44,7 @@ from .loops import AdaptiveLoop, frozen_loops
 from .lti import TransferFunction, complementary_sensitivity, stack
 from .margins import is_hurwitz, loop_margins, peak_gain, sensitivity_margins
 from .simulate import SimResult, simulate
+from .status import RunStatus
 from .uncertainty import neglected_delay
 
 __all__ = ["FrozenTrajectory", "FrozenSummary", "frozen_trajectory", "frozen_trajectories",
@@ -59,7 +60,7 @@ _WORST = {"phase_reserve_deg": (False, 0.0), "gain_reserve_db": (False, 0.0),
 # the per-instant arrays of a FrozenTrajectory
 _ARRAYS = ("t", "theta_hat", "phase_margin_deg", "phase_reserve_deg", "gain_margin_db",
            "gain_reserve_db", "delay_margin_s", "peak_sensitivity", "small_gain_index",
-           "gain_crossover_rad_s", "closed_loop_stable")
+           "phase_margin_frequency_rad_s", "closed_loop_stable")
 
 
 def _worst_index(values: np.ndarray, larger_is_worse: bool) -> int:
@@ -105,7 +106,7 @@ class FrozenTrajectory(Plottable, ValueEquality):
 
     ``phase_margin_deg`` and ``gain_margin_db`` are the signed conventional figures (for
     display); ``phase_reserve_deg`` and ``gain_reserve_db`` the reserves requirements read.
-    ``gain_crossover_rad_s`` is the crossover of the phase margin.
+    ``phase_margin_frequency_rad_s`` is the crossover of the phase margin.
     """
 
     t: np.ndarray
@@ -117,7 +118,7 @@ class FrozenTrajectory(Plottable, ValueEquality):
     delay_margin_s: np.ndarray
     peak_sensitivity: np.ndarray
     small_gain_index: np.ndarray
-    gain_crossover_rad_s: np.ndarray
+    phase_margin_frequency_rad_s: np.ndarray
     closed_loop_stable: np.ndarray
     t_final: float = math.nan
     refined: bool = False
@@ -138,7 +139,7 @@ class FrozenTrajectory(Plottable, ValueEquality):
                    delay_margin_s=margins.delay_margin_s[rows],
                    peak_sensitivity=margins.peak_sensitivity[rows],
                    small_gain_index=np.asarray(small_gain_index)[rows],
-                   gain_crossover_rad_s=margins.phase_margin_frequency_rad_s[rows],
+                   phase_margin_frequency_rad_s=margins.phase_margin_frequency_rad_s[rows],
                    closed_loop_stable=margins.closed_loop_stable[rows], t_final=float(t_final),
                    refined=refined)
 
@@ -158,7 +159,7 @@ class FrozenTrajectory(Plottable, ValueEquality):
             return float(values[i]), float(self.t[i])
 
         unstable = np.flatnonzero(~self.closed_loop_stable)
-        crossover = self.gain_crossover_rad_s[np.isfinite(self.gain_crossover_rad_s)]
+        crossover = self.phase_margin_frequency_rad_s[np.isfinite(self.phase_margin_frequency_rad_s)]
         return FrozenSummary(
             *worst("phase_reserve_deg"), *worst("gain_reserve_db"), *worst("delay_margin_s"),
             *worst("peak_sensitivity"), *worst("small_gain_index"),
@@ -307,7 +308,7 @@ def _instants(result: SimResult, index: int, every: int):
     t = [result.t[::every]]
     theta = [result.theta_hat[index, ::every]]
     extras = []
-    if result.status[index] == "ok" and result.steps:
+    if result.status[index] == RunStatus.OK and result.steps:
         extras.append((result.t_final, result.theta_final[index]))
     if result.excursion_theta is not None:
         extras.append((float(result.excursion_at_s[index]), result.excursion_theta[index]))

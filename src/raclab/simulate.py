@@ -48,6 +48,7 @@ from ._values import by_value, ValueEquality
 from .laws import LAW_FIELDS, LAW_NEUTRAL
 from .errors import invalid_type, invalid_value
 from .loops import AdaptiveLoop, FirstOrderLag, SecondOrderMode, TransportDelay
+from .status import RunStatus
 
 __all__ = ["SimResult", "simulate", "check_step", "check_sample_period", "METRICS"]
 
@@ -330,7 +331,7 @@ def simulate(loops, *, t_final: float, dt: float, method: str = "euler",
         theta_hat=traces[:, :, 2:2 + q], x=traces[:, :, 2 + q:2 + q + n],
         x_m=traces[:, :, 2 + q + n:], metrics={name: metrics[:, i] for i, name in enumerate(METRICS)},
         theta_max_abs=metrics[:, k:k + q], theta_final=metrics[:, k + q:k + 2 * q],
-        status=np.where(np.isnan(diverged), "ok", "diverged"), diverged_at_s=diverged,
+        status=np.where(np.isnan(diverged), RunStatus.OK, RunStatus.DIVERGED), diverged_at_s=diverged,
         parameter_names=first.parameter_names, dt=float(dt), method=method,
         excursion_theta=metrics[:, k + 2 * q:k + 3 * q], excursion_at_s=metrics[:, k + 3 * q] * dt,
         window_steps=window_steps,

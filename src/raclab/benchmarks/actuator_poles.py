@@ -30,6 +30,7 @@ from .._values import ValueEquality
 from ..errors import invalid_type, invalid_value
 from ..lti import TransferFunction, complementary_sensitivity
 from ..margins import loop_margins
+from ..status import RunStatus
 from ..uncertainty import small_gain_index
 
 __all__ = [
@@ -318,10 +319,10 @@ class ActuatorPolesTable(Plottable, ValueEquality):
                                     f"{column.size} rows")
             column.setflags(write=False)
             object.__setattr__(self, field.name, column)
-        unknown = set(self.status.tolist()) - {"ok", "diverged"}
+        unknown = set(self.status.tolist()) - set(RunStatus)
         if unknown:
             raise invalid_value("status", "'ok' or 'diverged'", sorted(unknown))
-        if np.any(np.isnan(self.diverged_at_s) != (self.status == "ok")):
+        if np.any(np.isnan(self.diverged_at_s) != (self.status == RunStatus.OK)):
             raise invalid_value("diverged_at_s", "NaN exactly on the rows whose status is 'ok'",
                                 self.diverged_at_s)
 
@@ -479,7 +480,7 @@ def run(*, a=1.0, am=2.0, bm=2.0, tau1=0.05, tau2=0.02, dt=5.0e-4, t_final=20.0,
         phase_margin_deg_at_max_k=margins.phase_margin_deg,
         gain_margin_db_at_max_k=margins.gain_margin_db,
         small_gain_index_at_max_k=small_gain.value,
-        status=np.where(np.isnan(diverged_at_s), "ok", "diverged"),
+        status=np.where(np.isnan(diverged_at_s), RunStatus.OK, RunStatus.DIVERGED),
         diverged_at_s=diverged_at_s,
         **columns,
     )

@@ -105,12 +105,12 @@ from .._format import jsonable
 from .._validate import broadcast_columns, integer, numeric_array, require
 from .._values import ValueEquality
 from ..errors import invalid_type, invalid_value
+from ..status import RunStatus
 
 __all__ = [
     "DRIFT_RTOL",
     "DRIFT_WINDOW",
     "METHODS",
-    "STATUSES",
     "DriftResult",
     "closed_form",
     "closed_form_epsilon",
@@ -121,10 +121,7 @@ __all__ = [
 #: Integration methods accepted by :func:`run`.
 METHODS = ("rk4", "euler")
 
-#: Values of :attr:`DriftResult.status`.
-STATUSES = ("bounded", "drifting", "diverged")
-
-#: The status looks at the last ``DRIFT_WINDOW`` fraction of the run.
+#: ``drifting`` looks at the last ``DRIFT_WINDOW`` fraction of the run.
 DRIFT_WINDOW = 0.1
 
 #: A new maximum of |theta_hat| must beat the old one by this relative margin to count, so
@@ -291,13 +288,14 @@ class DriftResult(ValueEquality):
     final_abs_epsilon : ndarray, shape (batch,)
         |epsilon(t_final)|; NaN for a diverged row.
     status : ndarray of str, shape (batch,)
-        ``"drifting"`` when |theta_hat(t_final)| exceeds the largest |theta_hat| of the steps
-        up to ``(1 - DRIFT_WINDOW) * t_final`` by more than the relative margin
-        :data:`DRIFT_RTOL`, i.e. the magnitude was still setting new highs in the last 10 %
-        of the run; ``"bounded"`` otherwise; ``"diverged"`` when the numerical solution
-        overflowed (a step too large for the method), at ``diverged_at_s``. The label
-        describes this horizon, it is not a proof: the bound that is one is
-        :attr:`leakage_bound`.
+        ``"ok"``, or ``"diverged"`` when the numerical solution overflowed (a step too large
+        for the method), at ``diverged_at_s`` (:class:`raclab.status.RunStatus`).
+    drifting : ndarray of bool, shape (batch,)
+        True when |theta_hat(t_final)| exceeds the largest |theta_hat| of the steps up to
+        ``(1 - DRIFT_WINDOW) * t_final`` by more than the relative margin :data:`DRIFT_RTOL`,
+        i.e. the magnitude was still setting new highs in the last 10 % of the run; False
+        for a run that settled, and for a diverged one. The label describes this horizon,
+        it is not a proof: the bound that is one is :attr:`leakage_bound`.
     diverged_at_s : ndarray, shape (batch,)
         Time of the overflow; NaN exactly on rows that are not ``"diverged"``.
     leakage_bound : ndarray, shape (batch,)
@@ -324,6 +322,7 @@ class DriftResult(ValueEquality):
     max_abs_theta_hat: np.ndarray
     final_abs_epsilon: np.ndarray
     status: np.ndarray
+    drifting: np.ndarray
     diverged_at_s: np.ndarray
     leakage_bound: np.ndarray
     theta_star: np.ndarray
@@ -353,17 +352,18 @@ class DriftResult(ValueEquality):
                 raise invalid_value(name, f"{batch} rows", f"{array.shape[0]} rows")
             array.setflags(write=False)
             object.__setattr__(self, name, array)
+        kinds = {"status": str, "drifting": bool}
         for name in ("final_theta_hat", "max_abs_theta_hat", "final_abs_epsilon", "status",
-                     "diverged_at_s", "leakage_bound") + _INPUTS:
-            array = np.array(getattr(self, name), dtype=str if name == "status" else float)
+                     "drifting", "diverged_at_s", "leakage_bound") + _INPUTS:
+            array = np.array(getattr(self, name), dtype=kinds.get(name, float))
             if array.shape != (batch,):
                 raise invalid_value(name, f"a column of {batch} rows", f"shape {array.shape}")
             array.setflags(write=False)
             object.__setattr__(self, name, array)
-        unknown = set(self.status.tolist()) - set(STATUSES)
+        unknown = set(self.status.tolist()) - set(RunStatus)
         if unknown:
-            raise invalid_value("status", " or ".join(map(repr, STATUSES)), sorted(unknown))
-        if np.any(np.isnan(self.diverged_at_s) != (self.status != "diverged")):
+            raise invalid_value("status", "'ok' or 'diverged'", sorted(unknown))
+        if np.any(np.isnan(self.diverged_at_s) != (self.status != RunStatus.DIVERGED)):
             raise invalid_value("diverged_at_s", "NaN exactly on the rows not 'diverged'",
                                 self.diverged_at_s)
         if self.method not in METHODS:
@@ -443,7 +443,8 @@ def run(*, theta_star=2.0, gamma=1.0, sigma=0.0, dt=1.0e-3, t_final=1000.0, thet
     Returns
     -------
     DriftResult
-        A run whose numerical solution overflows is a row with status ``"diverged"``.
+        A run whose numerical solution overflows is a row with status ``"diverged"``
+        (its ``drifting`` is False).
 
     Raises
     ------
@@ -490,7 +491,6 @@ def run(*, theta_star=2.0, gamma=1.0, sigma=0.0, dt=1.0e-3, t_final=1000.0, thet
     diverged = ~np.isnan(diverged_at_s)
     with np.errstate(invalid="ignore"):
         drifting = np.abs(final) > (1.0 + DRIFT_RTOL) * max_abs_before
-    status = np.where(diverged, "diverged", np.where(drifting, "drifting", "bounded"))
 
     return DriftResult(
         t=record_steps * h,
@@ -499,7 +499,8 @@ def run(*, theta_star=2.0, gamma=1.0, sigma=0.0, dt=1.0e-3, t_final=1000.0, thet
         final_theta_hat=final,
         max_abs_theta_hat=max_abs,
         final_abs_epsilon=final_abs_eps,
-        status=status,
+        status=np.where(diverged, RunStatus.DIVERGED, RunStatus.OK),
+        drifting=drifting & ~diverged,
         diverged_at_s=diverged_at_s,
         leakage_bound=leakage_bound(theta_star=columns["theta_star"], gamma=columns["gamma"],
                                     sigma=columns["sigma"], theta0=columns["theta0"]),

@@ -34,6 +34,7 @@ from ..laws import EModification, GradientLaw, SigmaModification
 from ..loops import AdaptiveLoop, Actuator, OutputFeedback, Plant, ReferenceModel, SecondOrderMode
 from ..signals import Constant, Sinusoids
 from ..simulate import simulate
+from ..status import RunStatus
 
 __all__ = ["CASES", "LAWS", "RohrsRow", "RohrsTable", "rohrs_loop", "run"]
 
@@ -127,9 +128,9 @@ def run(cases=tuple(CASES), laws=tuple(LAWS), *, dt: float = DT,
             frozen = frozen_trajectory(loops[i], result, index=i)
             first = frozen.summary().first_frozen_unstable_at_s
             k_y = result.theta_hat[i, :, 1]
-            diverged = bool(result.status[i] == "diverged")
+            diverged = bool(result.status[i] == RunStatus.DIVERGED)
             rows.append(RohrsRow(
-                case=case, law=law, status="diverged" if diverged else "bounded",
+                case=case, law=law, status=RunStatus.DIVERGED if diverged else RunStatus.OK,
                 diverged_at_s=float(result.diverged_at_s[i]),
                 frozen_unstable_at_s=first, final_k_r=float(result.theta_final[i, 0]),
                 final_k_y=float(result.theta_final[i, 1]),

@@ -14,6 +14,7 @@ from ..simulate import SimResult
 from ._common import (_REQUIREMENT_COLOR, _UNSTABLE_COLOR, _axes, _fmt, _index, _require, _shade,
                       saturation_intervals)
 from ._dispatch import plot
+from ..status import RunStatus
 
 
 # -- time response ----------------------------------------------------------------------------
@@ -72,7 +73,7 @@ def time_response(result, index: int = 0, *, loop=None, u_max: float | None = No
             _shade(panel, intervals, "tab:orange", "saturation",
                    f"|u| = {_fmt(u_max)} (saturated)" if k == 2 else None)
     status = str(result.status[i])
-    if status != "ok":
+    if status != RunStatus.OK:
         at = float(result.diverged_at_s[i])
         for panel in (ax_x, ax_e, ax_u):
             panel.axvline(at, color=_UNSTABLE_COLOR, lw=1.2, gid="diverged")
@@ -81,7 +82,7 @@ def time_response(result, index: int = 0, *, loop=None, u_max: float | None = No
     ax_u.set_ylabel("control u")
     ax_u.set_xlabel("t (s)")
     title = f"time response ({status}"
-    title += f", diverged at {_fmt(result.diverged_at_s[i])} s)" if status != "ok" else ")"
+    title += f", diverged at {_fmt(result.diverged_at_s[i])} s)" if status != RunStatus.OK else ")"
     ax_x.set_title(title)
     for panel in (ax_x, ax_e, ax_u):
         panel.legend(loc="best", fontsize="small")

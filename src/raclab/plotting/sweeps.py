@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import invalid_value
+from ..status import RunStatus
 from ..sweep import SweepSummary, read_results
 from ._common import _UNSTABLE_COLOR, _axes
 from ._dispatch import plot
@@ -45,7 +46,7 @@ def sweep_cells(frame, x: str, y: str, metric: str, *, worst: str = "max", bins:
     _sweep_columns(frame, x, y, metric)
     if worst not in ("max", "min"):
         raise invalid_value("worst", "'max' or 'min'", worst)
-    ok = frame[frame["status"] == "ok"]
+    ok = frame[frame["status"] == RunStatus.OK]
     xs, ys = ok[x].to_numpy(dtype=float), ok[y].to_numpy(dtype=float)
     x_edges, _ = _cells(frame[x].to_numpy(dtype=float), bins)
     y_edges, _ = _cells(frame[y].to_numpy(dtype=float), bins)
@@ -67,7 +68,7 @@ def sweep_scatter(frame, parameter: str, metric: str, *, color: str | None = Non
     """
     _sweep_columns(frame, parameter, metric, *(() if color is None else (color,)))
     figure, (axis,) = _axes(ax, 1, (6.4, 4.0))
-    ok = frame["status"] == "ok"
+    ok = frame["status"] == RunStatus.OK
     kwargs = {}
     if color is not None:
         kwargs = dict(c=frame.loc[ok, color].to_numpy(dtype=float), cmap="viridis")
@@ -95,7 +96,7 @@ def sweep_heatmap(frame, x: str, y: str, metric: str, *, worst: str = "max", bin
     mesh = axis.pcolormesh(x_edges, y_edges, np.ma.masked_invalid(cells), cmap="viridis",
                            gid="cells")
     figure.colorbar(mesh, ax=axis, label=f"{metric} ({worst} per cell)")
-    diverged = frame[frame["status"] != "ok"]
+    diverged = frame[frame["status"] != RunStatus.OK]
     if len(diverged):
         axis.scatter(diverged[x], diverged[y], marker="x", s=18, color=_UNSTABLE_COLOR,
                      gid="diverged", label="diverged")
@@ -110,7 +111,7 @@ def diverged_region(frame, x: str, y: str, *, ax=None):
     whose frozen loop lost stability (along the run or where it was frozen)."""
     _sweep_columns(frame, x, y)
     figure, (axis,) = _axes(ax, 1, (6.4, 4.4))
-    ok = (frame["status"] == "ok").to_numpy()
+    ok = (frame["status"] == RunStatus.OK).to_numpy()
     unstable = np.zeros(len(frame), dtype=bool)
     for column in ("frozen_stable_at_max_k", "frozen_stable_final"):
         if column in frame.columns:
@@ -138,7 +139,7 @@ def sweep_pareto(frame, summary, *, ax=None):
     pareto = summary.pareto
     pm = next((c for c in pareto.columns if "phase_reserve" in c), None)
     figure, (axis,) = _axes(ax, 1, (6.4, 4.4))
-    ok = frame[frame["status"] == "ok"]
+    ok = frame[frame["status"] == RunStatus.OK]
     kwargs = {}
     if pm is not None:
         shown = np.clip(ok[pm].to_numpy(dtype=float), 0.0, 180.0)  # inf: |L| never reaches 1

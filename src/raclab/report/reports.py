@@ -9,6 +9,7 @@ from .._html import format_value
 from .._validate import integer
 from ..errors import invalid_type
 from ..requirements import REGISTRY
+from ..status import RunStatus
 from ._figures import caption, family_figures, frozen_loop_figures, run_figures
 from ._sections import (checked_result, checked_scenario, omega_grid, parameters_section,
                         section7, theta_text, trajectory_of, verdict_html, worst_theta_along)
@@ -322,7 +323,7 @@ def sweep_report(directory, *, title: str | None = None, pareto_rows: int = 30,
     section = report.section("Pareto front", "Spec section 17: do not tune the adaptation gain "
                              "from tracking error alone. The front of RMS error, RMS control and "
                              "the worst frozen phase reserve.")
-    if "rms_control" in frame.columns and (frame["status"] == "ok").any():
+    if "rms_control" in frame.columns and (frame["status"] == RunStatus.OK).any():
         section.figure(plotting.sweep_pareto(frame, summary),
                        caption("sweep_pareto"), id="fig-sweep-pareto")
     section.table(summary.pareto.sort_values("rms_error"), f"the front ({len(summary.pareto)} "

@@ -23,6 +23,7 @@ from .._validate import integer
 from .._values import ValueEquality
 from ..errors import InvalidValueError, invalid_type, invalid_value
 from .spec import SweepSpec
+from ..status import RunStatus
 from .store import ResultStore
 from .targets import evaluate
 
@@ -278,7 +279,7 @@ def _checked_result(result, chunk):
     for name in chunk.columns:
         if not np.array_equal(result[name].to_numpy(), chunk[name].to_numpy(), equal_nan=True):
             refuse(f"changed the column {name!r}")
-    if "status" not in result.columns or not result["status"].isin(("ok", "diverged")).all():
+    if "status" not in result.columns or not result["status"].isin(tuple(RunStatus)).all():
         refuse("has a status other than 'ok' or 'diverged'")
     for name in result.columns[chunk.shape[1]:]:
         if name != "status" and result[name].dtype.kind not in "fiub":

@@ -18,6 +18,7 @@ from .._format import jsonable
 from .._plottable import Plottable
 from .._values import ValueEquality
 from ..requirements import REGISTRY
+from ..status import RunStatus
 from .store import read_results
 
 __all__ = ["SweepSummary", "SweepWorstCase", "summarize", "pareto_front",
@@ -157,8 +158,8 @@ def summarize(directory) -> SweepSummary:
     spec = manifest["spec"]
     parameters = tuple(spec["axes"])
     stored = len(frame)
-    ok = frame[frame["status"] == "ok"] if stored else frame
-    diverged = frame[frame["status"] != "ok"] if stored else frame
+    ok = frame[frame["status"] == RunStatus.OK] if stored else frame
+    diverged = frame[frame["status"] != RunStatus.OK] if stored else frame
     ranges = {name: (float(diverged[name].min()), float(diverged[name].max()))
               for name in parameters if len(diverged)}
 
@@ -181,7 +182,7 @@ def summarize(directory) -> SweepSummary:
 
     requirements = dict(spec.get("requirements") or DEFAULT_REQUIREMENTS)
     applied, meeting = {}, {}
-    every = np.array(frame["status"] == "ok", dtype=bool) if stored else np.zeros(0, dtype=bool)
+    every = np.array(frame["status"] == RunStatus.OK, dtype=bool) if stored else np.zeros(0, dtype=bool)
     stable = _frozen_stable(frame)
     every &= stable
     for key, value in requirements.items():
@@ -191,7 +192,7 @@ def summarize(directory) -> SweepSummary:
             continue
         values = frame[column].to_numpy(dtype=float)
         met = np.array([requirement.met(v, value) for v in values], dtype=bool)
-        met = met & (frame["status"] == "ok").to_numpy() & stable
+        met = met & (frame["status"] == RunStatus.OK).to_numpy() & stable
         applied[key] = {"value": value, "column": column}
         meeting[key] = float(met.mean()) if stored else math.nan
         every &= met

@@ -17,6 +17,7 @@ from ..laws import SigmaModification
 from ..requirements import REGISTRY
 from ._boundedness import slowest_unmodeled_rad_s
 from ._context import ROW_NAMES, Context
+from ..status import RunStatus
 from .verdict import Criterion, _show
 
 
@@ -27,7 +28,7 @@ def simulation_rows(ctx: Context, result) -> list:
     m = {name: float(values[0]) for name, values in result.metrics.items()}
     status = str(result.status[0])
     rows = []
-    if status == "ok":
+    if status == RunStatus.OK:
         rows.append(Criterion("simulation: status", status, "ok (not diverged)", True, None,
                               f"t_final = {result.t_final:g} s", step))
     else:
@@ -84,7 +85,7 @@ def simulation_rows(ctx: Context, result) -> list:
 def _failed_if_diverged(rows: list, result) -> list:
     """A diverged run proves nothing: every one of its rows fails, its figures said to cover
     the time before the divergence only."""
-    if result.status[0] == "ok":
+    if result.status[0] == RunStatus.OK:
         return rows
     at = float(result.diverged_at_s[0])
     note = f"until the divergence at t = {at:.4g} s only"

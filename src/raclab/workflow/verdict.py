@@ -144,7 +144,7 @@ class Verdict(Plottable, ValueEquality):
             "trajectory": None if self.trajectory is None else self.trajectory.to_dict(),
         })
 
-    def table(self, width: int = 100) -> str:
+    def to_text(self, width: int = 100) -> str:
         """A readable table: result, criterion, value (and where), requirement; hints below."""
         widths = (6, 40, 28, 24)
         lines = [f"Robust-adaptive workflow check (spec section 10): {self.scenario}",
