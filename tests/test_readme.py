@@ -82,10 +82,17 @@ def _commands(lines, prefix):
 
 @pytest.fixture(scope="module")
 def workdir(tmp_path_factory):
-    """One directory for all the examples, in order (a sweep, then its summary), with the
-    repository's examples at hand: nothing is written into the checkout."""
+    """One directory for all the examples, with the repository's examples at hand: nothing
+    is written into the checkout."""
     path = tmp_path_factory.mktemp("readme")
     (path / "examples").symlink_to(ROOT / "examples")
+    # the stores the examples read, made here: pytest-xdist may run a summary's test on
+    # another worker than the sweep's (a sweep rerun into its store only verifies it)
+    for command in [c for c, _ in console_commands()] + [c for c, _ in text_excerpts()]:
+        argv = shlex.split(command)[1:]
+        if argv[:1] == ["sweep"] and "--out" in argv:
+            subprocess.run([sys.executable, "-m", "raclab", *argv], capture_output=True,
+                           cwd=path, check=True)
     return path
 
 

@@ -6,16 +6,22 @@ format    a number            missing (NaN, or None)       ±inf
 text      six decimals        ``N/A``                      ``infinity``/``-infinity``
 CSV       six decimals        ``N/A``                      ``infinity``/``-infinity``
 JSON      the number          ``null``                     ``"infinity"``/``"-infinity"``
+prose     six significant     ``N/A`` (None: a word given) ``infinity``/``-infinity``
 ========  ==================  ===========================  ==========================
 
 Text and CSV follow the spec listing (its ``format_number``); strict JSON has no number for
-infinity, so it is the same word as a string. A time that never came (a run that never
+infinity, so it is the same word as a string. Prose is everything read rather than parsed:
+HTML cells, figure labels and annotations, the verdict's and the designs' sentences
+(:func:`format_value`). A time that never came (a run that never
 diverged, a frozen loop never unstable) is missing.
 """
 
 from __future__ import annotations
 
 import math
+import numbers
+
+import numpy as np
 
 
 def fixed6(value: float) -> str:
@@ -51,3 +57,27 @@ def jsonable(value):
     if isinstance(value, float) and not math.isfinite(value):
         return None if math.isnan(value) else fixed6(value)
     return value
+
+
+def format_value(value, *, digits: int = 6, missing: str = "—") -> str:
+    """A cell's text: numbers to ``digits`` significant digits, lists joined, None as
+    ``missing``."""
+    if value is None:
+        return missing
+    if isinstance(value, (bool, np.bool_)):
+        return "yes" if value else "no"
+    if isinstance(value, numbers.Integral):
+        return str(int(value))
+    if isinstance(value, numbers.Real):
+        value = float(value)
+        if math.isnan(value):
+            return "N/A"
+        if math.isinf(value):
+            return "infinity" if value > 0 else "-infinity"
+        return f"{value:.{digits}g}"
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(format_value(v, digits=digits, missing=missing)
+                               for v in value) + "]"
+    return str(value)

@@ -8,39 +8,15 @@ NaN as ``N/A`` and ±inf as ``infinity`` (the conventions of the text tables).
 from __future__ import annotations
 
 import html
-import math
 import numbers
 
 import numpy as np
 
+from ._format import format_value
 from .errors import invalid_type
 
 #: Rows a notebook table shows before it says how many it left out.
 MAX_ROWS = 50
-
-
-def format_value(value, *, digits: int = 6, missing: str = "—") -> str:
-    """A cell's text: numbers to ``digits`` significant digits, lists joined, None as
-    ``missing``."""
-    if value is None:
-        return missing
-    if isinstance(value, (bool, np.bool_)):
-        return "yes" if value else "no"
-    if isinstance(value, numbers.Integral):
-        return str(int(value))
-    if isinstance(value, numbers.Real):
-        value = float(value)
-        if math.isnan(value):
-            return "N/A"
-        if math.isinf(value):
-            return "infinity" if value > 0 else "-infinity"
-        return f"{value:.{digits}g}"
-    if isinstance(value, np.ndarray):
-        value = value.tolist()
-    if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(format_value(v, digits=digits, missing=missing)
-                               for v in value) + "]"
-    return str(value)
 
 
 def rows_of(data) -> tuple[list[str], list[list]]:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from .._format import format_value
 from .._values import ValueEquality
 from .family import FamilyCertificate
 from .frozen_requirements import LABELS
@@ -105,7 +106,7 @@ class ProjectionDesign(ValueEquality):
             lines.append(f"k_max = {self.k_max:.6g} = search_max: {_REASONS['search_max']}.")
         else:
             at = (f"at {self.parameter} = {self.k_max:.6g} the frozen loop reaches "
-                  f"{LABELS[self.binding]} = {_fmt(check.requirement)}"
+                  f"{LABELS[self.binding]} = {format_value(check.requirement)}"
                   if check.requirement is not None else
                   f"beyond {self.parameter} = {self.k_max:.6g} the frozen loop is unstable")
             lines.append(f"The {LABELS[self.binding]} requirement binds: {at}; "
@@ -143,10 +144,6 @@ class ProjectionDesign(ValueEquality):
             "family": self.family.to_dict(),
             "explanation": self.explanation(),
         }
-
-
-def _fmt(value) -> str:
-    return f"{value:.6g}" if isinstance(value, float) else str(value)
 
 
 # -- projection design, a box of several parameters -----------------------------------------

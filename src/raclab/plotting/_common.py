@@ -67,16 +67,6 @@ def _require(name: str, value, kind, expected: str):
     return value
 
 
-def _fmt(value) -> str:
-    """Six significant digits; infinity and N/A spelt out (as the tables print them)."""
-    value = float(value)
-    if math.isnan(value):
-        return "N/A"
-    if math.isinf(value):
-        return "∞" if value > 0 else "−∞"
-    return f"{value:.6g}"
-
-
 def saturation_intervals(t, u, u_max: float) -> list[tuple[float, float]]:
     """Time intervals during which |u| sits at the limit ``u_max``, one per saturated run.
 

@@ -7,13 +7,14 @@ import math
 
 import numpy as np
 
+from .._format import format_value
 from ..errors import invalid_type, invalid_value
 from ..frozen import small_gain_indices
 from ..loops import AdaptiveLoop
 from ..lti import TransferFunction, complementary_sensitivity
 from ..margins import LoopMargins, loop_margins
 from ..uncertainty import neglected_delay
-from ._common import _UNSTABLE_COLOR, _axes, _fmt, _plain_log_axis, _require
+from ._common import _UNSTABLE_COLOR, _axes, _plain_log_axis, _require
 from ._dispatch import plot
 
 
@@ -122,14 +123,14 @@ def bode(loop, *, margins=None, omega=None, title: str | None = None, ax=None):
         at = float(np.interp(math.log(wc), np.log(w), phase))
         reference = at - m.phase_margin_deg  # the −180° − k·360° level the margin is read from
         ax_phase.plot([wc, wc], [reference, at], color="tab:green", lw=2.0, gid="phase_margin_bar")
-        ax_phase.annotate(f"PM = {_fmt(m.phase_margin_deg)}° at {_fmt(wc)} rad/s",
+        ax_phase.annotate(f"PM = {format_value(m.phase_margin_deg)}° at {format_value(wc)} rad/s",
                           xy=(wc, at), xytext=(8, 8), textcoords="offset points",
                           fontsize="small", color="tab:green", gid="phase_margin")
     if np.isfinite(m.gain_margin_frequency_rad_s):
         wp = m.gain_margin_frequency_rad_s
         at = float(np.interp(math.log(wp), np.log(w), magnitude_db))
         ax_mag.plot([wp, wp], [at, 0.0], color="tab:orange", lw=2.0, gid="gain_margin_bar")
-        ax_mag.annotate(f"GM = {_fmt(m.gain_margin_db)} dB at {_fmt(wp)} rad/s",
+        ax_mag.annotate(f"GM = {format_value(m.gain_margin_db)} dB at {format_value(wp)} rad/s",
                         xy=(wp, at), xytext=(8, 4), textcoords="offset points",
                         fontsize="small", color="tab:orange", gid="gain_margin")
     ax_mag.text(0.01, 0.03, _margins_text(m), transform=ax_mag.transAxes, fontsize="small",
@@ -147,10 +148,10 @@ def bode(loop, *, margins=None, omega=None, title: str | None = None, ax=None):
 
 
 def _margins_text(m) -> str:
-    lines = [f"PM  {_fmt(m.phase_margin_deg)} deg (reserve {_fmt(m.phase_reserve_deg)})",
-             f"GM  {_fmt(m.gain_margin_db)} dB (two-sided reserve {_fmt(m.gain_reserve_db)})",
-             f"DM  {_fmt(m.delay_margin_s)} s", f"Ms  {_fmt(m.peak_sensitivity)}",
-             f"disk margin α  {_fmt(m.disk_margin)}"]
+    lines = [f"PM  {format_value(m.phase_margin_deg)} deg (reserve {format_value(m.phase_reserve_deg)})",
+             f"GM  {format_value(m.gain_margin_db)} dB (two-sided reserve {format_value(m.gain_reserve_db)})",
+             f"DM  {format_value(m.delay_margin_s)} s", f"Ms  {format_value(m.peak_sensitivity)}",
+             f"disk margin α  {format_value(m.disk_margin)}"]
     if not m.closed_loop_stable:
         lines.append(m.closed_loop_description)
     return "\n".join(lines)
@@ -219,14 +220,14 @@ def nyquist(loop, *, margins=None, omega=None, title: str | None = None, ax=None
     if stable and np.isfinite(m.peak_sensitivity) and m.peak_sensitivity > 0:
         radius = 1.0 / m.peak_sensitivity
         panel.add_patch(Circle((-1.0, 0.0), radius, fill=False, ec="tab:orange", lw=1.3,
-                               gid="ms_circle", label=f"radius 1/Ms = {_fmt(radius)}"))
+                               gid="ms_circle", label=f"radius 1/Ms = {format_value(radius)}"))
         extent += [complex(-1.0 - radius, -radius), complex(-1.0 + radius, radius)]
     circle = disk_exclusion_circle(m.disk_margin, m.disk_margin_skew) if stable else None
     if circle is not None:
         center, radius = circle
         panel.add_patch(Circle((center.real, center.imag), radius, fc="tab:red", alpha=0.15,
                                ec="tab:red", lw=1.0, gid="disk_margin",
-                               label=f"disk margin α = {_fmt(m.disk_margin)}"))
+                               label=f"disk margin α = {format_value(m.disk_margin)}"))
         # not in the view's extent: a large α makes a disk far wider than the region of
         # interest; the point where the curve touches it is on the curve, hence in view
     # the view: −1, the Ms circle and the curve where it matters (|L| up to 3)
@@ -335,11 +336,11 @@ def small_gain(loop, theta, *, highlight=None, omega=None, title: str | None = N
                          label=f"|T0·Wm|, {rows.shape[0]} θ̄ over Ω" if k == 0 else None)
         panel.loglog(w, weight, lw=1.0, color="tab:gray", ls="--", gid="Wm", label="|Wm(jω)|")
     panel.loglog(w, product[-1], lw=2.0, color="tab:red", gid="T0Wm_highlight",
-                 label="|T0·Wm| at " + ", ".join(f"{n} = {_fmt(v)}" for n, v in zip(names, best)))
+                 label="|T0·Wm| at " + ", ".join(f"{n} = {format_value(v)}" for n, v in zip(names, best)))
     panel.axhline(1.0, color="black", lw=1.0, gid="unit_line", label="1 (small-gain limit)")
     peak = int(np.argmax(product[-1]))
     verdict = "< 1: certified" if best_rho < 1.0 else "≥ 1: no certificate"
-    panel.annotate(f"ρ = {_fmt(best_rho)} ({verdict})", xy=(w[peak], product[-1, peak]),
+    panel.annotate(f"ρ = {format_value(best_rho)} ({verdict})", xy=(w[peak], product[-1, peak]),
                    xytext=(10, 10), textcoords="offset points", fontsize="small",
                    color="tab:red", gid="rho", arrowprops=dict(arrowstyle="->", color="tab:red"))
     panel.set_xlabel("ω (rad/s)")

@@ -10,11 +10,12 @@ from collections.abc import Mapping
 import numpy as np
 
 from .._validate import real_number
+from .._format import format_value
 from ..errors import invalid_type, invalid_value
 from ..frozen import FrozenTrajectory
 from ..margins import LoopMarginsBatch
 from ..requirements import FROZEN as FROZEN_REQUIREMENTS
-from ._common import (_REQUIREMENT_COLOR, _UNSTABLE_COLOR, _axes, _fmt, _require, _shade,
+from ._common import (_REQUIREMENT_COLOR, _UNSTABLE_COLOR, _axes, _require, _shade,
                       saturation_intervals)
 from ._dispatch import plot
 
@@ -64,7 +65,7 @@ def _margin_panels(axes, x, values: dict, stable, reqs: dict, *, markers: bool) 
             if figure_name == name and key in reqs:
                 word = "≥" if sense == "min" else "≤"
                 panel.axhline(reqs[key], color=_REQUIREMENT_COLOR, ls="--", lw=1.0,
-                              gid=f"requirement[{key}]", label=f"required {word} {_fmt(reqs[key])}")
+                              gid=f"requirement[{key}]", label=f"required {word} {format_value(reqs[key])}")
                 panel.legend(loc="best", fontsize="small")
         panel.set_ylabel(label)
         panel.grid(True, alpha=0.3)
@@ -73,7 +74,7 @@ def _margin_panels(axes, x, values: dict, stable, reqs: dict, *, markers: bool) 
         first = x[int(np.argmax(~stable))]
         for k, panel in enumerate(axes):
             panel.axvline(first, color=_UNSTABLE_COLOR, lw=1.4, gid="first_unstable",
-                          label=f"frozen loop unstable from {_fmt(first)}" if k == 0 else None)
+                          label=f"frozen loop unstable from {format_value(first)}" if k == 0 else None)
         axes[0].legend(loc="best", fontsize="small")
 
 
@@ -110,7 +111,7 @@ def frozen_margins(trajectory, *, requirements=None, ax=None):
     first = summary.first_frozen_unstable_at_s
     axes[0].set_title("frozen loop along the run: "
                       + ("stable at every instant" if math.isnan(first)
-                         else f"first unstable at t = {_fmt(first)} s"), fontsize="medium")
+                         else f"first unstable at t = {format_value(first)} s"), fontsize="medium")
     axes[-1].set_xlabel("t (s)")
     return figure
 

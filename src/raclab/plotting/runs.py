@@ -7,11 +7,12 @@ import math
 
 import numpy as np
 
+from .._format import format_value
 from ..errors import invalid_type, invalid_value
 from ..laws import BoxProjection
 from ..lyapunov import UltimateBound
 from ..simulate import SimResult
-from ._common import (_REQUIREMENT_COLOR, _UNSTABLE_COLOR, _axes, _fmt, _index, _require, _shade,
+from ._common import (_REQUIREMENT_COLOR, _UNSTABLE_COLOR, _axes, _index, _require, _shade,
                       saturation_intervals)
 from ._dispatch import plot
 from ..status import RunStatus
@@ -71,7 +72,7 @@ def time_response(result, index: int = 0, *, loop=None, u_max: float | None = No
         intervals = saturation_intervals(t, result.control[i], u_max)
         for k, panel in enumerate((ax_x, ax_e, ax_u)):
             _shade(panel, intervals, "tab:orange", "saturation",
-                   f"|u| = {_fmt(u_max)} (saturated)" if k == 2 else None)
+                   f"|u| = {format_value(u_max)} (saturated)" if k == 2 else None)
     status = str(result.status[i])
     if status != RunStatus.OK:
         at = float(result.diverged_at_s[i])
@@ -82,7 +83,7 @@ def time_response(result, index: int = 0, *, loop=None, u_max: float | None = No
     ax_u.set_ylabel("control u")
     ax_u.set_xlabel("t (s)")
     title = f"time response ({status}"
-    title += f", diverged at {_fmt(result.diverged_at_s[i])} s)" if status != RunStatus.OK else ")"
+    title += f", diverged at {format_value(result.diverged_at_s[i])} s)" if status != RunStatus.OK else ")"
     ax_x.set_title(title)
     for panel in (ax_x, ax_e, ax_u):
         panel.legend(loc="best", fontsize="small")
@@ -149,14 +150,14 @@ def parameter_trajectories(result, index: int = 0, *, loop=None, bounds=None, id
         color = line.get_color()
         if ideal is not None and np.isfinite(ideal[j]):
             panel.axhline(ideal[j], color=color, ls="--", lw=1.1, gid=f"ideal[{name}]",
-                          label=f"{name}* = {_fmt(ideal[j])}")
+                          label=f"{name}* = {format_value(ideal[j])}")
         if bounds is not None:
             for which, value in (("lower", lower[j]), ("upper", upper[j])):
                 if np.isfinite(value):
                     panel.axhline(value, color=color, ls=":", lw=1.0, alpha=0.8,
                                   gid=f"{which}[{name}]")
     if bounds is not None:
-        text = ", ".join(f"{n} ∈ [{_fmt(lo)}, {_fmt(hi)}]"
+        text = ", ".join(f"{n} ∈ [{format_value(lo)}, {format_value(hi)}]"
                          for n, lo, hi in zip(names, lower, upper))
         panel.set_title(f"parameter estimates; projection (dotted): {text}", fontsize="medium")
     else:
@@ -214,14 +215,14 @@ def residual_set(bound, result, index: int = 0, *, theta_star, ax=None):
     if e.size:
         panel.plot(e[:1], theta_error[:1], "o", color="tab:blue", gid="start", label="t = 0")
         panel.plot(e[-1:], theta_error[-1:], "s", color="tab:blue", gid="end",
-                   label=f"t = {_fmt(result.t[recorded][-1])} s")
+                   label=f"t = {format_value(result.t[recorded][-1])} s")
     if bound.Gamma is not None:
         panel.axvline(bound.asymptotic_error_bound, color="0.3", ls="--", lw=1.0,
                       gid="ultimate_bound_e",
-                      label=f"limsup ‖e‖ ≤ {_fmt(bound.asymptotic_error_bound)}")
+                      label=f"limsup ‖e‖ ≤ {format_value(bound.asymptotic_error_bound)}")
         panel.axhline(bound.asymptotic_parameter_error_bound, color="0.3", ls=":", lw=1.0,
                       gid="ultimate_bound_theta",
-                      label=f"limsup ‖θ̃‖ ≤ {_fmt(bound.asymptotic_parameter_error_bound)}")
+                      label=f"limsup ‖θ̃‖ ≤ {format_value(bound.asymptotic_parameter_error_bound)}")
     panel.set_xlabel("‖e‖")
     panel.set_ylabel("‖θ̃‖ = ‖θ̂ − θ*‖")
     right = [e_radius] + ([float(e.max())] if e.size else [])
@@ -231,8 +232,8 @@ def residual_set(bound, result, index: int = 0, *, theta_star, ax=None):
         top.append(bound.asymptotic_parameter_error_bound)
     panel.set_xlim(0.0, 1.08 * max(right))
     panel.set_ylim(0.0, 1.25 * max(top))  # room for the legend above the set
-    panel.set_title(f"residual set (spec section 7): ‖e‖ ≤ {_fmt(e_radius)}, "
-                    f"‖θ̃‖ ≤ {_fmt(theta_radius)} in it", fontsize="medium")
+    panel.set_title(f"residual set (spec section 7): ‖e‖ ≤ {format_value(e_radius)}, "
+                    f"‖θ̃‖ ≤ {format_value(theta_radius)} in it", fontsize="medium")
     panel.legend(loc="upper right", fontsize="small", ncol=2)
     panel.grid(True, alpha=0.3)
     return figure

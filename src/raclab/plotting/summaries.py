@@ -10,9 +10,10 @@ import re
 
 import numpy as np
 
+from .._format import format_value
 from ..benchmarks.actuator_poles import ActuatorPolesTable
 from ..workflow import Verdict
-from ._common import _REQUIREMENT_COLOR, _axes, _fmt, _plain_log_axis, _require
+from ._common import _REQUIREMENT_COLOR, _axes, _plain_log_axis, _require
 from ._dispatch import plot
 
 _SUMMARY_COLUMNS = (
@@ -47,7 +48,7 @@ def benchmark_summary(table, *, ax=None):
         shown = np.where(np.isfinite(values), values, 0.0)
         panel.bar(x, shown, color=colors, gid=column)
         for k, value in enumerate(values):
-            panel.text(x[k], shown[k], _fmt(value), ha="center", va="bottom", fontsize="x-small")
+            panel.text(x[k], shown[k], format_value(value), ha="center", va="bottom", fontsize="x-small")
         if column == "max_k":
             panel.axhline(float(np.max(table.k_upper)), color=_REQUIREMENT_COLOR, ls=":",
                           gid="k_upper", label="projection limit")
@@ -109,7 +110,7 @@ def verdict_overview(verdict, *, ax=None):
               for c, _ in numeric]
     panel.barh(y, shown - 1.0 if numeric else [], left=1.0, color=colors, gid="reserve")
     for yk, (c, r), s in zip(y, numeric, shown):
-        panel.text(s, yk, f" {_fmt(r)} ", va="center", ha="left" if s >= 1.0 else "right",
+        panel.text(s, yk, f" {format_value(r)} ", va="center", ha="left" if s >= 1.0 else "right",
                    fontsize="x-small")
     panel.set_xscale("log")
     panel.set_xlim(0.1, 10.0)

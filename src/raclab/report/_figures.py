@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._html import format_value
+from .._format import format_value
 from .builder import Report, Section
 from ._sections import theta_text
 

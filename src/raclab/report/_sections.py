@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 
-from .._html import format_value
+from .._format import format_value
 from ..errors import invalid_type, invalid_value
 from .builder import Report
 

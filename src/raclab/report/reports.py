@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._html import format_value
+from .._format import format_value
 from .._validate import integer
 from ..errors import invalid_type
 from ..requirements import REGISTRY

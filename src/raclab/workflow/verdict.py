@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._format import jsonable
-from .._html import format_value
+from .._format import format_value
 from .._plottable import Plottable
 from .._values import ValueEquality
 from ..lyapunov import UltimateBound
