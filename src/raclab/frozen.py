@@ -76,6 +76,27 @@ class FrozenSummary:
     count such an instant as inf. ``first_frozen_unstable_at_s`` is NaN when every frozen
     loop is stable (a time that never came is NaN throughout the API, ``raclab._format``);
     ``refined`` says whether the worst instants were located at the simulation's step.
+
+    Attributes
+    ----------
+    worst_phase_reserve_deg, worst_phase_reserve_at_s : float
+        The smallest phase reserve in degrees and its time in seconds.
+    worst_gain_reserve_db, worst_gain_reserve_at_s : float
+        The smallest two-sided gain reserve in dB and its time.
+    worst_delay_margin_s, worst_delay_margin_at_s : float
+        The smallest delay margin in seconds and its time.
+    worst_peak_sensitivity, worst_peak_sensitivity_at_s : float
+        The largest Ms and its time.
+    worst_small_gain_index, worst_small_gain_index_at_s : float
+        The largest ρ and its time.
+    crossover_min_rad_s, crossover_max_rad_s : float
+        The range of the phase-margin crossover frequency in rad/s (NaN without one).
+    first_frozen_unstable_at_s : float
+        The first instant whose frozen loop is not stable (NaN: none).
+    t_final : float
+        The run's horizon in seconds.
+    refined : bool
+        The worst instants were located at the simulation's step.
     """
 
     worst_phase_reserve_deg: float
@@ -105,6 +126,31 @@ class FrozenTrajectory(Plottable):
     ``phase_margin_deg`` and ``gain_margin_db`` are the signed conventional figures (for
     display); ``phase_reserve_deg`` and ``gain_reserve_db`` the reserves requirements read.
     ``gain_crossover_rad_s`` is the crossover of the phase margin.
+
+    Attributes
+    ----------
+    t : numpy.ndarray
+        The instants in seconds, sorted, shape (T,).
+    theta_hat : numpy.ndarray
+        θ̂ at each instant, shape (T, q).
+    phase_margin_deg, phase_reserve_deg : numpy.ndarray
+        The signed phase margin and the phase reserve in degrees.
+    gain_margin_db, gain_reserve_db : numpy.ndarray
+        The upper gain margin and the two-sided gain reserve in dB.
+    delay_margin_s : numpy.ndarray
+        The delay margin in seconds.
+    peak_sensitivity : numpy.ndarray
+        Ms.
+    small_gain_index : numpy.ndarray
+        ρ (inf where the nominal frozen loop is not stable).
+    gain_crossover_rad_s : numpy.ndarray
+        The frequency of the phase margin in rad/s.
+    closed_loop_stable : numpy.ndarray of bool
+        The frozen loop is stable.
+    t_final : float
+        The run's horizon in seconds.
+    refined : bool
+        Worst instants were located at the simulation's step.
     """
 
     t: np.ndarray
@@ -127,7 +173,29 @@ class FrozenTrajectory(Plottable):
         """The trajectory of instants ``t`` from the ``len(t)`` members of a
         ``loop_margins`` batch of their frozen loops, and of their small-gain indices, from
         member ``start`` on (what :func:`frozen_trajectory` computes; the batch may hold
-        other loops, e.g. other scenarios', around them)."""
+        other loops, e.g. other scenarios', around them).
+
+        Parameters
+        ----------
+        t : array_like
+            The instants in seconds.
+        theta_hat : array_like
+            θ̂ at each instant, one row each.
+        margins : LoopMarginsBatch
+            The margins of the frozen loops.
+        small_gain_index : array_like
+            ρ of the same members.
+        t_final : float, optional
+            The run's horizon in seconds.
+        refined : bool, optional
+            Whether the instants include those located at the simulation's step.
+        start : int, optional
+            The member of ``margins`` of the first instant.
+
+        Returns
+        -------
+        FrozenTrajectory
+        """
         rows = slice(start, start + len(t))
         return cls(t=np.asarray(t, dtype=float), theta_hat=np.asarray(theta_hat, dtype=float),
                    phase_margin_deg=margins.phase_margin_deg[rows],
@@ -184,6 +252,18 @@ def small_gain_indices(loop: AdaptiveLoop, theta) -> np.ndarray:
 
     The delay in Δm is ``loop.unmodeled_delay_s``, which includes the half-sample delay
     T_s/2 standing for the ZOH of a sampled controller.
+
+    Parameters
+    ----------
+    loop : AdaptiveLoop
+        The loop; Δm is its unmodeled dynamics.
+    theta : array_like
+        θ̄ values, one per row (or one vector).
+
+    Returns
+    -------
+    numpy.ndarray
+        ρ per row.
     """
     return _small_gain_all([loop], [np.atleast_2d(np.asarray(theta, dtype=float))])
 
@@ -197,7 +277,20 @@ def _repeated(parts, counts) -> TransferFunction:
 def frozen_figures(loops, thetas):
     """The exact margins (a ``LoopMarginsBatch``) and small-gain indices of the frozen loops
     of ``loops[i]`` at the rows of ``thetas[i]``, for loops of one structure, in one batch
-    (rows in order: loop 0's, then loop 1's, ...)."""
+    (rows in order: loop 0's, then loop 1's, ...).
+
+    Parameters
+    ----------
+    loops : sequence of AdaptiveLoop
+        The loops.
+    thetas : sequence of array_like
+        Per loop, its θ̄ values, one per row.
+
+    Returns
+    -------
+    (margins, small_gain_index) : (LoopMarginsBatch, numpy.ndarray)
+        Of every row, in order.
+    """
     thetas = [np.atleast_2d(np.asarray(theta, dtype=float)) for theta in thetas]
     return loop_margins(frozen_loops(loops, thetas)), _small_gain_all(loops, thetas)
 
@@ -255,6 +348,13 @@ def frozen_trajectory(loop: AdaptiveLoop, result: SimResult, *, every: int = 1,
     -------
     FrozenTrajectory
         Sorted by t; refined instants are among its rows.
+
+    Raises
+    ------
+    InvalidTypeError
+        ``loop`` is not an AdaptiveLoop or ``result`` not a SimResult.
+    InvalidValueError
+        ``index`` is not a scenario of ``result``, or ``every``/``refine`` is not usable.
     """
     if not isinstance(loop, AdaptiveLoop):
         raise invalid_type("loop", "an AdaptiveLoop", loop)
@@ -269,7 +369,31 @@ def frozen_trajectory(loop: AdaptiveLoop, result: SimResult, *, every: int = 1,
 def frozen_trajectories(loops, result: SimResult, *, every: int = 1,
                         refine: int | bool = True) -> list[FrozenTrajectory]:
     """:func:`frozen_trajectory` of every scenario of ``result`` (``loops`` in the order
-    simulated), the refining simulation run once for the whole batch."""
+    simulated), the refining simulation run once for the whole batch.
+
+    Parameters
+    ----------
+    loops : sequence of AdaptiveLoop
+        The loops simulated, one per scenario of ``result``.
+    result : SimResult
+        Their simulation.
+    every : int, optional
+        Use every ``every``-th sample of the decimated trace.
+    refine : int or bool, optional
+        As for :func:`frozen_trajectory`.
+
+    Returns
+    -------
+    list of FrozenTrajectory
+        One per scenario.
+
+    Raises
+    ------
+    InvalidTypeError
+        ``result`` is not a SimResult.
+    InvalidValueError
+        ``loops`` is not one AdaptiveLoop per scenario of ``result``.
+    """
     loops = list(loops)
     if not isinstance(result, SimResult):
         raise invalid_type("result", "a SimResult from raclab.simulate", result)

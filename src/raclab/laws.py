@@ -45,7 +45,15 @@ def _nonnegative(name: str, value, *, positive: bool = False) -> float:
 
 @dataclass(frozen=True)
 class SigmaModification:
-    """Leakage: −σθ̂ (``"leakage"``, spec section 9) or −σΓθ̂ (``"gamma_scaled"``, section 7)."""
+    """Leakage: −σθ̂ (``"leakage"``, spec section 9) or −σΓθ̂ (``"gamma_scaled"``, section 7).
+
+    Parameters
+    ----------
+    sigma : float
+        σ >= 0 in 1/s.
+    convention : {"leakage", "gamma_scaled"}, optional
+        Whether the leakage term is −σθ̂ or −σΓθ̂.
+    """
 
     sigma: float
     convention: str = "leakage"
@@ -59,7 +67,15 @@ class SigmaModification:
 
 @dataclass(frozen=True)
 class SwitchingSigma:
-    """−σ_s Γθ̂ with σ_s switching on smoothly above ‖θ̂‖ = M0 (Ioannou & Tsakalis 1986)."""
+    """−σ_s Γθ̂ with σ_s switching on smoothly above ‖θ̂‖ = M0 (Ioannou & Tsakalis 1986).
+
+    Parameters
+    ----------
+    sigma0 : float
+        σ_0 >= 0, the leakage reached at ‖θ̂‖ >= 2·M0.
+    M0 : float
+        M0 > 0, the norm below which there is no leakage.
+    """
 
     sigma0: float
     M0: float
@@ -101,7 +117,14 @@ class Normalization:
 
 @dataclass(frozen=True)
 class BoxProjection:
-    """Clip θ̂ to [lower, upper] after each step (scalars or one bound per parameter)."""
+    """Clip θ̂ to [lower, upper] after each step (scalars or one bound per parameter).
+
+    Parameters
+    ----------
+    lower, upper : float or tuple of float, optional
+        The bounds (±inf: none), checked against the parameter count where they are read
+        (lower < upper for every parameter).
+    """
 
     lower: float | tuple = -math.inf
     upper: float | tuple = math.inf
@@ -121,7 +144,15 @@ class BoxProjection:
 
 @dataclass(frozen=True)
 class NormBallProjection:
-    """Smooth projection onto ‖θ̂‖ <= θ_max (Lavretsky & Gibson 2011), tolerance ε in (0, 1]."""
+    """Smooth projection onto ‖θ̂‖ <= θ_max (Lavretsky & Gibson 2011), tolerance ε in (0, 1].
+
+    Parameters
+    ----------
+    theta_max : float
+        θ_max > 0, the radius of the ball θ̂ stays in.
+    tolerance : float, optional
+        ε in (0, 1]: the projection starts acting at ‖θ̂‖ = θ_max/√(1 + ε).
+    """
 
     theta_max: float
     tolerance: float = 0.1

@@ -100,6 +100,27 @@ class Regressor:
     simulation's kernel (compiled once per machine and function code). Return a tuple, or
     ``np.array([...])`` of the values from every ``return`` (the kernel's copy returns the
     tuple: no allocation per step); any other array costs an allocation at every step.
+
+    Parameters
+    ----------
+    terms : str or tuple of str, optional
+        The terms in order, among ``bias``, ``state``, ``abs_state_times_state``, ``cube``,
+        ``linear`` and ``function`` (at most once); none: φ is empty.
+    linear_map : array_like, optional
+        K of the ``linear`` term (p×n), given exactly when that term is used.
+    function : numba dispatcher, optional
+        The ``numba.njit`` function of x of the ``function`` term, given exactly when that
+        term is used.
+    function_size : int, optional
+        How many values ``function`` returns (>= 1 with a function).
+
+    Raises
+    ------
+    InvalidValueError
+        An unknown term, a ``linear_map`` or ``function`` without its term (or the term
+        without it), or ``function`` twice.
+    InvalidTypeError
+        A ``function`` that is not numba-compiled.
     """
 
     terms: tuple[str, ...] = ()
@@ -231,6 +252,30 @@ class Plant:
 
         The uncertainty is matched when every A_i = B·k_iᵀ (its columns lie in the range of
         B); then θ*ᵀφ(x) with φ(x) = [k_1ᵀx, ..., k_pᵀx] (a ``linear`` regressor) carries it.
+
+        Parameters
+        ----------
+        A0 : array_like
+            The known part of the state matrix, n×n.
+        A_terms : sequence of array_like
+            The uncertain directions A_i, each n×n.
+        theta_star : array_like
+            Their true coefficients θ*_i, one per A_i.
+        B : array_like
+            The input matrix, n×1.
+        C : array_like, optional
+            The output matrix, 1×n (default: the first state).
+
+        Returns
+        -------
+        Plant
+            With a ``linear`` regressor K = [k_1, ..., k_p]ᵀ and ``theta_star``.
+
+        Raises
+        ------
+        InvalidValueError
+            A term off the range of B (unmatched), a count of θ* other than of A_i, or a
+            matrix of the wrong shape.
         """
         A0 = _square("A0", A0)
         n = A0.shape[0]
@@ -305,7 +350,15 @@ class FirstOrderLag:
 
 @dataclass(frozen=True)
 class SecondOrderMode:
-    """ω_n²/(s² + 2ζω_n s + ω_n²), ζ > 0."""
+    """ω_n²/(s² + 2ζω_n s + ω_n²), ζ > 0.
+
+    Parameters
+    ----------
+    wn : float
+        Natural frequency ω_n > 0 in rad/s.
+    zeta : float
+        Damping ratio ζ > 0.
+    """
 
     wn: float
     zeta: float
@@ -321,7 +374,22 @@ class SecondOrderMode:
 
 @dataclass(frozen=True)
 class StateSpaceDynamics:
-    """A stable SISO block z' = A z + B·in, out = C z + D·in."""
+    """A stable SISO block z' = A z + B·in, out = C z + D·in.
+
+    Parameters
+    ----------
+    A : array_like
+        k×k, Hurwitz.
+    B, C : array_like
+        k×1 and 1×k.
+    D : float, optional
+        The feedthrough.
+
+    Raises
+    ------
+    InvalidValueError
+        A matrix of the wrong shape, an A that is not Hurwitz, or a D that is not finite.
+    """
 
     A: np.ndarray
     B: np.ndarray
@@ -395,7 +463,18 @@ class _Chain:
 
 @dataclass(frozen=True)
 class Actuator(_Chain):
-    """Unmodeled input dynamics, with control saturation |u| <= u_max and a rate limit."""
+    """Unmodeled input dynamics, with control saturation |u| <= u_max and a rate limit.
+
+    Parameters
+    ----------
+    dynamics : element or sequence of elements, optional
+        FirstOrderLag, SecondOrderMode, StateSpaceDynamics or TransportDelay, in series
+        between the controller and the plant.
+    u_max : float, optional
+        Saturation level > 0 of the control (inf: none).
+    rate_limit : float, optional
+        Largest |du/dt| > 0 in units per second (inf: none).
+    """
 
     u_max: float = math.inf
     rate_limit: float = math.inf
@@ -418,7 +497,22 @@ class Sensor(_Chain):
 # -- reference model -------------------------------------------------------------------------
 @dataclass(frozen=True)
 class ReferenceModel:
-    """x_m' = A_m x_m + B_m r, y_m = C_m x_m, with A_m Hurwitz."""
+    """x_m' = A_m x_m + B_m r, y_m = C_m x_m, with A_m Hurwitz.
+
+    Parameters
+    ----------
+    A : array_like
+        A_m, n×n and Hurwitz.
+    B : array_like
+        B_m, n×1.
+    C : array_like, optional
+        C_m, 1×n (default: the first state).
+
+    Raises
+    ------
+    InvalidValueError
+        A matrix of the wrong shape or an A_m that is not Hurwitz.
+    """
 
     A: np.ndarray
     B: np.ndarray
@@ -463,7 +557,20 @@ class StateFeedback:
                 + [f"Theta[{i}]" for i in range(self.regressor.size(n))])
 
     def feedback_gain(self, theta: np.ndarray, n: int) -> np.ndarray:
-        """The linear state feedback the frozen controller applies: K̄ + Θ̄ᵀ∂φ/∂x(0)."""
+        """The linear state feedback the frozen controller applies: K̄ + Θ̄ᵀ∂φ/∂x(0).
+
+        Parameters
+        ----------
+        theta : numpy.ndarray
+            θ̄ = [K̄, k̄_r, Θ̄], one row per frozen loop (or one vector).
+        n : int
+            The plant order.
+
+        Returns
+        -------
+        numpy.ndarray
+            The gains on x, shape (..., n).
+        """
         theta = np.asarray(theta, dtype=float)
         return theta[..., :n] + theta[..., n + 1:] @ self.regressor.jacobian_at_zero(n)
 
@@ -625,6 +732,18 @@ class AdaptiveLoop:
         nominal L0 the adaptive law was designed for. The delay of the true loop includes,
         for a sampled controller, the ZOH as the half-sample delay e^{-s·T_s/2} (an
         approximation: see ``sampling_delay_s``).
+
+        Parameters
+        ----------
+        theta : array_like
+            θ̄, one vector or a 2-D stack of them (one per row).
+        true : bool, optional
+            Include the unmodeled dynamics and delay.
+
+        Returns
+        -------
+        TransferFunction
+            Single for one θ̄, a batch for a stack.
         """
         theta = np.asarray(theta, dtype=float)
         loop = frozen_loops([self], [np.atleast_2d(theta)], true=true)
@@ -680,6 +799,20 @@ def frozen_loops(loops, thetas, *, true: bool = True) -> TransferFunction:
     two row-wise products (and, for a sampled controller, the ZOH's half sample in the
     delay). Each row's coefficients are those of its own loop alone: bit for bit the same
     whatever else is in the batch.
+
+    Parameters
+    ----------
+    loops : sequence of AdaptiveLoop
+        The loops.
+    thetas : sequence of numpy.ndarray
+        Per loop, its θ̄ values, 2-D with one row each.
+    true : bool, optional
+        Include the unmodeled dynamics and delay (else the nominal loops L0).
+
+    Returns
+    -------
+    TransferFunction
+        A batch of sum(len(thetas[i])) loops.
     """
     parts = [loop._nominal_parts(theta) for loop, theta in zip(loops, thetas)]
     if not true:

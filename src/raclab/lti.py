@@ -240,6 +240,14 @@ class FeedbackTransfer:
     """S = 1/(1+L) or T = L/(1+L) of a delayed loop, which is not rational.
 
     Evaluates like a TransferFunction; ``loop`` holds the open loop it was built from.
+    :func:`sensitivity` and :func:`complementary_sensitivity` build it.
+
+    Parameters
+    ----------
+    loop : TransferFunction
+        The open loop L, with its delay.
+    kind : {"sensitivity", "complementary_sensitivity"}
+        Which closed-loop function: S (any other value is read as T).
     """
 
     __slots__ = ("loop", "kind")
@@ -285,7 +293,26 @@ _CONVERTIBLE = ("a raclab.TransferFunction, a SISO python-control TransferFuncti
 
 def as_transfer_function(value, name: str = "loop") -> TransferFunction:
     """``value`` as a raclab TransferFunction: itself, or converted from python-control
-    (:meth:`TransferFunction.from_control`) or ``scipy.signal`` (``lti``: its ``to_tf()``)."""
+    (:meth:`TransferFunction.from_control`) or ``scipy.signal`` (``lti``: its ``to_tf()``).
+
+    Parameters
+    ----------
+    value : TransferFunction, control.TransferFunction, control.StateSpace or scipy.signal.lti
+        The system; a converted one must be SISO and continuous-time.
+    name : str, optional
+        The argument's name in error messages.
+
+    Returns
+    -------
+    TransferFunction
+
+    Raises
+    ------
+    InvalidValueError
+        A MIMO or discrete-time system, or one python-control cannot convert.
+    InvalidTypeError
+        Anything else.
+    """
     if isinstance(value, TransferFunction):
         return value
     module = type(value).__module__.split(".")[0]

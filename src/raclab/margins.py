@@ -334,6 +334,18 @@ def disk_gain_interval(alpha, skew: float = 0.0):
 
     γ_min = (2 − α(1−σ))/(2 + α(1+σ)), γ_max = (2 + α(1−σ))/(2 − α(1+σ)), inf once
     α(1+σ) >= 2. Works elementwise on arrays of α.
+
+    Parameters
+    ----------
+    alpha : float or numpy.ndarray
+        Disk margin α >= 0 (inf allowed).
+    skew : float, optional
+        Skew σ in [−1, 1] of the disk (0: balanced).
+
+    Returns
+    -------
+    (low, high) : pair of float or of numpy.ndarray
+        γ_min (clipped at 0) and γ_max, as scalars for a scalar α.
     """
     low, high = _disk_intercepts(alpha, skew)
     high = np.where(2.0 - np.asarray(alpha) * (1.0 + skew) > 0.0, high, np.inf)
@@ -345,6 +357,18 @@ def disk_gain_margin_db(alpha, skew: float = 0.0):
 
     The convention of python-control's ``disk_margins``; equal to 20·log10 γ_max when
     balanced.
+
+    Parameters
+    ----------
+    alpha : float or numpy.ndarray
+        Disk margin α >= 0.
+    skew : float, optional
+        Skew σ in [−1, 1] of the disk.
+
+    Returns
+    -------
+    float or numpy.ndarray
+        The gain margin in dB (inf once α(1+σ) >= 2), elementwise.
     """
     low, high = (np.asarray(v) for v in disk_gain_interval(alpha, skew))
     with np.errstate(divide="ignore"):
@@ -361,6 +385,18 @@ def disk_phase_margin_deg(alpha, skew: float = 0.0):
     2α/(2 + α(1+σ)) and 2α/(2 − α(1+σ)), and φ = 2·asin(√((1 − cos φ)/2)): no digits are
     lost for small α (arccos of a cosine near 1 keeps only half of them).
     Clipped to [0°, 180°]. Works elementwise on arrays of α.
+
+    Parameters
+    ----------
+    alpha : float or numpy.ndarray
+        Disk margin α >= 0 (inf allowed).
+    skew : float, optional
+        Skew σ in [−1, 1] of the disk.
+
+    Returns
+    -------
+    float or numpy.ndarray
+        The phase margin φ in degrees, 0 where α = 0.
     """
     alpha = _finite_alpha(alpha)
     low, high = _disk_intercepts(alpha, skew)
@@ -374,7 +410,26 @@ def disk_phase_margin_deg(alpha, skew: float = 0.0):
 
 def describe_closed_loop(stable: bool, unstable_poles: int, axis_poles: int, well_posed: bool,
                          high_frequency_gain: float = 0.0) -> str:
-    """The closed-loop state in words, with the pole counts that make it so."""
+    """The closed-loop state in words, with the pole counts that make it so.
+
+    Parameters
+    ----------
+    stable : bool
+        ``LoopMargins.closed_loop_stable``.
+    unstable_poles : int
+        Closed-loop poles in the open right half-plane.
+    axis_poles : int
+        Closed-loop poles on the imaginary axis.
+    well_posed : bool
+        1 + L(∞) != 0.
+    high_frequency_gain : float, optional
+        |L(∞)|; at 1 or above the text adds that any delay leaves no delay margin.
+
+    Returns
+    -------
+    str
+        E.g. ``"unstable: 2 poles in the right half-plane"``.
+    """
     if not well_posed:
         return "ill-posed: 1 + L(∞) = 0, the closed loop is not proper"
     parts = []
@@ -591,6 +646,42 @@ class LoopMarginsBatch(Plottable):
 
     The per-crossover fields are ragged; they are held padded (with a count per loop)
     and handed out per loop by ``batch[i]`` or as lists by the properties below.
+
+    Attributes
+    ----------
+    phase_reserve_deg, gain_reserve_db, gain_reserve_up_db, gain_reserve_down_db : numpy.ndarray
+        Shape (batch,), as in :class:`LoopMargins`; so are all the scalar fields below.
+    gain_margin, gain_margin_db, gain_margin_frequency_rad_s : numpy.ndarray
+        Upper gain margin (factor, dB) and its frequency in rad/s.
+    gain_margin_lower, gain_margin_lower_frequency_rad_s : numpy.ndarray
+        Lower gain margin (factor) and its frequency in rad/s.
+    phase_margin_deg, phase_margin_frequency_rad_s : numpy.ndarray
+        Signed phase margin in degrees and its frequency in rad/s.
+    delay_margin_s, delay_margin_frequency_rad_s : numpy.ndarray
+        Delay margin in seconds and its frequency in rad/s.
+    peak_sensitivity, peak_sensitivity_frequency_rad_s : numpy.ndarray
+        Ms and its frequency in rad/s.
+    peak_complementary_sensitivity, peak_complementary_sensitivity_frequency_rad_s : numpy.ndarray
+        Mt and where (NaN from :func:`sensitivity_margins`).
+    disk_margin, disk_margin_skew, disk_margin_frequency_rad_s, disk_gain_margin_db : numpy.ndarray
+        Disk margin α, its skew σ, its frequency and its gain margin in dB (NaN from
+        :func:`sensitivity_margins`).
+    disk_gain_interval_low, disk_gain_interval_high, disk_phase_margin_deg : numpy.ndarray
+        The gain interval [γ_min, γ_max] and the phase margin the disk allows.
+    closed_loop_stable, well_posed : numpy.ndarray of bool
+        As in :class:`LoopMargins`.
+    closed_loop_unstable_poles, closed_loop_axis_poles, phase_crossover_count : numpy.ndarray of int
+        Pole counts and phase-crossover counts per loop.
+    high_frequency_gain, delay_s : numpy.ndarray
+        |L(∞)| and each loop's own delay in seconds.
+    gain_crossovers_padded, phase_margins_padded : numpy.ndarray
+        Shape (batch, width): gain crossovers in rad/s and the phase margin at each,
+        NaN-padded; ``gain_crossovers_stored`` counts the valid entries per row.
+    phase_crossovers_padded, gain_margins_padded : numpy.ndarray
+        Phase crossovers in rad/s and 1/|L| at each, NaN-padded; counted by
+        ``phase_crossovers_stored``.
+    gain_crossovers_stored, phase_crossovers_stored : numpy.ndarray of int
+        Valid entries per row of the padded arrays.
     """
 
     phase_reserve_deg: np.ndarray
@@ -790,6 +881,23 @@ def disk_margin(loop: TransferFunction, skew: float = 0.0) -> DiskMargin | list[
     """The disk margin of L for skew σ (Seiler, Packard & Gahinet, IEEE CSM 2020).
 
     α_max = 1/sup_ω|S(jω) + (σ−1)/2| for a stable closed loop, 0 otherwise.
+
+    Parameters
+    ----------
+    loop : TransferFunction
+        The open loop L (single or batch), as for :func:`loop_margins`.
+    skew : float, optional
+        Skew σ in [−1, 1] (0: balanced, −1 and 1 the gain-decrease and -increase disks).
+
+    Returns
+    -------
+    DiskMargin or list of DiskMargin
+        One per loop of a batch.
+
+    Raises
+    ------
+    InvalidValueError
+        A skew outside [−1, 1], or a loop :func:`loop_margins` refuses.
     """
     result = loop_margins(loop, skew=skew)
     if isinstance(result, LoopMargins):

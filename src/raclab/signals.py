@@ -74,7 +74,15 @@ class Constant(Signal):
 
 @dataclass(frozen=True)
 class Step(Signal):
-    """``before`` until ``time``, ``after`` from then on."""
+    """``before`` until ``time``, ``after`` from then on.
+
+    Parameters
+    ----------
+    time : float, optional
+        The step time in seconds.
+    after, before : float, optional
+        The values from ``time`` on and before it.
+    """
 
     time: float = 0.0
     after: float = 1.0
@@ -105,6 +113,22 @@ class Sinusoids(Signal):
 
     Evaluated term by term in the written order (compiled ``math.sin``), so that the
     spec's reference 1 + 0.30 sin 0.5t + 0.15 sin 1.7t has the listing's exact values.
+
+    Parameters
+    ----------
+    amplitudes : sequence of float, optional
+        a_i.
+    frequencies_rad_s : sequence of float, optional
+        ω_i in rad/s, one per amplitude.
+    offset : float, optional
+        The constant term.
+    phases_rad : sequence of float, optional
+        φ_i in rad, one per amplitude (default: all 0).
+
+    Raises
+    ------
+    InvalidValueError
+        Lists of different lengths or values that are not finite.
     """
 
     amplitudes: tuple[float, ...] = ()
@@ -136,7 +160,17 @@ class Sinusoids(Signal):
 
 @dataclass(frozen=True)
 class SquareWave(Signal):
-    """offset ± amplitude, switching every half period (+ first)."""
+    """offset ± amplitude, switching every half period (+ first).
+
+    Parameters
+    ----------
+    amplitude : float, optional
+        The half swing.
+    period_s : float, optional
+        The period > 0 in seconds.
+    offset : float, optional
+        The mean value.
+    """
 
     amplitude: float = 1.0
     period_s: float = 1.0
@@ -159,6 +193,15 @@ class BandLimitedNoise(Signal):
     stationary standard deviation is ``std`` whatever the sample spacing).
 
     The same seed and time grid give the same samples.
+
+    Parameters
+    ----------
+    std : float, optional
+        Stationary standard deviation >= 0.
+    bandwidth_rad_s : float, optional
+        Filter bandwidth > 0 in rad/s.
+    seed : int, optional
+        Seed >= 0 of the generator.
     """
 
     std: float = 1.0
@@ -181,7 +224,20 @@ class BandLimitedNoise(Signal):
 
 @dataclass(frozen=True)
 class Sampled(Signal):
-    """Values given at times, linearly interpolated (held constant outside the range)."""
+    """Values given at times, linearly interpolated (held constant outside the range).
+
+    Parameters
+    ----------
+    times_s : sequence of float
+        Strictly increasing times in seconds.
+    values : sequence of float
+        One value per time.
+
+    Raises
+    ------
+    InvalidValueError
+        Times not increasing, values not finite, or counts that differ.
+    """
 
     times_s: tuple[float, ...] = field(default=(0.0,))
     values: tuple[float, ...] = field(default=(0.0,))
@@ -272,7 +328,24 @@ class _SumStream(_Stream):
 
 
 def as_signal(value, name: str) -> Signal:
-    """A Signal as it is, a number as a Constant; anything else is refused."""
+    """A Signal as it is, a number as a Constant; anything else is refused.
+
+    Parameters
+    ----------
+    value : Signal or float
+        The signal or the constant.
+    name : str
+        The argument's name in error messages.
+
+    Returns
+    -------
+    Signal
+
+    Raises
+    ------
+    InvalidTypeError
+        Anything else (a bool included).
+    """
     if isinstance(value, Signal):
         return value
     if isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool):

@@ -224,6 +224,21 @@ def simulate(loops, *, t_final: float, dt: float, method: str = "euler",
 
     Every run also keeps the θ̂ of its largest excursion Σ (θ̂_i − θ̂_i(0))² over the
     parameters the frozen loop depends on (``AdaptiveLoop.frozen_parameters``), and when.
+
+    Returns
+    -------
+    SimResult
+        One row per loop; a diverged run is a ``status``, not an exception.
+
+    Raises
+    ------
+    InvalidTypeError
+        ``loops`` is not an AdaptiveLoop nor a non-empty sequence of them, or a setting is
+        not a number.
+    InvalidValueError
+        A setting out of range, loops of different structures, a dt too long for the
+        fastest mode or not dividing a sampling period, a ``theta_bar`` of the wrong size,
+        or a run beyond the limits (``MAX_STEP_SCENARIOS``, ``MEMORY_LIMIT_BYTES``).
     """
     batch = [loops] if isinstance(loops, AdaptiveLoop) else list(loops)
     if not batch or not all(isinstance(loop, AdaptiveLoop) for loop in batch):
@@ -445,7 +460,27 @@ def _delay_steps(seconds: float, dt: float) -> int:
 def check_sample_period(loop: AdaptiveLoop, dt: float, name: str = "sample_period_s") -> int:
     """N = T_s/dt of a sampled controller (0 for a continuous one), refusing a T_s that is
     not an integer multiple of dt (to 1e-9 relative) with a message naming ``name`` and the
-    nearest valid sampling periods."""
+    nearest valid sampling periods.
+
+    Parameters
+    ----------
+    loop : AdaptiveLoop
+        The loop; its ``sample_period_s`` is T_s.
+    dt : float
+        The simulation step in seconds.
+    name : str, optional
+        The field the message names.
+
+    Returns
+    -------
+    int
+        N >= 1, or 0 for a continuous controller.
+
+    Raises
+    ------
+    InvalidValueError
+        T_s is not an integer multiple of dt.
+    """
     period = loop.sample_period_s
     if period is None:
         return 0
@@ -539,6 +574,22 @@ def check_step(loop: AdaptiveLoop, dt: float, method: str, name: str) -> None:
     The check is the same for a sampled controller: dt is the step of the plant, unmodeled
     dynamics and reference model, which are integrated at dt whatever T_s (the discrete
     closed loop's own stability is the loop's property, reported by the run, not refused).
+
+    Parameters
+    ----------
+    loop : AdaptiveLoop
+        The loop whose ``linear_modes`` are checked.
+    dt : float
+        The step in seconds.
+    method : {"euler", "rk4"}
+        The integration method.
+    name : str
+        The field the message names.
+
+    Raises
+    ------
+    InvalidValueError
+        dt is too long for some mode; the message names the mode and the largest step.
     """
     _check_modes(loop.linear_modes, dt, method, name)
 

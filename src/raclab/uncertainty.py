@@ -98,7 +98,25 @@ def neglected_delay(tau: float) -> NeglectedDynamics:
 
 
 def multiplicative_error(plant: TransferFunction, nominal: TransferFunction) -> TransferFunction:
-    """The exact relative error Δm = P/P0 − 1 of two rational plants."""
+    """The exact relative error Δm = P/P0 − 1 of two rational plants.
+
+    Parameters
+    ----------
+    plant : TransferFunction
+        The true plant P (single, without delay).
+    nominal : TransferFunction
+        The nominal plant P0 the adaptive law models (single, without delay, not ≡ 0).
+
+    Returns
+    -------
+    TransferFunction
+        Δm = (N·D0 − N0·D)/(D·N0), not reduced.
+
+    Raises
+    ------
+    InvalidValueError
+        A batch, a delay, or a nominal plant that is identically zero.
+    """
     plant = _check_rational(plant, "plant")
     nominal = _check_rational(nominal, "nominal")
     if np.all(nominal.num == 0):
@@ -108,7 +126,25 @@ def multiplicative_error(plant: TransferFunction, nominal: TransferFunction) -> 
 
 
 def additive_error(plant: TransferFunction, nominal: TransferFunction) -> TransferFunction:
-    """The exact absolute error Δa = P − P0 of two rational plants."""
+    """The exact absolute error Δa = P − P0 of two rational plants.
+
+    Parameters
+    ----------
+    plant : TransferFunction
+        The true plant P (single, without delay).
+    nominal : TransferFunction
+        The nominal plant P0 (single, without delay).
+
+    Returns
+    -------
+    TransferFunction
+        Δa = (N·D0 − N0·D)/(D·D0), not reduced.
+
+    Raises
+    ------
+    InvalidValueError
+        A batch or a delay.
+    """
     plant = _check_rational(plant, "plant")
     nominal = _check_rational(nominal, "nominal")
     num = np.polysub(np.polymul(plant.num, nominal.den), np.polymul(nominal.num, plant.den))
@@ -121,6 +157,26 @@ def first_order_weight(low_frequency_error: float, high_frequency_error: float,
 
     The usual first-order uncertainty weight (Skogestad & Postlethwaite, section 7.4):
     r0 is the relative error at steady state, r∞ at high frequency.
+
+    Parameters
+    ----------
+    low_frequency_error : float
+        r0 in (0, 1).
+    high_frequency_error : float
+        r∞ > 1.
+    crossover_rad_s : float
+        ω_c > 0 in rad/s.
+
+    Returns
+    -------
+    TransferFunction
+
+    Raises
+    ------
+    InvalidTypeError
+        A value that is not a real number.
+    InvalidValueError
+        A value that is not a finite number > 0, or not r0 < 1 < r∞.
     """
     for name, value in (("low_frequency_error", low_frequency_error),
                         ("high_frequency_error", high_frequency_error),
@@ -140,6 +196,15 @@ class SmallGainIndex:
 
     ``certified`` is ρ < 1 with T0 stable: robust stability for every admissible Δ
     (a sufficient condition, spec section 6). Arrays for a batch.
+
+    Attributes
+    ----------
+    value : float or numpy.ndarray
+        ρ, the peak of |T0·W| over ω >= 0.
+    frequency_rad_s : float or numpy.ndarray
+        The frequency of the peak in rad/s.
+    nominal_stable : bool or numpy.ndarray
+        T0 has all its poles in the open left half-plane.
     """
 
     value: np.ndarray | float
@@ -168,6 +233,16 @@ def small_gain_index(T0: TransferFunction, weight) -> SmallGainIndex:
         ``complementary_sensitivity(L0)``.
     weight : TransferFunction or NeglectedDynamics
         The uncertainty weight W (a delay in it does not change |W(jω)|).
+
+    Returns
+    -------
+    SmallGainIndex
+        Arrays for a batch T0.
+
+    Raises
+    ------
+    InvalidTypeError
+        T0 or weight is not a transfer function (nor convertible to one).
     """
     T0 = as_transfer_function(T0, "T0")
     if isinstance(weight, NeglectedDynamics):
