@@ -26,6 +26,15 @@ class Plottable:
         The arguments are the drawer's, after the result (e.g. ``SimResult.plot(index,
         kind=..., loop=..., ax=...)``); ``help(raclab.plotting.plot.dispatch(type(self)))``
         documents them.
+
+        Parameters
+        ----------
+        *args, **kwargs
+            The drawer's arguments after the result.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
         """
         # at call time, and only here: the modules of the results sit below plotting
         from . import plotting

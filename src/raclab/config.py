@@ -82,7 +82,24 @@ class SimulationSettings:
 
     def simulate(self, loop, *, theta_bar=None) -> SimResult:
         """Run ``loop`` (or a batch of loops) with these settings (see
-        :func:`raclab.simulate.simulate`)."""
+        :func:`raclab.simulate.simulate`).
+
+        Parameters
+        ----------
+        loop : AdaptiveLoop or sequence of AdaptiveLoop
+            The loop, or loops of one structure.
+        theta_bar : array_like, optional
+            θ̄ of the controller-variation term δu (θ̂(0) by default).
+
+        Returns
+        -------
+        SimResult
+
+        Raises
+        ------
+        InvalidTypeError, InvalidValueError
+            As :func:`raclab.simulate.simulate` does.
+        """
         return _simulate(loop, t_final=self.t_final, dt=self.dt, method=self.method,
                          record_points=self.record_points,
                          divergence_bound=self.divergence_bound, theta_bar=theta_bar)
@@ -157,6 +174,27 @@ def parse_scenario(mapping, source: str = "<dict>", *, sections: dict | None = N
     table that is the very object of an earlier call is taken as unchanged without being
     compared (the sweep shares the tables it does not sweep): do not modify a table in
     place between calls that share ``sections``.
+
+    Parameters
+    ----------
+    mapping : Mapping
+        The scenario's tables (``docs/scenario.md``).
+    source : str, optional
+        Where it came from (a file name), for messages and the default name.
+    sections : dict, optional
+        The memo of parts already built, shared by the calls of one sweep chunk.
+
+    Returns
+    -------
+    Scenario
+
+    Raises
+    ------
+    InvalidValueError
+        An unknown or missing key, or an unusable value; the message starts with the key's
+        dotted path.
+    InvalidTypeError
+        A value of the wrong type, likewise.
     """
     if not isinstance(source, str):
         raise invalid_type("source", "a string", source)

@@ -16,11 +16,42 @@ class InvalidTypeError(RaclabError, TypeError):
 
 
 def invalid_value(name: str, expected: str, received: object) -> InvalidValueError:
-    """Build the standard message: ``name: expected ..., received ...``."""
+    """Build the standard message: ``name: expected ..., received ...``.
+
+    Parameters
+    ----------
+    name : str
+        The argument or key (a dotted path for a scenario key).
+    expected : str
+        What would have been accepted, in words.
+    received : object
+        The value given; shown by its repr, cut at 80 characters.
+
+    Returns
+    -------
+    InvalidValueError
+        The error to raise.
+    """
     return InvalidValueError(f"{name}: expected {expected}, received {_show(received)}")
 
 
 def invalid_type(name: str, expected: str, received: object) -> InvalidTypeError:
+    """Build the standard message of a wrong type: ``name: expected ..., received TYPE ...``.
+
+    Parameters
+    ----------
+    name : str
+        The argument or key.
+    expected : str
+        What would have been accepted, in words.
+    received : object
+        The value given; shown with its type name and repr.
+
+    Returns
+    -------
+    InvalidTypeError
+        The error to raise.
+    """
     return InvalidTypeError(
         f"{name}: expected {expected}, received {type(received).__name__} {_show(received)}"
     )

@@ -51,6 +51,7 @@ class Requirement:
     sense : str
         ``"min"`` or ``"max"``.
     unit : str
+        The figure's unit (``deg``, ``dB``, ``s``; empty for a ratio).
     label : str
         The figure in words.
     expected : str
@@ -59,6 +60,10 @@ class Requirement:
         The value applied when none is given (None: optional).
     frozen : bool
         A frozen-loop figure (True) or a figure of the simulated run.
+    low, high : float
+        The range a bound must lie in.
+    low_open, high_open : bool
+        Whether ``low`` and ``high`` themselves are excluded.
     """
 
     key: str
@@ -81,19 +86,62 @@ class Requirement:
         return math.isfinite(value) and above and below
 
     def checked(self, value, where: str = "requirements") -> float:
-        """``value`` as a float, or an error naming ``where.key``."""
+        """``value`` as a float, or an error naming ``where.key``.
+
+        Parameters
+        ----------
+        value : float
+            The bound given.
+        where : str, optional
+            The table it came from, prefixed to the key in messages ("" for none).
+
+        Returns
+        -------
+        float
+
+        Raises
+        ------
+        InvalidTypeError
+            Not a real number.
+        InvalidValueError
+            Outside the requirement's range.
+        """
         name = f"{where}.{self.key}" if where else self.key
         return real_number(name, value, self.accepts, self.expected, finite=False)
 
     def met(self, value: float, bound: float) -> bool:
-        """Whether ``value`` meets ``bound`` (rounding on the bound tolerated; ρ < 1 strict)."""
+        """Whether ``value`` meets ``bound`` (rounding on the bound tolerated; ρ < 1 strict).
+
+        Parameters
+        ----------
+        value : float
+            The worst figure.
+        bound : float
+            The requirement's bound.
+
+        Returns
+        -------
+        bool
+        """
         if self.key == "rho_max" and bound >= 1.0:
             return bool(value < 1.0)
         tol = RTOL * max(1.0, abs(bound))
         return bool(value >= bound - tol if self.sense == "min" else value <= bound + tol)
 
     def slack(self, value, bound):
-        """value − bound ("min") or bound − value ("max"): >= 0 when met (arrays work)."""
+        """value − bound ("min") or bound − value ("max"): >= 0 when met (arrays work).
+
+        Parameters
+        ----------
+        value : float or numpy.ndarray
+            The figure.
+        bound : float
+            The requirement's bound (:func:`effective_bound` of it).
+
+        Returns
+        -------
+        float or numpy.ndarray
+        """
         bound = effective_bound(self.key, bound)
         return value - bound if self.sense == "min" else bound - value
 
@@ -137,7 +185,20 @@ DEFAULTS = {k: r.default for k, r in REGISTRY.items() if r.default is not None}
 
 
 def effective_bound(key: str, bound: float) -> float:
-    """The bound a slack is taken against: ρ < 1 (the certificate) is strict."""
+    """The bound a slack is taken against: ρ < 1 (the certificate) is strict.
+
+    Parameters
+    ----------
+    key : str
+        The requirement's key.
+    bound : float
+        Its bound.
+
+    Returns
+    -------
+    float
+        ``bound``, or the double just below 1 for ``rho_max`` >= 1.
+    """
     return math.nextafter(1.0, 0.0) if key == "rho_max" and bound >= 1.0 else float(bound)
 
 
@@ -146,6 +207,27 @@ def merged(*tables: Mapping | None, where: str = "requirements", keys=None) -> d
 
     ``keys`` limits the accepted names (default: all of :data:`REGISTRY`); an unknown name
     is an error that lists the known ones.
+
+    Parameters
+    ----------
+    *tables : Mapping or None
+        Requirement keys to bounds, later tables overriding earlier ones (None: skipped).
+    where : str, optional
+        The tables' name in messages.
+    keys : iterable of str, optional
+        The accepted keys.
+
+    Returns
+    -------
+    dict
+        Key to bound: the defaults among ``keys``, then every table's values.
+
+    Raises
+    ------
+    InvalidTypeError
+        A table that is not a mapping, or a bound that is not a number.
+    InvalidValueError
+        An unknown key or a bound out of its range.
     """
     known = REGISTRY if keys is None else {k: REGISTRY[k] for k in keys}
     out = {k: v for k, v in DEFAULTS.items() if k in known}

@@ -224,6 +224,20 @@ def frozen_loop(k, a, tau1, tau2) -> TransferFunction:
 
     All arguments are 1-D arrays of one length (or broadcast to it); the result always has a
     batch axis, even for a single scenario.
+
+    Parameters
+    ----------
+    k : array_like
+        The frozen feedback gain k̄ per scenario.
+    a : array_like
+        The plant pole parameter (pole at −a).
+    tau1, tau2 : array_like
+        The actuator time constants in seconds.
+
+    Returns
+    -------
+    TransferFunction
+        A batch, one loop per scenario.
     """
     k, a, tau1, tau2 = np.broadcast_arrays(*(np.atleast_1d(np.asarray(v, dtype=float))
                                              for v in (k, a, tau1, tau2)))
@@ -238,6 +252,16 @@ def neglected_actuator_poles(tau1, tau2) -> TransferFunction:
 
     Returned in the form (-(tau1 tau2) s^2 - (tau1 + tau2) s) / ((1 + tau1 s)(1 + tau2 s)),
     one member per entry of the (broadcast) 1-D arrays ``tau1`` and ``tau2``.
+
+    Parameters
+    ----------
+    tau1, tau2 : array_like
+        The omitted poles' time constants in seconds.
+
+    Returns
+    -------
+    TransferFunction
+        A batch of Δm, one per entry.
     """
     tau1, tau2 = np.broadcast_arrays(np.atleast_1d(np.asarray(tau1, dtype=float)),
                                      np.atleast_1d(np.asarray(tau2, dtype=float)))
@@ -490,6 +514,23 @@ def run_cases(*, a=1.0, am=2.0, bm=2.0, tau1=0.05, tau2=0.02, dt=5.0e-4, t_final
 
     The shared settings are scalars (``k_bounds`` one pair) with the meaning they have in
     :func:`run`; the defaults are the spec's. Rows come in the order of :data:`CASES`.
+
+    Parameters
+    ----------
+    a, am, bm, tau1, tau2, dt, t_final, u_max : float
+        As in :func:`run`, one value for both cases.
+    k_bounds : (float, float)
+        The projection box of both cases.
+
+    Returns
+    -------
+    ActuatorPolesTable
+        Two rows, ``robustified`` and ``aggressive_plain``.
+
+    Raises
+    ------
+    InvalidValueError
+        An array where a scalar is expected, or what :func:`run` refuses.
     """
     shared = {"a": a, "am": am, "bm": bm, "tau1": tau1, "tau2": tau2, "dt": dt,
               "t_final": t_final, "u_max": u_max}
@@ -533,6 +574,34 @@ def adaptive_loop(*, gamma: float = 8.0, sigma: float = 0.15, a: float = 1.0, am
     ``delay_s`` adds a transport delay after the actuator poles and ``sample_period_s`` makes
     the controller sampled-data (zero-order hold), which the dedicated kernel of :func:`run`
     does not model.
+
+    Parameters
+    ----------
+    gamma, sigma : float
+        The adaptation gain γ and the leakage rate σ of −σθ̂.
+    a, am, bm : float
+        The plant x' = −a x and the reference model x_m' = −a_m x_m + b_m r.
+    tau1, tau2 : float
+        Time constants in seconds of the two first-order actuator lags.
+    k_bounds : (float, float)
+        The box both gains are projected onto.
+    u_max : float
+        The actuator's saturation level.
+    disturbance_amplitude, disturbance_frequency_rad_s : float
+        The input disturbance amplitude·sin(frequency·t), frequency in rad/s.
+    delay_s : float
+        Transport delay in seconds after the actuator lags (0: none).
+    sample_period_s : float, optional
+        The controller's sampling period in seconds (None: continuous).
+
+    Returns
+    -------
+    AdaptiveLoop
+
+    Raises
+    ------
+    InvalidValueError, InvalidTypeError
+        A value the loop's parts refuse; the message names the part's field.
     """
     from ..laws import BoxProjection, GradientLaw, SigmaModification
     from ..loops import (Actuator, AdaptiveLoop, FirstOrderLag, Plant, ReferenceModel,

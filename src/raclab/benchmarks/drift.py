@@ -232,6 +232,22 @@ def closed_form(t, *, theta_star=2.0, gamma=1.0, theta0=None) -> np.ndarray:
     :math:`c = 5\gamma/(4\gamma+1)` (derived in the module docstring); for the defaults
     (gamma = 1, theta0 = theta_star + 1) this is :math:`\theta^* + (1+t)^{1/4}`.
     Arguments broadcast with numpy rules.
+
+    Parameters
+    ----------
+    t : array_like
+        Times in seconds, >= 0.
+    theta_star : array_like, optional
+        The ideal parameter θ*.
+    gamma : array_like, optional
+        The adaptation gain γ > 0.
+    theta0 : array_like, optional
+        The initial estimate θ̂(0) (default: θ* + 1).
+
+    Returns
+    -------
+    numpy.ndarray
+        θ̂(t), broadcast.
     """
     t, theta_star, gamma, theta0 = _closed_form_args(t, theta_star, gamma, theta0)
     c = 5.0 * gamma / (4.0 * gamma + 1.0)
@@ -243,6 +259,16 @@ def closed_form_epsilon(t, *, theta_star=2.0, gamma=1.0, theta0=None) -> np.ndar
 
     :math:`(5/4 - c)(1+t)^{-1/4} - (\hat\theta(0) - \theta^* - c)(1+t)^{-\gamma-1/2}`; for the
     defaults :math:`\tfrac14(1+t)^{-1/4}`. Arguments broadcast with numpy rules.
+
+    Parameters
+    ----------
+    t, theta_star, gamma, theta0 : array_like
+        As for :func:`closed_form` (only ``t`` required).
+
+    Returns
+    -------
+    numpy.ndarray
+        ε(t), broadcast.
     """
     t, theta_star, gamma, theta0 = _closed_form_args(t, theta_star, gamma, theta0)
     c = 5.0 * gamma / (4.0 * gamma + 1.0)
@@ -255,6 +281,20 @@ def leakage_bound(*, theta_star=2.0, gamma=1.0, sigma, theta0=None) -> np.ndarra
 
     :math:`\max\big(|\hat\theta(0)|,\ |\theta^*| + \tfrac{5}{16}3^{3/4}(\gamma/\sigma)^{1/4}\big)`,
     +inf where sigma = 0 (the plain law drifts: no finite bound exists). Arguments broadcast.
+
+    Parameters
+    ----------
+    theta_star, gamma : array_like, optional
+        θ* and γ, as for :func:`closed_form`.
+    sigma : array_like
+        The leakage rate σ >= 0.
+    theta0 : array_like, optional
+        θ̂(0) (default: θ* + 1).
+
+    Returns
+    -------
+    numpy.ndarray
+        The bound on |θ̂(t)|, broadcast.
     """
     theta_star, gamma, sigma = (np.asarray(v, dtype=float) for v in (theta_star, gamma, sigma))
     theta0 = theta_star + 1.0 if theta0 is None else np.asarray(theta0, dtype=float)

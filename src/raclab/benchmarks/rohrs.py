@@ -60,7 +60,26 @@ DIVERGENCE_BOUND = 1e3
 
 
 def rohrs_loop(case: str = "sinusoid-16.1", law: str = "plain", *, gamma: float = 1.0) -> AdaptiveLoop:
-    """The Rohrs loop for one case and one law."""
+    """The Rohrs loop for one case and one law.
+
+    Parameters
+    ----------
+    case : str, optional
+        A key of :data:`CASES` (reference, output noise, horizon).
+    law : str, optional
+        A key of :data:`LAWS`: ``"plain"``, ``"sigma"`` or ``"e-mod"``.
+    gamma : float, optional
+        The adaptation gain γ.
+
+    Returns
+    -------
+    AdaptiveLoop
+
+    Raises
+    ------
+    InvalidValueError
+        An unknown case or law.
+    """
     if case not in CASES:
         raise invalid_value("case", " or ".join(CASES), case)
     if law not in LAWS:
@@ -77,7 +96,29 @@ def rohrs_loop(case: str = "sinusoid-16.1", law: str = "plain", *, gamma: float 
 
 @dataclass(frozen=True)
 class RohrsRow:
-    """One case under one law."""
+    """One case under one law.
+
+    Attributes
+    ----------
+    case, law : str
+        Keys of :data:`CASES` and :data:`LAWS`.
+    status : str
+        ``"bounded"`` or ``"diverged"`` (|y| beyond ``DIVERGENCE_BOUND``).
+    diverged_at_s : float
+        When it diverged (NaN: never).
+    frozen_unstable_at_s : float
+        The first instant whose frozen loop is not stable, at the step (NaN: never).
+    final_k_r, final_k_y : float
+        The gains at the end of the run.
+    min_k_y : float
+        The smallest k_y over the run.
+    t_final : float
+        The horizon in seconds.
+    method : str
+        The integration method.
+    dt : float
+        The step in seconds.
+    """
 
     case: str
     law: str
@@ -115,7 +156,29 @@ class RohrsTable:
 def run(cases=tuple(CASES), laws=tuple(LAWS), *, dt: float = DT,
         method: str = METHOD) -> RohrsTable:
     """Simulate every case under every law (one batch per case) and freeze along each run;
-    the first frozen-unstable instant is located at the simulation's step."""
+    the first frozen-unstable instant is located at the simulation's step.
+
+    Parameters
+    ----------
+    cases : sequence of str, optional
+        Keys of :data:`CASES` (default: all).
+    laws : sequence of str, optional
+        Keys of :data:`LAWS` (default: all).
+    dt : float, optional
+        The step in seconds.
+    method : {"rk4", "euler"}, optional
+        The integration method.
+
+    Returns
+    -------
+    RohrsTable
+        One row per case and law, case by case.
+
+    Raises
+    ------
+    InvalidValueError
+        An unknown case or law, or a step :func:`raclab.simulate.simulate` refuses.
+    """
     rows = []
     for case in cases:
         loops = [rohrs_loop(case, law) for law in laws]

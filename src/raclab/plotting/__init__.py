@@ -8,23 +8,23 @@ window, no global state), so the functions work under any backend, Agg included.
 
 The figures and what each is for:
 
-=============================  ===============================================================
-:func:`time_response`          x, x_m, e and u against t, saturated intervals shaded
-:func:`parameter_trajectories` θ̂(t) with the projection bounds and the ideal values
-:func:`frozen_margins`         PM, GM, delay margin, Ms and ρ of the frozen loop along a run
-:func:`margin_family`          the same figures over a batch of frozen loops (any parameter)
-:func:`bode`                   |L| and ∠L at one θ̄, crossovers and margins annotated
-:func:`nyquist`                L(jω) with −1, the disk-margin disk and the Ms circle
-:func:`small_gain`             |T0·Wm| against ω with the line 1 (spec section 6), one θ̄ or a
-                               family over Ω
-:func:`residual_set`           the section-7 residual set against the run's (‖e‖, ‖θ̃‖)
-:func:`benchmark_summary`      the actuator-poles table, case by case
-:func:`verdict_overview`       each numeric criterion of a verdict relative to its bound
-:func:`sweep_scatter`          a sweep's metric against a swept parameter, diverged marked
-:func:`sweep_heatmap`          the worst metric over each cell of two swept parameters
-:func:`diverged_region`        where in two swept parameters runs diverge or freeze unstable
-:func:`sweep_pareto`           RMS control against RMS error, worst frozen PM, Pareto front
-=============================  ===============================================================
+==============================  ===============================================================
+:func:`time_response`           x, x_m, e and u against t, saturated intervals shaded
+:func:`parameter_trajectories`  θ̂(t) with the projection bounds and the ideal values
+:func:`frozen_margins`          PM, GM, delay margin, Ms and ρ of the frozen loop along a run
+:func:`margin_family`           the same figures over a batch of frozen loops (any parameter)
+:func:`bode`                    |L| and ∠L at one θ̄, crossovers and margins annotated
+:func:`nyquist`                 L(jω) with −1, the disk-margin disk and the Ms circle
+:func:`small_gain`              |T0·Wm| against ω with the line 1 (spec section 6), one θ̄ or a
+                                family over Ω
+:func:`residual_set`            the section-7 residual set against the run's (‖e‖, ‖θ̃‖)
+:func:`benchmark_summary`       the actuator-poles table, case by case
+:func:`verdict_overview`        each numeric criterion of a verdict relative to its bound
+:func:`sweep_scatter`           a sweep's metric against a swept parameter, diverged marked
+:func:`sweep_heatmap`           the worst metric over each cell of two swept parameters
+:func:`diverged_region`         where in two swept parameters runs diverge or freeze unstable
+:func:`sweep_pareto`            RMS control against RMS error, worst frozen PM, Pareto front
+==============================  ===============================================================
 
 Frequency grids here are for drawing only: the numbers written on the figures (margins,
 crossovers, Ms, α, ρ) are the exact ones of :func:`raclab.margins.loop_margins` and

@@ -21,6 +21,17 @@ def plot(result, *args, **kwargs):
     ``result.plot(...)`` of every raclab result is ``plot(result, ...)``. The further
     arguments are the drawer's: ``help(plot.dispatch(type(result)))`` shows them.
 
+    Parameters
+    ----------
+    result : SimResult, LoopMargins, FrozenTrajectory, Verdict, ...
+        The result to draw.
+    *args, **kwargs
+        The drawer's arguments after the result (``ax``, ``index``, ``loop``, ...).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
     Raises
     ------
     InvalidTypeError

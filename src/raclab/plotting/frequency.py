@@ -166,6 +166,13 @@ def disk_exclusion_circle(alpha: float, skew: float = 0.0):
     is the Apollonius circle |L − 1|/|L + 1| = 2/α, which the Nyquist curve touches at
     the disk-margin frequency.
 
+    Parameters
+    ----------
+    alpha : float
+        The disk margin α >= 0.
+    skew : float, optional
+        The skew σ in [−1, 1].
+
     Returns
     -------
     (complex, float) or None

@@ -41,6 +41,29 @@ def sweep_cells(frame, x: str, y: str, metric: str, *, worst: str = "max", bins:
 
     A grid axis gets one cell per value, a sampled one ``bins`` equal bins; an empty cell is
     NaN. Only scenarios that ran to the end count (``status == "ok"``).
+
+    Parameters
+    ----------
+    frame : pandas.DataFrame
+        A sweep's results (:func:`raclab.sweep.read_results`).
+    x, y : str
+        The two swept parameters (columns).
+    metric : str
+        The column whose worst value fills a cell.
+    worst : {"max", "min"}, optional
+        Whether the worst value is the largest or the smallest.
+    bins : int, optional
+        Bins of a sampled axis (an axis with more distinct values than this).
+
+    Returns
+    -------
+    (x_edges, y_edges, cells) : (numpy.ndarray, numpy.ndarray, numpy.ndarray)
+        Cell edges and values, ``cells`` of shape (len(y_edges) − 1, len(x_edges) − 1).
+
+    Raises
+    ------
+    InvalidValueError
+        A column the frame lacks, or ``worst`` not "max" or "min".
     """
     _sweep_columns(frame, x, y, metric)
     if worst not in ("max", "min"):
@@ -64,6 +87,29 @@ def sweep_scatter(frame, parameter: str, metric: str, *, color: str | None = Non
 
     Scenarios that diverged are red crosses (their metric covers the run up to divergence);
     ``color`` colours the others by a third column (e.g. another swept parameter).
+
+    Parameters
+    ----------
+    frame : pandas.DataFrame
+        A sweep's results.
+    parameter : str
+        The swept parameter on the x axis.
+    metric : str
+        The result column on the y axis.
+    color : str, optional
+        A column colouring the points.
+    ax : matplotlib.axes.Axes, optional
+        Where to draw (default: a new Figure).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Point sets with gids ``ran`` and ``diverged``.
+
+    Raises
+    ------
+    InvalidValueError
+        A column the frame lacks, or an ``ax`` that is not one Axes.
     """
     _sweep_columns(frame, parameter, metric, *(() if color is None else (color,)))
     figure, (axis,) = _axes(ax, 1, (6.4, 4.0))
@@ -89,7 +135,25 @@ def sweep_scatter(frame, parameter: str, metric: str, *, color: str | None = Non
 def sweep_heatmap(frame, x: str, y: str, metric: str, *, worst: str = "max", bins: int = 20,
                   ax=None):
     """The worst ``metric`` over each cell of the (x, y) parameter plane (see
-    :func:`sweep_cells`); cells where a scenario diverged are hatched."""
+    :func:`sweep_cells`); cells where a scenario diverged are hatched.
+
+    Parameters
+    ----------
+    frame, x, y, metric, worst, bins
+        As for :func:`sweep_cells`.
+    ax : matplotlib.axes.Axes, optional
+        Where to draw (default: a new Figure).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The cells with gid ``cells``, diverged scenarios ``diverged``.
+
+    Raises
+    ------
+    InvalidValueError
+        As :func:`sweep_cells`, or an ``ax`` that is not one Axes.
+    """
     x_edges, y_edges, cells = sweep_cells(frame, x, y, metric, worst=worst, bins=bins)
     figure, (axis,) = _axes(ax, 1, (6.4, 4.4))
     mesh = axis.pcolormesh(x_edges, y_edges, np.ma.masked_invalid(cells), cmap="viridis",
@@ -107,7 +171,27 @@ def sweep_heatmap(frame, x: str, y: str, metric: str, *, worst: str = "max", bin
 
 def diverged_region(frame, x: str, y: str, *, ax=None):
     """The (x, y) parameter plane: scenarios that ran to the end, that diverged, and those
-    whose frozen loop lost stability (along the run or where it was frozen)."""
+    whose frozen loop lost stability (along the run or where it was frozen).
+
+    Parameters
+    ----------
+    frame : pandas.DataFrame
+        A sweep's results.
+    x, y : str
+        The two swept parameters.
+    ax : matplotlib.axes.Axes, optional
+        Where to draw (default: a new Figure).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Point sets with gids ``ran``, ``frozen_unstable`` and ``diverged``.
+
+    Raises
+    ------
+    InvalidValueError
+        A column the frame lacks, or an ``ax`` that is not one Axes.
+    """
     _sweep_columns(frame, x, y)
     figure, (axis,) = _axes(ax, 1, (6.4, 4.4))
     ok = (frame["status"] == "ok").to_numpy()
@@ -134,7 +218,22 @@ def diverged_region(frame, x: str, y: str, *, ax=None):
 
 def sweep_pareto(frame, summary, *, ax=None):
     """RMS control against RMS error for every scenario that ran to the end, coloured by the
-    worst frozen phase reserve, with the Pareto front of the three (spec section 17)."""
+    worst frozen phase reserve, with the Pareto front of the three (spec section 17).
+
+    Parameters
+    ----------
+    frame : pandas.DataFrame
+        A sweep's results.
+    summary : SweepSummary
+        Its summary (:func:`raclab.sweep.summarize`), whose ``pareto`` table is drawn.
+    ax : matplotlib.axes.Axes, optional
+        Where to draw (default: a new Figure).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Point sets with gids ``scenarios`` and ``pareto``.
+    """
     pareto = summary.pareto
     pm = next((c for c in pareto.columns if "phase_reserve" in c), None)
     figure, (axis,) = _axes(ax, 1, (6.4, 4.4))

@@ -78,6 +78,15 @@ class Section:
     """One section of a :class:`Report`: a heading and items (text, tables, figures, HTML).
 
     Made by :meth:`Report.section`; every method adds one item and returns the section.
+
+    Parameters
+    ----------
+    report : Report
+        The report it belongs to (it makes element ids unique).
+    heading : str
+        The section's heading.
+    section_id : str
+        Its element id, already unique.
     """
 
     def __init__(self, report: "Report", heading: str, section_id: str):
@@ -122,6 +131,25 @@ class Section:
 
         The figure is rendered (SVG or PNG, see :class:`Report`) when the report is; its
         element id is ``id`` (made unique) or derived from the section.
+
+        Parameters
+        ----------
+        figure : matplotlib.figure.Figure
+            The figure (e.g. from :mod:`raclab.plotting`).
+        caption : str
+            What to look for in it.
+        id : str, optional
+            Its element id.
+
+        Returns
+        -------
+        Section
+            This section.
+
+        Raises
+        ------
+        InvalidTypeError
+            A figure that is not a matplotlib Figure, or a caption that is not a string.
         """
         from matplotlib.figure import Figure
 
@@ -179,7 +207,26 @@ class Report:
         return candidate
 
     def section(self, heading: str, text: str = "", *, id: str | None = None) -> Section:
-        """Add a section (with an optional first paragraph) and return it."""
+        """Add a section (with an optional first paragraph) and return it.
+
+        Parameters
+        ----------
+        heading : str
+            The section's heading.
+        text : str, optional
+            Its first paragraph (plain text).
+        id : str, optional
+            Its element id (default: from the heading; made unique).
+
+        Returns
+        -------
+        Section
+
+        Raises
+        ------
+        InvalidTypeError
+            A heading or text that is not a string.
+        """
         heading = _text("heading", heading)
         # sections are "sec-…" so that they never take an id a figure or table asks for
         section = Section(self, heading, self._unique(id or f"sec-{slug(heading)}"))
@@ -250,6 +297,22 @@ class Report:
 
         The directory is created when missing. Returns the files written, in order. As
         when the report is rendered, each figure keeps the layout of its first rendering.
+
+        Parameters
+        ----------
+        directory : str or path-like
+            Where to write.
+        formats : sequence of {"png", "svg"}, optional
+            The formats, each figure written once per format.
+
+        Returns
+        -------
+        list of pathlib.Path
+
+        Raises
+        ------
+        InvalidValueError
+            An unknown or empty list of formats, or a ``directory`` that cannot be one.
         """
         formats = tuple(formats)
         if not formats or any(f not in FIGURE_FORMATS for f in formats):
@@ -276,7 +339,26 @@ class Report:
 
 
 def write_report(report, path) -> Path:
-    """Write a :class:`Report` (or an HTML string) to ``path`` as UTF-8; return the path."""
+    """Write a :class:`Report` (or an HTML string) to ``path`` as UTF-8; return the path.
+
+    Parameters
+    ----------
+    report : Report or str
+        The report, or its HTML.
+    path : str or path-like
+        The file to write (replaced if it exists).
+
+    Returns
+    -------
+    pathlib.Path
+
+    Raises
+    ------
+    InvalidTypeError
+        ``report`` is neither a Report nor a string.
+    InvalidValueError
+        ``path`` is a directory.
+    """
     if isinstance(report, Report):
         text = report.to_html()
     elif isinstance(report, str):

@@ -33,7 +33,26 @@ _DASK_RETRIES = 3
 
 @dataclass(frozen=True)
 class SweepRun:
-    """What one call of :func:`run_sweep` did."""
+    """What one call of :func:`run_sweep` did.
+
+    Attributes
+    ----------
+    directory : pathlib.Path
+        The result directory.
+    scenario_count : int
+        Scenarios in the sweep.
+    already_done : int
+        Scenarios found stored when the call began (a resumed run).
+    computed : int
+        Scenarios this call computed and stored.
+    chunks_written : int
+        Chunks this call wrote.
+    wall_time_s : float
+        The call's wall-clock time in seconds.
+    backend : str
+        Where it ran: ``"local"``, ``"dask <scheduler address>"`` or
+        ``"dask LocalCluster(<workers>)"``.
+    """
 
     directory: Path
     scenario_count: int

@@ -78,6 +78,19 @@ class Axis:
 
     A sampled axis has ``values == ()`` and draws ``samples`` points from ``[low, high]``
     (uniform in log10 when ``log``).
+
+    Parameters
+    ----------
+    name : str
+        The parameter: a benchmark option, or a scenario key's dotted path.
+    values : tuple, optional
+        The grid values of a grid axis.
+    low, high : float, optional
+        The range of a sampled axis.
+    samples : int, optional
+        How many points a sampled axis draws (0: a grid axis).
+    log : bool, optional
+        Sample uniformly in log10.
     """
 
     name: str
@@ -233,7 +246,29 @@ def load_sweep(path) -> SweepSpec:
 
 def parse_sweep(mapping, source: str = "<dict>", directory=".") -> SweepSpec:
     """Validate a sweep given as a mapping; a relative ``scenario`` path is read from
-    ``directory``."""
+    ``directory``.
+
+    Parameters
+    ----------
+    mapping : Mapping
+        The sweep's tables (``docs/sweep.md``).
+    source : str, optional
+        Where it came from (a file name), for messages and the default name.
+    directory : str or path-like, optional
+        The directory a relative ``scenario`` path is read from.
+
+    Returns
+    -------
+    SweepSpec
+
+    Raises
+    ------
+    InvalidValueError
+        An unknown or missing key, an unusable value, or more than ``MAX_SCENARIOS``
+        scenarios; the message names the key.
+    InvalidTypeError
+        A value of the wrong type, likewise.
+    """
     if not isinstance(mapping, Mapping):
         raise invalid_type(source, "a table of sweep keys", mapping)
     _known("", mapping, _TOP_KEYS, "a sweep")

@@ -72,6 +72,19 @@ class ResultStore:
     process). On opening it removes what a killed writer left (temporary files, a torn last
     ledger line) and moves every chunk that fails the check into ``_rejected/``, with one
     :class:`StoreWarning` naming them.
+
+    Parameters
+    ----------
+    directory : str or path-like
+        The result directory.
+    spec : SweepSpec
+        The sweep it holds; a directory written for another spec is refused.
+
+    Raises
+    ------
+    InvalidValueError
+        A path that is not a directory, a directory with Parquet files and no manifest, a
+        manifest of another spec, or a store locked by another writer.
     """
 
     def __init__(self, directory, spec: SweepSpec):

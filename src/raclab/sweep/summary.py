@@ -39,7 +39,19 @@ _SUFFIXES = ("_at_max_k", "_final")
 
 @dataclass(frozen=True)
 class WorstCase:
-    """The worst value of one metric over the scenarios that ran to the end."""
+    """The worst value of one metric over the scenarios that ran to the end.
+
+    Attributes
+    ----------
+    metric : str
+        The result column.
+    value : float
+        Its worst value.
+    scenario_id : int
+        The scenario it came from.
+    parameters : dict
+        That scenario's swept parameters.
+    """
 
     metric: str
     value: float
@@ -213,6 +225,18 @@ def pareto_front(values, maximize) -> np.ndarray:
     never on the front. Points are visited in lexicographic order of the minimized
     objectives, so a point can only be dominated by one visited before it, and each is
     compared with the front found so far.
+
+    Parameters
+    ----------
+    values : array_like
+        The objectives, shape (points, objectives).
+    maximize : sequence of bool
+        Per objective, whether larger is better.
+
+    Returns
+    -------
+    numpy.ndarray of int
+        The front's row indices; of equal points only the first visited.
     """
     values = np.asarray(values, dtype=float)
     if values.ndim != 2 or values.shape[0] == 0:
@@ -234,7 +258,21 @@ def pareto_front(values, maximize) -> np.ndarray:
 
 def most_demanding_column(frame, stem: str):
     """The most demanding column of a figure: along the run, else at one instant (a run's
-    metric, such as ``rms_error``, is its own column)."""
+    metric, such as ``rms_error``, is its own column).
+
+    Parameters
+    ----------
+    frame : pandas.DataFrame
+        A sweep's results.
+    stem : str
+        The figure, e.g. ``phase_reserve_deg``.
+
+    Returns
+    -------
+    str or None
+        The first of ``worst_<stem>``, ``<stem>``, ``<stem>_at_max_k`` and
+        ``<stem>_final`` the frame has; None if none.
+    """
     for column in (f"worst_{stem}", stem, f"{stem}_at_max_k", f"{stem}_final"):
         if column in frame.columns:
             return column

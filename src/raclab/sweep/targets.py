@@ -43,6 +43,18 @@ def evaluate(spec: SweepSpec, rows):
 
     Returns a pandas DataFrame: the columns of ``rows`` (``scenario_id`` and the swept
     parameters), then ``status``, ``diverged_at_s`` and the metrics.
+
+    Parameters
+    ----------
+    spec : SweepSpec
+        The sweep.
+    rows : pandas.DataFrame
+        At least one row of ``spec.scenarios()``.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per scenario.
     """
     import pandas
 
