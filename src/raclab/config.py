@@ -54,6 +54,13 @@ class SimulationSettings:
         About how many samples the decimated trace keeps.
     divergence_bound : float
         A state beyond this magnitude marks the run diverged.
+
+    Raises
+    ------
+    InvalidTypeError
+        A setting of the wrong type.
+    InvalidValueError
+        A value out of range, or dt longer than t_final.
     """
 
     t_final: float
@@ -123,6 +130,11 @@ class Scenario:
         kept for the analysis workflow; raclab only checks that the values are numbers.
     source : str
         Where the scenario came from: the file path, or ``"<dict>"``.
+
+    Raises
+    ------
+    InvalidTypeError
+        A field of the wrong type (a loop that is not an AdaptiveLoop, ...).
     """
 
     loop: AdaptiveLoop

@@ -53,6 +53,11 @@ class SigmaModification:
         σ >= 0 in 1/s.
     convention : {"leakage", "gamma_scaled"}, optional
         Whether the leakage term is −σθ̂ or −σΓθ̂.
+
+    Raises
+    ------
+    InvalidValueError
+        A negative σ or an unknown convention.
     """
 
     sigma: float
@@ -152,6 +157,11 @@ class NormBallProjection:
         θ_max > 0, the radius of the ball θ̂ stays in.
     tolerance : float, optional
         ε in (0, 1]: the projection starts acting at ‖θ̂‖ = θ_max/√(1 + ε).
+
+    Raises
+    ------
+    InvalidValueError
+        θ_max <= 0 or a tolerance outside (0, 1].
     """
 
     theta_max: float
@@ -206,6 +216,14 @@ class GradientLaw:
         Q of the Lyapunov equation (identity by default), for ``"lyapunov"``.
     modifications : sequence
         Any of the parts above, at most one of each kind.
+
+    Raises
+    ------
+    InvalidTypeError
+        A modification that is not a raclab modification.
+    InvalidValueError
+        An unknown error form, a negative or non-symmetric Γ, two modifications of one kind,
+        or a Q that is not symmetric positive definite.
     """
 
     gamma: float | tuple | np.ndarray = 1.0

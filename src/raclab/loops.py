@@ -207,6 +207,13 @@ class Plant:
         Λ, the unknown control effectiveness (its sign must be known to the law).
     regressor : Regressor, optional
         φ of the matched uncertainty; ``theta_star`` its true coefficients.
+
+    Raises
+    ------
+    InvalidTypeError
+        A regressor that is not a Regressor.
+    InvalidValueError
+        Matrices of the wrong shapes, B = 0, Λ = 0, or a θ* of the wrong size.
     """
 
     A: np.ndarray
@@ -609,6 +616,14 @@ class AdaptiveLoop:
         measurement at t_k = k·T_s, forms e, ω, u and one Euler step of the adaptive law
         over T_s, and holds u and θ̂ until the next sample (zero-order hold). ``None`` (the
         default) is the continuous controller. The simulation step dt must divide T_s.
+
+    Raises
+    ------
+    InvalidTypeError
+        A part of the wrong kind.
+    InvalidValueError
+        Parts that do not fit together (orders, error form, a sensor or output signals with
+        state feedback), or θ̂(0), x(0) or Q of the wrong size.
     """
 
     plant: Plant

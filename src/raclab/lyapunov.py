@@ -115,6 +115,11 @@ class UltimateBound:
         -------
         bool or numpy.ndarray of bool
             A bool for scalar inputs, else an array of the broadcast shape.
+
+        Raises
+        ------
+        InvalidValueError
+            ``theta_err_norm`` does not broadcast with ``e_norm``.
         """
         e_norm = _nonnegative_array("e_norm", e_norm)
         theta_err_norm = _nonnegative_array("theta_err_norm", theta_err_norm)
@@ -141,6 +146,11 @@ class UltimateBound:
         -------
         float or numpy.ndarray
             V for each pair, the leading axes broadcast together.
+
+        Raises
+        ------
+        InvalidValueError
+            ``theta_tilde`` does not broadcast with ``e``.
         """
         self._require_gamma("lyapunov_function")
         n = self.P.shape[0]
@@ -176,6 +186,11 @@ class UltimateBound:
         Returns
         -------
         float or numpy.ndarray
+
+        Raises
+        ------
+        InvalidValueError
+            ``V0`` does not broadcast with ``t``.
         """
         self._require_gamma("envelope")
         t = _nonnegative_array("t", t)
@@ -258,6 +273,12 @@ def ultimate_bound(A_m, B, Q, *, sigma, d_max, theta_star_norm, eps_d=None, eps_
     Returns
     -------
     UltimateBound
+
+    Raises
+    ------
+    InvalidValueError
+        A_m not Hurwitz, B or Q of the wrong shape, σ <= 0, a negative bound, or ε_θ, ε_d
+        outside their ranges.
 
     Notes
     -----

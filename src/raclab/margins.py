@@ -805,6 +805,14 @@ def loop_margins(loop: TransferFunction, *, skew: float = 0.0,
     Returns
     -------
     LoopMargins or LoopMarginsBatch
+
+    Raises
+    ------
+    InvalidValueError
+        A skew outside [−1, 1], a crossover floor outside (0, 1), or a delayed loop that is
+        not strictly proper.
+    InvalidTypeError
+        A loop that is not a transfer function (nor convertible to one).
     """
     loop = as_transfer_function(loop)
     skew = _checked_skew(skew)

@@ -297,6 +297,12 @@ class ActuatorPolesTable(Plottable):
         The inputs of each scenario after broadcasting.
     disturbance_amplitude, disturbance_frequency_rad_s : ndarray
         The input disturbance d(t) = amplitude·sin(frequency·t) of each scenario.
+
+    Raises
+    ------
+    InvalidValueError
+        Columns that are not 1-D or of different lengths, or a status other than
+        "ok"/"diverged" or not matching ``diverged_at_s``.
     """
 
     case: np.ndarray

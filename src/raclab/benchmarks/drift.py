@@ -354,6 +354,12 @@ class DriftResult:
         Steps between recorded samples.
     method : str
         ``"rk4"`` or ``"euler"``.
+
+    Raises
+    ------
+    InvalidValueError
+        Arrays of the wrong shapes, an unknown status or method, or ``diverged_at_s`` not
+        matching the status.
     """
 
     t: np.ndarray

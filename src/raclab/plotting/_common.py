@@ -95,6 +95,11 @@ def saturation_intervals(t, u, u_max: float) -> list[tuple[float, float]]:
     Returns
     -------
     list of (float, float)
+
+    Raises
+    ------
+    InvalidValueError
+        ``u`` without one value per time, or ``u_max`` <= 0.
     """
     t = np.asarray(t, dtype=float)
     u = np.asarray(u, dtype=float)

@@ -292,6 +292,14 @@ def small_gain(loop, theta, *, highlight=None, omega=None, title: str | None = N
         Gids: ``T0Wm`` (one per row), ``T0Wm_highlight``, ``T0``, ``Wm``, ``unit_line``; the
         annotation ``rho`` reads ``ρ = <value>``, the exact
         :func:`raclab.frozen.small_gain_indices` of the highlighted θ̄.
+
+    Raises
+    ------
+    InvalidTypeError
+        A ``theta`` that is not numbers.
+    InvalidValueError
+        A ``theta`` or ``highlight`` of the wrong size, or fewer than two usable frequencies
+        in ``omega``.
     """
     _require("loop", loop, AdaptiveLoop, "a raclab.loops.AdaptiveLoop")
     q = loop.parameter_count

@@ -136,6 +136,11 @@ def margin_family(batch, x=None, *, xlabel: str = "loop", small_gain_index=None,
     Returns
     -------
     matplotlib.figure.Figure
+
+    Raises
+    ------
+    InvalidValueError
+        ``x`` or ``small_gain_index`` without one value per loop.
     """
     _require("batch", batch, LoopMarginsBatch, "a LoopMarginsBatch (loop_margins of a batch)")
     size = len(batch)

@@ -129,6 +129,12 @@ def parameter_trajectories(result, index: int = 0, *, loop=None, bounds=None, id
     -------
     matplotlib.figure.Figure
         Lines carry gids ``theta[name]``, ``ideal[name]``, ``lower[name]`` and ``upper[name]``.
+
+    Raises
+    ------
+    InvalidValueError
+        ``bounds`` that is not a (lower, upper) pair of one value per parameter, or an
+        unusable ``index`` or ``ax``.
     """
     _require("result", result, SimResult, "a SimResult from raclab.simulate")
     i = _index("index", index, len(result))
@@ -189,6 +195,12 @@ def residual_set(bound, result, index: int = 0, *, theta_star, ax=None):
     matplotlib.figure.Figure
         Gids: ``residual_set`` (the filled set; its boundary line ``residual_boundary``),
         ``trajectory``, ``start``, ``end``, ``ultimate_bound_e``, ``ultimate_bound_theta``.
+
+    Raises
+    ------
+    InvalidValueError
+        A ``theta_star`` without one finite value per parameter, or an unusable ``index`` or
+        ``ax``.
     """
     _require("bound", bound, UltimateBound, "an UltimateBound (raclab.lyapunov.ultimate_bound)")
     _require("result", result, SimResult, "a SimResult from raclab.simulate")

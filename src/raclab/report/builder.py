@@ -118,6 +118,11 @@ class Section:
             One row per column, headed by the first column's values (for a few wide rows).
         id : str, optional
             The table's element id (made unique within the report).
+
+        Returns
+        -------
+        Section
+            This section.
         """
         caption = _text("caption", caption)
         table_id = self._report._unique(id or f"table-{self.id}")
@@ -181,6 +186,13 @@ class Report:
         Resolution of PNG figures (embedded or saved).
 
     See the module docstring for an example.
+
+    Raises
+    ------
+    InvalidTypeError
+        A title or subtitle that is not a string.
+    InvalidValueError
+        An unknown figure format, or a dpi outside [20, 600].
     """
 
     def __init__(self, title: str, *, subtitle: str = "", figure_format: str = "svg",

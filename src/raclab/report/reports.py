@@ -90,6 +90,11 @@ def check_report(scenario, verdict, *, result=None, title: str | None = None,
         Sections: the verdict (banner, criteria with hints, reserve chart), parameters and
         requirements, the family over Ω (worst figures, |T0·Wm| over Ω, Bode and Nyquist at
         the worst θ̄), the run (metrics, time response, θ̂(t), frozen margins, residual set).
+
+    Raises
+    ------
+    InvalidTypeError
+        ``verdict`` is not a Verdict.
     """
     from .. import plotting
     from ..workflow import Verdict, ideal_parameters
@@ -161,6 +166,13 @@ def benchmark_report(table, *, max_cases: int = 4, record_points: int = 1000,
         Sections: parameters, metrics (with the summary figure), each case (time response,
         θ̂(t) with k* = a_m − a and k_r* = b_m, frozen margins, residual set, and the frozen
         loop at the peak gain: Bode, Nyquist, |T0·Wm|), and the family over Ω = [k_min, k_max].
+
+    Raises
+    ------
+    InvalidTypeError
+        ``table`` is not an ActuatorPolesTable.
+    InvalidValueError
+        An unusable ``max_cases`` or ``record_points``.
     """
     from .. import plotting
     from ..benchmarks import actuator_poles

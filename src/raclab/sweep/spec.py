@@ -253,7 +253,7 @@ def parse_sweep(mapping, source: str = "<dict>", directory=".") -> SweepSpec:
     mapping : Mapping
         The sweep's tables (``docs/sweep.md``).
     source : str, optional
-        Where it came from (a file name), for messages and the default name.
+        The file read, named in messages; its stem is the default ``name``.
     directory : str or path-like, optional
         The directory a relative ``scenario`` path is read from.
 
