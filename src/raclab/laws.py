@@ -46,7 +46,20 @@ def _nonnegative(name: str, value, *, positive: bool = False) -> float:
 
 @dataclass(frozen=True, eq=False)
 class SigmaModification(ValueEquality):
-    """Leakage: −σθ̂ (``"leakage"``, spec section 9) or −σΓθ̂ (``"gamma_scaled"``, section 7)."""
+    """Leakage: −σθ̂ (``"leakage"``, spec section 9) or −σΓθ̂ (``"gamma_scaled"``, section 7).
+
+    Parameters
+    ----------
+    sigma : float
+        σ >= 0 in 1/s.
+    convention : {"leakage", "gamma_scaled"}, optional
+        Whether the leakage term is −σθ̂ or −σΓθ̂.
+
+    Raises
+    ------
+    InvalidValueError
+        A negative σ or an unknown convention.
+    """
 
     sigma: float
     convention: str = "leakage"
@@ -60,7 +73,15 @@ class SigmaModification(ValueEquality):
 
 @dataclass(frozen=True, eq=False)
 class SwitchingSigma(ValueEquality):
-    """−σ_s Γθ̂ with σ_s switching on smoothly above ‖θ̂‖ = M0 (Ioannou & Tsakalis 1986)."""
+    """−σ_s Γθ̂ with σ_s switching on smoothly above ‖θ̂‖ = M0 (Ioannou & Tsakalis 1986).
+
+    Parameters
+    ----------
+    sigma0 : float
+        σ_0 >= 0, the leakage reached at ‖θ̂‖ >= 2·M0.
+    M0 : float
+        M0 > 0, the norm below which there is no leakage.
+    """
 
     sigma0: float
     M0: float
@@ -102,7 +123,14 @@ class Normalization(ValueEquality):
 
 @dataclass(frozen=True, eq=False)
 class BoxProjection(ValueEquality):
-    """Clip θ̂ to [lower, upper] after each step (scalars or one bound per parameter)."""
+    """Clip θ̂ to [lower, upper] after each step (scalars or one bound per parameter).
+
+    Parameters
+    ----------
+    lower, upper : float or tuple of float, optional
+        The bounds (±inf: none), checked against the parameter count where they are read
+        (lower < upper for every parameter).
+    """
 
     lower: float | tuple = -math.inf
     upper: float | tuple = math.inf
@@ -122,7 +150,20 @@ class BoxProjection(ValueEquality):
 
 @dataclass(frozen=True, eq=False)
 class NormBallProjection(ValueEquality):
-    """Smooth projection onto ‖θ̂‖ <= θ_max (Lavretsky & Gibson 2011), tolerance ε in (0, 1]."""
+    """Smooth projection onto ‖θ̂‖ <= θ_max (Lavretsky & Gibson 2011), tolerance ε in (0, 1].
+
+    Parameters
+    ----------
+    theta_max : float
+        θ_max > 0, the radius of the ball θ̂ stays in.
+    tolerance : float, optional
+        ε in (0, 1]: the projection starts acting at ‖θ̂‖ = θ_max/√(1 + ε).
+
+    Raises
+    ------
+    InvalidValueError
+        θ_max <= 0 or a tolerance outside (0, 1].
+    """
 
     theta_max: float
     tolerance: float = 0.1
@@ -176,6 +217,14 @@ class GradientLaw(ValueEquality):
         Q of the Lyapunov equation (identity by default), for ``"lyapunov"``.
     modifications : sequence
         Any of the parts above, at most one of each kind.
+
+    Raises
+    ------
+    InvalidTypeError
+        A modification that is not a raclab modification.
+    InvalidValueError
+        An unknown error form, a negative or non-symmetric Γ, two modifications of one kind,
+        or a Q that is not symmetric positive definite.
     """
 
     gamma: float | tuple | np.ndarray = 1.0

@@ -167,6 +167,13 @@ def disk_exclusion_circle(alpha: float, skew: float = 0.0):
     is the Apollonius circle |L − 1|/|L + 1| = 2/α, which the Nyquist curve touches at
     the disk-margin frequency.
 
+    Parameters
+    ----------
+    alpha : float
+        The disk margin α >= 0.
+    skew : float, optional
+        The skew σ in [−1, 1].
+
     Returns
     -------
     (complex, float) or None
@@ -286,6 +293,14 @@ def small_gain(loop, theta, *, highlight=None, omega=None, title: str | None = N
         Gids: ``T0Wm`` (one per row), ``T0Wm_highlight``, ``T0``, ``Wm``, ``unit_line``; the
         annotation ``rho`` reads ``ρ = <value>``, the exact
         :func:`raclab.frozen.small_gain_indices` of the highlighted θ̄.
+
+    Raises
+    ------
+    InvalidTypeError
+        A ``theta`` that is not numbers.
+    InvalidValueError
+        A ``theta`` or ``highlight`` of the wrong size, or fewer than two usable frequencies
+        in ``omega``.
     """
     _require("loop", loop, AdaptiveLoop, "a raclab.loops.AdaptiveLoop")
     q = loop.parameter_count
