@@ -37,29 +37,35 @@ class BandwidthSeparation(ValueEquality):
     Attributes
     ----------
     theta : tuple of float
+        The frozen θ̄, in ``loop.parameter_names`` order.
     command_bandwidth_rad_s : float
-        ω_cmd, the reference's highest frequency.
+        ω_cmd in rad/s, >= 0: the reference's highest frequency (0 for a constant command),
+        or the ``reference_bandwidth_rad_s`` the caller gave.
     closed_loop_bandwidth_rad_s : float
-        ω_cl, where |T(jω)| first falls below |T(0)|/√2 (T = L/(1+L), the true frozen loop).
+        ω_cl in rad/s, where |T(jω)| first falls below |T(0)|/√2 (T = L/(1+L) of the true
+        frozen loop, unmodeled dynamics included); inf when it never does.
     unmodeled_bandwidth_rad_s : float
-        ω_unmodeled: the smallest |pole| of the unmodeled dynamics, or 1/delay if smaller
-        (inf when there are none).
+        ω_unmodeled in rad/s: the smallest |pole| of the unmodeled dynamics, or 1/τ for
+        their total delay τ if smaller (inf when there are none).
     unmodeled_source : str
-        ``"pole"``, ``"delay"`` or ``"none"``.
+        What sets ω_unmodeled: ``"pole"``, ``"delay"`` or ``"none"``.
     command_ratio : float
-        ω_cl/ω_cmd (inf for a constant command).
+        ω_cl/ω_cmd, a separation factor >= 0 (larger: better separated; inf for a
+        constant command).
     unmodeled_ratio : float
-        ω_unmodeled/ω_cl.
+        ω_unmodeled/ω_cl, a separation factor >= 0 (larger: better separated; inf
+        without unmodeled dynamics, NaN when ω_cl is inf as well).
     dc_gain : float
-        |T(0)|.
+        |T(0)|, the level ω_cl is measured from.
     closed_loop_stable : bool
         The frozen loop at θ̄ is stable (a bandwidth of an unstable loop means little).
-    required_ratio : float or None
-        The factor the caller lets "≪" mean; ``separated`` is None without it.
-    separated : bool or None
-        Both ratios >= required_ratio and the frozen loop stable.
-    rate_bound : ParameterRateBound or None
-        The spec's parameter-rate bound along a run, when one was given.
+    required_ratio : float
+        The factor the caller lets "≪" mean (> 0); only when one was given.
+    separated : bool
+        Both ratios >= ``required_ratio`` and the frozen loop stable; decided only when a
+        ``required_ratio`` was given.
+    rate_bound : ParameterRateBound
+        The spec's parameter-rate bound along a run; only when a ``result`` was given.
     """
 
     theta: tuple
@@ -102,6 +108,44 @@ def bandwidth_separation(loop: AdaptiveLoop, theta, *, reference_bandwidth_rad_s
     reported, and a verdict (``separated``) only for a ``required_ratio`` the caller
     chooses. With ``result`` the spec's rate bound ‖θ̂'‖ <= ‖Γ‖‖ω‖|ε| is evaluated along
     that run (``parameter_rate_bound``).
+
+    Parameters
+    ----------
+    loop : AdaptiveLoop
+        The loop: its frozen loop at θ̄ gives ω_cl, its reference ω_cmd and its unmodeled
+        dynamics (``loop.unmodeled()``, ``loop.unmodeled_delay_s``) ω_unmodeled.
+    theta : array_like, shape (q,)
+        The frozen θ̄, q = ``loop.parameter_count``, in ``loop.parameter_names`` order.
+    reference_bandwidth_rad_s : float, optional
+        ω_cmd in rad/s (>= 0), used instead of the one read from ``loop.reference``;
+        required for a reference raclab cannot read one from.
+    required_ratio : float, optional
+        The factor (> 0) both ratios must reach for "≪"; without it ``separated`` is not
+        decided.
+    result : SimResult, optional
+        A simulation of ``loop``; with it ``rate_bound`` is evaluated along scenario
+        ``index``.
+    index : int, optional
+        The scenario of ``result`` (default 0).
+
+    Returns
+    -------
+    BandwidthSeparation
+        The three bandwidths in rad/s, their ratios, |T(0)| and the frozen loop's
+        stability; the verdict with a ``required_ratio``, the rate bound with a ``result``.
+
+    Raises
+    ------
+    InvalidTypeError
+        ``loop`` is not an AdaptiveLoop, ``result`` not a SimResult, ``index`` not an
+        integer, or ``theta``, ``reference_bandwidth_rad_s`` or ``required_ratio`` not
+        numbers.
+    InvalidValueError
+        ``theta`` is not q finite numbers; ``reference_bandwidth_rad_s`` < 0 or
+        ``required_ratio`` <= 0; the reference is not a ``Constant``, ``Step``,
+        ``Sinusoids`` or a ``Sum`` of them and no ``reference_bandwidth_rad_s`` is given;
+        the frozen loop has no ω_cl (see :func:`closed_loop_bandwidth`); ``index`` is not a
+        scenario of ``result`` or ``result`` has another number of parameters.
     """
     require_loop(loop)
     theta = numeric_array("theta", theta)
@@ -156,8 +200,21 @@ def closed_loop_bandwidth(loop: TransferFunction) -> float:
     Brent's method (a dip below −3 dB narrower than one grid step would be missed).
     ``inf`` when |T| never falls below the level.
 
+    Parameters
+    ----------
+    loop : TransferFunction
+        One open loop L(s), not a batch; a python-control or ``scipy.signal`` LTI system
+        is converted (:func:`raclab.lti.as_transfer_function`).
+
+    Returns
+    -------
+    float
+        ω_cl in rad/s, > 0, or inf.
+
     Raises
     ------
+    InvalidTypeError
+        ``loop`` is not a system raclab can convert.
     InvalidValueError
         For a batch, for T(0) = 0 (no reference level) or a closed-loop pole at s = 0.
     """

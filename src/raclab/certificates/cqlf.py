@@ -33,20 +33,26 @@ class CQLFResult(ValueEquality):
     feasible : bool
         True only when a P was found *and verified* in floating point: P = Pᵀ >= I and
         A_iᵀP + PA_i < 0 at every vertex with a margin above the rounding level.
-    P : ndarray or None
-        The certificate, scaled so that P >= I and A_iᵀP + PA_i <= −Q hold.
-    worst_eigenvalue : float or None
-        max_i λmax(A_iᵀP + PA_i + Q): <= 0 up to rounding when ``feasible``.
-    decay_rate : float or None
-        α = ½ min_i λmin(−(A_iᵀP + PA_i), P) (a generalized eigenvalue): along any
-        A(t) in the convex hull, ‖x(t)‖ <= √κ(P)·e^{−αt}‖x(0)‖.
+    P : numpy.ndarray, shape (n, n)
+        The certificate, read-only, scaled so that P >= I and A_iᵀP + PA_i <= −Q hold;
+        only when ``feasible``.
+    worst_eigenvalue : float
+        max_i λmax(A_iᵀP + PA_i + Q), signed: <= 0 up to rounding (its negative is what
+        A_iᵀP + PA_i keeps beyond −Q); only when ``feasible``.
+    decay_rate : float
+        α > 0 in 1/s, α = ½ min_i λmin(−(A_iᵀP + PA_i), P) (a generalized eigenvalue):
+        along any A(t) in the convex hull, ‖x(t)‖ <= √κ(P)·e^{−αt}‖x(0)‖; only when
+        ``feasible``.
     status : str
         The solver's status (``"optimal"``, ``"infeasible"``, ...), or
         ``"vertex_not_hurwitz"`` / ``"mean_not_hurwitz"`` when the LMI was not needed to
         refute a CQLF, or ``"solver_error"``.
-    solver : str or None
-        The cvxpy solver used (None when no solve was needed).
-    vertex_count, order : int
+    solver : str
+        The cvxpy solver used; only when a solve was needed.
+    vertex_count : int
+        m, the number of vertices A_i.
+    order : int
+        n, the size of each A_i.
     statement : str
         What the outcome proves, in one sentence.
     """
@@ -90,17 +96,32 @@ def common_lyapunov(matrices, *, Q=None, margin: float = 1e-6, solver: str | Non
     Parameters
     ----------
     matrices : array_like, shape (m, n, n), or a sequence of n×n matrices
-        The vertices A_i (a single n×n matrix is one vertex).
+        The vertices A_i, finite (a single n×n matrix is one vertex).
     Q : array_like, optional
-        Symmetric positive definite n×n; ``margin``·I by default.
-    margin : float
-        The default Q's scale (> 0); ignored when Q is given.
+        The decrease A_iᵀP + PA_i <= −Q asked of the P returned: symmetric positive
+        definite n×n; ``margin``·I by default.
+    margin : float, optional
+        The default Q's scale (> 0, default 1e-6); ignored when Q is given.
     solver : str, optional
-        A cvxpy SDP solver; CLARABEL if installed, else SCS.
+        A cvxpy SDP solver installed (CLARABEL, SCS, MOSEK, CVXOPT, COPT or SDPA, in any
+        case); CLARABEL if installed, else SCS.
 
     Returns
     -------
     CQLFResult
+        ``feasible`` with a P verified in floating point, or why none was found: refuted
+        (a vertex or their mean not Hurwitz, an infeasible LMI) or inconclusive.
+
+    Raises
+    ------
+    InvalidTypeError
+        ``matrices`` or ``Q`` is not numeric, ``margin`` not a number, or ``solver`` not a
+        string.
+    InvalidValueError
+        ``matrices`` are not square matrices of one size with finite entries, ``Q`` is not
+        symmetric positive definite n×n, ``margin`` is not a finite number > 0, or ``solver`` is not an
+        installed SDP solver (with no ``solver``: neither CLARABEL nor SCS is installed).
+        The solver is checked only when a solve is needed.
 
     Notes
     -----

@@ -27,9 +27,10 @@ class ParameterRateBound(ValueEquality):
     Attributes
     ----------
     gamma_norm : float
-        ‖Γ‖₂.
+        ‖Γ‖₂, the spectral norm of the adaptation gain.
     gradient_bound_max : float
-        max_t ‖Γ‖‖ω(t)‖|ε(t)| (spec section 8, the plain gradient law).
+        max_t ‖Γ‖‖ω(t)‖|ε(t)| (spec section 8, the plain gradient law), in θ̂ units per
+        second like every rate here.
     rate_bound_max : float
         max_t of the same plus the modification terms the law adds: σ‖θ̂‖ (leakage), and
         (σ_Γ + σ_s(‖θ̂‖) + ν|ε|)‖Γ‖‖θ̂‖ (Γ-scaled σ, switching σ, e-modification). Dead zone,
@@ -37,7 +38,7 @@ class ParameterRateBound(ValueEquality):
     simulated_max_rate : float
         ``metrics["parameter_rate_max"]``: max over every step of ‖θ̂'‖₂.
     bound_holds : bool
-        rate_bound_max >= simulated_max_rate (to rounding).
+        rate_bound_max >= simulated_max_rate (to rounding, relative 1e-9).
     every_step : bool
         The trace holds every step; if not, the bound is evaluated at the recorded instants
         only and can fall short of the max over all steps without contradiction.
@@ -75,6 +76,32 @@ def parameter_rate_bound(loop: AdaptiveLoop, result: SimResult, *, index: int = 
     For the plain gradient law with a scalar Γ = γI the bound is attained at every step
     (θ̂' = −γωε); modifications are added as described in :class:`ParameterRateBound`.
     Simulate with ``record_points`` at least the number of steps for a trace of every step.
+
+    Parameters
+    ----------
+    loop : AdaptiveLoop
+        The loop that was simulated: its law (Γ, σ and the modifications), controller
+        (regressor, error signal) and reference rebuild the bound.
+    result : SimResult
+        A simulation of ``loop``; recorded instants that are not finite (after a
+        divergence) are left out.
+    index : int, optional
+        The scenario of ``result`` (default 0).
+
+    Returns
+    -------
+    ParameterRateBound
+        The maxima over the run of the gradient bound and of the bound with the law's
+        modification terms, against the simulated max ‖θ̂'‖₂.
+
+    Raises
+    ------
+    InvalidTypeError
+        ``loop`` is not an AdaptiveLoop, ``result`` not a SimResult or ``index`` not an
+        integer.
+    InvalidValueError
+        ``index`` is not a scenario of ``result``, or ``result`` has another number of
+        parameters than ``loop``.
     """
     require_loop(loop)
     require_result(result, index)

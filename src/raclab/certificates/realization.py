@@ -68,15 +68,29 @@ def closed_loop_matrices(loop: AdaptiveLoop, vertices, *, true: bool = True,
     Parameters
     ----------
     loop : AdaptiveLoop
+        The loop whose frozen controller C(θ̄) closes the loop.
     vertices : array_like, shape (m, q) or (q,)
-        Frozen parameter vectors θ̄ (rows), q = ``loop.parameter_count``.
-    true : bool
-        Include the unmodeled dynamics (default) or not.
-    realization : {"companion", "states"}
+        Frozen parameter vectors θ̄ (rows, finite), q = ``loop.parameter_count``.
+    true : bool, optional
+        Include the actuator and sensor dynamics (default) or not.
+    realization : {"companion", "states"}, optional
+        The common coordinates (default ``"companion"``), as described above.
 
     Returns
     -------
-    ndarray, shape (m, N, N), or (N, N) for a single θ̄
+    numpy.ndarray, shape (m, N, N), or (N, N) for a single θ̄
+        A(θ̄) per row of ``vertices``; N is the plant order plus, with ``true=True``, the
+        actuator and sensor states.
+
+    Raises
+    ------
+    InvalidTypeError
+        ``loop`` is not an AdaptiveLoop, ``true`` not a bool, or ``vertices`` not numeric.
+    InvalidValueError
+        ``realization`` is unknown; ``vertices`` are not rows of q finite numbers;
+        ``true=True`` for a loop with an unmodeled delay (a transport delay, or the ZOH of
+        a sampled controller); ``"companion"`` for a loop whose open loop from the plant
+        input is not controllable, or that is ill-posed (1 + L(∞) = 0).
     """
     require_loop(loop)
     if not isinstance(true, bool):
@@ -214,9 +228,20 @@ class AffineFamily(ValueEquality):
     Parameters
     ----------
     A0 : array_like, shape (N, N)
+        A(0), finite (a scalar for N = 1); stored read-only.
     terms : array_like, shape (p, N, N)
-        A_i = ∂A/∂θ_i (constant: the family is affine).
+        A_i = ∂A/∂θ_i (constant: the family is affine), p >= 1, finite; for N = 1 also p
+        scalars, for p = 1 also one N×N matrix; stored read-only as (p, N, N).
     parameter_names : sequence of str, optional
+        One name per parameter; ``theta[i]`` by default.
+
+    Raises
+    ------
+    InvalidTypeError
+        ``A0`` or ``terms`` is not numeric.
+    InvalidValueError
+        ``A0`` is not a square matrix or ``terms`` not p >= 1 matrices of its shape, an
+        entry is not finite, or ``parameter_names`` does not hold p strings.
     """
 
     A0: np.ndarray
@@ -276,6 +301,24 @@ class AffineFamily(ValueEquality):
         Since A is affine in θ, the convex hull of these matrices contains A(θ) for every θ
         in the box, so a CQLF for them certifies the whole box. Inactive parameters sit at
         ``lower`` (they do not change A).
+
+        Parameters
+        ----------
+        lower, upper : float or array_like, shape (p,)
+            The box, finite: one bound for every parameter or one per parameter, lower <=
+            upper.
+
+        Returns
+        -------
+        numpy.ndarray, shape (2^a, N, N)
+            A at each corner, a = ``len(self.active)``; in corner k the j-th active
+            parameter is at its upper bound when bit j of k is set.
+
+        Raises
+        ------
+        InvalidValueError
+            The bounds are not one or p numbers each, some lower > upper, or a bound is
+            not finite.
         """
         lower, upper = parameter_box(lower, upper, self.parameter_count)
         active = self.active
@@ -295,6 +338,27 @@ class AffineFamily(ValueEquality):
 
         A_0 = A(0) and A_i = A(e_i) − A(0), exact because the frozen controller is linear in
         θ̄ (checked at one more point).
+
+        Parameters
+        ----------
+        loop : AdaptiveLoop
+            The loop; its ``parameter_names`` name the family's parameters.
+        true : bool, optional
+            Include the actuator and sensor dynamics (default).
+        realization : {"companion", "states"}, optional
+            The common coordinates (default ``"companion"``; see
+            :func:`closed_loop_matrices`).
+
+        Returns
+        -------
+        AffineFamily
+            A(θ) = A0 + Σθ_i A_i of the loop's frozen closed-loop matrices.
+
+        Raises
+        ------
+        InvalidTypeError, InvalidValueError
+            As :func:`closed_loop_matrices` raises them; InvalidValueError also when the
+            closed loop is not affine in θ̄.
         """
         require_loop(loop)
         q = loop.parameter_count

@@ -37,11 +37,15 @@ class FrozenLyapunov(ValueEquality):
 
     Attributes
     ----------
-    theta : ndarray (p,)
-    P : ndarray (N, N)
-    derivatives : ndarray (p, N, N)
+    theta : numpy.ndarray, shape (p,)
+        The θ where P is taken.
+    P : numpy.ndarray, shape (N, N)
+        P(θ), symmetric positive definite.
+    derivatives : numpy.ndarray, shape (p, N, N)
         ∂P/∂θ_i, the exact solution of the differentiated Lyapunov equation
         A(θ)ᵀP_i + P_iA(θ) = −(A_iᵀP + PA_i).
+
+    The arrays are read-only.
     """
 
     theta: np.ndarray
@@ -66,8 +70,24 @@ def frozen_lyapunov(family: AffineFamily, theta, *, Q=None) -> FrozenLyapunov:
     the second obtained by differentiating the first (Q constant, A_i = ∂A/∂θ_i); it has a
     unique solution because A(θ) is Hurwitz. No finite difference is involved.
 
+    Parameters
+    ----------
+    family : AffineFamily
+        A(θ) = A0 + Σθ_i A_i.
+    theta : array_like, shape (p,)
+        The frozen θ, finite (a scalar for p = 1).
+    Q : array_like, optional
+        Symmetric positive definite N×N; I by default.
+
+    Returns
+    -------
+    FrozenLyapunov
+        θ, P(θ) and ∂P/∂θ_i for every parameter.
+
     Raises
     ------
+    InvalidTypeError
+        ``family`` is not an AffineFamily, or ``theta`` or ``Q`` is not numeric.
     InvalidValueError
         When A(θ) is not Hurwitz (then P does not exist), or on a malformed θ or Q.
     """
@@ -114,31 +134,40 @@ class SlowVariationCheck(ValueEquality):
     Attributes
     ----------
     allowed_rate : float
-        ρ* = λmin(Q)/sup_Ω g(θ): x' = A(θ(t))x is exponentially stable for every θ(t) ∈ Ω
-        with ‖θ'(t)‖ <= ρ < ρ* (0 when some A(θ) is not Hurwitz; inf when A does not move).
+        ρ* = λmin(Q)/sup_Ω g(θ) >= 0, in θ units per second: x' = A(θ(t))x is exponentially
+        stable for every θ(t) ∈ Ω with ‖θ'(t)‖ <= ρ < ρ* (0 when some A(θ) is not Hurwitz;
+        inf when A does not move).
     rate_norm : str
         The norm of ‖θ'‖: ``"2"`` (g = (Σ‖∂P/∂θ_i‖²)^½) or ``"inf"`` (g = Σ‖∂P/∂θ_i‖).
     derivative_norm_sup : tuple of float
-        sup_Ω ‖∂P/∂θ_i‖₂ for each parameter (0 for one that does not move A).
-    worst_theta : tuple of float or None
-        Where sup g was found.
+        max over the grid of ‖∂P/∂θ_i‖₂ for each parameter (0 for one that does not move
+        A); without ``hurwitz``, over the grid points before the first non-Hurwitz one.
+    worst_theta : tuple of float
+        Where sup g was found (a grid point, or the refined point); without ``hurwitz``,
+        the θ where A(θ) was found not Hurwitz.
     lambda_min_P, lambda_max_P : float
-        c1 = inf_Ω λmin(P), c2 = sup_Ω λmax(P) (over the grid).
+        c1 = inf_Ω λmin(P), c2 = sup_Ω λmax(P) (over the grid); NaN when some A(θ) is not
+        Hurwitz.
     hurwitz : bool
-        Every A(θ) examined is Hurwitz.
+        Every A(θ) of the grid is Hurwitz (the search stops at the first that is not).
     grid_points : int
+        How many points the grid over the parameters that move A has.
     lower, upper : tuple of float
         The box Ω.
-    simulated_max_rate : float or None
-        max_t ‖θ̂'(t)‖₂ (``SimResult.metrics["parameter_rate_max"]``) of every parameter.
-    trajectory_in_box : bool or None
+    simulated_max_rate : float
+        max_t ‖θ̂'(t)‖₂ (``SimResult.metrics["parameter_rate_max"]``) of every parameter;
+        only with a ``result``.
+    trajectory_in_box : bool
         The parameters that move A stayed in Ω along the recorded trace (the theorem
-        needs it).
-    satisfied : bool or None
-        ``trajectory_in_box`` and simulated_max_rate < allowed_rate.
-    decay_rate : float or None
-        When satisfied: the guaranteed rate (λmin(Q) − ρ_sim·sup g)/(2c2) of ‖x(t)‖.
+        needs it); only with a ``result``.
+    satisfied : bool
+        ``trajectory_in_box`` and simulated_max_rate < allowed_rate; only with a
+        ``result``.
+    decay_rate : float
+        The guaranteed exponential rate (λmin(Q) − ρ_sim·sup g)/(2c2) > 0 of ‖x(t)‖, in
+        1/s; only when ``satisfied``.
     statement : str
+        What the check shows, in one sentence.
     """
 
     allowed_rate: float
@@ -209,22 +238,45 @@ def slow_variation_bound(system, lower=None, upper=None, *, Q=None, norm: str = 
     ----------
     system : AffineFamily or AdaptiveLoop
         A loop becomes ``AffineFamily.from_loop(loop, true=true, realization=realization)``.
-    lower, upper : array_like, optional
-        The box Ω (one bound, or one per parameter); for a loop, its law's ``BoxProjection``
-        by default.
+    lower, upper : float or array_like, optional
+        The box Ω (one bound, or one per parameter; finite for every parameter that moves
+        A); for a loop, its law's ``BoxProjection`` by default.
     Q : array_like, optional
-        Of the frozen Lyapunov equation; I by default.
-    norm : {"2", "inf"}
-    points_per_axis : int
-        Grid values per moving parameter (>= 2).
+        Of the frozen Lyapunov equation: symmetric positive definite N×N; I by default.
+    norm : {"2", "inf"}, optional
+        The norm of θ' the rate is stated in (default ``"2"``).
+    points_per_axis : int, optional
+        Grid values per moving parameter (>= 2, default 41; the grid at most 100,000
+        points).
     result : SimResult, optional
-        A simulation of the loop, scenario ``index``.
-    true, realization
-        For a loop only; see ``closed_loop_matrices``.
+        A simulation of the system (the same parameters), scenario ``index``.
+    index : int, optional
+        The scenario of ``result`` (default 0).
+    true : bool, optional
+        For a loop only: include the actuator and sensor dynamics (default).
+    realization : {"companion", "states"}, optional
+        For a loop only: its coordinates (see :func:`closed_loop_matrices`).
 
     Returns
     -------
     SlowVariationCheck
+        ρ*, the suprema it rests on and, with a ``result``, its comparison with the
+        simulated rate.
+
+    Raises
+    ------
+    InvalidTypeError
+        ``system`` is neither an AffineFamily nor an AdaptiveLoop, ``Q`` is not numeric,
+        ``points_per_axis`` or ``index`` is not an integer, or ``result`` is not a
+        SimResult; for a loop, as :meth:`AffineFamily.from_loop` raises.
+    InvalidValueError
+        No box (a bound missing; for a loop, both missing and its law without a
+        ``BoxProjection``), bounds that are not one or p numbers each, lower > upper or a bound of a moving parameter not
+        finite; ``norm`` not ``"2"`` or ``"inf"``; ``points_per_axis`` < 2 or a grid of
+        more than 100,000 points; ``Q`` not symmetric positive definite; ``true`` or
+        ``realization`` other than the default for an AffineFamily; ``index`` not a
+        scenario of ``result`` or ``result`` with another number of parameters; for a
+        loop, as :meth:`AffineFamily.from_loop` raises.
     """
     if isinstance(system, AdaptiveLoop):
         family = AffineFamily.from_loop(system, true=true, realization=realization)
