@@ -119,9 +119,9 @@ def common_lyapunov(matrices, *, Q=None, margin: float = 1e-6, solver: str | Non
         string.
     InvalidValueError
         ``matrices`` are not square matrices of one size with finite entries, ``Q`` is not
-        symmetric positive definite n×n, ``margin`` is not a finite number > 0, or ``solver`` is not an
-        installed SDP solver (with no ``solver``: neither CLARABEL nor SCS is installed).
-        The solver is checked only when a solve is needed.
+        symmetric positive definite n×n, ``margin`` is not a finite number > 0, or ``solver``
+        is not an installed SDP solver (with no ``solver``: neither CLARABEL nor SCS is
+        installed); the solver is checked only when a solve is needed.
 
     Notes
     -----

@@ -271,12 +271,12 @@ def slow_variation_bound(system, lower=None, upper=None, *, Q=None, norm: str = 
         SimResult; for a loop, as :meth:`AffineFamily.from_loop` raises.
     InvalidValueError
         No box (a bound missing; for a loop, both missing and its law without a
-        ``BoxProjection``), bounds that are not one or p numbers each, lower > upper or a bound of a moving parameter not
-        finite; ``norm`` not ``"2"`` or ``"inf"``; ``points_per_axis`` < 2 or a grid of
-        more than 100,000 points; ``Q`` not symmetric positive definite; ``true`` or
-        ``realization`` other than the default for an AffineFamily; ``index`` not a
-        scenario of ``result`` or ``result`` with another number of parameters; for a
-        loop, as :meth:`AffineFamily.from_loop` raises.
+        ``BoxProjection``), bounds that are not one or p numbers each, lower > upper or a
+        bound of a moving parameter not finite; ``norm`` not ``"2"`` or ``"inf"``;
+        ``points_per_axis`` < 2 or a grid of more than 100,000 points; ``Q`` not symmetric
+        positive definite; ``true`` or ``realization`` other than the default for an
+        AffineFamily; ``index`` not a scenario of ``result`` or ``result`` with another number
+        of parameters; for a loop, as :meth:`AffineFamily.from_loop` raises.
     """
     if isinstance(system, AdaptiveLoop):
         family = AffineFamily.from_loop(system, true=true, realization=realization)

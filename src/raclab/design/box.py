@@ -29,10 +29,60 @@ def design_projection_box(loop: AdaptiveLoop, nominal, scales, *, pm_min_deg=Non
     refinement; see :func:`frozen_family`). A zero entry of ``scales`` keeps that
     parameter at its nominal value.
 
+    Parameters
+    ----------
+    loop : AdaptiveLoop
+        The loop whose frozen loops L(s; θ̄) (true plant, unmodeled dynamics included) the
+        box must keep within the requirements.
+    nominal : float or array_like, shape (q,)
+        The centre of every box, one finite value per parameter (one value: all of them),
+        in ``loop.parameter_names`` order.
+    scales : float or array_like, shape (q,)
+        The half-width of the box per unit of s, per parameter: >= 0, at least one > 0.
+    pm_min_deg : float, optional
+        Every member's phase reserve (min_i |PM_i|, >= 0) must stay >= this, in (0, 180)
+        degrees.
+    gm_min_db : float, optional
+        Every member's two-sided gain reserve (>= 0 dB) must stay >= this, > 0 dB.
+    rho_max : float, optional
+        Every member's small-gain index ρ = sup|T0·Δm| must stay <= this, in (0, 1]; 1
+        asks for ρ < 1 strictly (the certificate of spec section 6).
+    ms_max : float, optional
+        Every member's peak sensitivity Ms = sup|S| (>= 1) must stay <= this, > 1.
+    delay_margin_min_s : float, optional
+        Every member's delay margin (>= 0 s) must stay >= this, > 0 s.
+    search_max : float, optional
+        The largest s tried (> 0, default 100): when its box meets every requirement,
+        ``scale`` is ``search_max`` and ``binding`` is ``"search_max"``.
+    rtol : float, optional
+        Relative tolerance of the bisection on s, in (0, 0.5) (default 1e-6).
+    grid : int, optional
+        Points per free axis of each family check, corners included (>= 2, default 17;
+        lowered so that a check stays within :data:`MAX_LOOPS` loops).
+    refine : bool, optional
+        Refine each family's worst grid points by a bounded local search (default True).
+
+    At least one of the five requirements must be given; closed-loop stability of every
+    member is always required.
+
+    Returns
+    -------
+    BoxDesign
+        The largest s found and its box nominal ± s·scales, the requirement that binds and
+        the checks and frozen family of that box.
+
     Raises
     ------
+    InvalidTypeError
+        ``loop`` is not an AdaptiveLoop; ``nominal`` or ``scales`` holds no numbers; a
+        requirement, ``search_max`` or ``rtol`` is not a real number; ``grid`` is not an
+        integer.
     InvalidValueError
-        Bad input, or the nominal frozen loop already fails a requirement.
+        No requirement is given, or one lies outside its range; ``nominal`` or ``scales``
+        is not q finite numbers, a scale is < 0 or none is > 0; ``search_max`` <= 0,
+        ``rtol`` outside (0, 0.5) or ``grid`` < 2; more than 14 parameters have a
+        non-zero scale (2^d corners within :data:`MAX_LOOPS`); the nominal frozen loop
+        already fails a requirement (no admissible box exists).
     """
     check_loop(loop)
     q = loop.parameter_count

@@ -80,7 +80,23 @@ class FamilyWorstCase(ValueEquality):
     """The worst value of one frozen-loop figure over a parameter set Ω and a θ̄ where it
     occurs (an entry of :attr:`FamilyCertificate.worst`).
 
-    ``refined`` says whether the local optimization moved the point off the grid.
+    Attributes
+    ----------
+    figure : str
+        The figure, a key of :data:`FIGURES`.
+    sense : str
+        ``"min"`` for a reserve, whose worst is its smallest value (phase and gain reserve,
+        delay margin, disk margin: each >= 0, 0 for an unstable member), ``"max"`` for a
+        figure whose worst is its largest (Ms >= 1, inf for an unstable member; ρ >= 0, inf
+        where the nominal loop L0 is unstable).
+    value : float
+        The worst value over Ω, in the figure's unit.
+    theta : tuple of float
+        A θ̄ where it occurs (the first in the order evaluated), in the family's
+        ``parameter_names`` order.
+    refined : bool
+        The local search found a worse value off the grid: ``value`` and ``theta`` are
+        its.
     """
 
     figure: str
@@ -101,25 +117,28 @@ class FamilyCertificate(ValueEquality):
     Attributes
     ----------
     parameter_names : tuple of str
+        The loop's parameter names, the order of every θ̄ here.
     kind : str
         ``"box"`` (Ω = [lower, upper]) or ``"points"`` (a given set of rows θ̄).
-    lower, upper : tuple of float or None
-        The box (None for points).
-    grid_per_axis : int or None
-        Grid points per free axis of a box.
+    lower, upper : tuple of float
+        The box; only for a box.
+    grid_per_axis : int
+        Grid points per free axis of a box (``grid``, or fewer to stay within
+        ``max_loops``); only for a box.
     evaluated : int
         Frozen loops of the batched call (the refinement evaluates more, one at a time).
     skipped : int
         Rows of ``points`` left out because they were not finite (a diverged run).
     worst : dict of str to FamilyWorstCase
         One entry per figure of :data:`FIGURES` (zero-reserve convention for unstable
-        members, see the module docstring).
+        members, see :mod:`raclab.design`).
     any_unstable : bool
-        Some frozen loop of Ω is closed-loop unstable.
+        Some evaluated frozen loop (grid or rows) is closed-loop unstable.
     unstable_count : int
         How many of the evaluated frozen loops are.
-    unstable_example : tuple of float or None
-        One θ̄ with an unstable frozen loop.
+    unstable_example : tuple of float
+        One θ̄ with an unstable frozen loop (the first evaluated); only when
+        ``any_unstable``.
     note : str
         What the figures mean (and that they are not reserves when ``any_unstable``).
     """
@@ -145,7 +164,18 @@ class FamilyCertificate(ValueEquality):
 
     def meets(self, requirements: Requirements) -> dict:
         """Per requirement (stability included): does the worst over Ω meet it? (To
-        rounding, relative 1e-9, on its bound; ρ < 1 strictly for a bound of 1.)"""
+        rounding, relative 1e-9, on its bound; ρ < 1 strictly for a bound of 1.)
+
+        Parameters
+        ----------
+        requirements : Requirements
+            The bounds; those not set are not checked.
+
+        Returns
+        -------
+        dict of str to bool
+            ``"stability"`` and each requirement set, by its name in :data:`REQUIREMENTS`.
+        """
         out = {"stability": not self.any_unstable}
         for name in requirements.active:
             requirement = REQUIREMENT_ENTRIES[name]
@@ -189,29 +219,50 @@ def frozen_family(loop: AdaptiveLoop, lower=None, upper=None, *, grid: int = 33,
                   _evaluator: FigureEvaluator | None = None) -> FamilyCertificate:
     """Worst frozen figures of ``loop`` over a parameter set Ω.
 
+    The figures are those of :data:`FIGURES`, exact for each frozen loop L(s; θ̄) (true
+    plant, unmodeled dynamics included), with unstable members counted as zero reserve
+    (see :mod:`raclab.design`).
+
     Parameters
     ----------
     loop : AdaptiveLoop
-    lower, upper : array_like
-        The box Ω = [lower, upper], one bound per parameter (``loop.parameter_names``
-        order); an equal pair fixes that parameter.
-    grid : int
-        Points per free axis, corners included (default 33). Lowered so that the grid
+        The loop whose frozen loops are evaluated.
+    lower, upper : float or array_like, shape (q,), optional
+        The box Ω = [lower, upper], one finite bound per parameter (``loop.parameter_names``
+        order; one value: all of them); an equal pair fixes that parameter. Required
+        unless ``points`` is given.
+    grid : int, optional
+        Points per free axis, corners included (>= 2, default 33). Lowered so that the grid
         stays within ``max_loops`` loops (never below 2: the corners are always evaluated).
     points : array_like, optional
-        Instead of a box: rows θ̄ (shape (n, q)), e.g. a simulated trajectory
-        ``result.theta_hat[i]``; rows that are not finite are skipped. No refinement.
-    refine : bool
+        Instead of a box: rows θ̄ (shape (n, q), or (q,) for one), e.g. a simulated
+        trajectory ``result.theta_hat[i]``; rows that are not finite are skipped. No
+        refinement.
+    refine : bool, optional
         Box only: refine the worst grid point of each figure by bounded local optimization
         (Brent's method on one free axis, Nelder–Mead on several) on the exact figure of a
         single frozen loop, within the neighbouring grid cells. The refined worst is kept
-        only when it is worse than the grid's.
-    max_loops : int
-        Cap on the batched grid.
+        only when it is worse than the grid's (default True).
+    max_loops : int, optional
+        Cap on the batched grid (>= 2, default :data:`MAX_LOOPS`); a box may have at most
+        log2(max_loops) free parameters.
 
     Returns
     -------
     FamilyCertificate
+        The worst value of each figure over Ω with a θ̄ where it occurs, and how many of
+        the evaluated frozen loops are closed-loop unstable (with one of them).
+
+    Raises
+    ------
+    InvalidTypeError
+        ``loop`` is not an AdaptiveLoop, ``points``, ``lower`` or ``upper`` holds no
+        numbers, or ``grid`` or ``max_loops`` is not an integer.
+    InvalidValueError
+        Both ``points`` and a bound, or neither ``points`` nor both bounds; ``points`` not
+        of shape (n, q) or without a finite row; bounds that are not q finite numbers, or
+        upper < lower; ``grid`` or ``max_loops`` < 2 (checked for a box); more free
+        parameters than log2(max_loops).
     """
     check_loop(loop)
     q = loop.parameter_count

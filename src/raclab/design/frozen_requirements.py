@@ -58,6 +58,13 @@ class Requirements(ValueEquality):
         Delay margin >= this, > 0 s.
 
     Closed-loop stability of every frozen loop is always required.
+
+    Raises
+    ------
+    InvalidTypeError
+        A bound is not a real number.
+    InvalidValueError
+        A bound lies outside its range.
     """
 
     pm_min_deg: float | None = None

@@ -103,37 +103,65 @@ def design_projection(loop: AdaptiveLoop, *, parameter=0, k_min: float = 0.0,
     Parameters
     ----------
     loop : AdaptiveLoop
-    parameter : str or int
+        The loop whose frozen loops L(s; θ̄) (true plant, unmodeled dynamics included) must
+        meet the requirements.
+    parameter : str or int, optional
         The projected parameter: a name of ``loop.parameter_names`` (``"k"`` is accepted
-        for a scalar state-feedback gain ``"K[0]"``) or its index.
-    k_min : float
-        Lower projection bound.
-    pm_min_deg, gm_min_db, rho_max, ms_max, delay_margin_min_s : float, optional
-        The requirements (:class:`Requirements`); at least one. Stability is always required.
-    search_max : float
-        Upper end of the search (> k_min). If nothing fails below it, k_max = search_max and
-        ``binding`` is ``"search_max"``.
-    samples : int
+        for a scalar state-feedback gain ``"K[0]"``) or its index (default 0).
+    k_min : float, optional
+        Lower projection bound (finite, default 0).
+    pm_min_deg : float, optional
+        The phase reserve (min_i |PM_i|, >= 0) at every k in [k_min, k_max] must be >= this,
+        in (0, 180) degrees.
+    gm_min_db : float, optional
+        The two-sided gain reserve (>= 0 dB) at every k of the set must be >= this, > 0 dB.
+    rho_max : float, optional
+        The small-gain index ρ = sup|T0·Δm| at every k of the set must be <= this, in
+        (0, 1]; 1 asks for ρ < 1 strictly (the certificate of spec section 6).
+    ms_max : float, optional
+        The peak sensitivity Ms = sup|S| (>= 1) at every k of the set must be <= this, > 1.
+    delay_margin_min_s : float, optional
+        The delay margin (>= 0 s) at every k of the set must be >= this, > 0 s.
+    search_max : float, optional
+        Upper end of the search (finite, > k_min, default 100). If nothing fails below it,
+        k_max = search_max and ``binding`` is ``"search_max"``.
+    samples : int, optional
         Points of the dense batched sample of [k_min, search_max] that brackets each first
-        failure (>= 3). A failure confined between two samples is caught by the family check.
+        failure (>= 3, default 4001). A failure confined between two samples is caught by
+        the family check.
     other_parameters : dict or array_like, optional
         Values of the other parameters (by name, or a full θ̄ whose ``parameter`` entry is
         ignored); default ``loop.theta0``.
     ideal : float or array_like, optional
         Plausible ideal value(s) of the parameter; ``contains_ideal`` says whether all lie
         in [k_min, k_max] (spec Problem 5).
-    verify_grid : int
-        Grid of the family check over the designed set.
+    verify_grid : int, optional
+        Points of the family check over the designed set (>= 2, default 513; see
+        :func:`frozen_family`).
+
+    At least one of the five requirements must be given; closed-loop stability of every
+    frozen loop of the set is always required.
 
     Returns
     -------
     ProjectionDesign
+        k_max, the requirement that binds there, every requirement's check and first
+        failure, and the frozen family over [k_min, k_max].
 
     Raises
     ------
+    InvalidTypeError
+        ``loop`` is not an AdaptiveLoop; ``parameter`` is neither a name nor an index; a
+        requirement, ``k_min``, ``search_max`` or a value of ``other_parameters`` is not a
+        real number; ``samples`` or ``verify_grid`` is not an integer; ``ideal`` or
+        ``other_parameters`` (an array) holds no numbers.
     InvalidValueError
-        Bad input, or the frozen loop at k_min already fails a requirement (no admissible
-        set exists).
+        An unknown ``parameter`` or name in ``other_parameters``; no requirement, or one
+        outside its range; ``k_min`` not finite, ``search_max`` <= k_min, ``samples`` < 3 or
+        ``verify_grid`` < 2; a value of ``other_parameters`` that is not finite (an array: not
+        q finite numbers) or an ``ideal`` that is not; frozen loops at k_min or search_max
+        that double precision cannot analyse; the frozen loop at k_min already fails a
+        requirement (no admissible set exists).
     """
     check_loop(loop)
     index = _parameter_index(loop, parameter)

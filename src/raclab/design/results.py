@@ -25,21 +25,28 @@ class RequirementCheck(ValueEquality):
     name : str
         One of :data:`REQUIREMENTS`.
     figure : str
-        The figure it bounds (``closed_loop_stable`` for stability).
+        The figure it bounds, a key of :data:`FIGURES` (``closed_loop_stable`` for
+        stability).
     sense : str
-        ``"min"`` (figure >= requirement), ``"max"`` (figure <= requirement) or
-        ``"stable"``.
-    requirement : float or None
-        The bound (None for stability).
+        ``"min"`` (figure >= requirement: a reserve), ``"max"`` (figure <= requirement)
+        or ``"stable"``.
+    requirement : float
+        The bound, in the figure's unit; none for stability.
     value : float or bool
-        The reserve figure of the frozen loop at the designed bound.
-    slack : float or None
-        value − requirement for "min", requirement − value for "max" (>= 0: met).
+        The figure at the designed bound: of the frozen loop at k_max for one parameter,
+        its worst over the box for a box. Reserves (phase and gain reserve, delay margin)
+        are >= 0 and 0 for an unstable loop; Ms >= 1 is inf and ρ >= 0 is inf where the
+        loop, respectively the nominal loop L0, is unstable. Stability: that frozen loop
+        (for a box: every member) is stable.
+    slack : float
+        value − requirement for "min", requirement − value for "max", in the figure's
+        unit: signed, >= 0 when met; none for stability.
     worst_over_set : float or bool
         The worst of the figure over the designed set (stability: every member stable).
-    first_failure : float or None
-        Smallest parameter value (scale, for a box) at which this requirement alone fails;
-        None if it does not fail within the search range.
+    first_failure : float
+        Smallest parameter value at which this requirement alone fails in the search (for
+        a box: the scale of the smallest failing box found, for the binding requirement
+        only); none when it does not fail within the search range.
     met : bool
         Met over the whole designed set (to rounding, relative 1e-9).
     """
@@ -82,6 +89,38 @@ class ProjectionDesign(ValueEquality):
     Every frozen loop with the parameter in [k_min, k_max] (the others at
     ``other_parameters``) meets every requirement; at k_max the ``binding`` requirement
     is on its bound. ``family`` is the frozen family over the designed set.
+
+    Attributes
+    ----------
+    parameter : str
+        The projected parameter's name, one of the loop's ``parameter_names``.
+    parameter_index : int
+        Its index in θ̄.
+    k_min : float
+        The lower projection bound.
+    k_max : float
+        The designed upper projection bound: the smallest first failure over the
+        requirements, or ``search_max`` when none fails below it.
+    binding : str
+        The requirement that attains k_max, a name of :data:`REQUIREMENTS` (the earlier
+        one on a tie), or ``"search_max"``.
+    search_max : float
+        The upper end of the search.
+    other_parameters : dict of str to float
+        The values of the other parameters, by name.
+    requirements : dict of str to RequirementCheck
+        One check per requirement given and ``"stability"``, in :data:`REQUIREMENTS`
+        order.
+    ideal : tuple of float
+        The plausible ideal values given; only when some were.
+    contains_ideal : bool
+        Every ideal value lies in [k_min, k_max] (spec Problem 5); only when some were
+        given.
+    family : FamilyCertificate
+        The frozen family over [k_min, k_max] (grid ``verify_grid``); a requirement it
+        still finds violated has ``met`` False, and :meth:`explanation` warns.
+    samples : int
+        Points of the dense sample that bracketed the first failures.
     """
 
     parameter: str
@@ -157,6 +196,32 @@ class BoxDesign(ValueEquality):
     ``binding`` is the requirement the family fails just beyond ``scale`` (or
     ``"search_max"``); ``requirements`` holds the checks of the family at ``scale``
     (``first_failure`` is the scale of the smallest failing box found, for the binding one).
+
+    Attributes
+    ----------
+    parameter_names : tuple of str
+        The loop's parameter names, the order of every tuple here.
+    nominal : tuple of float
+        The centre of the box.
+    scales : tuple of float
+        Its half-width per unit of scale, per parameter (>= 0; 0 keeps a parameter at its
+        nominal value).
+    scale : float
+        The largest s found (to the bisection's ``rtol``) whose box meets every
+        requirement, >= 0; ``search_max`` when the box at ``search_max`` meets them.
+    lower, upper : tuple of float
+        The designed box, nominal − scale·scales and nominal + scale·scales.
+    binding : str
+        The requirement the smallest failing box found fails, a name of
+        :data:`REQUIREMENTS` (the first in that order when it fails several), or
+        ``"search_max"``.
+    search_max : float
+        The largest scale tried.
+    requirements : dict of str to RequirementCheck
+        One check per requirement given and ``"stability"``, in :data:`REQUIREMENTS`
+        order, of the family at ``scale``.
+    family : FamilyCertificate
+        The frozen family over the designed box.
     """
 
     parameter_names: tuple[str, ...]
