@@ -16,20 +16,6 @@ import raclab
 
 ROOT = Path(__file__).resolve().parents[1]
 
-# The names of certificates.py and design.py that still lack their Parameters section: those
-# modules are being split (issue 14), and their docstrings are written with the split. The
-# set can only shrink: the test fails for a name here that gained its section or is gone.
-PENDING = {
-    "raclab.certificates.AffineFamily.corners",
-    "raclab.certificates.AffineFamily.from_loop",
-    "raclab.certificates.bandwidth_separation",
-    "raclab.certificates.frozen_lyapunov",
-    "raclab.certificates.parameter_rate_bound",
-    "raclab.design.BoxDesign",
-    "raclab.design.ProjectionDesign",
-    "raclab.design.WorstCase",
-    "raclab.design.design_projection_box",
-}
 
 _SECTION = re.compile(r"^(Parameters|Attributes)\n-{3,}$", re.M)
 
@@ -53,8 +39,8 @@ def test_api_reference_builds_without_warnings(tmp_path):
     index = (html / "index.html").read_text()
     for page in ("lti", "margins", "uncertainty", "loops", "laws", "signals", "simulate",
                  "frozen", "design", "lyapunov", "certificates", "workflow", "sweep",
-                 "benchmarks", "plotting", "report", "config", "requirements", "errors",
-                 "scenario", "sweep-files"):
+                 "benchmarks", "plotting", "report", "config", "requirements", "status",
+                 "errors", "scenario", "sweep-files"):
         assert f'href="{page}.html"' in index, page
     for page, anchor in (("margins", "raclab.margins.loop_margins"),
                          ("simulate", "raclab.simulate.simulate"),
@@ -157,13 +143,6 @@ def test_the_walk_reaches_the_public_api():
 
 def test_every_public_function_documents_its_parameters(undocumented):
     """No public function, method or class with two or more parameters lacks a Parameters
-    section (classes: Parameters or Attributes), except the PENDING ones."""
-    missing = sorted(undocumented - PENDING)
+    section (classes: Parameters or Attributes)"""
+    missing = sorted(undocumented)
     assert not missing, "no numpydoc Parameters section:\n" + "\n".join(missing)
-
-
-def test_pending_only_shrinks(undocumented):
-    """Every PENDING name still exists and still lacks its section: remove it once written."""
-    stale = sorted(PENDING - undocumented)
-    assert not stale, ("documented or gone, remove from PENDING in tests/test_docs.py:\n"
-                       + "\n".join(stale))

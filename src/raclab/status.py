@@ -16,10 +16,16 @@ __all__ = ["RunStatus"]
 
 
 class RunStatus(enum.StrEnum):
-    """``status`` of one run."""
+    """``status`` of one run.
 
-    #: ran to t_final with every state within the divergence bound
+    Attributes
+    ----------
+    OK : str
+        ``"ok"``: the run reached t_final with every state within the divergence bound.
+    DIVERGED : str
+        ``"diverged"``: it left the divergence bound (or overflowed) at ``diverged_at_s``;
+        its figures cover the time before.
+    """
+
     OK = "ok"
-    #: left the divergence bound (or overflowed) at ``diverged_at_s``; the run's figures
-    #: cover the time before
     DIVERGED = "diverged"
