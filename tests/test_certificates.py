@@ -106,6 +106,7 @@ def test_liberzon_pair_has_no_common_quadratic_lyapunov_function():
     """The LMI is infeasible, as the necessary condition and the 2×2 theorem say."""
     result = common_lyapunov(LIBERZON)
     assert not result.feasible and result.status == "infeasible" and result.P is None
+    assert math.isnan(result.worst_eigenvalue) and math.isnan(result.decay_rate)
     assert "frozen stability alone is not a proof" in result.statement
     A1, A2 = LIBERZON
     assert all(np.max(np.linalg.eigvals(A).real) < 0 for A in LIBERZON)
@@ -281,6 +282,7 @@ def test_scalar_family_allowed_rate_is_two_a_squared():
     assert check.lambda_max_P == pytest.approx(1 / (2 * a), rel=1e-12)
     assert check.worst_theta == pytest.approx((a,))
     assert check.satisfied is None and check.hurwitz
+    assert math.isnan(check.simulated_max_rate) and math.isnan(check.decay_rate)  # no run
     # the scalar spellings of the same family
     same = slow_variation_bound(AffineFamily(0.0, [-1.0]), a, b)
     assert same.allowed_rate == check.allowed_rate

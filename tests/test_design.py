@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -162,7 +163,7 @@ def test_no_failure_in_search_range_returns_search_max(loop):
     """PM >= 10° holds up to 50: the bound is the search limit, and binding says so."""
     design = design_projection(loop, pm_min_deg=10.0, search_max=50.0)
     assert design.k_max == 50.0 and design.binding == "search_max"
-    assert design.requirements["phase_margin"].first_failure is None
+    assert math.isnan(design.requirements["phase_margin"].first_failure)  # none in the search
 
 
 def test_other_requirements_bind_where_their_figure_reaches_its_bound(loop):

@@ -646,10 +646,11 @@ def _run_design(args) -> int:
                   "delay_margin": ("delay margin (s)", ">= "), "stability": ("closed-loop stable", "")}
         for name, check in result.requirements.items():
             label, relation = labels[name]
-            bound = "required" if check.requirement is None else relation + f"{check.requirement:g}"
-            value = ("yes" if check.value else "no") if check.requirement is None else fixed6(check.value)
-            slack = "-" if check.slack is None else fixed6(check.slack)
-            first = "-" if check.first_failure is None else fixed6(check.first_failure)
+            stability = check.sense == "stable"
+            bound = "required" if stability else relation + f"{check.requirement:g}"
+            value = ("yes" if check.value else "no") if stability else fixed6(check.value)
+            slack = "-" if stability else fixed6(check.slack)
+            first = "-" if math.isnan(check.first_failure) else fixed6(check.first_failure)
             marker = "  <- binds" if name == result.binding else ""
             lines.append(f"{label:22s}{bound:>14s}{value:>18s}{slack:>14s}{first:>20s}{marker}")
         lines.append("")

@@ -8,6 +8,7 @@ first runs.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -38,10 +39,10 @@ class CQLFResult(ValueEquality):
         only when ``feasible``.
     worst_eigenvalue : float
         max_i λmax(A_iᵀP + PA_i + Q), signed: <= 0 up to rounding (its negative is what
-        A_iᵀP + PA_i keeps beyond −Q); only when ``feasible``.
+        A_iᵀP + PA_i keeps beyond −Q); NaN unless ``feasible``.
     decay_rate : float
         α > 0 in 1/s, α = ½ min_i λmin(−(A_iᵀP + PA_i), P) (a generalized eigenvalue):
-        along any A(t) in the convex hull, ‖x(t)‖ <= √κ(P)·e^{−αt}‖x(0)‖; only when
+        along any A(t) in the convex hull, ‖x(t)‖ <= √κ(P)·e^{−αt}‖x(0)‖; NaN unless
         ``feasible``.
     status : str
         The solver's status (``"optimal"``, ``"infeasible"``, ...), or
@@ -59,8 +60,8 @@ class CQLFResult(ValueEquality):
 
     feasible: bool
     P: np.ndarray | None
-    worst_eigenvalue: float | None
-    decay_rate: float | None
+    worst_eigenvalue: float
+    decay_rate: float
     status: str
     solver: str | None
     vertex_count: int
@@ -145,7 +146,7 @@ def common_lyapunov(matrices, *, Q=None, margin: float = 1e-6, solver: str | Non
         Q = symmetric_positive_definite("Q", Q, n)
 
     def refuted(status: str, statement: str) -> CQLFResult:
-        return CQLFResult(False, None, None, None, status, None, m, n, statement)
+        return CQLFResult(False, None, math.nan, math.nan, status, None, m, n, statement)
 
     for i in range(m):
         worst = float(np.max(np.linalg.eigvals(A[i]).real))
@@ -179,19 +180,19 @@ def common_lyapunov(matrices, *, Q=None, margin: float = 1e-6, solver: str | Non
     try:
         problem.solve(solver=solver_name)
     except cp.error.SolverError as error:
-        return CQLFResult(False, None, None, None, "solver_error", solver_name, m, n,
+        return CQLFResult(False, None, math.nan, math.nan, "solver_error", solver_name, m, n,
                           f"the solver {solver_name} failed ({error}): inconclusive, neither "
                           "certified nor refuted")
     status = str(problem.status)
     if status.startswith("infeasible"):
         accuracy = "" if status == "infeasible" else " (to reduced accuracy)"
-        return CQLFResult(False, None, None, None, status, solver_name, m, n,
+        return CQLFResult(False, None, math.nan, math.nan, status, solver_name, m, n,
                           "no common quadratic Lyapunov function exists for these vertices "
                           f"(infeasible LMI{accuracy}): frozen stability alone is not a proof")
     P0 = None if Pz.value is None else R.T @ (0.5 * (Pz.value + Pz.value.T)) @ R
     verified = P0 is not None and status.startswith("optimal") and _verified(A, P0)
     if not verified:
-        return CQLFResult(False, None, None, None, status, solver_name, m, n,
+        return CQLFResult(False, None, math.nan, math.nan, status, solver_name, m, n,
                           f"the solver returned '{status}' without a P that verifies in floating "
                           "point: inconclusive, neither certified nor refuted")
 

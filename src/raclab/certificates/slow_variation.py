@@ -156,7 +156,7 @@ class SlowVariationCheck(ValueEquality):
         The box Ω.
     simulated_max_rate : float
         max_t ‖θ̂'(t)‖₂ (``SimResult.metrics["parameter_rate_max"]``) of every parameter;
-        only with a ``result``.
+        NaN without a ``result``.
     trajectory_in_box : bool
         The parameters that move A stayed in Ω along the recorded trace (the theorem
         needs it); only with a ``result``.
@@ -165,7 +165,7 @@ class SlowVariationCheck(ValueEquality):
         ``result``.
     decay_rate : float
         The guaranteed exponential rate (λmin(Q) − ρ_sim·sup g)/(2c2) > 0 of ‖x(t)‖, in
-        1/s; only when ``satisfied``.
+        1/s; NaN unless ``satisfied``.
     statement : str
         What the check shows, in one sentence.
     """
@@ -180,10 +180,10 @@ class SlowVariationCheck(ValueEquality):
     grid_points: int
     lower: tuple
     upper: tuple
-    simulated_max_rate: float | None
+    simulated_max_rate: float
     trajectory_in_box: bool | None
     satisfied: bool | None
-    decay_rate: float | None
+    decay_rate: float
     statement: str
 
     def to_dict(self) -> dict:
@@ -353,8 +353,8 @@ def slow_variation_bound(system, lower=None, upper=None, *, Q=None, norm: str = 
         eig = float(np.max(np.linalg.eigvals(family(unstable_at)).real))
         return SlowVariationCheck(
             0.0, norm, tuple(sup_each.tolist()), tuple(unstable_at.tolist()), math.nan,
-            math.nan, False, count, lower_t, upper_t, simulated, inside,
-            None if simulated is None else False, None,
+            math.nan, False, count, lower_t, upper_t, _number(simulated), inside,
+            None if simulated is None else False, math.nan,
             f"A(θ) is not Hurwitz at θ = {unstable_at.tolist()} (real part {eig:.6g}): no frozen "
             "Lyapunov function exists there, so no parameter rate is allowed")
 
@@ -381,7 +381,12 @@ def slow_variation_bound(system, lower=None, upper=None, *, Q=None, norm: str = 
     return SlowVariationCheck(
         allowed, norm, tuple(sup_each.tolist()),
         None if worst is None else tuple(np.asarray(worst).tolist()), c1, c2, True, count,
-        lower_t, upper_t, simulated, inside, satisfied, decay, statement)
+        lower_t, upper_t, _number(simulated), inside, satisfied, _number(decay), statement)
+
+
+def _number(value) -> float:
+    """A figure of the check: NaN where there is none (no run given, no decay shown)."""
+    return math.nan if value is None else value
 
 
 def _simulated_rate(result, index, p, lower, upper, active):

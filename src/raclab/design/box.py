@@ -3,6 +3,8 @@ frozen family meets the requirements, by bisection on s."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .._validate import real_number
@@ -130,16 +132,17 @@ def design_projection_box(loop: AdaptiveLoop, nominal, scales, *, pm_min_deg=Non
         if req not in met:
             continue
         if req == "stability":
-            checks[req] = RequirementCheck(req, "closed_loop_stable", "stable", None,
-                                           not best.any_unstable, None, not best.any_unstable,
-                                           first if binding == req else None, met[req])
+            checks[req] = RequirementCheck(req, "closed_loop_stable", "stable", math.nan,
+                                           not best.any_unstable, math.nan, not best.any_unstable,
+                                           first if binding == req else math.nan, met[req])
             continue
         requirement = REQUIREMENT_ENTRIES[req]
         bound = requirements.bound(req)
         worst = best.worst[requirement.figure].value
         slack = worst - bound if requirement.sense == "min" else bound - worst
         checks[req] = RequirementCheck(req, requirement.figure, requirement.sense, bound, worst,
-                                       slack, worst, first if binding == req else None, met[req])
+                                       slack, worst, first if binding == req else math.nan,
+                                       met[req])
     return BoxDesign(
         parameter_names=names, nominal=tuple(nominal.tolist()), scales=tuple(scales.tolist()),
         scale=float(lo), lower=tuple((nominal - lo * scales).tolist()),

@@ -67,6 +67,11 @@ def _violating_theta(family: FamilyCertificate, req: str, requirements: Requirem
     return family.worst[REQUIREMENT_ENTRIES[req].figure].theta
 
 
+def _found(k) -> float:
+    """A first failure for RequirementCheck: NaN when there was none in the search."""
+    return math.nan if k is None else k
+
+
 def _first_failure(scalar, ks, slack) -> float | None:
     """The first k of the sample where ``slack`` < 0, located by Brent's method.
 
@@ -240,8 +245,9 @@ def design_projection(loop: AdaptiveLoop, *, parameter=0, k_min: float = 0.0,
     for req in active:
         if req == "stability":
             value = bool(at_max["closed_loop_stable"][0])
-            checks[req] = RequirementCheck(req, "closed_loop_stable", "stable", None, value, None,
-                                           not family.any_unstable, first.get(req), met["stability"])
+            checks[req] = RequirementCheck(req, "closed_loop_stable", "stable", math.nan, value,
+                                           math.nan, not family.any_unstable,
+                                           _found(first.get(req)), met["stability"])
             continue
         requirement = REQUIREMENT_ENTRIES[req]
         bound = requirements.bound(req)
@@ -249,7 +255,7 @@ def design_projection(loop: AdaptiveLoop, *, parameter=0, k_min: float = 0.0,
         worst = family.worst[requirement.figure].value
         slack = value - bound if requirement.sense == "min" else bound - value
         checks[req] = RequirementCheck(req, requirement.figure, requirement.sense, bound, value,
-                                       slack, worst, first.get(req), met[req])
+                                       slack, worst, _found(first.get(req)), met[req])
     contains = None
     if ideal_values is not None:
         contains = all(k_min <= v <= k_max for v in ideal_values)

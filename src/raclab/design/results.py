@@ -7,6 +7,7 @@ several parameters).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 from .._format import format_value
@@ -32,7 +33,7 @@ class RequirementCheck(ValueEquality):
         ``"min"`` (figure >= requirement: a reserve), ``"max"`` (figure <= requirement)
         or ``"stable"``.
     requirement : float
-        The bound, in the figure's unit; none for stability.
+        The bound, in the figure's unit; NaN for stability.
     value : float or bool
         The figure at the designed bound: of the frozen loop at k_max for one parameter,
         its worst over the box for a box. Reserves (phase and gain reserve, delay margin)
@@ -41,13 +42,13 @@ class RequirementCheck(ValueEquality):
         (for a box: every member) is stable.
     slack : float
         value − requirement for "min", requirement − value for "max", in the figure's
-        unit: signed, >= 0 when met; none for stability.
+        unit: signed, >= 0 when met; NaN for stability.
     worst_over_set : float or bool
         The worst of the figure over the designed set (stability: every member stable).
     first_failure : float
         Smallest parameter value at which this requirement alone fails in the search (for
         a box: the scale of the smallest failing box found, for the binding requirement
-        only); none when it does not fail within the search range.
+        only); NaN when it does not fail within the search range.
     met : bool
         Met over the whole designed set (to rounding, relative 1e-9).
     """
@@ -55,11 +56,11 @@ class RequirementCheck(ValueEquality):
     name: str
     figure: str
     sense: str
-    requirement: float | None
+    requirement: float
     value: float | bool
-    slack: float | None
+    slack: float
     worst_over_set: float | bool
-    first_failure: float | None
+    first_failure: float
     met: bool
 
     def to_dict(self) -> dict:
@@ -146,12 +147,12 @@ class ProjectionDesign(ValueEquality):
         else:
             at = (f"at {self.parameter} = {self.k_max:.6g} the frozen loop reaches "
                   f"{LABELS[self.binding]} = {format_value(check.requirement)}"
-                  if check.requirement is not None else
+                  if not math.isnan(check.requirement) else
                   f"beyond {self.parameter} = {self.k_max:.6g} the frozen loop is unstable")
             lines.append(f"The {LABELS[self.binding]} requirement binds: {at}; "
                          f"{_REASONS[self.binding]}.")
         others = [f"{LABELS[c.name]} at {c.first_failure:.6g}" for c in self.requirements.values()
-                  if c.name != self.binding and c.first_failure is not None]
+                  if c.name != self.binding and not math.isnan(c.first_failure)]
         if others:
             lines.append("The other requirements would first fail at " + ", ".join(others) + ".")
         failed = [LABELS[c.name] for c in self.requirements.values() if not c.met]
