@@ -282,7 +282,7 @@ def test_delayed_integrator_closed_form():
     # every crossing with |L| = k/ω above the floor is counted, the lowest 10,000 listed
     floor = raclab.margins.CROSSOVER_FLOOR
     assert m.phase_crossover_count == math.floor((k * tau / floor - math.pi / 2) / (2 * math.pi)) + 1
-    assert m.phase_crossovers_rad_s.size == raclab._delayed.LISTED_CROSSINGS
+    assert m.phase_crossovers_rad_s.size == raclab.margins._delayed.LISTED_CROSSINGS
     coarse = loop_margins(TransferFunction([k], [1, 0], tau), crossover_floor=1e-3)
     last = coarse.phase_crossovers_rad_s[-1]
     assert coarse.phase_crossover_count == coarse.phase_crossovers_rad_s.size
@@ -613,7 +613,7 @@ def test_batch_members_equal_single_loops_bit_for_bit():
     """Member i of a batch (mixed orders, delays and zero delays, large enough to run in
     parallel) gives exactly the bits of loop i analysed alone."""
     rng = np.random.default_rng(7)
-    size = max(raclab._delayed.PARALLEL_MIN_LOOPS, 16) + 8
+    size = max(raclab.margins._delayed.PARALLEL_MIN_LOOPS, 16) + 8
     den = np.zeros((size, 5))
     num = np.zeros((size, 5))
     for i in range(size):

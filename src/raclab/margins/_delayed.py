@@ -36,8 +36,8 @@ import math
 import numpy as np
 from numba import njit
 
-from . import _poly
-from ._threads import run_in_parts
+from .. import _poly
+from .._threads import run_in_parts
 
 _EPS = 2.220446049250313e-16
 _STEP = math.radians(2.0)       # largest turn of a factor of L between two peak samples
