@@ -1,0 +1,49 @@
+"""The argument checks of the loop parts: matrices of the right shape, positive numbers, Hurwitz."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .._validate import real_number
+from ..errors import invalid_type, invalid_value
+
+
+def matrix(name: str, value, shape: tuple[int | None, int | None]) -> np.ndarray:
+    if isinstance(value, str):
+        raise invalid_type(name, "a numeric matrix", value)
+    try:
+        array = np.atleast_2d(np.asarray(value, dtype=float))
+    except (TypeError, ValueError):
+        raise invalid_type(name, "a numeric matrix", value) from None
+    rows, cols = shape
+    if array.ndim != 2 or (rows is not None and array.shape[0] != rows) or (
+            cols is not None and array.shape[1] != cols):
+        want = f"{rows if rows is not None else 'n'}x{cols if cols is not None else 'n'}"
+        raise invalid_value(name, f"a {want} matrix", f"shape {array.shape}")
+    if not np.all(np.isfinite(array)):
+        raise invalid_value(name, "finite entries", value)
+    array.setflags(write=False)
+    return array
+
+
+def square(name: str, value) -> np.ndarray:
+    array = matrix(name, value, (None, None))
+    if array.shape[0] != array.shape[1]:
+        raise invalid_value(name, "a square matrix", f"shape {array.shape}")
+    return array
+
+
+def column(name: str, value, rows: int) -> np.ndarray:
+    array = np.asarray(value, dtype=float).reshape(-1, 1) if not isinstance(value, str) else value
+    return matrix(name, array, (rows, 1))
+
+
+def positive(name: str, value) -> float:
+    return real_number(name, value, lambda v: v > 0, "a finite number > 0")
+
+
+def hurwitz(name: str, A: np.ndarray) -> None:
+    worst = float(np.max(np.linalg.eigvals(A).real)) if A.size else -1.0
+    if worst >= 0:
+        raise invalid_value(name, "a Hurwitz matrix (every eigenvalue with negative real part)",
+                            f"an eigenvalue with real part {worst:g}")
