@@ -81,3 +81,21 @@ def format_value(value, *, digits: int = 6, missing: str = "—") -> str:
         return "[" + ", ".join(format_value(v, digits=digits, missing=missing)
                                for v in value) + "]"
     return str(value)
+
+
+def plain_fields(result) -> dict:
+    """A dataclass result's fields as plain Python values, for JSON and tables: arrays and
+    tuples as lists, numpy scalars as Python numbers, nested results by their ``to_dict``."""
+    out = {}
+    for name in result.__dataclass_fields__:
+        value = getattr(result, name)
+        if isinstance(value, np.ndarray):
+            value = value.tolist()
+        elif isinstance(value, tuple):
+            value = list(value)
+        elif isinstance(value, np.generic):
+            value = value.item()
+        elif hasattr(value, "to_dict"):
+            value = value.to_dict()
+        out[name] = value
+    return out

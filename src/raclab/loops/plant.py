@@ -124,8 +124,24 @@ class Regressor(ValueEquality):
 
 
 # -- plant ---------------------------------------------------------------------------------
+class _StateMatrix:
+    """The order and the eigenvalues of a part with a state matrix ``A`` (plant, reference
+    model); the eigenvalues once per object: the loops of a sweep's chunk share it."""
+
+    __slots__ = ()
+
+    @property
+    def order(self) -> int:
+        return self.A.shape[0]
+
+    @functools.cached_property
+    def eigenvalues(self) -> np.ndarray:
+        """The eigenvalues of A."""
+        return np.linalg.eigvals(self.A)
+
+
 @dataclass(frozen=True, eq=False)
-class Plant(ValueEquality):
+class Plant(_StateMatrix, ValueEquality):
     """x' = A x + B(Λ(u + θ*ᵀφ(x)) + d_in), y = C x; single input, single output.
 
     Parameters
@@ -172,15 +188,6 @@ class Plant(ValueEquality):
             raise invalid_value("theta_star", f"{self.regressor.size(n)} coefficients (one per "
                                 "regressor entry)", self.theta_star)
         object.__setattr__(self, "theta_star", theta)
-
-    @property
-    def order(self) -> int:
-        return self.A.shape[0]
-
-    @functools.cached_property
-    def eigenvalues(self) -> np.ndarray:
-        """The eigenvalues of A (once per object: the loops of a sweep's chunk share it)."""
-        return np.linalg.eigvals(self.A)
 
     @classmethod
     def from_parametric(cls, A0, A_terms, theta_star, B, C=None) -> "Plant":
@@ -273,7 +280,7 @@ def _ss_to_tf(A, B, C, D) -> TransferFunction:
 
 # -- reference model -------------------------------------------------------------------------
 @dataclass(frozen=True, eq=False)
-class ReferenceModel(ValueEquality):
+class ReferenceModel(_StateMatrix, ValueEquality):
     """x_m' = A_m x_m + B_m r, y_m = C_m x_m, with A_m Hurwitz.
 
     Parameters
@@ -303,12 +310,3 @@ class ReferenceModel(ValueEquality):
         object.__setattr__(self, "B", column("B_m", self.B, n))
         C = np.eye(1, n) if self.C is None else self.C
         object.__setattr__(self, "C", matrix("C_m", np.atleast_2d(np.asarray(C, dtype=float)), (1, n)))
-
-    @property
-    def order(self) -> int:
-        return self.A.shape[0]
-
-    @functools.cached_property
-    def eigenvalues(self) -> np.ndarray:
-        """The eigenvalues of A (once per object: the loops of a sweep's chunk share it)."""
-        return np.linalg.eigvals(self.A)

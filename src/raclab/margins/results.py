@@ -8,6 +8,7 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
+from .._format import plain_fields
 from .._plottable import Plottable
 from .._values import ValueEquality
 
@@ -312,16 +313,7 @@ class LoopMargins(Plottable, ValueEquality):
 
     def to_dict(self) -> dict:
         """Plain Python values (lists for arrays) for JSON and tables."""
-        out = {}
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if isinstance(value, np.ndarray):
-                value = value.tolist()
-            elif isinstance(value, tuple):
-                value = list(value)
-            elif isinstance(value, (np.floating, np.integer, np.bool_)):
-                value = value.item()
-            out[f.name] = value
+        out = plain_fields(self)
         out["gain_margin_lower_db"] = self.gain_margin_lower_db
         return out
 

@@ -16,10 +16,11 @@ it, each as a named result:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 
+from .._format import plain_fields
 from .._values import ValueEquality
 from ..laws import BoxProjection, NormBallProjection, SigmaModification
 from ..lyapunov import UltimateBound, ultimate_bound
@@ -27,19 +28,6 @@ from ..signals import Constant, Sampled, Sinusoids, SquareWave, Step, Sum
 
 __all__ = ["IdealParameters", "ideal_parameters", "ProjectedBox", "projected_box",
            "signal_bound", "MatchedErrorModel", "ErrorModelFit", "error_model"]
-
-
-def _plain_fields(result) -> dict:
-    """A result's fields as plain values (arrays as lists, nested results as dicts)."""
-    out = {}
-    for f in fields(result):
-        value = getattr(result, f.name)
-        if isinstance(value, np.ndarray):
-            value = value.tolist()
-        elif hasattr(value, "to_dict"):
-            value = value.to_dict()
-        out[f.name] = value
-    return out
 
 
 # -- the ideal gains θ* ----------------------------------------------------------------------
@@ -60,7 +48,7 @@ class IdealParameters(ValueEquality):
     note: str
 
     def to_dict(self) -> dict:
-        return _plain_fields(self)
+        return plain_fields(self)
 
 
 def ideal_parameters(loop) -> IdealParameters:
@@ -130,7 +118,7 @@ class ProjectedBox(ValueEquality):
     note: str
 
     def to_dict(self) -> dict:
-        return _plain_fields(self)
+        return plain_fields(self)
 
 
 def projected_box(loop) -> ProjectedBox | None:
@@ -218,7 +206,7 @@ class MatchedErrorModel(ValueEquality):
                               Gamma=self.gamma_s)
 
     def to_dict(self) -> dict:
-        return _plain_fields(self)
+        return plain_fields(self)
 
 
 @dataclass(frozen=True, eq=False)
@@ -237,7 +225,7 @@ class ErrorModelFit(ValueEquality):
     reason: str
 
     def to_dict(self) -> dict:
-        return _plain_fields(self)
+        return plain_fields(self)
 
 
 def error_model(loop, leakage: SigmaModification | None = None) -> ErrorModelFit:
