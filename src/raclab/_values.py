@@ -16,34 +16,60 @@ from collections.abc import Mapping
 import numpy as np
 
 
+_SCALARS = {bool: "bool", int: "int", float: "float", complex: "complex", str: "str",
+            type(None): "NoneType"}
+
+
 def by_value(value):
     """Nested mappings, sequences, dataclasses and arrays by content, exact to the bit:
     scalars by type and repr (True is not 1, -0.0 is not 0.0), arrays by their bytes,
     anything else (a function) by identity."""
+    kind = type(value)
+    name = _SCALARS.get(kind)  # the common cases first, by exact type: memos run per loop
+    if name is not None:
+        return name, repr(value)
+    if kind is tuple or kind is list:
+        return (kind.__name__,) + tuple(map(by_value, value))
+    if kind is np.ndarray:
+        return "array", value.shape, value.dtype.str, value.tobytes()
+    fields = getattr(kind, "__dataclass_fields__", None)
+    if fields is not None:
+        return (kind,) + tuple(by_value(getattr(value, f)) for f in fields)
     if isinstance(value, np.ndarray):
         return "array", value.shape, value.dtype.str, value.tobytes()
     if isinstance(value, Mapping):
         return ("table",) + tuple((k, by_value(v)) for k, v in value.items())
     if isinstance(value, (list, tuple)):
-        return (type(value).__name__,) + tuple(by_value(v) for v in value)
-    if hasattr(value, "__dataclass_fields__"):
-        return (type(value),) + tuple(by_value(getattr(value, f))
-                                      for f in value.__dataclass_fields__)
-    if isinstance(value, (bool, int, float, complex, str, type(None), np.generic)):
-        return type(value).__name__, repr(value)
+        return (kind.__name__,) + tuple(map(by_value, value))
+    if isinstance(value, (bool, int, float, complex, str, np.generic)):
+        return kind.__name__, repr(value)
     return "object", id(value)
 
 
 class ValueEquality:
     """Mixin of raclab's dataclasses (declared ``eq=False``): ``==`` and ``hash`` by
-    :func:`by_value` of their fields (not cached: a result's arrays stay writable)."""
+    :func:`by_value` of their fields.
+
+    A class whose fields can never change (numbers, strings, tuples of them: a signal)
+    sets ``_constant_image = True`` and computes its image once; a result's arrays stay
+    writable, so by default the image is taken at each comparison.
+    """
 
     __slots__ = ()
+    _constant_image = False
+
+    def _image(self):
+        if not self._constant_image:
+            return by_value(self)
+        image = self.__dict__.get("_value_image")
+        if image is None:
+            image = self.__dict__["_value_image"] = by_value(self)
+        return image
 
     def __eq__(self, other):
         if other.__class__ is not self.__class__:
             return NotImplemented
-        return self is other or by_value(self) == by_value(other)
+        return self is other or self._image() == other._image()
 
     def __hash__(self):
-        return hash(by_value(self))
+        return hash(self._image())

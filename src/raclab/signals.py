@@ -47,6 +47,8 @@ class Signal(ValueEquality):
     the blocks together give exactly ``sample`` of the whole grid, bit for bit.
     """
 
+    _constant_image = True  # numbers and tuples of them: compared by value, imaged once
+
     def sample(self, t: np.ndarray) -> np.ndarray:  # pragma: no cover - abstract
         raise NotImplementedError
 

@@ -408,17 +408,23 @@ class _Memo:
     that has it already (simulated before) gives it at once."""
 
     def __init__(self, attribute: str, key):
-        self.attribute, self.key, self.known = attribute, key, {}
+        self.attribute, self.key, self.known, self.same = attribute, key, {}, {}
 
     def __call__(self, loop):
         if self.attribute in loop.__dict__:
             return loop.__dict__[self.attribute]
-        key = by_value(self.key(loop))
-        if key not in self.known:
-            self.known[key] = getattr(loop, self.attribute)
+        parts = self.key(loop)
+        # the very parts of an earlier loop (a sweep's chunk shares them) need no image;
+        # they are kept with the value, so that their ids are not reused
+        seen = self.same.get(tuple(map(id, parts)))
+        if seen is None:
+            key = by_value(parts)
+            if key not in self.known:
+                self.known[key] = getattr(loop, self.attribute)
+            seen = self.same[tuple(map(id, parts))] = (parts, self.known[key])
         # the property depends on the key's parts alone: this loop's value is the same
-        loop.__dict__[self.attribute] = self.known[key]
-        return self.known[key]
+        loop.__dict__[self.attribute] = seen[1]
+        return seen[1]
 
 
 def _windows(windows, size: int, steps: int):
@@ -496,10 +502,13 @@ def check_sample_period(loop: AdaptiveLoop, dt: float, name: str = "sample_perio
 
 def _signal_streams(batch):
     """One stream of the four signals per distinct set in the batch, and each loop's set."""
-    streams, keys, group = [], {}, []
+    streams, keys, same, group = [], {}, {}, []
     for loop in batch:
         key = (loop.reference, loop.input_disturbance, loop.output_disturbance, loop.noise)
-        index = keys.setdefault(key, len(keys))
+        index = same.get(tuple(map(id, key)))  # the very signals of an earlier loop
+        if index is None:
+            index = keys.setdefault(key, len(keys))  # equal ones, by value
+            same[tuple(map(id, key))] = index  # (key is kept alive in keys or by the loop)
         if index == len(streams):
             streams.append([signal.stream() for signal in key])
         group.append(index)
