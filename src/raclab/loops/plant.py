@@ -15,8 +15,8 @@ from ._checks import column, hurwitz, matrix, square
 
 
 # -- regressors --------------------------------------------------------------------------
-REGRESSOR_TERMS = {"bias": 0, "state": 1, "abs_state_times_state": 2, "cube": 3, "linear": 4,
-                   "function": 5}
+#: The terms a regressor φ is made of (the engine writes each by name: no codes).
+REGRESSOR_TERMS = ("bias", "state", "abs_state_times_state", "cube", "linear", "function")
 
 
 @dataclass(frozen=True, eq=False)
