@@ -183,3 +183,43 @@ def test_first_frozen_unstable_instant_at_the_step():
     t, margins, _ = _every_step(loop, result)
     assert first == t[int(np.argmax(~margins.closed_loop_stable))]
     assert 20.36 <= first <= 20.37
+
+
+def test_frozen_loops_of_many_loops_are_each_loops_own_bit_for_bit():
+    """loops.frozen_loops stacks loops of different unmodeled dynamics and delays; each
+    member's coefficients are those of that loop's frozen_loop alone, to the bit."""
+    from raclab.loops import frozen_loops
+
+    loops = [actuator_poles.adaptive_loop(tau1=0.05),
+             rohrs.rohrs_loop("sinusoid-16.1", "plain"),
+             actuator_poles.adaptive_loop(tau1=0.02, delay_s=0.003)]
+    thetas = [np.array([[3.0, 1.0], [5.0, 2.0]]), np.array([[1.14, -0.65]]),
+              np.array([[2.0, 1.0], [7.0, 1.0], [9.0, 1.5]])]
+    for true in (True, False):
+        batch = frozen_loops(loops, thetas, true=true)
+        row = 0
+        for loop, theta in zip(loops, thetas):
+            alone = loop.frozen_loop(theta, true=true)
+            for i in range(theta.shape[0]):
+                num, den = batch[row].num, batch[row].den
+                assert np.array_equal(num, alone[i].num) and np.array_equal(den, alone[i].den)
+                assert batch[row].delay == alone[i].delay
+                row += 1
+
+
+def test_a_trajectory_keeps_the_sensitivity_margins_of_every_instant():
+    """sensitivity_margins, which frozen trajectories use, gives loop_margins' figures
+    exactly for what a trajectory keeps, and leaves the peaks it does not ask NaN."""
+    from raclab.margins import sensitivity_margins
+
+    loop = rohrs.rohrs_loop("sinusoid-16.1", "plain")
+    theta = np.column_stack([np.full(50, 1.14), np.linspace(-3.0, 2.0, 50)])
+    full, kept = loop_margins(loop.frozen_loop(theta)), sensitivity_margins(loop.frozen_loop(theta))
+    for name in ("phase_margin_deg", "phase_reserve_deg", "gain_margin_db", "gain_reserve_db",
+                 "delay_margin_s", "peak_sensitivity", "phase_margin_frequency_rad_s",
+                 "closed_loop_stable"):
+        np.testing.assert_array_equal(getattr(kept, name), getattr(full, name), err_msg=name)
+    assert not np.all(full.closed_loop_stable) and np.any(full.closed_loop_stable)
+    stable = full.closed_loop_stable
+    assert np.all(np.isnan(kept.peak_complementary_sensitivity[stable]))
+    assert np.all(np.isfinite(full.peak_complementary_sensitivity[stable]))
