@@ -19,13 +19,12 @@ from ..requirements import FROZEN as FROZEN_REQUIREMENTS
 __all__ = ["REQUIREMENTS", "Requirements"]
 
 
-#: Requirement names, in tie-break order (stability last: a margin requirement that fails
-#: at the same point is the more informative one).
-REQUIREMENTS = ("phase_margin", "gain_margin", "small_gain_index", "peak_sensitivity",
-                "delay_margin", "stability")
-
 # requirement name -> its registry entry (the figure it bounds, the sense, the unit)
 REQUIREMENT_ENTRIES = {r.name: r for r in FROZEN_REQUIREMENTS.values()}
+
+#: Requirement names, in tie-break order: the registry's, then stability (a margin
+#: requirement that fails at the same point is the more informative one).
+REQUIREMENTS = tuple(REQUIREMENT_ENTRIES) + ("stability",)
 
 #: How explanations and error messages name each requirement.
 LABELS = {
