@@ -51,6 +51,8 @@ PLACES = {
     "lti": ("lti", "transfer functions, the base of the frequency-domain analysis"),
     "_poly": ("lti", "polynomial roots and scaling beneath margins and certificates"),
     "margins": ("margins", "exact frozen-loop margins of an LTI loop"),
+    "mimo": ("margins", "MIMO frozen analysis: loop-at-a-time margins through margins, "
+                        "σ_max peaks, μ-based multiloop disk margins"),
     "uncertainty": ("uncertainty", "neglected dynamics and the small-gain index, over margins"),
     "loops": ("loops/laws/signals", "plant, actuator, sensor, reference model, controller"),
     "laws": ("loops/laws/signals", "adaptive laws and their robust modifications"),

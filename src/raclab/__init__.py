@@ -5,6 +5,8 @@ The public API, by layer:
 * transfer functions — ``TransferFunction``, ``sensitivity``, ``complementary_sensitivity``
 * exact frozen-loop analysis — ``loop_margins`` → ``LoopMargins`` / ``LoopMarginsBatch``,
   ``disk_margin`` → ``DiskMargin``, ``peak_gain``, ``is_hurwitz``
+* MIMO frozen analysis — ``mimo_margins`` → ``MimoMargins`` (``raclab.mimo``: loop-at-a-time
+  and multiloop disk margins, σ_max peaks, closed-loop stability)
 * uncertainty — ``neglected_poles``, ``neglected_delay``, ``multiplicative_error``,
   ``additive_error``, ``first_order_weight``, ``small_gain_index`` → ``SmallGainIndex``
 * adaptive loops — ``raclab.loops``, ``raclab.laws``, ``raclab.signals``,
@@ -27,6 +29,7 @@ _LAZY = {
     "LoopMargins": "margins", "LoopMarginsBatch": "margins", "DiskMargin": "margins",
     "loop_margins": "margins", "disk_margin": "margins", "peak_gain": "margins",
     "is_hurwitz": "margins",
+    "MimoMargins": "mimo", "mimo_margins": "mimo",
     "NeglectedDynamics": "uncertainty", "SmallGainIndex": "uncertainty",
     "neglected_poles": "uncertainty", "neglected_delay": "uncertainty",
     "multiplicative_error": "uncertainty", "additive_error": "uncertainty",
@@ -61,6 +64,7 @@ __all__ = [
     "TransferFunction", "FeedbackTransfer", "sensitivity", "complementary_sensitivity",
     "LoopMargins", "LoopMarginsBatch", "DiskMargin", "loop_margins", "disk_margin",
     "peak_gain", "is_hurwitz",
+    "mimo", "MimoMargins", "mimo_margins",
     "uncertainty", "NeglectedDynamics", "SmallGainIndex", "neglected_poles", "neglected_delay",
     "multiplicative_error", "additive_error", "first_order_weight", "small_gain_index",
     "frozen_trajectory", "FrozenTrajectory",

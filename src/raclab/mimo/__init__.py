@@ -1,0 +1,35 @@
+"""Frozen analysis of a MIMO loop: the plant P (p outputs × m inputs) and the controller
+K (m × p) as state space, negative feedback u = −K y, broken at the plant input (the loop
+K·P, sensitivity S = (I + KP)⁻¹) or output (P·K).
+
+* :func:`closed_loop_stable`: the eigenvalues of the closed-loop A matrix, for a
+  well-posed loop (I + D_K·D_P invertible).
+* :func:`loop_at_a_time`: each channel broken alone, the others closed, as an exact SISO
+  transfer function (Cramer's rule on the state space, ``_interconnect``) analysed by
+  :func:`raclab.margins.loop_margins`: gain, phase, delay and disk margins per channel.
+* :func:`sensitivity_peaks`, :func:`small_gain_index`: sup σ_max of S, T and T0·W by the
+  Hamiltonian iteration of Boyd–Balakrishnan and Bruinsma–Steinbuch (:mod:`.hinf`), to a
+  stated relative tolerance.
+* :func:`multiloop_disk_margin`: the simultaneous disk margin of Seiler, Packard & Gahinet
+  (2020), between an upper and a lower bound of μ (:mod:`.disk`).
+* :func:`mimo_margins`: all of them in one result.
+
+The analysis runs one loop at a time in Python over small matrices; it is exact where the
+SISO engine is (a 1×1 loop gives the SISO figures).
+"""
+
+from .disk import MultiloopDiskMargin, multiloop_disk_margin
+from .hinf import SingularValuePeak, singular_value_peak
+from .loop_at_a_time import LoopAtATime, loop_at_a_time
+from .peaks import MimoSmallGainIndex, SensitivityPeaks, sensitivity_peaks, small_gain_index
+from .stability import ClosedLoopStability, closed_loop_stable
+from .statespace import StateSpace, as_state_space, block_diagonal
+from .summary import MimoMargins, mimo_margins
+
+__all__ = ["StateSpace", "as_state_space", "block_diagonal",
+           "ClosedLoopStability", "closed_loop_stable",
+           "LoopAtATime", "loop_at_a_time",
+           "SingularValuePeak", "singular_value_peak",
+           "SensitivityPeaks", "sensitivity_peaks", "MimoSmallGainIndex", "small_gain_index",
+           "MultiloopDiskMargin", "multiloop_disk_margin",
+           "MimoMargins", "mimo_margins"]

@@ -1,0 +1,119 @@
+"""The feedback loop u = −K y around a plant y = P u, as state-space realizations: the loop
+broken at the plant input (L = K·P, m×m) or output (L = P·K, p×p), its sensitivities, one
+channel of it with the other loops closed, and a SISO realization as a transfer function."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import invalid_value
+from ..lti import TransferFunction
+from .statespace import StateSpace, as_state_space
+
+SIDES = ("input", "output")
+
+
+def checked_side(at) -> str:
+    """``at`` if it is "input" or "output"."""
+    if at not in SIDES:
+        raise invalid_value("at", '"input" or "output"', at)
+    return at
+
+
+def plant_and_controller(plant, controller) -> tuple[StateSpace, StateSpace]:
+    """P (p×m) and K (m×p) as state space, refusing sizes that do not close a loop."""
+    plant = as_state_space(plant, "P")
+    controller = as_state_space(controller, "K")
+    if (controller.inputs, controller.outputs) != (plant.outputs, plant.inputs):
+        raise invalid_value(
+            "K", f"{plant.inputs}×{plant.outputs} (inputs: the plant's {plant.outputs} "
+            f"outputs; outputs: its {plant.inputs} inputs)",
+            f"{controller.outputs}×{controller.inputs}")
+    return plant, controller
+
+
+def series(first: StateSpace, second: StateSpace) -> StateSpace:
+    """second·first: the input goes through ``first``, then ``second``; the state is
+    (x_first, x_second)."""
+    n1, n2 = first.states, second.states
+    a = np.block([[first.a, np.zeros((n1, n2))], [second.b @ first.c, second.a]])
+    b = np.vstack([first.b, second.b @ first.d])
+    c = np.hstack([second.d @ first.c, second.c])
+    return StateSpace(a, b, c, second.d @ first.d)
+
+
+def loop_transfer(plant: StateSpace, controller: StateSpace, at: str) -> StateSpace:
+    """L = K·P at the plant input, P·K at its output; the state is (x_P, x_K) at the
+    input and (x_K, x_P) at the output."""
+    if at == "input":
+        return series(plant, controller)
+    return series(controller, plant)
+
+
+def _inverse_of_identity_plus(d: np.ndarray) -> np.ndarray:
+    """(I + D)^{-1}, refusing an ill-posed loop (I + D singular to working precision)."""
+    matrix = np.eye(d.shape[0]) + d
+    if d.size and np.linalg.cond(matrix) * np.finfo(float).eps * d.shape[0] >= 1.0:
+        raise invalid_value(
+            "P, K", "a well-posed loop: I + D_K·D_P invertible (no algebraic loop through -1)",
+            f"I + D_K·D_P = {matrix.tolist()}")
+    return np.linalg.inv(matrix)
+
+
+def sensitivity(loop: StateSpace) -> StateSpace:
+    """S = (I + L)^{-1}; its A matrix is the closed loop's."""
+    e = _inverse_of_identity_plus(loop.d)
+    return StateSpace(loop.a - loop.b @ e @ loop.c, loop.b @ e, -e @ loop.c, e)
+
+
+def complementary_sensitivity(loop: StateSpace) -> StateSpace:
+    """T = I − S = L (I + L)^{-1}, on S's state."""
+    s = sensitivity(loop)
+    return StateSpace(s.a, s.b, -s.c, np.eye(loop.outputs) - s.d)
+
+
+def channel_with_others_closed(loop: StateSpace, channel: int) -> StateSpace:
+    """L_i: the SISO loop of ``channel`` when every other channel of L is closed by unit
+    negative feedback (w_r = −z_r) and this one is open, on L's whole state."""
+    rest = [j for j in range(loop.inputs) if j != channel]
+    keep = [channel]
+    e = _inverse_of_identity_plus(loop.d[np.ix_(rest, rest)])
+    b_rest, c_rest = loop.b[:, rest], loop.c[rest, :]
+    d_from_channel, d_to_channel = loop.d[np.ix_(rest, keep)], loop.d[np.ix_(keep, rest)]
+    return StateSpace(loop.a - b_rest @ e @ c_rest,
+                      loop.b[:, keep] - b_rest @ e @ d_from_channel,
+                      loop.c[keep, :] - d_to_channel @ e @ c_rest,
+                      loop.d[np.ix_(keep, keep)] - d_to_channel @ e @ d_from_channel)
+
+
+def siso_transfer_function(system: StateSpace) -> TransferFunction:
+    """N(s)/D(s) of a SISO realization by Cramer's rule: G = (C adj(sI − A) B + D·det(sI − A))
+    / det(sI − A).
+
+    D(s) = det(sI − A) = s^n + c_1 s^{n−1} + ... + c_n, from the eigenvalues of A
+    (``numpy.poly``). The adjugate expands as adj(sI − A) = Σ_k s^{n−1−k} Σ_{j<=k} c_j A^{k−j}
+    (Faddeev–LeVerrier), so N's coefficient of s^{n−1−k} is Σ_{j<=k} c_j·h_{k−j} + D·c_{k+1}
+    with the Markov parameters h_i = C A^i B. Unlike the difference det(sI − A + BC) −
+    det(sI − A) of ``scipy.signal.ss2tf`` this loses no digits when L is small, and a zero
+    Markov parameter gives an exactly zero leading coefficient. Uncontrollable or
+    unobservable modes stay as common factors of N and D: they are closed-loop poles of
+    the other channels.
+    """
+    n = system.states
+    eigenvalues = np.linalg.eigvals(system.a)
+    # on ŝ = s/2^e with 2^e near the spectral radius, where A^k neither over- nor
+    # underflows; a coefficient of ŝ^(n−k) times 2^(e·k) is that of s^(n−k) (exact)
+    exponent = int(np.round(np.log2(np.max(np.abs(eigenvalues))))) if n and np.any(
+        eigenvalues) else 0
+    a_hat = np.ldexp(system.a, -exponent)
+    den = np.atleast_1d(np.poly(np.ldexp(eigenvalues.real, -exponent)
+                                + 1j * np.ldexp(eigenvalues.imag, -exponent)).real)
+    markov = np.empty(n)
+    column = np.ldexp(system.b[:, 0], -exponent)
+    for i in range(n):
+        markov[i] = system.c[0] @ column
+        column = a_hat @ column
+    num = system.d[0, 0] * den
+    num[1:] += np.convolve(den[:n], markov)[:n]
+    powers = exponent * np.arange(n + 1)
+    return TransferFunction(np.ldexp(num, powers), np.ldexp(den, powers))

@@ -1,0 +1,92 @@
+"""Bounds on the structured singular value μ_Δ(M) of a complex m×m matrix for diagonal
+complex Δ = diag(δ_1, ..., δ_m): 1/μ is the size of the smallest such Δ with
+det(I − ΔM) = 0.
+
+* Upper bound (Doyle 1982): μ <= σ_max(D M D⁻¹) for every positive diagonal D; the bound
+  is minimised over D = diag(e^x), in which it is convex (Sezginer & Overton 1990), by a
+  bounded Brent search in x for m = 2 and Nelder–Mead beyond. For m <= 3 the minimum is μ.
+* Lower bound: μ = max over unit-modulus diagonal Q of ρ(Q M) (Doyle 1982), so every Q
+  gives one; the phases are searched on a grid per coordinate, then polished. Its
+  eigenvalue λ of largest modulus gives the destabilising Δ = Q/λ (|δ_i| = 1/ρ).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.optimize import minimize, minimize_scalar
+
+# log-scalings beyond e^±30 only chase a triangular M's limit max|M_ii|
+_LOG_SCALE_BOUND = 30.0
+_PHASE_GRID = np.linspace(0.0, 2.0 * np.pi, 73)[:-1]
+_PHASE_SWEEPS = 3
+
+
+def mu_upper_bound(matrix: np.ndarray) -> float:
+    """min over positive diagonal D of σ_max(D M D⁻¹)."""
+    size = matrix.shape[0]
+    if size == 1:
+        return float(abs(matrix[0, 0]))
+
+    def scaled(log_scales):
+        d = np.exp(np.concatenate([[0.0], np.clip(log_scales, -_LOG_SCALE_BOUND,
+                                                  _LOG_SCALE_BOUND)]))
+        return np.linalg.norm(d[:, None] * matrix / d[None, :], 2)
+
+    unscaled = scaled(np.zeros(size - 1))
+    if size == 2:
+        found = minimize_scalar(lambda x: scaled(np.array([x])), method="bounded",
+                                bounds=(-_LOG_SCALE_BOUND, _LOG_SCALE_BOUND),
+                                options={"xatol": 1e-10})
+        return float(min(found.fun, unscaled))
+    found = minimize(scaled, _osborne_start(matrix), method="Nelder-Mead",
+                     options={"xatol": 1e-10, "fatol": 1e-14, "maxiter": 4000 * size})
+    return float(min(found.fun, unscaled))
+
+
+def _osborne_start(matrix: np.ndarray) -> np.ndarray:
+    """log D that balances the rows and columns of |M| (Osborne's iteration, a few sweeps):
+    near the optimal scaling for most matrices."""
+    magnitude = np.abs(matrix)
+    log_d = np.zeros(matrix.shape[0])
+    for _ in range(20):
+        for i in range(matrix.shape[0]):
+            off = np.arange(matrix.shape[0]) != i
+            row = np.sum(magnitude[i, off] / np.exp(log_d[off]))
+            column = np.sum(magnitude[off, i] * np.exp(log_d[off]))
+            if row > 0.0 and column > 0.0:
+                log_d[i] = 0.5 * np.log(column / row)
+    return log_d[1:] - log_d[0]
+
+
+def mu_lower_bound(matrix: np.ndarray) -> tuple[float, np.ndarray]:
+    """max over unit-modulus diagonal Q of ρ(Q M), and the destabilising Δ = Q/λ."""
+    size = matrix.shape[0]
+
+    def radius(phases):
+        eigenvalues = np.linalg.eigvals(np.exp(1j * phases)[:, None] * matrix)
+        return eigenvalues[np.argmax(np.abs(eigenvalues))]
+
+    phases = np.zeros(size)
+    for _ in range(_PHASE_SWEEPS if size > 2 else 1):
+        for i in range(1, size):  # Q_1 = 1: a common phase leaves ρ(QM) unchanged
+            trial = np.repeat(phases[None, :], _PHASE_GRID.size, axis=0)
+            trial[:, i] = _PHASE_GRID
+            phases = trial[np.argmax([abs(radius(t)) for t in trial])]
+    if size == 2:
+        step = _PHASE_GRID[1]
+        found = minimize_scalar(lambda t: -abs(radius(np.array([0.0, t]))), method="bounded",
+                                bounds=(phases[1] - step, phases[1] + step),
+                                options={"xatol": 1e-12})
+        polished = np.array([0.0, found.x])
+    elif size > 2:
+        found = minimize(lambda t: -abs(radius(np.concatenate([[0.0], t]))), phases[1:],
+                         method="Nelder-Mead", options={"xatol": 1e-10, "fatol": 1e-14})
+        polished = np.concatenate([[0.0], found.x])
+    else:
+        polished = phases
+    if abs(radius(polished)) > abs(radius(phases)):
+        phases = polished
+    eigenvalue = radius(phases)
+    if eigenvalue == 0.0:
+        return 0.0, np.full(size, np.inf + 0j)
+    return float(abs(eigenvalue)), np.exp(1j * phases) / eigenvalue

@@ -1,0 +1,96 @@
+"""Loop-at-a-time margins of a MIMO loop: each channel broken alone, the others closed,
+analysed exactly by the SISO engine (:func:`raclab.margins.loop_margins`)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._values import ValueEquality
+from ..lti import TransferFunction
+from ..margins import LoopMargins, loop_margins
+from ._interconnect import (channel_with_others_closed, checked_side, loop_transfer,
+                            plant_and_controller, siso_transfer_function)
+from ._plain import PlainFields
+
+__all__ = ["LoopAtATime", "loop_at_a_time"]
+
+
+@dataclass(frozen=True, eq=False)
+class LoopAtATime(PlainFields, ValueEquality):
+    """One :class:`~raclab.margins.LoopMargins` per channel, the other channels closed.
+
+    Each channel's ``closed_loop_stable`` is the whole MIMO loop's: its loop transfer
+    keeps the other channels' states (as common factors of N and D).
+
+    Attributes
+    ----------
+    at : str
+        "input" or "output": where the channels are broken.
+    loops : tuple of TransferFunction
+        L_i(s), the SISO loop seen at channel i.
+    channels : tuple of LoopMargins
+        ``loop_margins(L_i)`` for each channel.
+    """
+
+    at: str
+    loops: tuple[TransferFunction, ...]
+    channels: tuple[LoopMargins, ...]
+
+    def __len__(self) -> int:
+        return len(self.channels)
+
+    def __getitem__(self, channel: int) -> LoopMargins:
+        return self.channels[channel]
+
+    def figure(self, name: str) -> np.ndarray:
+        """One field of every channel's LoopMargins, as an array over the channels.
+
+        Parameters
+        ----------
+        name : str
+            A scalar field of :class:`~raclab.margins.LoopMargins`, e.g.
+            ``"gain_margin_db"`` or ``"delay_margin_s"``.
+
+        Returns
+        -------
+        numpy.ndarray
+        """
+        return np.array([getattr(channel, name) for channel in self.channels])
+
+
+def loop_at_a_time(P, K, *, at: str = "input", skew: float = 0.0) -> LoopAtATime:
+    """Gain, phase, delay and disk margins of each channel, the others closed.
+
+    L_i is realized from the state space of L (K·P at the input, P·K at the output) with
+    the other channels closed, converted to N/D by the determinant formula (see
+    ``raclab.mimo._interconnect.siso_transfer_function``), and analysed exactly by
+    :func:`raclab.margins.loop_margins`.
+
+    Parameters
+    ----------
+    P : StateSpace or anything :func:`as_state_space` accepts
+        The plant, p × m.
+    K : StateSpace or anything :func:`as_state_space` accepts
+        The controller, m × p; negative feedback u = −K y.
+    at : {"input", "output"}, optional
+        Break the m plant inputs or the p plant outputs.
+    skew : float, optional
+        Skew σ in [−1, 1] of each channel's disk margin.
+
+    Returns
+    -------
+    LoopAtATime
+
+    Raises
+    ------
+    InvalidValueError
+        Sizes that do not close a loop, an ill-posed loop (also with one channel open),
+        an unknown ``at`` or a skew outside [−1, 1].
+    """
+    plant, controller = plant_and_controller(P, K)
+    loop = loop_transfer(plant, controller, checked_side(at))
+    loops = tuple(siso_transfer_function(channel_with_others_closed(loop, i))
+                  for i in range(loop.inputs))
+    return LoopAtATime(at, loops, tuple(loop_margins(L, skew=skew) for L in loops))

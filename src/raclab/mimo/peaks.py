@@ -1,0 +1,157 @@
+"""The σ_max peaks of a MIMO loop's sensitivities at the plant input and output, and the
+small-gain index sup_ω σ_max(T0(jω)·W(jω)) against a multiplicative weight, each by the
+Hamiltonian iteration of :mod:`raclab.mimo.hinf`."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .._values import ValueEquality
+from ..errors import invalid_value
+from ._interconnect import (checked_side, complementary_sensitivity, loop_transfer,
+                            plant_and_controller, sensitivity, series)
+from ._plain import PlainFields
+from .hinf import RELATIVE_TOLERANCE, SingularValuePeak, checked_tolerance, singular_value_peak
+from .stability import AXIS_TOLERANCE, stability_of
+from .statespace import as_state_space
+
+__all__ = ["SensitivityPeaks", "sensitivity_peaks", "MimoSmallGainIndex", "small_gain_index"]
+
+
+@dataclass(frozen=True, eq=False)
+class SensitivityPeaks(PlainFields, ValueEquality):
+    """‖S‖∞ and ‖T‖∞ at the plant input and output (L∞ peaks when the loop is unstable).
+
+    Attributes
+    ----------
+    input_sensitivity : SingularValuePeak
+        sup σ_max(S_i), S_i = (I + K P)⁻¹.
+    input_complementary_sensitivity : SingularValuePeak
+        sup σ_max(T_i), T_i = I − S_i = K P (I + K P)⁻¹.
+    output_sensitivity : SingularValuePeak
+        sup σ_max(S_o), S_o = (I + P K)⁻¹.
+    output_complementary_sensitivity : SingularValuePeak
+        sup σ_max(T_o), T_o = I − S_o.
+    """
+
+    input_sensitivity: SingularValuePeak
+    input_complementary_sensitivity: SingularValuePeak
+    output_sensitivity: SingularValuePeak
+    output_complementary_sensitivity: SingularValuePeak
+
+
+def sensitivity_peaks(P, K, relative_tolerance: float = RELATIVE_TOLERANCE
+                      ) -> SensitivityPeaks:
+    """The peaks of σ_max of S and T at the plant input and output.
+
+    Parameters
+    ----------
+    P : StateSpace or anything :func:`as_state_space` accepts
+        The plant, p × m.
+    K : StateSpace or anything :func:`as_state_space` accepts
+        The controller, m × p; negative feedback u = −K y.
+    relative_tolerance : float, optional
+        Of each peak (see :class:`SingularValuePeak`).
+
+    Returns
+    -------
+    SensitivityPeaks
+
+    Raises
+    ------
+    InvalidValueError
+        Sizes that do not close a loop, an ill-posed loop or a bad tolerance.
+    """
+    plant, controller = plant_and_controller(P, K)
+    peaks = {}
+    for side in ("input", "output"):
+        loop = loop_transfer(plant, controller, side)
+        peaks[f"{side}_sensitivity"] = singular_value_peak(sensitivity(loop),
+                                                           relative_tolerance)
+        peaks[f"{side}_complementary_sensitivity"] = singular_value_peak(
+            complementary_sensitivity(loop), relative_tolerance)
+    return SensitivityPeaks(**peaks)
+
+
+@dataclass(frozen=True, eq=False)
+class MimoSmallGainIndex(PlainFields, ValueEquality):
+    """ρ = sup_ω σ_max(T0(jω)·W(jω)) and the robust-stability certificate it gives.
+
+    ρ < 1 with the nominal loop stable guarantees stability for every stable Δ with
+    ‖Δ‖∞ <= 1 in P(I + W Δ) at the input ((I + W Δ)P at the output): the small-gain
+    theorem, a sufficient condition.
+
+    Attributes
+    ----------
+    at : str
+        "input" (T0 = K P (I + K P)⁻¹) or "output" (T0 = P K (I + P K)⁻¹).
+    value : float
+        ρ (inf when the nominal loop is unstable: no certificate).
+    frequency_rad_s : float
+        Where ρ is attained.
+    relative_tolerance : float
+        Of ρ, as in :class:`SingularValuePeak`.
+    nominal_stable : bool
+        The nominal closed loop is stable.
+    """
+
+    at: str
+    value: float
+    frequency_rad_s: float
+    relative_tolerance: float
+    nominal_stable: bool
+
+    @property
+    def certified(self) -> bool:
+        """ρ < 1 and the nominal loop stable."""
+        return self.nominal_stable and self.value < 1.0
+
+
+def small_gain_index(P, K, weight, *, at: str = "input",
+                     relative_tolerance: float = RELATIVE_TOLERANCE) -> MimoSmallGainIndex:
+    """The small-gain index sup_ω σ_max(T0(jω)·W(jω)) of a multiplicative weight.
+
+    Parameters
+    ----------
+    P : StateSpace or anything :func:`as_state_space` accepts
+        The plant, p × m.
+    K : StateSpace or anything :func:`as_state_space` accepts
+        The controller, m × p; negative feedback u = −K y.
+    weight : StateSpace or anything :func:`as_state_space` accepts
+        W, stable and square (m × m at the input, p × p at the output), full or diagonal
+        (:func:`block_diagonal` of SISO weights).
+    at : {"input", "output"}, optional
+        Where the uncertainty enters.
+    relative_tolerance : float, optional
+        Of ρ (see :class:`SingularValuePeak`).
+
+    Returns
+    -------
+    MimoSmallGainIndex
+
+    Raises
+    ------
+    InvalidValueError
+        A weight of the wrong size or not stable, sizes that do not close a loop, an
+        ill-posed loop, an unknown ``at`` or a bad tolerance.
+    """
+    tolerance = checked_tolerance(relative_tolerance)
+    plant, controller = plant_and_controller(P, K)
+    loop = loop_transfer(plant, controller, checked_side(at))
+    weight = as_state_space(weight, "weight")
+    size = loop.inputs
+    if (weight.outputs, weight.inputs) != (size, size):
+        raise invalid_value("weight", f"a {size}×{size} weight (the loop's {at} channels)",
+                            f"{weight.outputs}×{weight.inputs}")
+    poles = weight.poles()
+    scale = max(float(abs(poles).max()), 1.0) if poles.size else 1.0
+    if poles.size and poles.real.max() >= -AXIS_TOLERANCE * scale:
+        raise invalid_value("weight", "a stable weight (poles in the open left half-plane)",
+                            f"a pole at {poles[poles.real.argmax()]}")
+    t0 = complementary_sensitivity(loop)
+    stable = stability_of(t0.a).stable
+    if not stable:
+        return MimoSmallGainIndex(at, float("inf"), float("nan"), tolerance, False)
+    peak = singular_value_peak(series(weight, t0), tolerance)
+    return MimoSmallGainIndex(at, peak.value, peak.frequency_rad_s, peak.relative_tolerance,
+                              True)
