@@ -1,0 +1,265 @@
+"""raclab.mimo: frozen analysis of MIMO loops, against published values, the SISO engine,
+dense grids and python-control."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+import raclab
+from raclab import mimo
+from raclab.errors import InvalidValueError
+from raclab.margins import LoopMargins
+
+# The spinning satellite of MATLAB's diskmargin and python-control's disk_margins examples
+SATELLITE = mimo.StateSpace([[0.0, 10.0], [-10.0, 0.0]], np.eye(2),
+                            [[1.0, 10.0], [-10.0, 1.0]], np.zeros((2, 2)))
+SATELLITE_GAIN = np.array([[1.0, -2.0], [0.0, 1.0]])
+
+# Two decoupled channels: a second-order lag with a lead controller, a lightly damped
+# type-1 plant with a proportional one
+PLANTS = (raclab.TransferFunction([2.0], [1.0, 3.0, 2.0]),
+          raclab.TransferFunction([5.0, 1.0], [1.0, 0.4, 4.0, 0.0]))
+CONTROLLERS = (raclab.TransferFunction([3.0, 1.5], [0.1, 1.0]),
+               raclab.TransferFunction([0.8], [1.0]))
+
+
+def assert_same_margins(got: LoopMargins, expected: LoopMargins, rtol: float) -> None:
+    """Every field of two LoopMargins: counts and flags equal, numbers to ``rtol`` (the
+    frequencies of the peaks to 1e3·rtol: a maximum is flat, its place less sharp than
+    its value)."""
+    for name, value in expected.to_dict().items():
+        other = got.to_dict()[name]
+        if isinstance(value, (bool, int)) and not isinstance(value, float):
+            assert other == value, name
+        else:
+            peak_place = name.startswith(("peak_", "disk_")) and name.endswith("frequency_rad_s")
+            np.testing.assert_allclose(other, value, rtol=1e3 * rtol if peak_place else rtol,
+                                       atol=0.0, err_msg=name)
+
+
+def random_stable_loop(rng, states=3, outputs=2, inputs=2):
+    """A random plant with a static controller whose closed loop is stable (a few draws)."""
+    while True:
+        a = rng.normal(size=(states, states))
+        a -= (np.max(np.linalg.eigvals(a).real) + rng.uniform(0.1, 2.0)) * np.eye(states)
+        plant = mimo.StateSpace(a, rng.normal(size=(states, inputs)),
+                                rng.normal(size=(outputs, states)), np.zeros((outputs, inputs)))
+        gain = 0.5 * rng.normal(size=(inputs, outputs))
+        if mimo.closed_loop_stable(plant, gain).stable:
+            return plant, gain
+
+
+def test_spinning_satellite_multiloop_disk_margin_is_matlabs():
+    """The satellite's multiloop input disk margin is MATLAB's 0.3754 (3.3 dB, 21.26°)."""
+    result = mimo.multiloop_disk_margin(SATELLITE, SATELLITE_GAIN)
+    # MATLAB's DiskMargin is its guaranteed (lower) bound 0.3754; μ of two complex scalars
+    # equals its D-scaled bound, so both bounds here meet at the exact 0.37615 (ω = 0)
+    assert abs(result.alpha_lower_bound - 0.3754) < 1e-3
+    assert abs(result.alpha_upper_bound - 0.3754) < 1e-3
+    assert result.relative_gap < 1e-12
+    assert abs(result.gain_margin_db - 3.3) < 0.01  # MATLAB rounds to 3.3 dB
+    assert abs(result.phase_margin_deg - 21.26) < 0.05  # 0.0008 in α moves φ by 0.04°
+    assert result.frequency_rad_s == 0.0
+
+
+def test_worst_perturbation_destabilises_at_its_frequency():
+    """The worst factors make I + L(jω)·F singular, at |δ_i| = the upper bound of α."""
+    result = mimo.multiloop_disk_margin(SATELLITE, SATELLITE_GAIN, skew=0.3)
+    loop = mimo.StateSpace(SATELLITE.a, SATELLITE.b, SATELLITE_GAIN @ SATELLITE.c,
+                           np.zeros((2, 2)))
+    response = loop.frequency_response(result.frequency_rad_s)
+    # det of a matrix of entries near 10: rounding of 1e-14
+    assert abs(np.linalg.det(np.eye(2) + response @ np.diag(result.worst_factors))) < 1e-12
+    np.testing.assert_allclose(np.abs(result.worst_delta), result.alpha_upper_bound, rtol=1e-12)
+
+
+def test_spinning_satellite_loop_at_a_time_margins_look_safe():
+    """One loop at a time the satellite shows no gain limit and 90° of phase (MATLAB's
+    loopmargin, python-control's stability_margins on each broken loop)."""
+    result = mimo.loop_at_a_time(SATELLITE, SATELLITE_GAIN)
+    assert len(result) == 2
+    assert np.all(np.isinf(result.figure("gain_margin")))
+    assert result[0].phase_margin_deg == pytest.approx(90.0, abs=1e-9)
+    np.testing.assert_allclose(result.figure("disk_margin"), 2.0, rtol=1e-12)
+    assert all(channel.closed_loop_stable for channel in result)
+
+
+def test_python_control_state_space_gives_the_same_figures():
+    """A python-control StateSpace plant and controller are read as the matrices."""
+    control = pytest.importorskip("control")
+    plant = control.ss(SATELLITE.a, SATELLITE.b, SATELLITE.c, SATELLITE.d)
+    gain = control.ss([], [], [], SATELLITE_GAIN)
+    # the same numbers (as text: NaN equals NaN; a zero may differ in the sign of its
+    # imaginary part, which the exact == of results sees)
+    assert (json.dumps(mimo.mimo_margins(plant, gain).to_dict())
+            == json.dumps(mimo.mimo_margins(SATELLITE, SATELLITE_GAIN).to_dict()))
+
+
+def test_decoupled_loops_have_the_siso_margins_of_each_channel():
+    """A diagonal plant and controller: each channel's margins are its SISO loop's."""
+    plant, controller = mimo.block_diagonal(PLANTS), mimo.block_diagonal(CONTROLLERS)
+    for at in ("input", "output"):
+        result = mimo.loop_at_a_time(plant, controller, at=at, skew=0.2)
+        for channel, (g, k) in enumerate(zip(PLANTS, CONTROLLERS)):
+            # the other channel's closed-loop poles are common factors of N and D: the
+            # roots move by rounding only
+            assert_same_margins(result[channel], raclab.loop_margins(k * g, skew=0.2), 1e-12)
+
+
+def test_decoupled_multiloop_disk_margin_is_the_smallest_siso_one():
+    """Decoupled channels: the simultaneous disk margin is the worst channel's."""
+    plant, controller = mimo.block_diagonal(PLANTS), mimo.block_diagonal(CONTROLLERS)
+    for skew in (-0.5, 0.0, 1.0):
+        siso = min(raclab.disk_margin(k * g, skew).alpha for g, k in zip(PLANTS, CONTROLLERS))
+        result = mimo.multiloop_disk_margin(plant, controller, skew)
+        # μ of a diagonal M is max|M_ii|: both bounds are exact; the peak search is
+        # refined by Brent's method to about 1e-12 in ω, flat at the maximum
+        assert result.alpha_lower_bound == pytest.approx(siso, rel=1e-9)
+        assert result.alpha_upper_bound == pytest.approx(siso, rel=1e-9)
+
+
+SISO_LOOPS = (  # (plant, controller): a lag, a resonance with a dynamic controller, unstable
+    (raclab.TransferFunction([1.0], np.polymul(np.polymul([1, 1], [0.05, 1]), [0.02, 1])),
+     raclab.TransferFunction([10.0], [1.0])),
+    (raclab.TransferFunction([4.0, 1.0], [1.0, 0.2, 9.0, 0.5]),
+     raclab.TransferFunction([2.0, 1.0], [0.05, 1.0])),
+    (raclab.TransferFunction([1.0], [1.0, -1.0]), raclab.TransferFunction([0.5], [1.0])),
+)
+
+
+@pytest.mark.parametrize("plant, controller", SISO_LOOPS)
+def test_a_siso_loop_as_1x1_has_every_siso_figure(plant, controller):
+    """A 1×1 loop: margins at the input and output, peaks, disk margin and stability are
+    the SISO engine's."""
+    siso = raclab.loop_margins(controller * plant, skew=0.4)
+    result = mimo.mimo_margins(plant, controller, skew=0.4)
+    # the state-space round trip (tf2ss, then Cramer's rule) moves coefficients by rounding
+    for loops in (result.input_loops, result.output_loops):
+        assert_same_margins(loops[0], siso, 1e-9)
+    assert result.stability.stable == siso.closed_loop_stable
+    assert result.stability.unstable_poles == siso.closed_loop_unstable_poles
+    peaks = result.peaks
+    for peak in (peaks.input_sensitivity, peaks.output_sensitivity):
+        assert peak.value == pytest.approx(siso.peak_sensitivity, rel=1e-9)
+    for peak in (peaks.input_complementary_sensitivity, peaks.output_complementary_sensitivity):
+        assert peak.value == pytest.approx(siso.peak_complementary_sensitivity, rel=1e-9)
+    # the SISO disk margin to 1e-9 (0 for the unstable loop, as the SISO engine's)
+    assert result.disk.alpha_lower_bound == pytest.approx(siso.disk_margin, rel=1e-9)
+    if siso.closed_loop_stable:
+        assert result.disk.alpha_upper_bound == pytest.approx(siso.disk_margin, rel=1e-9)
+        assert result.disk.phase_margin_deg == pytest.approx(siso.disk_phase_margin_deg,
+                                                             rel=1e-9)
+
+
+def test_singular_value_peaks_bound_a_dense_grid_and_are_attained():
+    """On random stable loops no grid frequency beats a peak beyond its tolerance, and
+    the value is σ_max at the reported frequency."""
+    rng = np.random.default_rng(20)
+    grid = np.concatenate([[0.0], np.logspace(-3, 3, 20_001)])
+    for _ in range(12):
+        plant, gain = random_stable_loop(rng, states=int(rng.integers(1, 5)))
+        peaks = mimo.sensitivity_peaks(plant, gain)
+        for side, kind in (("input", "sensitivity"), ("output", "complementary_sensitivity")):
+            peak = getattr(peaks, f"{side}_{kind}")
+            system = _feedback_system(plant, gain, side, kind)
+            sigma = np.linalg.svd(system.frequency_response(grid), compute_uv=False)[:, 0]
+            assert sigma.max() <= peak.value * (1.0 + 2.0 * peak.relative_tolerance)
+            at_peak = np.linalg.svd(system.frequency_response(peak.frequency_rad_s),
+                                    compute_uv=False)[0]
+            assert at_peak == pytest.approx(peak.value, rel=1e-14)
+
+
+def _feedback_system(plant, gain, side, kind):
+    """S or T at one side of a static-gain loop, from the closed form."""
+    if side == "input":  # L = K·P: the plant's state, output through K
+        loop = mimo.StateSpace(plant.a, plant.b, gain @ plant.c, np.zeros((gain.shape[0],) * 2))
+    else:  # L = P·K: input through K
+        loop = mimo.StateSpace(plant.a, plant.b @ gain, plant.c, np.zeros((plant.outputs,) * 2))
+    size = loop.outputs
+    a = loop.a - loop.b @ loop.c
+    if kind == "sensitivity":
+        return mimo.StateSpace(a, loop.b, -loop.c, np.eye(size))
+    return mimo.StateSpace(a, loop.b, loop.c, np.zeros((size, size)))
+
+
+def test_singular_value_peaks_match_python_control_hinfnorm():
+    """Against python-control's linfnorm (SLICOT ab13dd), where slycot is installed."""
+    control = pytest.importorskip("control")
+    pytest.importorskip("slycot")
+    rng = np.random.default_rng(5)
+    for _ in range(10):
+        plant, gain = random_stable_loop(rng)
+        system = _feedback_system(plant, gain, "input", "sensitivity")
+        expected, _ = control.linfnorm(control.ss(system.a, system.b, system.c, system.d))
+        peak = mimo.singular_value_peak(system)
+        assert peak.value == pytest.approx(expected, rel=1e-8)  # ab13dd's tolerance
+
+
+def test_closed_loop_poles_match_python_control_feedback():
+    """The closed-loop poles are those of python-control's feedback(P, K), stable or not."""
+    control = pytest.importorskip("control")
+    rng = np.random.default_rng(11)
+    for _ in range(10):
+        plant = mimo.StateSpace(rng.normal(size=(3, 3)), rng.normal(size=(3, 2)),
+                                rng.normal(size=(2, 3)), 0.3 * rng.normal(size=(2, 2)))
+        controller = mimo.StateSpace(-np.eye(2) * rng.uniform(1, 3), rng.normal(size=(2, 2)),
+                                     rng.normal(size=(2, 2)), 0.3 * rng.normal(size=(2, 2)))
+        result = mimo.closed_loop_stable(plant, controller)
+        closed = control.feedback(control.ss(*plant.to_dict().values()),
+                                  control.ss(*controller.to_dict().values()))
+        expected = np.sort_complex(closed.poles())
+        # eigenvalues of two realizations of the same loop: rounding of 1e-12 on this scale
+        np.testing.assert_allclose(np.sort_complex(result.poles), expected, atol=1e-9)
+        assert result.stable == bool(np.all(expected.real < 0.0))
+        assert result.unstable_poles == int(np.sum(expected.real > 0.0))
+
+
+def test_small_gain_index_of_a_siso_loop_is_the_siso_index():
+    """A 1×1 loop with a first-order weight gives raclab.small_gain_index's ρ."""
+    plant, controller = SISO_LOOPS[0]
+    weight = raclab.first_order_weight(0.1, 2.0, 20.0)
+    siso = raclab.small_gain_index(raclab.complementary_sensitivity(controller * plant), weight)
+    result = mimo.small_gain_index(plant, controller, weight)
+    assert result.value == pytest.approx(siso.value, rel=1e-9)
+    assert result.certified == siso.certified
+
+
+def test_small_gain_index_with_a_full_weight_bounds_a_dense_grid():
+    """sup σ_max(T0·W) for a full 2×2 weight: no grid value beats it, and it is attained."""
+    weight = mimo.StateSpace(-np.diag([5.0, 20.0]), [[1.0, 0.5], [0.0, 1.0]],
+                             [[2.0, 0.0], [1.0, 4.0]], 0.1 * np.eye(2))
+    result = mimo.small_gain_index(SATELLITE, SATELLITE_GAIN, weight, at="output")
+    grid = np.concatenate([[0.0], np.logspace(-3, 3, 20_001)])
+    closed = SATELLITE.a - SATELLITE.b @ SATELLITE_GAIN @ SATELLITE.c
+    t0 = mimo.StateSpace(closed, SATELLITE.b @ SATELLITE_GAIN, SATELLITE.c, np.zeros((2, 2)))
+    product = t0.frequency_response(grid) @ weight.frequency_response(grid)
+    sigma = np.linalg.svd(product, compute_uv=False)[:, 0]
+    assert sigma.max() <= result.value * (1.0 + 2.0 * result.relative_tolerance)
+    assert sigma.max() == pytest.approx(result.value, rel=1e-6)  # the grid's resolution
+
+
+def test_ill_posed_and_mismatched_loops_are_refused():
+    """I + D_K·D_P singular, sizes that do not close a loop and an unstable weight raise
+    InvalidValueError naming what was expected."""
+    with pytest.raises(InvalidValueError, match="well-posed"):
+        mimo.closed_loop_stable(mimo.StateSpace(np.zeros((0, 0)), np.zeros((0, 1)),
+                                                np.zeros((1, 0)), [[1.0]]), [[-1.0]])
+    with pytest.raises(InvalidValueError, match="K: expected 2×2"):
+        mimo.loop_at_a_time(SATELLITE, np.ones((1, 2)))
+    with pytest.raises(InvalidValueError, match="stable weight"):
+        mimo.small_gain_index(SATELLITE, SATELLITE_GAIN,
+                              (np.eye(2), np.eye(2), np.eye(2), np.zeros((2, 2))))
+    with pytest.raises(InvalidValueError, match="skew"):
+        mimo.multiloop_disk_margin(SATELLITE, SATELLITE_GAIN, skew=2.0)
+
+
+def test_results_are_plain_values_for_json():
+    """mimo_margins(...).to_dict() is plain Python that json can write."""
+    text = json.dumps(mimo.mimo_margins(SATELLITE, SATELLITE_GAIN).to_dict(),
+                      default=lambda value: None if value is None else str(value))
+    assert "alpha_lower_bound" in text
+    assert not math.isnan(json.loads(text)["disk"]["alpha_lower_bound"])
