@@ -263,3 +263,15 @@ def test_results_are_plain_values_for_json():
                       default=lambda value: None if value is None else str(value))
     assert "alpha_lower_bound" in text
     assert not math.isnan(json.loads(text)["disk"]["alpha_lower_bound"])
+
+
+def test_three_channel_bounds_meet_and_the_worst_perturbation_destabilises():
+    """A coupled 3×3 loop: μ of three complex scalars is its D-scaled bound (Doyle 1982),
+    so the bounds meet, and the worst factors make I + L(jω)·F singular."""
+    rng = np.random.default_rng(7)
+    plant, gain = random_stable_loop(rng, states=4, outputs=3, inputs=3)
+    result = mimo.multiloop_disk_margin(plant, gain, skew=0.2)
+    assert result.relative_gap < 1e-9  # Nelder–Mead in log D stops at 1e-10 in x
+    loop = mimo.StateSpace(plant.a, plant.b, gain @ plant.c, np.zeros((3, 3)))
+    response = loop.frequency_response(result.frequency_rad_s)
+    assert abs(np.linalg.det(np.eye(3) + response @ np.diag(result.worst_factors))) < 1e-12

@@ -3,8 +3,9 @@ complex Δ = diag(δ_1, ..., δ_m): 1/μ is the size of the smallest such Δ wit
 det(I − ΔM) = 0.
 
 * Upper bound (Doyle 1982): μ <= σ_max(D M D⁻¹) for every positive diagonal D; the bound
-  is minimised over D = diag(e^x), in which it is convex (Sezginer & Overton 1990), by a
-  bounded Brent search in x for m = 2 and Nelder–Mead beyond. For m <= 3 the minimum is μ.
+  is minimised over D = diag(e^x), in which it is convex (Sezginer & Overton 1990): in
+  closed form for m = 2, by Nelder–Mead from Osborne's balancing beyond. For m <= 3 the
+  minimum is μ.
 * Lower bound: μ = max over unit-modulus diagonal Q of ρ(Q M) (Doyle 1982), so every Q
   gives one; the phases are searched on a grid per coordinate, then polished. Its
   eigenvalue λ of largest modulus gives the destabilising Δ = Q/λ (|δ_i| = 1/ρ).
@@ -21,26 +22,36 @@ _PHASE_GRID = np.linspace(0.0, 2.0 * np.pi, 73)[:-1]
 _PHASE_SWEEPS = 3
 
 
-def mu_upper_bound(matrix: np.ndarray) -> float:
-    """min over positive diagonal D of σ_max(D M D⁻¹)."""
-    size = matrix.shape[0]
+def mu_upper_bounds(matrices: np.ndarray) -> np.ndarray:
+    """min over positive diagonal D of σ_max(D M D⁻¹) for each m×m matrix of a stack
+    (shape (..., m, m) -> (...))."""
+    size = matrices.shape[-1]
     if size == 1:
-        return float(abs(matrix[0, 0]))
+        return np.abs(matrices[..., 0, 0])
+    if size == 2:
+        # det(DMD⁻¹) = det M, so σ_max² = (F + √(F² − 4|det M|²))/2 grows with
+        # F = ‖DMD⁻¹‖_F² = |a|² + |e|² + |b|²t² + |c|²/t² (t = d1/d2), least at
+        # t² = |c|/|b|: the optimal scaling in closed form
+        a, b = matrices[..., 0, 0], matrices[..., 0, 1]
+        c, e = matrices[..., 1, 0], matrices[..., 1, 1]
+        frobenius = abs(a) ** 2 + abs(e) ** 2 + 2.0 * abs(b) * abs(c)
+        det = abs(a * e - b * c)
+        root = np.sqrt(np.maximum(frobenius ** 2 - 4.0 * det ** 2, 0.0))
+        return np.sqrt(0.5 * (frobenius + root))
+    flat = matrices.reshape((-1, size, size))
+    return np.array([_scaled_minimum(m) for m in flat]).reshape(matrices.shape[:-2])
 
+
+def _scaled_minimum(matrix: np.ndarray) -> float:
+    """min over D of σ_max(D M D⁻¹) by Nelder–Mead in log D from Osborne's scaling."""
     def scaled(log_scales):
         d = np.exp(np.concatenate([[0.0], np.clip(log_scales, -_LOG_SCALE_BOUND,
                                                   _LOG_SCALE_BOUND)]))
         return np.linalg.norm(d[:, None] * matrix / d[None, :], 2)
 
-    unscaled = scaled(np.zeros(size - 1))
-    if size == 2:
-        found = minimize_scalar(lambda x: scaled(np.array([x])), method="bounded",
-                                bounds=(-_LOG_SCALE_BOUND, _LOG_SCALE_BOUND),
-                                options={"xatol": 1e-10})
-        return float(min(found.fun, unscaled))
     found = minimize(scaled, _osborne_start(matrix), method="Nelder-Mead",
-                     options={"xatol": 1e-10, "fatol": 1e-14, "maxiter": 4000 * size})
-    return float(min(found.fun, unscaled))
+                     options={"xatol": 1e-10, "fatol": 1e-14, "maxiter": 4000 * matrix.shape[0]})
+    return float(min(found.fun, scaled(np.zeros(matrix.shape[0] - 1))))
 
 
 def _osborne_start(matrix: np.ndarray) -> np.ndarray:
@@ -71,7 +82,8 @@ def mu_lower_bound(matrix: np.ndarray) -> tuple[float, np.ndarray]:
         for i in range(1, size):  # Q_1 = 1: a common phase leaves ρ(QM) unchanged
             trial = np.repeat(phases[None, :], _PHASE_GRID.size, axis=0)
             trial[:, i] = _PHASE_GRID
-            phases = trial[np.argmax([abs(radius(t)) for t in trial])]
+            products = np.exp(1j * trial)[:, :, None] * matrix
+            phases = trial[np.argmax(np.max(np.abs(np.linalg.eigvals(products)), axis=1))]
     if size == 2:
         step = _PHASE_GRID[1]
         found = minimize_scalar(lambda t: -abs(radius(np.array([0.0, t]))), method="bounded",

@@ -26,7 +26,7 @@ from .._validate import real_number
 from .._values import ValueEquality
 from ..margins import disk_gain_interval, disk_gain_margin_db, disk_phase_margin_deg
 from ._interconnect import checked_side, loop_transfer, plant_and_controller, sensitivity
-from ._mu import mu_lower_bound, mu_upper_bound
+from ._mu import mu_lower_bound, mu_upper_bounds
 from ._plain import PlainFields
 from .hinf import singular_value_peak
 from .stability import stability_of
@@ -134,10 +134,10 @@ def multiloop_disk_margin(P, K, skew: float = 0.0, *, at: str = "input"
     shift = 0.5 * (skew - 1.0) * np.eye(size)
 
     def bound(omega):
-        return mu_upper_bound(s.frequency_response(omega) + shift)
+        return mu_upper_bounds(s.frequency_response(omega) + shift)
 
     grid = _frequency_grid(s, shift)
-    values = np.array([bound(omega) for omega in grid])
+    values = bound(grid)
     best = int(np.argmax(values))
     frequency, mu_upper = float(grid[best]), float(values[best])
     if np.isfinite(frequency):  # between the neighbours (ω = 0 and ∞ are grid points)
@@ -173,12 +173,12 @@ def _refined(bound, low, high, frequency, value):
     from scipy.optimize import minimize_scalar
 
     if low > 0.0:
-        found = minimize_scalar(lambda x: -bound(math.exp(x)), method="bounded",
+        found = minimize_scalar(lambda x: -float(bound(math.exp(x))), method="bounded",
                                 bounds=(math.log(low), math.log(high)),
                                 options={"xatol": 1e-12})
         candidate = math.exp(found.x)
     else:
-        found = minimize_scalar(lambda w: -bound(w), method="bounded", bounds=(low, high),
+        found = minimize_scalar(lambda w: -float(bound(w)), method="bounded", bounds=(low, high),
                                 options={"xatol": 1e-12 * high})
         candidate = float(found.x)
     if -found.fun > value * (1.0 + _ROUNDING):  # a grid point (ω = 0) wins ties
