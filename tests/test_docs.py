@@ -39,7 +39,7 @@ def test_api_reference_builds_without_warnings(tmp_path):
     index = (html / "index.html").read_text()
     for page in ("lti", "margins", "uncertainty", "loops", "laws", "signals", "simulate",
                  "frozen", "design", "lyapunov", "certificates", "workflow", "sweep",
-                 "benchmarks", "plotting", "report", "config", "requirements", "status",
+                 "benchmarks", "plotting", "report", "config", "requirements", "status", "mimo",
                  "errors", "scenario", "sweep-files"):
         assert f'href="{page}.html"' in index, page
     for page, anchor in (("margins", "raclab.margins.loop_margins"),
