@@ -25,6 +25,8 @@ def by_value(value):
     scalars by type and repr (True is not 1, -0.0 is not 0.0), arrays by their bytes,
     anything else (a function) by identity."""
     kind = type(value)
+    if kind is float and value == value and value != 0.0:
+        return "float", value  # == on a nonzero, non-NaN float is equality of its bits
     name = _SCALARS.get(kind)  # the common cases first, by exact type: memos run per loop
     if name is not None:
         return name, repr(value)
