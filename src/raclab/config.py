@@ -21,7 +21,7 @@ from pathlib import Path
 
 from ._toml import read_toml
 from ._validate import integer, real_number
-from ._values import by_value, ValueEquality
+from ._values import ValueEquality, by_value
 from .errors import InvalidValueError, RaclabError, invalid_type, invalid_value
 from .laws import (BoxProjection, DeadZone, EModification, GradientLaw, NormBallProjection,
                    Normalization, RateLimit, SigmaModification, SwitchingSigma)

@@ -44,9 +44,9 @@ from ._engine import (ARGUMENTS, CARRY_FIELDS, LAG, METRICS, MODE, STATE_SPACE, 
 from ._plottable import Plottable
 from ._threads import run_in_parts
 from ._validate import integer, real_number
-from ._values import by_value, ValueEquality
-from .laws import LAW_FIELDS, LAW_NEUTRAL
+from ._values import ValueEquality, by_value
 from .errors import invalid_type, invalid_value
+from .laws import LAW_FIELDS, LAW_NEUTRAL
 from .loops import AdaptiveLoop, FirstOrderLag, SecondOrderMode, TransportDelay
 from .status import RunStatus
 

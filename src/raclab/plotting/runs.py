@@ -12,10 +12,10 @@ from ..errors import invalid_type, invalid_value
 from ..laws import BoxProjection
 from ..lyapunov import UltimateBound
 from ..simulate import SimResult
+from ..status import RunStatus
 from ._common import (_REQUIREMENT_COLOR, _UNSTABLE_COLOR, _axes, _index, _require, _shade,
                       saturation_intervals)
 from ._dispatch import plot
-from ..status import RunStatus
 
 
 # -- time response ----------------------------------------------------------------------------

@@ -22,8 +22,8 @@ import numpy as np
 from .._validate import integer
 from .._values import ValueEquality
 from ..errors import InvalidValueError, invalid_type, invalid_value
-from .spec import SweepSpec
 from ..status import RunStatus
+from .spec import SweepSpec
 from .store import ResultStore
 from .targets import evaluate
 

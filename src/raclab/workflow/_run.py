@@ -15,9 +15,9 @@ from ..errors import RaclabError
 from ..frozen import frozen_trajectory
 from ..laws import SigmaModification
 from ..requirements import REGISTRY
+from ..status import RunStatus
 from ._boundedness import slowest_unmodeled_rad_s
 from ._context import ROW_NAMES, Context
-from ..status import RunStatus
 from .verdict import Criterion, _show
 
 
