@@ -74,4 +74,9 @@ class ValueEquality:
         return self is other or self._image() == other._image()
 
     def __hash__(self):
-        return hash(self._image())
+        if not self._constant_image:
+            return hash(by_value(self))
+        cached = self.__dict__.get("_value_hash")
+        if cached is None:
+            cached = self.__dict__["_value_hash"] = hash(self._image())
+        return cached

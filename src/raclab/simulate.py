@@ -259,8 +259,12 @@ def simulate(loops, *, t_final: float, dt: float, method: str = "euler",
                                 "regressors, controller and error form)", "a different structure")
     modes = _Memo("linear_modes", lambda loop: (loop.plant.A, loop.reference_model.A,
                                                 loop.actuator.dynamics, loop.sensor.dynamics))
+    checked = set()  # loops with equal linear parts share one modes array: one check each
     for i, loop in enumerate(batch):
-        _check_modes(modes(loop), dt, method, f"loops[{i}]" if len(batch) > 1 else "dt")
+        loop_modes = modes(loop)
+        if id(loop_modes) not in checked:
+            _check_modes(loop_modes, dt, method, f"loops[{i}]" if len(batch) > 1 else "dt")
+            checked.add(id(loop_modes))
     # N of each sampled controller (T_s = N·dt), 0 when continuous; a batch may mix them
     sampling = np.array([check_sample_period(loop, dt, f"loops[{i}].sample_period_s"
                                              if len(batch) > 1 else "sample_period_s")

@@ -125,8 +125,9 @@ class _Chain(ValueEquality):
 
     dynamics: tuple = ()
 
-    @property
+    @functools.cached_property
     def delay_s(self) -> float:
+        """The total transport delay of the chain, in seconds."""
         return sum(e.seconds for e in self.dynamics if isinstance(e, TransportDelay))
 
     def rational(self) -> TransferFunction:
