@@ -60,7 +60,7 @@ class BandwidthSeparation(ValueEquality):
     closed_loop_stable : bool
         The frozen loop at θ̄ is stable (a bandwidth of an unstable loop means little).
     required_ratio : float
-        The factor the caller lets "≪" mean (> 0); only when one was given.
+        The factor the caller lets "≪" mean (> 0); NaN when none was given.
     separated : bool
         Both ratios >= ``required_ratio`` and the frozen loop stable; decided only when a
         ``required_ratio`` was given.
@@ -77,7 +77,7 @@ class BandwidthSeparation(ValueEquality):
     unmodeled_ratio: float
     dc_gain: float
     closed_loop_stable: bool
-    required_ratio: float | None
+    required_ratio: float
     separated: bool | None
     rate_bound: ParameterRateBound | None = field(default=None)
 
@@ -181,7 +181,8 @@ def bandwidth_separation(loop: AdaptiveLoop, theta, *, reference_bandwidth_rad_s
     rate = parameter_rate_bound(loop, result, index=index) if result is not None else None
     return BandwidthSeparation(
         tuple(theta.tolist()), omega_cmd, omega_cl, omega_unmodeled, source, command_ratio,
-        unmodeled_ratio, dc_gain, stable, required_ratio, separated, rate)
+        unmodeled_ratio, dc_gain, stable, math.nan if required_ratio is None else required_ratio,
+        separated, rate)
 
 
 def closed_loop_bandwidth(loop: TransferFunction) -> float:
