@@ -396,6 +396,8 @@ def right_aligned(stacks) -> np.ndarray:
     """Coefficient stacks (2-D, highest power first) of any widths as one 2-D array, their
     rows in order, each padded on the left with zeros to the widest."""
     width = max(rows.shape[1] for rows in stacks)
+    if all(rows.shape[1] == width for rows in stacks):
+        return np.concatenate(stacks).astype(float, copy=False)  # nothing to pad
     out = np.zeros((sum(rows.shape[0] for rows in stacks), width))
     at = 0
     for rows in stacks:
