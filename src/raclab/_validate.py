@@ -19,7 +19,9 @@ def real_number(name: str, value, condition=None, expected: str = "a finite numb
                 finite: bool = True) -> float:
     """``value`` as a float: a real number (not a bool), finite unless ``finite`` is False,
     for which ``condition`` (a predicate on the float, if given) holds."""
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+    kind = type(value)
+    if kind is not float and kind is not int and (  # the common cases skip the ABC check
+            isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real)):
         raise invalid_type(name, expected, value)
     number = float(value)
     if math.isnan(number) or (finite and math.isinf(number)) or (
