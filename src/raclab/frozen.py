@@ -475,15 +475,17 @@ def _refinement_steps(trajectory: FrozenTrajectory, result: SimResult, every: in
     recorded = np.isin(trajectory.t, result.t[::every])
     at = np.flatnonzero(recorded)
     ranges = []
-    for figure, (larger_is_worse, _) in _WORST.items():
-        values = trajectory.reserve(figure)[at]
-        keyed = -values if larger_is_worse else values
-        keyed = np.where(np.isnan(keyed), np.inf, keyed)
-        # local worsts of the recorded samples (plateaus included), worst first
-        left = np.concatenate(([np.inf], keyed[:-1]))
-        right = np.concatenate((keyed[1:], [np.inf]))
-        local = np.flatnonzero((keyed <= left) & (keyed <= right) & np.isfinite(keyed))
-        for i in local[np.argsort(keyed[local], kind="stable")][:candidates]:
+    # every figure at once, a row each, keyed so that the worst is the least (NaN never)
+    keyed = np.array([-trajectory.reserve(figure)[at] if larger_is_worse
+                      else trajectory.reserve(figure)[at]
+                      for figure, (larger_is_worse, _) in _WORST.items()])
+    keyed[np.isnan(keyed)] = np.inf
+    # local worsts of the recorded samples (plateaus included), worst first
+    padded = np.pad(keyed, ((0, 0), (1, 1)), constant_values=np.inf)
+    local = (keyed <= padded[:, :-2]) & (keyed <= padded[:, 2:]) & np.isfinite(keyed)
+    for row, mask in zip(keyed, local):
+        found = np.flatnonzero(mask)
+        for i in found[np.argsort(row[found], kind="stable")][:candidates]:
             step = int(round(trajectory.t[at[i]] / dt))
             ranges.append((step - spacing, step + spacing + 1))
     unstable = np.flatnonzero(~trajectory.closed_loop_stable[at])
