@@ -351,3 +351,31 @@ def test_store_refuses_a_file_as_directory(tmp_path):
     path.write_text("x")
     with pytest.raises(RaclabError, match="expected a directory"):
         ResultStore(path, parse_sweep(SMALL))
+
+
+def test_a_failing_chunk_stops_the_sweep_with_the_chunks_before_it_stored(tmp_path, monkeypatch):
+    """With two chunks in flight, an error in the third chunk propagates, the first two are
+    stored (and only they), and a rerun completes the sweep as an uninterrupted one."""
+    import raclab.sweep.execute as execute
+
+    spec = parse_sweep(SMALL)
+    calls = []
+    real = execute.evaluate
+
+    def failing(spec, rows):
+        calls.append(int(rows["scenario_id"].iloc[0]))
+        if len(calls) == 3:
+            raise MemoryError("out of memory in chunk 3")
+        return real(spec, rows)
+
+    monkeypatch.setattr(execute, "evaluate", failing)
+    with pytest.raises(MemoryError, match="chunk 3"):
+        run_sweep(spec, tmp_path / "out", chunk_size=10, workers=2)
+    kept, _ = read_results(tmp_path / "out")
+    assert kept["scenario_id"].tolist() == list(range(20))
+    monkeypatch.setattr(execute, "evaluate", real)
+    again = run_sweep(spec, tmp_path / "out", chunk_size=10, workers=2)
+    assert again.already_done == 20 and again.complete
+    run_sweep(spec, tmp_path / "reference", chunk_size=80, workers=1)
+    pandas.testing.assert_frame_equal(read_results(tmp_path / "out")[0],
+                                      read_results(tmp_path / "reference")[0], check_exact=True)
