@@ -13,11 +13,14 @@ K·P, sensitivity S = (I + KP)⁻¹) or output (P·K).
 * :func:`multiloop_disk_margin`: the simultaneous disk margin of Seiler, Packard & Gahinet
   (2020), between an upper and a lower bound of μ (:mod:`.disk`).
 * :func:`mimo_margins`: all of them in one result.
+* :func:`mu_upper_bounds`, :func:`mu_lower_bound`: the bounds of μ at one frequency that
+  the multiloop disk margin is searched with (the disk-margin figure draws them over ω).
 
 The analysis runs one loop at a time in Python over small matrices; it is exact where the
 SISO engine is (a 1×1 loop gives the SISO figures).
 """
 
+from ._mu import mu_lower_bound, mu_upper_bounds
 from .disk import MultiloopDiskMargin, multiloop_disk_margin
 from .hinf import SingularValuePeak, singular_value_peak
 from .loop_at_a_time import LoopAtATime, loop_at_a_time
@@ -31,5 +34,5 @@ __all__ = ["StateSpace", "as_state_space", "block_diagonal",
            "LoopAtATime", "loop_at_a_time",
            "SingularValuePeak", "singular_value_peak",
            "SensitivityPeaks", "sensitivity_peaks", "MimoSmallGainIndex", "small_gain_index",
-           "MultiloopDiskMargin", "multiloop_disk_margin",
+           "MultiloopDiskMargin", "multiloop_disk_margin", "mu_upper_bounds", "mu_lower_bound",
            "MimoMargins", "mimo_margins"]

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._plottable import Plottable
 from .._values import ValueEquality
 from ..lti import TransferFunction
 from ..margins import LoopMargins, loop_margins
@@ -18,11 +19,12 @@ __all__ = ["LoopAtATime", "loop_at_a_time"]
 
 
 @dataclass(frozen=True, eq=False)
-class LoopAtATime(PlainFields, ValueEquality):
+class LoopAtATime(Plottable, PlainFields, ValueEquality):
     """One :class:`~raclab.margins.LoopMargins` per channel, the other channels closed.
 
     Each channel's ``closed_loop_stable`` is the whole MIMO loop's: its loop transfer
-    keeps the other channels' states (as common factors of N and D).
+    keeps the other channels' states (as common factors of N and D). ``plot()`` draws each
+    channel's Nyquist curve (:func:`raclab.plotting.loop_at_a_time_nyquist`).
 
     Attributes
     ----------

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from .._plottable import Plottable
 from .._values import ValueEquality
 from ._interconnect import plant_and_controller
 from ._plain import PlainFields
@@ -17,8 +18,11 @@ __all__ = ["MimoMargins", "mimo_margins"]
 
 
 @dataclass(frozen=True, eq=False)
-class MimoMargins(PlainFields, ValueEquality):
+class MimoMargins(Plottable, PlainFields, ValueEquality):
     """Frozen analysis of the MIMO loop u = −K y around y = P u.
+
+    ``plot()`` draws the loop-at-a-time Nyquist curves at the plant input and output side
+    by side.
 
     Attributes
     ----------
