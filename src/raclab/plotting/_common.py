@@ -67,6 +67,14 @@ def _require(name: str, value, kind, expected: str):
     return value
 
 
+def _checked_frequencies(omega) -> np.ndarray:
+    """A caller's drawing grid: at least two finite frequencies > 0 rad/s."""
+    grid = np.asarray(omega, dtype=float)
+    if grid.ndim != 1 or grid.size < 2 or np.any(grid <= 0) or not np.all(np.isfinite(grid)):
+        raise invalid_value("omega", "at least two finite frequencies > 0 rad/s", omega)
+    return grid
+
+
 def saturation_intervals(t, u, u_max: float) -> list[tuple[float, float]]:
     """Time intervals during which |u| sits at the limit ``u_max``, one per saturated run.
 

@@ -1,0 +1,300 @@
+"""Figures of one frozen MIMO loop (:mod:`raclab.mimo`): σ_max and σ_min of S and T over
+frequency, each channel's Nyquist curve with the other channels closed, and the bounds of
+the multiloop disk margin α(ω) = 1/μ(ω) over frequency.
+
+:class:`~raclab.mimo.LoopAtATime` and :class:`~raclab.mimo.MimoMargins` hold the channels'
+loops, so they draw themselves (``.plot()``). The σ and μ curves need the loop's frequency
+response, which no result keeps: :func:`singular_values` and
+:func:`multiloop_disk_margin_plot` take P and K, and their results
+(:class:`~raclab.mimo.SensitivityPeaks`, :class:`~raclab.mimo.MultiloopDiskMargin`) have
+no ``.plot()``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .._format import format_value
+from ..errors import invalid_value
+from ..mimo import (LoopAtATime, MimoMargins, as_state_space, closed_loop_stable,
+                    multiloop_disk_margin, mu_lower_bound, mu_upper_bounds, sensitivity_peaks)
+from ._common import _UNSTABLE_COLOR, _axes, _checked_frequencies, _plain_log_axis, _require
+from ._dispatch import plot
+from .frequency import _frequency_grid as _siso_frequency_grid
+
+_SIDES = ("input", "output")
+_GRID_POINTS = 400
+_DECADES_BEYOND_POLES = 2
+
+
+# -- the loop's frequency response ------------------------------------------------------------
+def _checked_side(at) -> str:
+    if at not in _SIDES:
+        raise invalid_value("at", '"input" or "output"', at)
+    return at
+
+
+def _frequency_grid(P, K, omega, exact) -> np.ndarray:
+    """``omega`` (checked), or a log grid two decades beyond the closed-loop poles; the
+    finite positive frequencies of ``exact`` added, so that the curves pass through the
+    marked points."""
+    exact = np.array([w for w in exact if np.isfinite(w) and w > 0], dtype=float)
+    if omega is not None:
+        grid = _checked_frequencies(omega)
+    else:
+        poles = closed_loop_stable(P, K).poles
+        scales = np.concatenate([np.abs(poles[np.abs(poles) > 0]), exact])
+        if scales.size == 0:
+            scales = np.array([1.0])
+        grid = np.logspace(math.floor(math.log10(scales.min())) - _DECADES_BEYOND_POLES,
+                           math.ceil(math.log10(scales.max())) + _DECADES_BEYOND_POLES,
+                           _GRID_POINTS)
+    return np.unique(np.concatenate([grid, exact]))
+
+
+def _sensitivity_response(P, K, at: str, omega) -> np.ndarray:
+    """S(jω) = (I + L(jω))⁻¹ with L = K·P at the plant input, P·K at its output; shape
+    (ω, n, n)."""
+    plant = as_state_space(P, "P").frequency_response(omega)
+    controller = as_state_space(K, "K").frequency_response(omega)
+    loop = controller @ plant if at == "input" else plant @ controller
+    return np.linalg.inv(np.eye(loop.shape[-1]) + loop)
+
+
+def _on_log_axis(frequency: float, grid: np.ndarray) -> float:
+    """Where a log axis shows ``frequency``: ω = 0 at the grid's first point, ω = ∞ at its
+    last."""
+    if frequency <= 0.0:
+        return float(grid[0])
+    return float(grid[-1]) if math.isinf(frequency) else frequency
+
+
+def _at_frequency(frequency: float) -> str:
+    return f"at {format_value(frequency)} rad/s"
+
+
+# -- singular values of S and T ---------------------------------------------------------------
+def singular_values(P, K, *, at: str = "input", omega=None, ax=None):
+    """σ_max and σ_min of S(jω) and T(jω) over frequency, the exact peaks marked.
+
+    Parameters
+    ----------
+    P : StateSpace or anything :func:`raclab.mimo.as_state_space` accepts
+        The plant, p × m.
+    K : StateSpace or anything :func:`raclab.mimo.as_state_space` accepts
+        The controller, m × p; negative feedback u = −K y.
+    at : {"input", "output"}, optional
+        S = (I + K P)⁻¹ at the plant input, (I + P K)⁻¹ at its output; T = I − S.
+    omega : array_like, optional
+        Drawing grid (rad/s); two decades beyond the closed-loop poles by default. The
+        peak frequencies are always added to it.
+    ax : Axes, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Curves carry gids ``sigma_max_S``, ``sigma_min_S``, ``sigma_max_T`` and
+        ``sigma_min_T``; the markers ``sensitivity_peak`` and
+        ``complementary_sensitivity_peak`` sit at the exact peaks of
+        :func:`raclab.mimo.sensitivity_peaks` (a peak at ω = 0 or ∞ at the grid's first
+        or last frequency), annotated by texts of the same gid plus ``_label`` that read
+        ``‖S‖∞ = <value> at <ω> rad/s``.
+
+    Raises
+    ------
+    InvalidValueError
+        An unknown ``at``, sizes that do not close a loop, an ill-posed loop, or fewer than
+        two usable frequencies in ``omega``.
+    """
+    _checked_side(at)
+    peaks = sensitivity_peaks(P, K)
+    s_peak = getattr(peaks, f"{at}_sensitivity")
+    t_peak = getattr(peaks, f"{at}_complementary_sensitivity")
+    w = _frequency_grid(P, K, omega, [s_peak.frequency_rad_s, t_peak.frequency_rad_s])
+    s = _sensitivity_response(P, K, at, w)
+    t = np.eye(s.shape[-1]) - s
+    figure, (panel,) = _axes(ax, 1, (8.0, 5.0))
+    for name, response, peak, color, norm in (
+            ("S", s, s_peak, "tab:blue", "sensitivity"),
+            ("T", t, t_peak, "tab:orange", "complementary_sensitivity")):
+        sigma = np.linalg.svd(response, compute_uv=False)
+        panel.loglog(w, sigma[:, 0], lw=1.6, color=color, gid=f"sigma_max_{name}",
+                     label=f"σ_max({name})")
+        panel.loglog(w, sigma[:, -1], lw=1.0, ls="--", color=color, gid=f"sigma_min_{name}",
+                     label=f"σ_min({name})")
+        x = _on_log_axis(peak.frequency_rad_s, w)
+        panel.plot([x], [peak.value], marker="o", ms=7, color=color, ls="none",
+                   gid=f"{norm}_peak")
+        panel.annotate(f"‖{name}‖∞ = {format_value(peak.value)} "
+                       f"{_at_frequency(peak.frequency_rad_s)}", xy=(x, peak.value),
+                       xytext=(10, 6 if name == "S" else -14), textcoords="offset points",
+                       fontsize="small", color=color, gid=f"{norm}_peak_label")
+    panel.axhline(1.0, color="0.5", lw=0.8)
+    panel.set_xlabel("ω (rad/s)")
+    panel.set_ylabel("singular value")
+    panel.set_title(f"singular values of S and T at the plant {at}", fontsize="medium")
+    panel.legend(loc="lower left", fontsize="small")
+    _plain_log_axis(panel.xaxis)
+    panel.grid(True, alpha=0.3)
+    return figure
+
+
+# -- loop at a time ---------------------------------------------------------------------------
+@plot.register(LoopAtATime)
+def loop_at_a_time_nyquist(result, *, omega=None, ax=None):
+    """The Nyquist curve of each channel's loop L_i (that channel open, the others closed),
+    with −1, the unit circle and each channel's phase-margin crossover.
+
+    Parameters
+    ----------
+    result : LoopAtATime
+        From :func:`raclab.mimo.loop_at_a_time`; its ``loops`` are drawn, its
+        ``channels`` give the crossovers.
+    omega : array_like, optional
+        Drawing grid (rad/s), for every channel; by default one over each loop's corners
+        and crossovers. The exact crossover and peak frequencies are always added.
+    ax : Axes, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Gids, for channel i (from 0): ``nyquist_channel_<i>`` (ω > 0),
+        ``nyquist_mirror_channel_<i>`` (ω < 0), and where the channel crosses the unit
+        circle the marker ``phase_margin_channel_<i>`` at L_i(jω_c), annotated by a text of
+        the same gid plus ``_label`` reading ``PM = <value>°``; ``critical_point`` and
+        ``unit_circle``.
+    """
+    from matplotlib.patches import Circle
+
+    _require("result", result, LoopAtATime, "a raclab.mimo.LoopAtATime (loop_at_a_time)")
+    figure, (panel,) = _axes(ax, 1, (6.5, 6.0))
+    panel.plot([-1.0], [0.0], marker="+", ms=12, mew=2, color=_UNSTABLE_COLOR, ls="none",
+               gid="critical_point", label="−1")
+    panel.add_patch(Circle((0.0, 0.0), 1.0, fill=False, ec="0.6", lw=0.8, ls=":",
+                           gid="unit_circle"))
+    # the view: −1, the unit circle and the curves where they matter (|L| up to 3)
+    view = [np.array([-1.0 - 1.0j, 1.0 + 1.0j])]
+    for i, (loop, margins) in enumerate(zip(result.loops, result.channels)):
+        w = _siso_frequency_grid(loop, margins, omega, points=4000)
+        response = loop(1j * w)
+        (curve,) = panel.plot(response.real, response.imag, lw=1.5,
+                              gid=f"nyquist_channel_{i}",
+                              label=f"L{i + 1}(jω): {result.at} {i + 1} open")
+        color = curve.get_color()
+        panel.plot(response.real, -response.imag, lw=0.8, ls="--", color=color, alpha=0.6,
+                   gid=f"nyquist_mirror_channel_{i}")
+        near = response[np.abs(response) <= 3.0]
+        view += [near, near.conj()]
+        crossover = margins.phase_margin_frequency_rad_s
+        if np.isfinite(crossover):
+            point = complex(loop(1j * crossover))
+            panel.plot([point.real], [point.imag], marker="o", ms=7, color=color, ls="none",
+                       gid=f"phase_margin_channel_{i}")
+            panel.annotate(f"PM = {format_value(margins.phase_margin_deg)}° "
+                           f"{_at_frequency(crossover)}", xy=(point.real, point.imag),
+                           xytext=(8, 8), textcoords="offset points", fontsize="small",
+                           color=color, gid=f"phase_margin_channel_{i}_label")
+    points = np.concatenate(view)
+    pad = 0.15 * max(np.ptp(points.real), np.ptp(points.imag), 1.0)
+    panel.set_xlim(points.real.min() - pad, points.real.max() + pad)
+    panel.set_ylim(points.imag.min() - pad, points.imag.max() + pad)
+    panel.set_aspect("equal", adjustable="box")
+    panel.axhline(0.0, color="0.7", lw=0.6)
+    panel.axvline(0.0, color="0.7", lw=0.6)
+    panel.set_xlabel("Re L_i")
+    panel.set_ylabel("Im L_i")
+    panel.set_title(f"loop at a time at the plant {result.at} (the other channels closed)",
+                    fontsize="medium")
+    panel.legend(loc="upper right", fontsize="small")
+    panel.grid(True, alpha=0.3)
+    return figure
+
+
+@plot.register(MimoMargins)
+def _plot_mimo_margins(margins, *, omega=None, ax=None):
+    """The loop-at-a-time Nyquist curves (:func:`loop_at_a_time_nyquist`) at the plant
+    input and output, side by side; ``ax``: a sequence of 2 Axes."""
+    figure, (ax_input, ax_output) = _axes(ax, 2, (13.0, 6.0), sharex=False, rows=1)
+    loop_at_a_time_nyquist(margins.input_loops, omega=omega, ax=ax_input)
+    loop_at_a_time_nyquist(margins.output_loops, omega=omega, ax=ax_output)
+    return figure
+
+
+# -- multiloop disk margin --------------------------------------------------------------------
+def multiloop_disk_margin_plot(P, K, *, skew: float = 0.0, at: str = "input", omega=None,
+                               ax=None):
+    """The bounds of the multiloop disk margin α(ω) = 1/μ(ω) over frequency, its minimum
+    (the disk margin of :func:`raclab.mimo.multiloop_disk_margin`) marked.
+
+    At each frequency of the grid, M = S + (σ−1)/2·I gives 1/(upper bound of μ), the
+    disk margin guaranteed there, and 1/(lower bound of μ), the size of a destabilising
+    perturbation (:func:`raclab.mimo.mu_upper_bounds`, :func:`raclab.mimo.mu_lower_bound`).
+
+    Parameters
+    ----------
+    P : StateSpace or anything :func:`raclab.mimo.as_state_space` accepts
+        The plant, p × m.
+    K : StateSpace or anything :func:`raclab.mimo.as_state_space` accepts
+        The controller, m × p; negative feedback u = −K y.
+    skew : float, optional
+        σ in [−1, 1].
+    at : {"input", "output"}, optional
+        Where the loop is broken.
+    omega : array_like, optional
+        Drawing grid (rad/s); two decades beyond the closed-loop poles by default. The
+        disk margin's frequency is always added to it.
+    ax : Axes, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Curves carry gids ``alpha_guaranteed`` (from the upper bound of μ) and
+        ``alpha_destabilising`` (from its lower bound); the marker ``disk_margin_minimum``
+        sits at the disk margin's frequency (ω = 0 or ∞ at the grid's first or last
+        frequency) and height ``alpha_lower_bound``, annotated by ``disk_margin_label``
+        reading ``α = <value> ... at <ω> rad/s``. For an unstable closed loop there is no
+        marker and the label says so.
+
+    Raises
+    ------
+    InvalidValueError
+        A skew outside [−1, 1], an unknown ``at``, sizes that do not close a loop, an
+        ill-posed loop, or fewer than two usable frequencies in ``omega``.
+    """
+    margin = multiloop_disk_margin(P, K, skew, at=at)
+    w = _frequency_grid(P, K, omega, [margin.frequency_rad_s])
+    m = _sensitivity_response(P, K, at, w)
+    m = m + 0.5 * (margin.skew - 1.0) * np.eye(m.shape[-1])
+    mu_upper = mu_upper_bounds(m)
+    mu_lower = np.array([mu_lower_bound(matrix)[0] for matrix in m])
+    with np.errstate(divide="ignore"):  # μ = 0: no diagonal perturbation destabilises
+        alpha_guaranteed, alpha_destabilising = 1.0 / mu_upper, 1.0 / mu_lower
+    figure, (panel,) = _axes(ax, 1, (8.0, 5.0))
+    panel.loglog(w, alpha_guaranteed, lw=1.6, color="tab:blue", gid="alpha_guaranteed",
+                 label="1/(upper bound of μ): guaranteed")
+    panel.loglog(w, alpha_destabilising, lw=1.0, ls="--", color="tab:red",
+                 gid="alpha_destabilising", label="1/(lower bound of μ): destabilising")
+    if margin.closed_loop_stable:
+        x = _on_log_axis(margin.frequency_rad_s, w)
+        panel.plot([x], [margin.alpha_lower_bound], marker="o", ms=8, color="black", ls="none",
+                   gid="disk_margin_minimum")
+        panel.annotate(f"α = {format_value(margin.alpha_lower_bound)} "
+                       f"({format_value(margin.gain_margin_db)} dB, "
+                       f"{format_value(margin.phase_margin_deg)}°) "
+                       f"{_at_frequency(margin.frequency_rad_s)}",
+                       xy=(x, margin.alpha_lower_bound), xytext=(10, -14),
+                       textcoords="offset points", fontsize="small", gid="disk_margin_label")
+    else:
+        panel.text(0.02, 0.95, "closed loop unstable: no disk margin (α = 0)",
+                   transform=panel.transAxes, va="top", fontsize="small",
+                   color=_UNSTABLE_COLOR, gid="disk_margin_label")
+    panel.set_xlabel("ω (rad/s)")
+    panel.set_ylabel("α(ω) = 1/μ(ω)")
+    panel.set_title(f"multiloop disk margin at the plant {at} (skew σ = "
+                    f"{format_value(margin.skew)})", fontsize="medium")
+    panel.legend(loc="upper right", fontsize="small")
+    _plain_log_axis(panel.xaxis)
+    panel.grid(True, alpha=0.3)
+    return figure
