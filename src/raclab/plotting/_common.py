@@ -75,6 +75,17 @@ def _checked_frequencies(omega) -> np.ndarray:
     return grid
 
 
+def _nyquist_view(panel, points) -> None:
+    """An equal-aspect Nyquist view around ``points`` (complex), with the real and
+    imaginary axes drawn."""
+    pad = 0.15 * max(np.ptp(points.real), np.ptp(points.imag), 1.0)
+    panel.set_xlim(points.real.min() - pad, points.real.max() + pad)
+    panel.set_ylim(points.imag.min() - pad, points.imag.max() + pad)
+    panel.set_aspect("equal", adjustable="box")
+    panel.axhline(0.0, color="0.7", lw=0.6)
+    panel.axvline(0.0, color="0.7", lw=0.6)
+
+
 def saturation_intervals(t, u, u_max: float) -> list[tuple[float, float]]:
     """Time intervals during which |u| sits at the limit ``u_max``, one per saturated run.
 

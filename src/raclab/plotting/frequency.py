@@ -14,7 +14,8 @@ from ..loops import AdaptiveLoop
 from ..lti import TransferFunction, complementary_sensitivity
 from ..margins import LoopMargins, loop_margins
 from ..uncertainty import neglected_delay
-from ._common import _UNSTABLE_COLOR, _axes, _plain_log_axis, _require
+from ._common import (_UNSTABLE_COLOR, _axes, _checked_frequencies, _nyquist_view,
+                      _plain_log_axis, _require)
 from ._dispatch import plot
 
 
@@ -44,9 +45,7 @@ def _frequency_grid(loop, margins, omega, points: int = 1200) -> np.ndarray:
     special += list(margins.gain_crossovers_rad_s) + list(margins.phase_crossovers_rad_s)
     special = np.array([w for w in special if np.isfinite(w) and w > 0], dtype=float)
     if omega is not None:
-        grid = np.asarray(omega, dtype=float)
-        if grid.ndim != 1 or grid.size < 2 or np.any(grid <= 0) or not np.all(np.isfinite(grid)):
-            raise invalid_value("omega", "at least two finite frequencies > 0 rad/s", omega)
+        grid = _checked_frequencies(omega)
     else:
         corners = np.abs(np.concatenate([np.roots(loop.num) if loop.num.size > 1 else [],
                                          np.roots(loop.den) if loop.den.size > 1 else []]))
@@ -239,13 +238,7 @@ def nyquist(loop, *, margins=None, omega=None, title: str | None = None, ax=None
         # interest; the point where the curve touches it is on the curve, hence in view
     # the view: −1, the Ms circle and the curve where it matters (|L| up to 3)
     near = response[np.abs(response) <= 3.0]
-    points = np.concatenate([np.array(extent), near, near.conj()])
-    pad = 0.15 * max(np.ptp(points.real), np.ptp(points.imag), 1.0)
-    panel.set_xlim(points.real.min() - pad, points.real.max() + pad)
-    panel.set_ylim(points.imag.min() - pad, points.imag.max() + pad)
-    panel.set_aspect("equal", adjustable="box")
-    panel.axhline(0.0, color="0.7", lw=0.6)
-    panel.axvline(0.0, color="0.7", lw=0.6)
+    _nyquist_view(panel, np.concatenate([np.array(extent), near, near.conj()]))
     panel.text(0.02, 0.02, _margins_text(m), transform=panel.transAxes, fontsize="small",
                va="bottom", family="monospace", gid="margins_summary",
                bbox=dict(boxstyle="round", fc="white", ec="0.7", alpha=0.9))
@@ -334,9 +327,7 @@ def small_gain(loop, theta, *, highlight=None, omega=None, title: str | None = N
         w = np.logspace(math.floor(math.log10(corners.min())) - 2,
                         math.ceil(math.log10(corners.max())) + 2, 2000)
     else:
-        w = np.asarray(omega, dtype=float)
-        if w.ndim != 1 or w.size < 2 or np.any(w <= 0) or not np.all(np.isfinite(w)):
-            raise invalid_value("omega", "at least two finite frequencies > 0 rad/s", omega)
+        w = _checked_frequencies(omega)
     t0_mag = np.abs(np.atleast_2d(t0(1j * w)))
     weight = _weight_magnitude(loop, w)
     product = t0_mag * weight

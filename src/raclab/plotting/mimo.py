@@ -20,7 +20,8 @@ from .._format import format_value
 from ..errors import invalid_value
 from ..mimo import (LoopAtATime, MimoMargins, as_state_space, closed_loop_stable,
                     multiloop_disk_margin, mu_lower_bound, mu_upper_bounds, sensitivity_peaks)
-from ._common import _UNSTABLE_COLOR, _axes, _checked_frequencies, _plain_log_axis, _require
+from ._common import (_UNSTABLE_COLOR, _axes, _checked_frequencies, _nyquist_view,
+                      _plain_log_axis, _require)
 from ._dispatch import plot
 from .frequency import _frequency_grid as _siso_frequency_grid
 
@@ -196,13 +197,7 @@ def loop_at_a_time_nyquist(result, *, omega=None, ax=None):
                            f"{_at_frequency(crossover)}", xy=(point.real, point.imag),
                            xytext=(8, 8), textcoords="offset points", fontsize="small",
                            color=color, gid=f"phase_margin_channel_{i}_label")
-    points = np.concatenate(view)
-    pad = 0.15 * max(np.ptp(points.real), np.ptp(points.imag), 1.0)
-    panel.set_xlim(points.real.min() - pad, points.real.max() + pad)
-    panel.set_ylim(points.imag.min() - pad, points.imag.max() + pad)
-    panel.set_aspect("equal", adjustable="box")
-    panel.axhline(0.0, color="0.7", lw=0.6)
-    panel.axvline(0.0, color="0.7", lw=0.6)
+    _nyquist_view(panel, np.concatenate(view))
     panel.set_xlabel("Re L_i")
     panel.set_ylabel("Im L_i")
     panel.set_title(f"loop at a time at the plant {result.at} (the other channels closed)",
