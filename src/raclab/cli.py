@@ -135,6 +135,18 @@ def _build_parser() -> argparse.ArgumentParser:
     margins.add_argument("--format", default="table", help="table or json")
     margins.set_defaults(run=_run_margins)
 
+    mimo = commands.add_parser("mimo", help="frozen analysis of a MIMO loop file (TOML)",
+                               description="Closed-loop stability, loop-at-a-time margins, "
+                               "σ_max peaks of S and T and the multiloop disk margin of the MIMO "
+                               "loop u = -K y a TOML file describes ([plant], [controller], "
+                               "optional [analysis]; see raclab.mimo.config.load_mimo).")
+    mimo.add_argument("file", help="path to the MIMO loop .toml file")
+    mimo.add_argument("--format", default="text", help="text or json")
+    mimo.add_argument("--plot", type=_png_file, default=None, metavar="FILE.png",
+                      help="also write the singular values of S and T over frequency (at the "
+                      "plant input, or its output when [analysis] at = \"output\")")
+    mimo.set_defaults(run=_run_mimo)
+
     design = commands.add_parser("design", help="design quantities from the frozen family",
                                  description="Design checks over the frozen controller family "
                                  "(spec section 8, Problem 5).")
@@ -227,6 +239,16 @@ def _report_file(text: str) -> Path:
         raise argparse.ArgumentTypeError(f"expected a file name ending in .html, received {text!r}")
     if path.is_dir():
         raise argparse.ArgumentTypeError(f"expected a file, received the directory {text!r}")
+    if not path.parent.is_dir():
+        raise argparse.ArgumentTypeError(f"expected a file in an existing directory, received "
+                                         f"{text!r} ({str(path.parent)!r} is not a directory)")
+    return path
+
+
+def _png_file(text: str) -> Path:
+    path = Path(text)
+    if path.suffix.lower() != ".png":
+        raise argparse.ArgumentTypeError(f"expected a file name ending in .png, received {text!r}")
     if not path.parent.is_dir():
         raise argparse.ArgumentTypeError(f"expected a file in an existing directory, received "
                                          f"{text!r} ({str(path.parent)!r} is not a directory)")
@@ -581,6 +603,107 @@ def _margins_table(result: LoopMargins, args) -> str:
             text = fixed6(float(value))
         lines.append(f"{name:48s} {text}")
     return "\n".join(lines)
+
+
+# -- mimo --------------------------------------------------------------------------------------
+_CHANNEL_COLUMNS = (("GM dB", "gain_margin_db"), ("at rad/s", "gain_margin_frequency_rad_s"),
+                    ("PM deg", "phase_margin_deg"), ("at rad/s", "phase_margin_frequency_rad_s"),
+                    ("delay s", "delay_margin_s"), ("at rad/s", "delay_margin_frequency_rad_s"),
+                    ("disk", "disk_margin"), ("at rad/s", "disk_margin_frequency_rad_s"))
+
+
+def _run_mimo(args) -> int:
+    from .mimo import multiloop_disk_margin, mimo_margins
+    from .mimo.config import load_mimo
+
+    fmt = _checked_format(args.format, ("text", "json"))
+    loop = load_mimo(args.file)
+    margins = mimo_margins(loop.plant, loop.controller, skew=loop.skew)
+    disks = {"input": margins.disk}
+    if "output" in loop.sides:  # mimo_margins breaks the loop at the input only
+        disks["output"] = multiloop_disk_margin(loop.plant, loop.controller, loop.skew,
+                                                at="output")
+    if args.plot is not None:
+        _write_singular_values(loop, args.plot)
+    if fmt == "json":
+        data = {"file": str(args.file), "skew": loop.skew, "at": loop.at,
+                "stability": margins.stability.to_dict(), "peaks": margins.peaks.to_dict()}
+        for side in loop.sides:
+            data[f"{side}_loops"] = getattr(margins, f"{side}_loops").to_dict()
+            data[f"{side}_disk"] = disks[side].to_dict()
+        print(json.dumps(jsonable(data), indent=2, allow_nan=False))
+    else:
+        print(_mimo_text(args.file, loop, margins, disks))
+    return 0
+
+
+def _write_singular_values(loop, path: Path) -> None:
+    try:
+        from .plotting.mimo import singular_values
+    except ImportError as error:  # matplotlib missing from a minimal install
+        raise invalid_value("--plot", "matplotlib installed (pip install 'matplotlib>=3.7')",
+                            str(error)) from None
+    at = "output" if loop.at == "output" else "input"
+    figure = singular_values(loop.plant, loop.controller, at=at)
+    try:
+        figure.savefig(path, format="png")
+    except OSError as error:
+        raise invalid_value("--plot", "a path raclab can write",
+                            f"{str(path)!r} ({error.strerror or error})") from None
+
+
+def _mimo_text(file, loop, margins, disks) -> str:
+    plant, controller = loop.plant, loop.controller
+    kind = (f"dynamic, {controller.states} states" if controller.states else "a static gain")
+    lines = [f"MIMO loop {file}: plant {plant.outputs}×{plant.inputs} ({plant.states} states), "
+             f"controller {controller.outputs}×{controller.inputs} ({kind}), u = -K y",
+             f"disk-margin skew {loop.skew:g}"]
+    stability = margins.stability
+    poles = ", ".join(_complex_text(pole) for pole in stability.poles)
+    if stability.stable:
+        lines.append(f"closed loop stable: poles {poles}")
+    else:
+        lines.append(f"CLOSED LOOP UNSTABLE ({stability.unstable_poles} unstable, "
+                     f"{stability.axis_poles} on the imaginary axis; poles {poles}): the "
+                     "figures below describe crossings, not a reserve.")
+    for side in loop.sides:
+        lines += ["", f"loop at a time at the plant {side} (one channel broken, the others "
+                  "closed)", "channel" + "".join(f"{name:>14s}" for name, _ in _CHANNEL_COLUMNS)]
+        for index, channel in enumerate(getattr(margins, f"{side}_loops").channels):
+            lines.append(f"{index + 1:<7d}" + "".join(f"{fixed6(getattr(channel, key)):>14s}"
+                                                     for _, key in _CHANNEL_COLUMNS))
+    lines += ["", f"{'peak sigma_max':24s}{'value':>14s}{'at rad/s':>14s}"]
+    peaks = margins.peaks
+    for side in ("input", "output"):
+        for name, peak in ((f"S at the {side}", getattr(peaks, f"{side}_sensitivity")),
+                           (f"T at the {side}",
+                            getattr(peaks, f"{side}_complementary_sensitivity"))):
+            lines.append(f"{name:24s}{fixed6(peak.value):>14s}{fixed6(peak.frequency_rad_s):>14s}")
+    for side in loop.sides:
+        disk = disks[side]
+        low, high = disk.gain_interval
+        factors = ", ".join(_complex_text(factor) for factor in disk.worst_factors)
+        lines += ["", f"multiloop disk margin at the plant {side} (all channels at once)"]
+        for name, text in (
+                ("alpha, guaranteed", fixed6(disk.alpha_lower_bound)),
+                ("alpha, destabilising", fixed6(disk.alpha_upper_bound)),
+                ("relative gap", fixed6(disk.relative_gap)),
+                ("gain margin dB", fixed6(disk.gain_margin_db)),
+                ("gain interval", f"[{fixed6(low)}, {fixed6(high)}]"),
+                ("phase margin deg", fixed6(disk.phase_margin_deg)),
+                ("frequency rad/s", fixed6(disk.frequency_rad_s)),
+                ("worst factors", f"[{factors}]")):
+            lines.append(f"{name:24s}{text}")
+    return "\n".join(lines)
+
+
+def _complex_text(value: complex) -> str:
+    """A pole or factor: its real part, and its imaginary part when it has one."""
+    value = complex(value)
+    if value.imag == 0.0:
+        return fixed6(value.real)
+    sign = "-" if value.imag < 0 else "+"
+    return f"{fixed6(value.real)}{sign}{fixed6(abs(value.imag))}j"
 
 
 # -- check -------------------------------------------------------------------------------------
