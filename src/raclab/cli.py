@@ -698,9 +698,10 @@ def _mimo_text(file, loop, margins, disks) -> str:
 
 
 def _complex_text(value: complex) -> str:
-    """A pole or factor: its real part, and its imaginary part when it has one."""
+    """A pole or factor: its real part, and its imaginary part where six decimals show one
+    (a factor's imaginary part of 1e-17 is rounding)."""
     value = complex(value)
-    if value.imag == 0.0:
+    if fixed6(abs(value.imag)) == fixed6(0.0):
         return fixed6(value.real)
     sign = "-" if value.imag < 0 else "+"
     return f"{fixed6(value.real)}{sign}{fixed6(abs(value.imag))}j"
