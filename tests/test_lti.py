@@ -511,3 +511,13 @@ def test_product_evaluates_to_product_of_values(g_coefficients, h_coefficients, 
     expected = G(s) * H(s)
     tolerance = 32 * EPS * (cond_den + cond_num)
     assert abs((G * H)(s) - expected) <= tolerance * abs(expected) + 1e-300
+
+
+def test_to_dict_gives_the_coefficients_and_a_delay_only_when_there_is_one():
+    """TransferFunction.to_dict: num and den as lists, highest power first, and the delay
+    when it is not zero (one per member for a batch)."""
+    assert TransferFunction([2.0], [1.0, 3.0]).to_dict() == {"num": [2.0], "den": [1.0, 3.0]}
+    assert TransferFunction([2.0], [1.0, 3.0], 0.5).to_dict()["delay"] == 0.5
+    batch = TransferFunction([[1.0], [2.0]], [1.0, 1.0], [0.0, 0.1])
+    assert batch.to_dict() == {"num": [[1.0], [2.0]], "den": [[1.0, 1.0], [1.0, 1.0]],
+                               "delay": [0.0, 0.1]}

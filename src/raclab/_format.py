@@ -83,19 +83,35 @@ def format_value(value, *, digits: int = 6, missing: str = "—") -> str:
     return str(value)
 
 
+def plain(value):
+    """``value`` as plain Python values for JSON and tables: arrays and sequences as lists,
+    numpy scalars as Python numbers, a complex number as its [real, imaginary] pair, and
+    anything with a ``to_dict()`` (a result, a transfer function) by it."""
+    if hasattr(value, "to_dict"):
+        return value.to_dict()
+    if isinstance(value, np.ndarray):
+        if value.dtype.kind in "biuf":
+            return value.tolist()  # real arrays at once: the same as item by item
+        return [plain(item) for item in value] if value.ndim else plain(value.item())
+    if isinstance(value, (list, tuple)):
+        return [plain(item) for item in value]
+    if isinstance(value, np.generic):
+        return plain(value.item())
+    if isinstance(value, complex):
+        return [value.real, value.imag]
+    return value
+
+
 def plain_fields(result) -> dict:
-    """A dataclass result's fields as plain Python values, for JSON and tables: arrays and
-    tuples as lists, numpy scalars as Python numbers, nested results by their ``to_dict``."""
-    out = {}
-    for name in result.__dataclass_fields__:
-        value = getattr(result, name)
-        if isinstance(value, np.ndarray):
-            value = value.tolist()
-        elif isinstance(value, tuple):
-            value = list(value)
-        elif isinstance(value, np.generic):
-            value = value.item()
-        elif hasattr(value, "to_dict"):
-            value = value.to_dict()
-        out[name] = value
-    return out
+    """A dataclass result's fields as :func:`plain` values."""
+    return {name: plain(getattr(result, name)) for name in result.__dataclass_fields__}
+
+
+class PlainFields:
+    """Mixin of a result dataclass: ``to_dict()`` is :func:`plain_fields` of it."""
+
+    __slots__ = ()
+
+    def to_dict(self) -> dict:
+        """Every field as plain values (lists for arrays, [re, im] for complex numbers)."""
+        return plain_fields(self)

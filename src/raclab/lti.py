@@ -144,6 +144,13 @@ class TransferFunction:
     def is_strictly_proper(self) -> bool:
         return bool(np.all(_degrees(self._num) < _degrees(self._den)))
 
+    def to_dict(self) -> dict:
+        """The coefficients as lists, highest power first, and the delay when there is one."""
+        out = {"num": self.num.tolist(), "den": self.den.tolist()}
+        if self.has_delay:
+            out["delay"] = self.delay.tolist() if self._batched else self.delay
+        return out
+
     def stacked(self) -> tuple[np.ndarray, np.ndarray]:
         """(num, den) as 2-D stacks with num padded to the denominator's width."""
         width = self._den.shape[1]

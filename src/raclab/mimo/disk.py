@@ -23,11 +23,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._validate import real_number
+from .._format import PlainFields
 from .._values import ValueEquality
 from ..margins import disk_gain_interval, disk_gain_margin_db, disk_phase_margin_deg
 from ._interconnect import checked_side, loop_transfer, plant_and_controller, sensitivity
 from ._mu import mu_lower_bound, mu_upper_bounds
-from ._plain import PlainFields
 from .hinf import singular_value_peak
 from .stability import stability_of
 from .statespace import StateSpace

@@ -24,8 +24,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._validate import real_number
+from .._format import PlainFields
 from .._values import ValueEquality
-from ._plain import PlainFields
 from .stability import AXIS_TOLERANCE
 from .statespace import StateSpace, as_state_space
 

@@ -8,12 +8,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._plottable import Plottable
+from .._format import PlainFields
 from .._values import ValueEquality
 from ..lti import TransferFunction
 from ..margins import LoopMargins, loop_margins
 from ._interconnect import (channel_with_others_closed, checked_side, loop_transfer,
                             plant_and_controller, siso_transfer_function)
-from ._plain import PlainFields
 
 __all__ = ["LoopAtATime", "loop_at_a_time"]
 

@@ -6,11 +6,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from .._format import PlainFields
 from .._values import ValueEquality
 from ..errors import invalid_value
 from ._interconnect import (checked_side, complementary_sensitivity, loop_transfer,
                             plant_and_controller, sensitivity, series)
-from ._plain import PlainFields
 from .hinf import RELATIVE_TOLERANCE, SingularValuePeak, checked_tolerance, singular_value_peak
 from .stability import AXIS_TOLERANCE, stability_of
 from .statespace import as_state_space

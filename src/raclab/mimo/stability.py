@@ -7,9 +7,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._format import PlainFields
 from .._values import ValueEquality
 from ._interconnect import loop_transfer, plant_and_controller, sensitivity
-from ._plain import PlainFields
 
 __all__ = ["ClosedLoopStability", "closed_loop_stable"]
 

@@ -6,9 +6,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from .._plottable import Plottable
+from .._format import PlainFields
 from .._values import ValueEquality
 from ._interconnect import plant_and_controller
-from ._plain import PlainFields
 from .disk import MultiloopDiskMargin, multiloop_disk_margin
 from .loop_at_a_time import LoopAtATime, loop_at_a_time
 from .peaks import SensitivityPeaks, sensitivity_peaks

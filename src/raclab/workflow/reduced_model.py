@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._format import plain_fields
+from .._format import PlainFields
 from .._values import ValueEquality
 from ..laws import BoxProjection, NormBallProjection, SigmaModification
 from ..lyapunov import UltimateBound, ultimate_bound
@@ -32,7 +32,7 @@ __all__ = ["IdealParameters", "ideal_parameters", "ProjectedBox", "projected_box
 
 # -- the ideal gains θ* ----------------------------------------------------------------------
 @dataclass(frozen=True, eq=False)
-class IdealParameters(ValueEquality):
+class IdealParameters(PlainFields, ValueEquality):
     """The ideal parameters θ* of a loop, in the order of ``loop.parameter_names``.
 
     Attributes
@@ -46,9 +46,6 @@ class IdealParameters(ValueEquality):
 
     theta: np.ndarray | None
     note: str
-
-    def to_dict(self) -> dict:
-        return plain_fields(self)
 
 
 def ideal_parameters(loop) -> IdealParameters:
@@ -101,7 +98,7 @@ def _same_regressor(a, b) -> bool:
 
 # -- the projected set Ω ---------------------------------------------------------------------
 @dataclass(frozen=True, eq=False)
-class ProjectedBox(ValueEquality):
+class ProjectedBox(PlainFields, ValueEquality):
     """The projected set Ω of a law as the box [lower, upper] (bounds may be infinite).
 
     Attributes
@@ -116,9 +113,6 @@ class ProjectedBox(ValueEquality):
     lower: np.ndarray
     upper: np.ndarray
     note: str
-
-    def to_dict(self) -> dict:
-        return plain_fields(self)
 
 
 def projected_box(loop) -> ProjectedBox | None:
@@ -172,7 +166,7 @@ def signal_bound(signal) -> float | None:
 
 # -- the section-7 matched error model -------------------------------------------------------
 @dataclass(frozen=True, eq=False)
-class MatchedErrorModel(ValueEquality):
+class MatchedErrorModel(PlainFields, ValueEquality):
     """The section-7 matched error model of a loop, in the spec's symbols.
 
     ė = A_m e + B_s(θ̃ᵀω + d_s), |d_s| <= d_max, θ̂' = −Γ_s ω eᵀPB_s − σ_sΓ_sθ̂ (P from Q).
@@ -205,12 +199,9 @@ class MatchedErrorModel(ValueEquality):
                               theta_star_norm=float(np.linalg.norm(self.theta_star)),
                               Gamma=self.gamma_s)
 
-    def to_dict(self) -> dict:
-        return plain_fields(self)
-
 
 @dataclass(frozen=True, eq=False)
-class ErrorModelFit(ValueEquality):
+class ErrorModelFit(PlainFields, ValueEquality):
     """Whether a loop is the section-7 matched error model, and the model when it is.
 
     Attributes
@@ -223,9 +214,6 @@ class ErrorModelFit(ValueEquality):
 
     model: MatchedErrorModel | None
     reason: str
-
-    def to_dict(self) -> dict:
-        return plain_fields(self)
 
 
 def error_model(loop, leakage: SigmaModification | None = None) -> ErrorModelFit:
