@@ -275,3 +275,21 @@ def test_three_channel_bounds_meet_and_the_worst_perturbation_destabilises():
     loop = mimo.StateSpace(plant.a, plant.b, gain @ plant.c, np.zeros((3, 3)))
     response = loop.frequency_response(result.frequency_rad_s)
     assert abs(np.linalg.det(np.eye(3) + response @ np.diag(result.worst_factors))) < 1e-12
+
+
+@pytest.mark.parametrize("at", ["input", "output"])
+def test_sensitivity_response_is_the_inverse_of_i_plus_the_loop(at):
+    """sensitivity_response gives (I + K P)⁻¹ at the input, (I + P K)⁻¹ at the output, from
+    P(jω) and K(jω) to rounding; SensitivityPeaks.at gives that side's S and T peaks."""
+    omega = np.array([0.0, 0.3, 3.0, 21.0, 400.0])  # not 10 rad/s: P has poles at ±10j
+    plant = SATELLITE.frequency_response(omega)
+    gain = np.broadcast_to(SATELLITE_GAIN, plant.shape)
+    loop = gain @ plant if at == "input" else plant @ gain
+    expected = np.linalg.inv(np.eye(2) + loop)
+    np.testing.assert_allclose(mimo.sensitivity_response(SATELLITE, SATELLITE_GAIN, omega, at=at),
+                               expected, rtol=1e-12, atol=1e-12)
+    peaks = mimo.sensitivity_peaks(SATELLITE, SATELLITE_GAIN)
+    assert peaks.at(at) == (getattr(peaks, f"{at}_sensitivity"),
+                            getattr(peaks, f"{at}_complementary_sensitivity"))
+    with pytest.raises(InvalidValueError, match="at"):
+        peaks.at("middle")

@@ -24,7 +24,8 @@ from ._mu import mu_lower_bound, mu_upper_bounds
 from .disk import MultiloopDiskMargin, multiloop_disk_margin
 from .hinf import SingularValuePeak, singular_value_peak
 from .loop_at_a_time import LoopAtATime, loop_at_a_time
-from .peaks import MimoSmallGainIndex, SensitivityPeaks, sensitivity_peaks, small_gain_index
+from .peaks import (MimoSmallGainIndex, SensitivityPeaks, sensitivity_peaks, sensitivity_response,
+                    small_gain_index)
 from .stability import ClosedLoopStability, closed_loop_stable
 from .statespace import StateSpace, as_state_space, block_diagonal
 from .summary import MimoMargins, mimo_margins
@@ -33,6 +34,6 @@ __all__ = ["StateSpace", "as_state_space", "block_diagonal",
            "ClosedLoopStability", "closed_loop_stable",
            "LoopAtATime", "loop_at_a_time",
            "SingularValuePeak", "singular_value_peak",
-           "SensitivityPeaks", "sensitivity_peaks", "MimoSmallGainIndex", "small_gain_index",
+           "SensitivityPeaks", "sensitivity_peaks", "sensitivity_response", "MimoSmallGainIndex", "small_gain_index",
            "MultiloopDiskMargin", "multiloop_disk_margin", "mu_upper_bounds", "mu_lower_bound",
            "MimoMargins", "mimo_margins"]

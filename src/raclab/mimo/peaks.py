@@ -6,6 +6,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from .._format import PlainFields
 from .._values import ValueEquality
 from ..errors import invalid_value
@@ -15,7 +17,8 @@ from .hinf import RELATIVE_TOLERANCE, SingularValuePeak, checked_tolerance, sing
 from .stability import AXIS_TOLERANCE, stability_of
 from .statespace import as_state_space
 
-__all__ = ["SensitivityPeaks", "sensitivity_peaks", "MimoSmallGainIndex", "small_gain_index"]
+__all__ = ["SensitivityPeaks", "sensitivity_peaks", "sensitivity_response", "MimoSmallGainIndex",
+           "small_gain_index"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -38,6 +41,12 @@ class SensitivityPeaks(PlainFields, ValueEquality):
     input_complementary_sensitivity: SingularValuePeak
     output_sensitivity: SingularValuePeak
     output_complementary_sensitivity: SingularValuePeak
+
+    def at(self, side: str) -> tuple[SingularValuePeak, SingularValuePeak]:
+        """(the peak of S, the peak of T) at the plant ``"input"`` or ``"output"``."""
+        side = checked_side(side)
+        return (getattr(self, f"{side}_sensitivity"),
+                getattr(self, f"{side}_complementary_sensitivity"))
 
 
 def sensitivity_peaks(P, K, relative_tolerance: float = RELATIVE_TOLERANCE
@@ -71,6 +80,36 @@ def sensitivity_peaks(P, K, relative_tolerance: float = RELATIVE_TOLERANCE
         peaks[f"{side}_complementary_sensitivity"] = singular_value_peak(
             complementary_sensitivity(loop), relative_tolerance)
     return SensitivityPeaks(**peaks)
+
+
+def sensitivity_response(P, K, omega, *, at: str = "input") -> np.ndarray:
+    """S(jω) = (I + L(jω))⁻¹ with L = K·P at the plant input, P·K at its output: the
+    response of the same state-space S whose peaks :func:`sensitivity_peaks` gives.
+
+    Parameters
+    ----------
+    P : StateSpace or anything :func:`as_state_space` accepts
+        The plant, p × m.
+    K : StateSpace or anything :func:`as_state_space` accepts
+        The controller, m × p; negative feedback u = −K y.
+    omega : float or array_like
+        Frequencies in rad/s.
+    at : {"input", "output"}, optional
+        Where the loop is broken.
+
+    Returns
+    -------
+    numpy.ndarray
+        Complex, shape ``omega.shape + (n, n)`` (n = m at the input, p at the output).
+
+    Raises
+    ------
+    InvalidValueError
+        An unknown ``at``, sizes that do not close a loop, or an ill-posed loop.
+    """
+    plant, controller = plant_and_controller(P, K)
+    loop = loop_transfer(plant, controller, checked_side(at))
+    return sensitivity(loop).frequency_response(omega)
 
 
 @dataclass(frozen=True, eq=False)

@@ -17,26 +17,18 @@ import math
 import numpy as np
 
 from .._format import format_value
-from ..errors import invalid_value
-from ..mimo import (LoopAtATime, MimoMargins, as_state_space, closed_loop_stable,
-                    multiloop_disk_margin, mu_lower_bound, mu_upper_bounds, sensitivity_peaks)
+from ..mimo import (LoopAtATime, MimoMargins, closed_loop_stable, multiloop_disk_margin,
+                    mu_lower_bound, mu_upper_bounds, sensitivity_peaks, sensitivity_response)
 from ._common import (_UNSTABLE_COLOR, _axes, _checked_frequencies, _nyquist_view,
                       _plain_log_axis, _require)
 from ._dispatch import plot
 from .frequency import _frequency_grid as _siso_frequency_grid
 
-_SIDES = ("input", "output")
 _GRID_POINTS = 400
 _DECADES_BEYOND_POLES = 2
 
 
 # -- the loop's frequency response ------------------------------------------------------------
-def _checked_side(at) -> str:
-    if at not in _SIDES:
-        raise invalid_value("at", '"input" or "output"', at)
-    return at
-
-
 def _frequency_grid(P, K, omega, exact) -> np.ndarray:
     """``omega`` (checked), or a log grid two decades beyond the closed-loop poles; the
     finite positive frequencies of ``exact`` added, so that the curves pass through the
@@ -53,15 +45,6 @@ def _frequency_grid(P, K, omega, exact) -> np.ndarray:
                            math.ceil(math.log10(scales.max())) + _DECADES_BEYOND_POLES,
                            _GRID_POINTS)
     return np.unique(np.concatenate([grid, exact]))
-
-
-def _sensitivity_response(P, K, at: str, omega) -> np.ndarray:
-    """S(jω) = (I + L(jω))⁻¹ with L = K·P at the plant input, P·K at its output; shape
-    (ω, n, n)."""
-    plant = as_state_space(P, "P").frequency_response(omega)
-    controller = as_state_space(K, "K").frequency_response(omega)
-    loop = controller @ plant if at == "input" else plant @ controller
-    return np.linalg.inv(np.eye(loop.shape[-1]) + loop)
 
 
 def _on_log_axis(frequency: float, grid: np.ndarray) -> float:
@@ -109,12 +92,9 @@ def singular_values(P, K, *, at: str = "input", omega=None, ax=None):
         An unknown ``at``, sizes that do not close a loop, an ill-posed loop, or fewer than
         two usable frequencies in ``omega``.
     """
-    _checked_side(at)
-    peaks = sensitivity_peaks(P, K)
-    s_peak = getattr(peaks, f"{at}_sensitivity")
-    t_peak = getattr(peaks, f"{at}_complementary_sensitivity")
+    s_peak, t_peak = sensitivity_peaks(P, K).at(at)
     w = _frequency_grid(P, K, omega, [s_peak.frequency_rad_s, t_peak.frequency_rad_s])
-    s = _sensitivity_response(P, K, at, w)
+    s = sensitivity_response(P, K, w, at=at)
     t = np.eye(s.shape[-1]) - s
     figure, (panel,) = _axes(ax, 1, (8.0, 5.0))
     for name, response, peak, color, norm in (
@@ -260,7 +240,7 @@ def multiloop_disk_margin_plot(P, K, *, skew: float = 0.0, at: str = "input", om
     """
     margin = multiloop_disk_margin(P, K, skew, at=at)
     w = _frequency_grid(P, K, omega, [margin.frequency_rad_s])
-    m = _sensitivity_response(P, K, at, w)
+    m = sensitivity_response(P, K, w, at=at)
     m = m + 0.5 * (margin.skew - 1.0) * np.eye(m.shape[-1])
     mu_upper = mu_upper_bounds(m)
     mu_lower = np.array([mu_lower_bound(matrix)[0] for matrix in m])
