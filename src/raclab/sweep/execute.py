@@ -154,43 +154,33 @@ def run_sweep(spec: SweepSpec, out, *, workers: int | None = None,
 
 
 def _run_local(spec, store, chunks, workers, bar) -> list[int]:
+    from collections import deque
+    from concurrent.futures import ThreadPoolExecutor
+
     import numba
 
     threads = numba.get_num_threads() if workers is None else min(
         workers, numba.config.NUMBA_NUM_THREADS)
-    written = []
+    # Two chunks in flight (one on a single thread): one's Python work (which holds the
+    # GIL) runs while the other's compiled kernels (which release it) keep the cores busy.
+    # Each chunk's rows are its own, and they are stored in order, from this thread.
+    in_flight = 1 if threads == 1 else 2
+    written, pending = [], deque()
 
-    def store_result(chunk, rows):
-        store.write(rows)
+    def store_oldest():
+        chunk, future = pending.popleft()
+        store.write(future.result())
         written.append(len(chunk))
         bar.advance(len(chunk))
 
-    if threads == 1:
-        previous = numba.get_num_threads()
-        numba.set_num_threads(1)
-        try:
-            for chunk in chunks:
-                store_result(chunk, evaluate(spec, chunk))
-        finally:
-            numba.set_num_threads(previous)
-        return written
-    # Two chunks in flight: one's Python work (which holds the GIL) runs while the other's
-    # compiled kernels (which release it) keep the cores busy. Each chunk's rows are its
-    # own, and they are stored in order, from this thread, as they would be one by one.
-    from collections import deque
-    from concurrent.futures import ThreadPoolExecutor
-
-    pending = deque()
-    with ThreadPoolExecutor(max_workers=2, thread_name_prefix="raclab-chunk") as pool:
+    with ThreadPoolExecutor(max_workers=in_flight, thread_name_prefix="raclab-chunk") as pool:
         try:
             for chunk in chunks:
                 pending.append((chunk, pool.submit(_evaluate_task, spec, chunk, threads)))
-                if len(pending) == 2:
-                    chunk, future = pending.popleft()
-                    store_result(chunk, future.result())
+                if len(pending) == in_flight:
+                    store_oldest()
             while pending:
-                chunk, future = pending.popleft()
-                store_result(chunk, future.result())
+                store_oldest()
         finally:
             for _, future in pending:  # an error or an interruption: start nothing more
                 future.cancel()
