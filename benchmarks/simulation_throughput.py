@@ -5,8 +5,10 @@ Measures, with the frozen-loop metrics included (``run()`` always computes them)
 1. one scenario, ``raclab.benchmarks.actuator_poles.run(gamma=8.0, sigma=0.15)``:
    40,000 Euler steps (dt = 5e-4 s, t_final = 20 s); warmed up once, best of several;
 2. a batch of 2,000 scenarios, ``run(gamma=np.linspace(1, 60, 2000), sigma=0.15)``; best of 3;
-   then the same benchmark through the general engine (``raclab.simulate``), Euler and RK4,
-   the path every user loop takes;
+   then the same benchmark as 2,000 ``AdaptiveLoop`` objects through ``raclab.simulate``,
+   Euler and RK4 (``run`` builds them and calls it: the path every user loop takes), and
+   through the benchmark's former dedicated kernel (``_dedicated_kernel.py``, the baseline
+   issue 13 measures the general engine against), checking both give the same figures;
 3. the general engine with φ = (x, |x|x) as the library's terms, and as a user function
    returning an array or a tuple (the time ratio to the library terms);
 4. if g++ and the spec are available: the spec's C++ listing (section 12), read from the spec
@@ -32,6 +34,7 @@ from pathlib import Path
 import numba
 import numpy as np
 
+import _dedicated_kernel
 import _spec_cpp
 from raclab.benchmarks import actuator_poles
 from raclab.laws import GradientLaw
@@ -73,10 +76,33 @@ def time_batch() -> float:
     return best_time(lambda: actuator_poles.run(gamma=gamma, sigma=0.15), BATCH_REPEATS)
 
 
+def time_dedicated() -> float:
+    """Best time of the 2,000-scenario gamma sweep through the former dedicated kernel (the
+    simulation alone), after checking its figures equal ``run``'s bit for bit."""
+    gamma = np.linspace(1.0, 60.0, BATCH)
+    columns = {name: np.full(BATCH, value) for name, value in (
+        ("a", 1.0), ("am", 2.0), ("bm", 2.0), ("tau1", 0.05), ("tau2", 0.02), ("sigma", 0.15),
+        ("k_lower", 0.0), ("k_upper", 10.0), ("u_max", 30.0), ("dt", 5e-4), ("t_final", 20.0))}
+    columns["gamma"] = gamma
+
+    def dedicated():
+        return _dedicated_kernel.simulate_batch(*(columns[name] for name in (
+            "a", "am", "bm", "tau1", "tau2", "gamma", "sigma", "k_lower", "k_upper", "u_max",
+            "dt", "t_final")))
+
+    metrics, _ = dedicated()  # compile or load the cache
+    table = actuator_poles.run(gamma=gamma, sigma=0.15)
+    same = all(np.array_equal(metrics[:, i], getattr(table, name))
+               for i, name in enumerate(actuator_poles.SIMULATION_COLUMNS))
+    print(f"former dedicated kernel and raclab.benchmarks.actuator_poles.run, {BATCH:,} "
+          f"scenarios: {'the same figures, bit for bit' if same else 'DIFFERENT figures'}")
+    return best_time(dedicated, BATCH_REPEATS)
+
+
 def time_engine(method: str, record_points: int = 2000) -> float:
     """Best time of the benchmark through the general engine, ENGINE_BATCH scenarios, with
     the default trace of 2,000 points per run, or ``record_points`` (1: what the dedicated
-    kernel keeps, as a sweep runs it)."""
+    kernel kept, as ``run`` and a sweep run it)."""
     loops = [actuator_poles.adaptive_loop(gamma=g, sigma=0.15)
              for g in np.linspace(1.0, 60.0, ENGINE_BATCH)]
     kwargs = dict(t_final=20.0, dt=5e-4, method=method, record_points=record_points)
@@ -210,6 +236,10 @@ def main() -> None:
           f"frozen metrics included): {batch:.3f} s best of {BATCH_REPEATS} "
           f"-> {steps / batch:,.0f} steps/s ({batch / BATCH * 1e3:.3f} ms per scenario)")
 
+    dedicated_seconds = time_dedicated()
+    print(f"former dedicated kernel (simulation only), batch of {BATCH:,}: "
+          f"{dedicated_seconds:.3f} s -> {BATCH * STEPS_PER_CASE / dedicated_seconds:,.0f} steps/s")
+
     engine = {}
     for method, record_points in (("euler", 2000), ("euler", 1), ("rk4", 2000)):
         seconds = time_engine(method, record_points)
@@ -221,15 +251,15 @@ def main() -> None:
 
     regressors = time_regressors()
     cpp_case = cpp_figures(batch)
-    dedicated = BATCH * STEPS_PER_CASE / batch
+    dedicated = BATCH * STEPS_PER_CASE / dedicated_seconds
     print("\nratios, measured in this run (issue 13 asks >= 5x, >= 0.7x and >= 0.25x):")
     if cpp_case is not None:
         cpp_rate = STEPS_PER_CASE / cpp_case
         print(f"  general engine (Euler) / C++ listing single thread: "
               f"{engine['euler', 2000] / cpp_rate:.2f}x")
-    print(f"  general engine (Euler) / dedicated kernel: {engine['euler', 2000] / dedicated:.3f}x "
-          f"with the default trace, {engine['euler', 1] / dedicated:.3f}x keeping what the "
-          f"dedicated kernel keeps")
+    print(f"  general engine (Euler) / the former dedicated kernel: "
+          f"{engine['euler', 2000] / dedicated:.3f}x with the default trace, "
+          f"{engine['euler', 1] / dedicated:.3f}x keeping what the dedicated kernel kept")
     print(f"  general engine RK4 / Euler (steps/s): "
           f"{engine['rk4', 2000] / engine['euler', 2000]:.3f}x")
     for form in ("user function (array)", "user function (tuple)"):

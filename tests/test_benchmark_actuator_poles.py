@@ -12,6 +12,7 @@ import pytest
 
 from raclab.benchmarks import actuator_poles as ap
 from raclab.errors import InvalidTypeError, InvalidValueError
+from raclab.simulate import simulate
 
 # Output of the spec's section-11 Python listing (Chapter22_Lesson3.py), printed with repr.
 LISTING = {
@@ -48,7 +49,7 @@ PYTHON_CONTROL = {
     "aggressive_plain": (62.191586129280495, 17.49775021692225),
 }
 
-# The kernel repeats the listing's float operations in its order, so agreement is bitwise
+# The engine repeats the listing's float operations in its order, so agreement is bitwise
 # in practice; 1e-9 only leaves room for a libm whose sin differs in the last ulp.
 SIMULATION_TOL = 1e-9
 
@@ -72,6 +73,69 @@ def test_spec_case_reproduces_listing(cases, name):
         assert row[column] == pytest.approx(LISTING[name][column], abs=SIMULATION_TOL), column
     assert row["status"] == "ok"
     assert math.isnan(row["diverged_at_s"])
+
+
+def euler_by_hand(a, am, bm, tau1, tau2, gamma, sigma, lower, upper, u_max, dt, t_final,
+                  amplitude=0.05, frequency=8.0):
+    """The benchmark's equations (spec section 9) stepped by forward Euler in plain Python,
+    one scalar at a time, in the listing's order: the reference the engine must equal."""
+    x = z1 = z2 = xm = k = kr = 0.0
+    energy = control = largest_error = max_k = max_kr = 0.0
+    steps = int(t_final / dt)
+    for step in range(steps):
+        t = step * dt
+        r = 1.0 + 0.30 * math.sin(0.50 * t) + 0.15 * math.sin(1.70 * t)
+        d = amplitude * math.sin(frequency * t)
+        e = x - xm
+        u = max(-u_max, min(u_max, -k * x + kr * r))
+        rates = (-a * x + z2 + d, (-z1 + u) / tau1, (-z2 + z1) / tau2, -am * xm + bm * r,
+                 gamma * x * e - sigma * k, -gamma * r * e - sigma * kr)
+        x, z1, z2, xm = (value + dt * rate for value, rate in zip((x, z1, z2, xm), rates))
+        k = max(lower, min(upper, k + dt * rates[4]))
+        kr = max(lower, min(upper, kr + dt * rates[5]))
+        energy += e * e * dt
+        control += u * u * dt
+        largest_error = max(largest_error, abs(e))
+        max_k, max_kr = max(max_k, k), max(max_kr, kr)
+    return {"rms_error": math.sqrt(energy / (steps * dt)), "max_error": largest_error,
+            "rms_control": math.sqrt(control / (steps * dt)), "max_k": max_k, "max_kr": max_kr,
+            "final_k": k, "final_kr": kr}
+
+
+@pytest.mark.parametrize("settings", [
+    dict(gamma=8.0, sigma=0.15),
+    dict(gamma=60.0, sigma=0.0, k_bounds=(0.0, 2.0), u_max=1.5),  # box and saturation bind
+    dict(gamma=30.0, sigma=0.05, k_bounds=(-6.0, 6.0), a=5.0, am=1.0, bm=1.0),  # k̂ < 0
+    dict(gamma=30.0, sigma=0.05, k_bounds=(-4.0, 4.0), a=-0.5, am=3.0, bm=1.0),  # a < 0
+    dict(gamma=5.0, sigma=0.3, tau1=0.2, tau2=0.01, dt=1e-3, disturbance_amplitude=0.5,
+         disturbance_frequency_rad_s=0.0),
+])
+def test_run_is_the_listing_arithmetic_bit_for_bit(settings):
+    """run() through the general engine gives, to the bit, the figures of the benchmark's
+    equations stepped by hand: the order of updates, the clamps and the largest k of the
+    listing (max_k from 0, signed: a box below 0 lets k̂ go negative)."""
+    full = dict(a=1.0, am=2.0, bm=2.0, tau1=0.05, tau2=0.02, k_bounds=(0.0, 10.0), u_max=30.0,
+                dt=5e-4, t_final=2.0, disturbance_amplitude=0.05,
+                disturbance_frequency_rad_s=8.0) | settings
+    table = ap.run(**full)
+    lower, upper = full.pop("k_bounds")
+    want = euler_by_hand(full["a"], full["am"], full["bm"], full["tau1"], full["tau2"],
+                         full["gamma"], full["sigma"], lower, upper, full["u_max"], full["dt"],
+                         full["t_final"], full["disturbance_amplitude"],
+                         full["disturbance_frequency_rad_s"])
+    for column, value in want.items():
+        assert getattr(table, column)[0] == value, column
+    assert table.status[0] == "ok"
+
+
+def test_max_k_is_the_largest_k_not_the_largest_magnitude():
+    """With k* = a_m − a < 0 the estimate goes negative: max_k is the listing's signed
+    largest k (0, where it starts), while the engine's max |k̂| is larger."""
+    settings = dict(gamma=30.0, sigma=0.05, k_bounds=(-6.0, 6.0), a=5.0, am=1.0, bm=1.0)
+    table = ap.run(**settings, t_final=2.0)
+    result = simulate(ap.adaptive_loop(**settings), t_final=2.0, dt=5e-4)
+    assert table.max_k[0] == 0.0 == result.theta_max[0, 0]
+    assert result.theta_min[0, 0] < -0.5 and result.theta_max_abs[0, 0] == -result.theta_min[0, 0]
 
 
 def test_run_cases_rows_follow_cases_constant(cases):

@@ -16,7 +16,6 @@ import pytest
 from scipy import linalg
 from scipy import signal as scipy_signal
 
-from raclab.benchmarks.actuator_poles import run_cases
 from raclab.errors import InvalidTypeError, InvalidValueError, RaclabError
 from raclab.laws import BoxProjection, GradientLaw, SigmaModification
 from raclab.loops import (
@@ -135,16 +134,15 @@ def test_benchmark_reproduces_the_spec_listing(benchmark_result):
     assert result.parameter_names == ["K[0]", "k_r"]
 
 
-def test_benchmark_matches_the_dedicated_kernel(benchmark_result):
-    """The general simulator and raclab.benchmarks.actuator_poles agree to 1e-12."""
-    table = run_cases()
-    result = benchmark_result
-    for metric in ("rms_error", "max_error", "rms_control"):
-        np.testing.assert_allclose(result.metrics[metric], getattr(table, metric), rtol=1e-12)
-    np.testing.assert_allclose(result.theta_max_abs[:, 0], table.max_k, rtol=1e-12)
-    np.testing.assert_allclose(result.theta_max_abs[:, 1], table.max_kr, rtol=1e-12)
-    np.testing.assert_allclose(result.theta_final[:, 0], table.final_k, rtol=1e-12)
-    np.testing.assert_allclose(result.theta_final[:, 1], table.final_kr, rtol=1e-12)
+def test_theta_range_is_the_trace_range(benchmark_result):
+    """theta_max and theta_min are the extremes of θ̂ over every step (θ̂(0) and the final
+    θ̂ included), and theta_max_abs the larger of theta_max and −theta_min."""
+    loop = dataclasses.replace(benchmark_loop(30.0, 0.05), theta0=(0.5, -0.25))
+    result = every_step(loop, 3.0, 5e-4)
+    theta = np.vstack([result.theta_hat[0], result.theta_final])
+    np.testing.assert_array_equal(result.theta_max[0], theta.max(axis=0))
+    np.testing.assert_array_equal(result.theta_min[0], theta.min(axis=0))
+    np.testing.assert_array_equal(result.theta_max_abs[0], np.abs(theta).max(axis=0))
 
 
 def test_benchmark_delta_u_is_the_control_when_theta_bar_is_zero(benchmark_result):

@@ -10,7 +10,7 @@ no member uses is not there at all. Dropping a term that is zero in every member
 result (at most the sign of a zero), so a generated kernel gives, bit for bit, the
 arithmetic of the same equations in the same order for every structure. A structure has two
 kernels at most: without delays, rate limit, sampling and law modifications beyond
-σ-leakage and the box (the spec's loop: 10% faster), and with all of them, each behind a
+the leakage −σθ̂ and the box (the spec's loop: 20% faster), and with all of them, each behind a
 branch on its parameter (a kernel per combination would multiply compiles).
 
 The source goes to ``$NUMBA_CACHE_DIR/raclab-kernels`` (or ``~/.cache/raclab/kernels``), in
@@ -73,7 +73,7 @@ class Structure(ValueEquality):
     ``(kind, states)`` per element; ``plant_terms`` and ``control_terms`` ``(term, width)``
     per regressor term (a name of ``loops.REGRESSOR_TERMS``). ``features`` names what some
     member uses among ``u_delay``, ``y_delay``, ``sampled``, ``rate_limit`` and
-    ``law_modifications`` (beyond σ-leakage and the box). ``nonzero`` maps each parameter array to
+    ``law_modifications`` (beyond the leakage −σθ̂ and the box). ``nonzero`` maps each parameter array to
     the flat indices nonzero in some member. ``functions`` holds the user regressor
     functions (plant, control) or None.
     """
@@ -274,40 +274,38 @@ class _Generator:
 
         With ``law_modifications`` among the features every modification is there, behind
         a branch on its parameter (not a kernel per combination, which would multiply
-        compiles); without, the σ-leakage alone: the full law at its neutral values, to
+        compiles); without, the leakage −σθ̂ alone: the full law at its neutral values, to
         the bit (a scale of 1.0 and zero terms left out)."""
         q, t = self.st.q, self.t
         G = self.matrix("gamma", q, q, "gamma")
         full = "law_modifications" in self.st.features
         # GradientLaw.compiled's fields, in the order of laws.LAW_FIELDS
-        sigma, convention, *others = [self.param(f"law_{f}", f"law[b, {f}]")
-                                      for f in range(10 if full else 2)]
-        scaled = ""
-        if full:
-            sigma0, M0, nu, dead_zone, kappa, ball, tolerance, rate_max = others
-            src(f"active = abs(eps) > {dead_zone} if {dead_zone} >= 0.0 else True",
-                "scale = 1.0", f"if {kappa} > 0.0:",
-                f"    scale = 1.0 / (1.0 + {kappa} * ({_sum([f'{w} * {w}' for w in omega])}))",
-                "theta_norm = 0.0",
-                f"if {sigma0} > 0.0 or {ball} < math.inf:",  # ‖θ̂‖ only where it is used
-                f"    theta_norm = math.sqrt({_sum([f'{v} * {v}' for v in t])})",
-                # switching σ (Ioannou & Tsakalis): off below M0, linear up to 2M0, σ0 beyond
-                "sw = 0.0", f"if {sigma0} > 0.0:",
-                f"    if theta_norm > 2.0 * {M0}:", f"        sw = {sigma0}",
-                f"    elif theta_norm > {M0}:", f"        sw = {sigma0} * (theta_norm / {M0} - 1.0)",
-                f"gamma_scaled = {sigma} * {convention} + sw + {nu} * abs(eps)")
-            scaled = " * scale if active else 0.0"
-        else:
-            src(f"gamma_scaled = {sigma} * {convention}")
+        sigma, *others = [self.param(f"law_{f}", f"law[b, {f}]") for f in range(10 if full else 1)]
+        if not full:  # −σθ̂ alone: no branch on the law's fields in the step
+            for i in range(q):
+                g_omega = _sum([f"{G[i, j]} * {omega[j]}" for j in range(q) if (i, j) in G])
+                src(f"r_t{i} = -(({g_omega}) * eps) - {sigma} * {t[i]}")
+                rates[t[i]] = f"r_t{i}"
+            return
+        convention, sigma0, M0, nu, dead_zone, kappa, ball, tolerance, rate_max = others
+        src(f"active = abs(eps) > {dead_zone} if {dead_zone} >= 0.0 else True",
+            "scale = 1.0", f"if {kappa} > 0.0:",
+            f"    scale = 1.0 / (1.0 + {kappa} * ({_sum([f'{w} * {w}' for w in omega])}))",
+            "theta_norm = 0.0",
+            f"if {sigma0} > 0.0 or {ball} < math.inf:",  # ‖θ̂‖ only where it is used
+            f"    theta_norm = math.sqrt({_sum([f'{v} * {v}' for v in t])})",
+            # switching σ (Ioannou & Tsakalis): off below M0, linear up to 2M0, σ0 beyond
+            "sw = 0.0", f"if {sigma0} > 0.0:",
+            f"    if theta_norm > 2.0 * {M0}:", f"        sw = {sigma0}",
+            f"    elif theta_norm > {M0}:", f"        sw = {sigma0} * (theta_norm / {M0} - 1.0)",
+            f"gamma_scaled = {sigma} * {convention} + sw + {nu} * abs(eps)")
         for i in range(q):
             g_omega = _sum([f"{G[i, j]} * {omega[j]}" for j in range(q) if (i, j) in G])
             g_theta = _sum([f"{G[i, j]} * {t[j]}" for j in range(q) if (i, j) in G])
-            src(f"value = -(({g_omega}) * eps){scaled}",
+            src(f"value = -(({g_omega}) * eps) * scale if active else 0.0",
                 f"if {convention} == 0.0:", f"    value = value - {sigma} * {t[i]}",
                 f"r_t{i} = value - gamma_scaled * ({g_theta}) if gamma_scaled != 0.0 else value")
             rates[t[i]] = f"r_t{i}"
-        if not full:
-            return
         # smooth projection onto the ball (Lavretsky & Gibson)
         with src.block(f"if {ball} < math.inf:"):
             src(f"tmax2 = {ball} * {ball}",
@@ -445,13 +443,14 @@ class _Generator:
             for i in range(q):
                 src(f"lo{i} = lower[b, {i}]", f"hi{i} = upper[b, {i}]", f"tb{i} = theta_bar[b, {i}]")
             src(f"k_excursion = {_METRICS + 2 * q}")  # θ̂ of the largest excursion, then its step
+            low = _METRICS + 3 * q + 1  # the smallest θ̂, after the excursion
             with src.block("if start == 0:"):
                 for i in range(q):
-                    src(f"metrics[b, {_METRICS + i}] = abs({t[i]})",
+                    src(f"metrics[b, {_METRICS + i}] = {t[i]}", f"metrics[b, {low + i}] = {t[i]}",
                         f"metrics[b, {_METRICS + 2 * q + i}] = {t[i]}")
                 src(f"metrics[b, {_METRICS + 3 * q}] = 0.0")
             for i in range(q):
-                src(f"tmax{i} = metrics[b, {_METRICS + i}]")
+                src(f"tmax{i} = metrics[b, {_METRICS + i}]", f"tmin{i} = metrics[b, {low + i}]")
             for name in CARRY_FIELDS[:_C["diverged"]] + CARRY_FIELDS[_C["diverged"] + 1:]:
                 cast = "int(" if name in ("window", "window_row", "saturated", "done", "phase") else "("
                 src(f"{name} = {cast}carry[b, {_C[name]}])")
@@ -583,7 +582,8 @@ class _Generator:
         for i in range(q):
             clamp(f"{t[i]} = {t[i]} if {t[i]} < hi{i} else hi{i}",
                   f"{t[i]} = {t[i]} if {t[i]} > lo{i} else lo{i}",
-                  f"if abs({t[i]}) > tmax{i}:", f"    tmax{i} = abs({t[i]})")
+                  f"if {t[i]} > tmax{i}:", f"    tmax{i} = {t[i]}",
+                  f"if {t[i]} < tmin{i}:", f"    tmin{i} = {t[i]}")
         if cond:
             src(cond)
         src.lines.extend(clamp.lines)
@@ -613,7 +613,7 @@ class _Generator:
         for i, s in enumerate(state):
             src(f"state[b, {i}] = {s}")
         for i in range(q):
-            src(f"metrics[b, {_METRICS + i}] = tmax{i}")
+            src(f"metrics[b, {_METRICS + i}] = tmax{i}", f"metrics[b, {_METRICS + 3 * q + 1 + i}] = tmin{i}")
         for name in CARRY_FIELDS:
             src(f"carry[b, {_C[name]}] = {'diverged_at' if name == 'diverged' else name}")
         if "sampled" in st.features:

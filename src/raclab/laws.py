@@ -136,13 +136,21 @@ class BoxProjection(ValueEquality):
     upper: float | tuple = math.inf
 
     def bounds(self, size: int) -> tuple[np.ndarray, np.ndarray]:
+        """(lower, upper), one per parameter: read-only, computed once per size (the
+        projection is immutable)."""
+        known = self.__dict__.setdefault("_bounds", {})
+        if size not in known:
+            known[size] = tuple(_read_only(a) for a in self._bounds_of(size))
+        return known[size]
+
+    def _bounds_of(self, size: int) -> tuple[np.ndarray, np.ndarray]:
         try:
             lower = np.broadcast_to(np.asarray(self.lower, dtype=float), (size,)).copy()
             upper = np.broadcast_to(np.asarray(self.upper, dtype=float), (size,)).copy()
         except ValueError:
             raise invalid_value("BoxProjection", f"one bound or {size} bounds (one per parameter)",
                                 (self.lower, self.upper)) from None
-        if np.any(np.isnan(lower)) or np.any(np.isnan(upper)) or np.any(lower >= upper):
+        if np.isnan(lower).any() or np.isnan(upper).any() or (lower >= upper).any():
             raise invalid_value("BoxProjection", "lower < upper for every parameter",
                                 (self.lower, self.upper))
         return lower, upper
@@ -236,7 +244,7 @@ class GradientLaw(ValueEquality):
         if self.error not in ("output", "lyapunov"):
             raise invalid_value("error", "'output' (ε = e) or 'lyapunov' (ε = eᵀPB)", self.error)
         gamma = np.asarray(self.gamma, dtype=float) if not isinstance(self.gamma, str) else None
-        if gamma is None or gamma.ndim > 2 or not np.all(np.isfinite(gamma)):
+        if gamma is None or gamma.ndim > 2 or not np.isfinite(gamma).all():
             raise invalid_value("gamma", "a finite number, vector or matrix", self.gamma)
         if gamma.ndim == 2:
             if gamma.shape[0] != gamma.shape[1] or not np.allclose(gamma, gamma.T) or \

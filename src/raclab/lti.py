@@ -377,7 +377,7 @@ def _gain(value) -> np.ndarray:
         gain = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
         raise invalid_type("gain", "a real number or a 1-D array of gains", value) from None
-    if gain.ndim > 1 or not np.all(np.isfinite(gain)):
+    if gain.ndim > 1 or not np.isfinite(gain).all():
         raise invalid_value("gain", "a finite real number or a 1-D array of them", value)
     return gain
 

@@ -34,7 +34,7 @@ def _vector(name: str, value) -> tuple[float, ...]:
         values = None if isinstance(value, str) else np.atleast_1d(np.asarray(value, dtype=float))
     except (TypeError, ValueError):
         values = None
-    if values is None or values.ndim != 1 or not np.all(np.isfinite(values)):
+    if values is None or values.ndim != 1 or not np.isfinite(values).all():
         raise invalid_value(name, "a list of finite numbers", value)
     return tuple(values.tolist())
 

@@ -75,6 +75,9 @@ class SimResult(Plottable, ValueEquality):
         saturation, RMS and max ‖θ̂'‖, RMS and max of δu = (θ̂ − θ̄)ᵀω (spec section 5).
     theta_max_abs, theta_final : ndarray (B, q)
         max |θ̂_i| over the run, and θ̂ at its end (t = ``t_final``, after the last step).
+    theta_max, theta_min : ndarray (B, q)
+        The largest and the smallest θ̂_i over the run, θ̂(0) included (``theta_max_abs``
+        is the larger of ``theta_max`` and ``−theta_min``).
     status : ndarray of str (B,)
         ``"ok"`` or ``"diverged"``; ``diverged_at_s`` is the time (NaN when ok).
     parameter_names : list of str
@@ -110,6 +113,8 @@ class SimResult(Plottable, ValueEquality):
     record_points: int = 0
     divergence_bound: float = math.inf
     theta_bar: np.ndarray | None = None
+    theta_max: np.ndarray | None = None
+    theta_min: np.ndarray | None = None
 
     @property
     def t_final(self) -> float:
@@ -286,7 +291,7 @@ def simulate(loops, *, t_final: float, dt: float, method: str = "euler",
         theta_bar_rows = stack(lambda loop: loop.theta0)
     else:
         theta_bar_rows = np.asarray(theta_bar, dtype=float)
-        if theta_bar_rows.shape not in ((q,), (len(batch), q)) or not np.all(np.isfinite(theta_bar_rows)):
+        if theta_bar_rows.shape not in ((q,), (len(batch), q)) or not np.isfinite(theta_bar_rows).all():
             raise invalid_value("theta_bar", f"{q} finite values (or one row of {q} per loop)",
                                 theta_bar)
         # a writable C-ordered copy: a read-only view would compile a second kernel signature
@@ -298,7 +303,7 @@ def simulate(loops, *, t_final: float, dt: float, method: str = "euler",
     block = _check_size(len(batch), steps, len(streams), rows, 2 + q + n + nm,
                         max(u_delays.max(), y_delays.max()))
     traces = np.empty((len(batch), rows, 2 + q + n + nm))  # NaN where a run never reached
-    metrics = np.zeros((len(batch), len(METRICS) + 3 * q + 1))
+    metrics = np.zeros((len(batch), len(METRICS) + 4 * q + 1))
     weights = np.zeros((len(batch), q))
     frozen_parameters = _Memo("frozen_parameters",
                               lambda loop: (loop.plant, loop.controller, loop.actuator, loop.sensor))
@@ -349,14 +354,16 @@ def simulate(loops, *, t_final: float, dt: float, method: str = "euler",
         t=np.arange(rows) * record_every * dt, error_norm=traces[:, :, 0], control=traces[:, :, 1],
         theta_hat=traces[:, :, 2:2 + q], x=traces[:, :, 2 + q:2 + q + n],
         x_m=traces[:, :, 2 + q + n:], metrics={name: metrics[:, i] for i, name in enumerate(METRICS)},
-        theta_max_abs=metrics[:, k:k + q], theta_final=metrics[:, k + q:k + 2 * q],
+        theta_max_abs=np.maximum(metrics[:, k:k + q], -metrics[:, k + 3 * q + 1:]),
+        theta_final=metrics[:, k + q:k + 2 * q],
         status=np.where(np.isnan(diverged), RunStatus.OK, RunStatus.DIVERGED), diverged_at_s=diverged,
         parameter_names=first.parameter_names, dt=float(dt), method=method,
         excursion_theta=metrics[:, k + 2 * q:k + 3 * q], excursion_at_s=metrics[:, k + 3 * q] * dt,
         window_steps=window_steps,
         window_theta=tuple(window_traces[i, :w.size] for i, w in enumerate(window_steps)),
         steps=steps, record_points=record_points, divergence_bound=float(divergence_bound),
-        theta_bar=theta_bar_rows)
+        theta_bar=theta_bar_rows, theta_max=metrics[:, k:k + q],
+        theta_min=metrics[:, k + 3 * q + 1:])
 
 
 def _terms(regressor, n: int) -> tuple:
@@ -382,11 +389,10 @@ def _engine_structure(first: AdaptiveLoop, packed: dict, actuator, sensor,
     gamma = nonzero(packed["gamma"])
     if all(i % (q + 1) == 0 for i in gamma):  # a diagonal Γ: one kernel whatever its zeros
         gamma = tuple(range(0, q * q, q + 1))
-    # delays, the rate limit, sampling and law modifications beyond σ-leakage: all in the
-    # kernel (branching per scenario) when some member uses one, else none (two kernels per
-    # structure, not one per combination)
-    beyond_leakage = [i for i, name in enumerate(LAW_FIELDS)
-                      if name not in ("sigma", "sigma_gamma_scaled")]
+    # delays, the rate limit, sampling and law modifications beyond the leakage −σθ̂ (−σΓθ̂
+    # included): all in the kernel (branching per scenario) when some member uses one, else
+    # none (two kernels per structure, not one per combination)
+    beyond_leakage = [i for i, name in enumerate(LAW_FIELDS) if name != "sigma"]
     used = ((packed["u_delay"] > 0) | (packed["y_delay"] > 0) | (packed["sample_steps"] > 0)
             | (packed["rate_limit"] < math.inf)
             | (packed["law"][:, beyond_leakage] != np.array(LAW_NEUTRAL)[beyond_leakage]).any(axis=1)

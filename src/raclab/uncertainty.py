@@ -71,7 +71,7 @@ def neglected_poles(taus) -> NeglectedDynamics:
         values = np.atleast_1d(np.asarray(taus, dtype=float))
     except (TypeError, ValueError):
         raise invalid_type("taus", "a sequence of time constants in seconds", taus) from None
-    if values.ndim != 1 or values.size == 0 or not np.all(np.isfinite(values)) or np.any(values <= 0):
+    if values.ndim != 1 or values.size == 0 or not np.isfinite(values).all() or np.any(values <= 0):
         raise invalid_value("taus", "one or more finite time constants > 0 s", taus)
     den = np.array([1.0])
     for tau in values:

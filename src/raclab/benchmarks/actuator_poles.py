@@ -6,10 +6,12 @@ it is designed as if ``z2 = u``. The controller ``u = sat(-k x + kr r)`` adapts 
 by a gradient law with sigma-modification and projection onto a box, and tracks the
 reference model ``xm' = -am xm + bm r``.
 
-This module owns the compiled simulation (forward Euler in exactly the order of the spec's
-listing, so its figures are reproduced to rounding), the frozen loop at the largest feedback
-gain reached, and :class:`ActuatorPolesTable`, the result with one row per scenario. Every
-numeric argument of :func:`run` broadcasts, so one call (and one kernel launch) runs a sweep.
+This module builds the benchmark as an :class:`~raclab.loops.AdaptiveLoop`
+(:func:`adaptive_loop`) and runs it through the general engine, :func:`raclab.simulate.simulate`,
+whose forward Euler keeps the order of updates of the spec's listing, so its figures are
+reproduced to rounding; it adds the frozen loop at the largest feedback gain reached and
+:class:`ActuatorPolesTable`, the result with one row per scenario. Every numeric argument of
+:func:`run` broadcasts, so one call (one batch of the engine) runs a sweep.
 """
 
 from __future__ import annotations
@@ -17,10 +19,8 @@ from __future__ import annotations
 import csv
 import io
 import json
-import math
 from dataclasses import dataclass, fields
 
-import numba
 import numpy as np
 
 from .._format import cell, fixed6, jsonable
@@ -43,14 +43,13 @@ __all__ = [
     "neglected_actuator_poles",
     "run",
     "run_cases",
-    "simulate_batch",
     "adaptive_loop",
 ]
 
 #: The spec's two cases as ``(name, gamma, sigma)``.
 CASES = (("robustified", 8.0, 0.15), ("aggressive_plain", 60.0, 0.0))
 
-#: Columns of the kernel's metrics array, in order.
+#: The simulation's columns of :class:`ActuatorPolesTable`, in the listing's order.
 SIMULATION_COLUMNS = (
     "rms_error", "max_error", "rms_control", "max_k", "max_kr", "final_k", "final_kr",
 )
@@ -60,7 +59,8 @@ CSV_COLUMNS = ("case",) + SIMULATION_COLUMNS + (
     "phase_margin_deg_at_max_k", "gain_margin_db_at_max_k", "small_gain_index_at_max_k",
 )
 
-#: |x| above this counts as divergence (the benchmark's x stays of order 1 when it works).
+#: A state above this in magnitude counts as divergence (the benchmark's x stays of order 1
+#: when it works; the other states are bounded by u_max and the box).
 DIVERGENCE_LIMIT = 1.0e6
 
 # The listing freezes the loop at max(max_k, 1e-8) so that k = 0 still gives a loop.
@@ -68,156 +68,6 @@ _SMALLEST_FROZEN_GAIN = 1.0e-8
 
 _INPUTS = ("a", "am", "bm", "tau1", "tau2", "dt", "t_final", "gamma", "sigma",
            "k_lower", "k_upper", "u_max", "disturbance_amplitude", "disturbance_frequency_rad_s")
-
-
-# -- compiled simulation ----------------------------------------------------------------
-# fastmath stays off: the figures must come out of the same IEEE operations, in the same
-# order, as the spec's listing.
-@numba.njit(cache=True, fastmath=False)
-def _clamp(value, lower, upper):
-    # Written as the listing's max(lower, min(upper, value)) evaluates.
-    bounded = value if value < upper else upper
-    return bounded if bounded > lower else lower
-
-
-@numba.njit(cache=True, fastmath=False)
-def benchmark_signals(dt, t_final, disturbance_amplitude=0.05, disturbance_frequency=8.0):
-    """Reference r(t) and disturbance d(t) at t = step·dt, step = 0 .. int(t_final/dt) − 1.
-
-    d(t) = amplitude·sin(frequency·t); the defaults are the spec's 0.05·sin(8t).
-    """
-    steps = int(t_final / dt)
-    r = np.empty(steps)
-    d = np.empty(steps)
-    for step in range(steps):
-        t = step * dt
-        r[step] = 1.0 + 0.30 * math.sin(0.50 * t) + 0.15 * math.sin(1.70 * t)
-        d[step] = disturbance_amplitude * math.sin(disturbance_frequency * t)
-    return r, d
-
-
-@numba.njit(cache=True, fastmath=False)
-def _simulate_one(a, am, bm, tau1, tau2, gamma, sigma, k_lower, k_upper, u_max, dt, t_final,
-                  reference, disturbance, out):
-    """Run one scenario, write its metrics to ``out``; return the divergence time or NaN."""
-    steps = int(t_final / dt)
-    x = 0.0
-    z1 = 0.0
-    z2 = 0.0
-    xm = 0.0
-    k = 0.0
-    kr = 0.0
-    error_energy = 0.0
-    control_energy = 0.0
-    max_error = 0.0
-    max_k = 0.0
-    max_kr = 0.0
-    duration = t_final
-    diverged_at = np.nan
-    for step in range(steps):
-        r = reference[step]
-        d = disturbance[step]
-        e = x - xm
-        u = _clamp(-k * x + kr * r, -u_max, u_max)
-
-        dx = -a * x + z2 + d
-        dz1 = (-z1 + u) / tau1
-        dz2 = (-z2 + z1) / tau2
-        dxm = -am * xm + bm * r
-        dk = gamma * x * e - sigma * k
-        dkr = -gamma * r * e - sigma * kr
-
-        x += dt * dx
-        z1 += dt * dz1
-        z2 += dt * dz2
-        xm += dt * dxm
-        k = _clamp(k + dt * dk, k_lower, k_upper)
-        kr = _clamp(kr + dt * dkr, k_lower, k_upper)
-
-        error_energy += e * e * dt
-        control_energy += u * u * dt
-        abs_e = abs(e)
-        if abs_e > max_error:
-            max_error = abs_e
-        if k > max_k:
-            max_k = k
-        if kr > max_kr:
-            max_kr = kr
-
-        # e and u above came from the previous, finite states, so every metric is still
-        # finite here; only the new states can have blown up.
-        if not (math.isfinite(x) and math.isfinite(z1) and math.isfinite(z2)
-                and math.isfinite(xm)) or abs(x) > DIVERGENCE_LIMIT:
-            diverged_at = (step + 1) * dt
-            duration = diverged_at
-            break
-
-    out[0] = math.sqrt(error_energy / duration)
-    out[1] = max_error
-    out[2] = math.sqrt(control_energy / duration)
-    out[3] = max_k
-    out[4] = max_kr
-    out[5] = k
-    out[6] = kr
-    return diverged_at
-
-
-@numba.njit(cache=True, parallel=True, fastmath=False)
-def _simulate_kernel(a, am, bm, tau1, tau2, gamma, sigma, k_lower, k_upper, u_max, dt, t_final,
-                     references, disturbances, group):
-    n = a.shape[0]
-    metrics = np.empty((n, 7))
-    diverged_at_s = np.empty(n)
-    for i in numba.prange(n):
-        g = group[i]
-        diverged_at_s[i] = _simulate_one(
-            a[i], am[i], bm[i], tau1[i], tau2[i], gamma[i], sigma[i], k_lower[i], k_upper[i],
-            u_max[i], dt[i], t_final[i], references[g], disturbances[g], metrics[i],
-        )
-    return metrics, diverged_at_s
-
-
-def simulate_batch(a, am, bm, tau1, tau2, gamma, sigma, k_lower, k_upper, u_max, dt, t_final,
-                   disturbance_amplitude=None, disturbance_frequency_rad_s=None):
-    """Simulate a batch of benchmark scenarios in parallel (forward Euler, all states 0).
-
-    The signals r(t) and d(t) are computed once for each distinct (dt, t_final, disturbance)
-    of the batch and shared by its scenarios.
-
-    Parameters
-    ----------
-    a, am, bm, tau1, tau2, gamma, sigma, k_lower, k_upper, u_max, dt, t_final : ndarray
-        1-D float64 arrays of one common length, one entry per scenario. ``k_lower`` and
-        ``k_upper`` bound both estimates; ``u_max`` bounds |u|. Nothing is validated here:
-        :func:`run` is the checked entry point.
-    disturbance_amplitude, disturbance_frequency_rad_s : ndarray, optional
-        d(t) = amplitude·sin(frequency·t) per scenario; the spec's 0.05 and 8 rad/s by default.
-
-    Returns
-    -------
-    metrics : ndarray, shape (n, 7)
-        Columns as in :data:`SIMULATION_COLUMNS`. RMS values are taken over the simulated
-        interval: ``t_final``, or up to the divergence time for a diverged scenario.
-    diverged_at_s : ndarray, shape (n,)
-        Time at which a state became non-finite or |x| exceeded :data:`DIVERGENCE_LIMIT`;
-        NaN for a scenario that ran to ``t_final``.
-    """
-    if disturbance_amplitude is None:
-        disturbance_amplitude = np.full(dt.shape, 0.05)
-    if disturbance_frequency_rad_s is None:
-        disturbance_frequency_rad_s = np.full(dt.shape, 8.0)
-    pairs, group = np.unique(np.column_stack([dt, t_final, disturbance_amplitude,
-                                              disturbance_frequency_rad_s]),
-                             axis=0, return_inverse=True)
-    steps = max(int(t / h) for h, t, _, _ in pairs)
-    references = np.zeros((len(pairs), steps))
-    disturbances = np.zeros((len(pairs), steps))
-    for g, (h, t, amplitude, frequency) in enumerate(pairs):
-        r, d = benchmark_signals(h, t, amplitude, frequency)
-        references[g, :r.size] = r
-        disturbances[g, :d.size] = d
-    return _simulate_kernel(a, am, bm, tau1, tau2, gamma, sigma, k_lower, k_upper, u_max, dt,
-                            t_final, references, disturbances, group.ravel().astype(np.int64))
 
 
 # -- frozen loop --------------------------------------------------------------------------
@@ -283,7 +133,9 @@ class ActuatorPolesTable(Plottable, ValueEquality):
     case : ndarray of str
         Scenario names.
     rms_error, max_error, rms_control, max_k, max_kr, final_k, final_kr : ndarray
-        Simulation metrics; see :func:`simulate_batch` for the RMS interval.
+        Simulation metrics. RMS values are taken over the simulated interval: ``t_final``,
+        or up to ``diverged_at_s`` for a diverged scenario. ``max_k`` and ``max_kr`` are
+        the largest values reached, from 0 (the listing's ``max(max_k, k)``).
     phase_margin_deg_at_max_k, gain_margin_db_at_max_k, small_gain_index_at_max_k : ndarray
         Exact frozen-loop figures at k = max(max_k, 1e-8), from
         :func:`raclab.margins.loop_margins` and :func:`raclab.uncertainty.small_gain_index`:
@@ -491,10 +343,7 @@ def run(*, a=1.0, am=2.0, bm=2.0, tau1=0.05, tau2=0.02, dt=5.0e-4, t_final=20.0,
                             float(columns["dt"][i]))
     case = _names(names, size)
 
-    metrics, diverged_at_s = simulate_batch(*(columns[name] for name in (
-        "a", "am", "bm", "tau1", "tau2", "gamma", "sigma", "k_lower", "k_upper", "u_max",
-        "dt", "t_final", "disturbance_amplitude", "disturbance_frequency_rad_s")))
-    simulation = dict(zip(SIMULATION_COLUMNS, metrics.T))
+    simulation, diverged_at_s = _simulate(columns)
 
     frozen_gain = np.maximum(simulation["max_k"], _SMALLEST_FROZEN_GAIN)
     margins = loop_margins(frozen_loop(frozen_gain, columns["a"], columns["tau1"],
@@ -570,18 +419,17 @@ def _names(names, size: int) -> np.ndarray:
     return np.array(names)
 
 
-# -- the same benchmark through the general engine -----------------------------------------
+# -- the benchmark as a general loop -------------------------------------------------------
 def adaptive_loop(*, gamma: float = 8.0, sigma: float = 0.15, a: float = 1.0, am: float = 2.0,
                   bm: float = 2.0, tau1: float = 0.05, tau2: float = 0.02,
                   k_bounds=(0.0, 10.0), u_max: float = 30.0, disturbance_amplitude: float = 0.05,
                   disturbance_frequency_rad_s: float = 8.0, delay_s: float = 0.0,
                   sample_period_s: float | None = None):
-    """The benchmark as a general ``AdaptiveLoop``; ``simulate`` then gives this module's
-    figures (forward Euler, same order of updates) and a trace for the frozen trajectory.
+    """The benchmark as a general ``AdaptiveLoop``: what :func:`run` simulates (forward
+    Euler, the listing's order of updates), and a trace for the frozen trajectory.
 
     ``delay_s`` adds a transport delay after the actuator poles and ``sample_period_s`` makes
-    the controller sampled-data (zero-order hold), which the dedicated kernel of :func:`run`
-    does not model.
+    the controller sampled-data (zero-order hold), which :func:`run` does not model.
 
     Parameters
     ----------
@@ -611,23 +459,95 @@ def adaptive_loop(*, gamma: float = 8.0, sigma: float = 0.15, a: float = 1.0, am
     InvalidValueError, InvalidTypeError
         A value the loop's parts refuse; the message names the part's field.
     """
-    from ..laws import BoxProjection, GradientLaw, SigmaModification
-    from ..loops import (Actuator, AdaptiveLoop, FirstOrderLag, Plant, ReferenceModel,
-                         StateFeedback, TransportDelay)
-    from ..signals import Sinusoids
+    return _loop(lambda build, *args: build(*args), gamma, sigma, a, am, bm, tau1, tau2,
+                 k_bounds[0], k_bounds[1], u_max, disturbance_amplitude,
+                 disturbance_frequency_rad_s, delay_s, sample_period_s)
 
+
+def _loop(part, gamma, sigma, a, am, bm, tau1, tau2, k_lower, k_upper, u_max,
+          disturbance_amplitude, disturbance_frequency_rad_s, delay_s=0.0, sample_period_s=None):
+    """The benchmark loop, each part made by ``part(build, *numbers)``: :func:`run` shares
+    one part among the scenarios whose numbers are equal (a sweep varies a few)."""
+    from ..loops import AdaptiveLoop
+
+    return AdaptiveLoop(
+        plant=part(_plant, a), reference_model=part(_reference_model, am, bm),
+        controller=part(_controller), law=part(_law, gamma, sigma, k_lower, k_upper),
+        actuator=part(_actuator, tau1, tau2, delay_s, u_max), reference=part(_reference),
+        input_disturbance=part(_disturbance, disturbance_amplitude, disturbance_frequency_rad_s),
+        sample_period_s=sample_period_s)
+
+
+def _plant(a):
+    from ..loops import Plant
+    return Plant([[-a]], [1.0])
+
+
+def _reference_model(am, bm):
+    from ..loops import ReferenceModel
+    return ReferenceModel([[-am]], [bm])
+
+
+def _controller():
+    from ..loops import StateFeedback
+    return StateFeedback()
+
+
+def _law(gamma, sigma, k_lower, k_upper):
+    from ..laws import BoxProjection, GradientLaw, SigmaModification
+    return GradientLaw(gamma, "output", modifications=(SigmaModification(sigma),
+                                                       BoxProjection(k_lower, k_upper)))
+
+
+def _actuator(tau1, tau2, delay_s, u_max):
+    from ..loops import Actuator, FirstOrderLag, TransportDelay
     dynamics = (FirstOrderLag(tau1), FirstOrderLag(tau2))
     if delay_s > 0.0:
         dynamics += (TransportDelay(delay_s),)
+    return Actuator(dynamics, u_max=u_max)
 
-    return AdaptiveLoop(
-        plant=Plant([[-a]], [1.0]),
-        reference_model=ReferenceModel([[-am]], [bm]),
-        controller=StateFeedback(),
-        law=GradientLaw(gamma, "output", modifications=(
-            SigmaModification(sigma), BoxProjection(k_bounds[0], k_bounds[1]))),
-        actuator=Actuator(dynamics, u_max=u_max),
-        reference=Sinusoids((0.30, 0.15), (0.50, 1.70), offset=1.0),
-        input_disturbance=Sinusoids((disturbance_amplitude,), (disturbance_frequency_rad_s,)),
-        sample_period_s=sample_period_s,
-    )
+
+def _reference():
+    from ..signals import Sinusoids
+    return Sinusoids((0.30, 0.15), (0.50, 1.70), offset=1.0)
+
+
+def _disturbance(amplitude, frequency_rad_s):
+    from ..signals import Sinusoids
+    return Sinusoids((amplitude,), (frequency_rad_s,))
+
+
+def _simulate(columns: dict) -> tuple[dict, np.ndarray]:
+    """The simulation columns and the divergence times of the scenarios of ``columns``
+    (one value of each input per scenario), through the general engine: one batch per
+    distinct (dt, t_final)."""
+    from ..simulate import simulate
+
+    size = columns["a"].size
+    parts: dict = {}
+
+    def part(build, *numbers):
+        key = (build, *numbers)
+        if key not in parts:
+            parts[key] = build(*numbers)
+        return parts[key]
+
+    names = ("gamma", "sigma", "a", "am", "bm", "tau1", "tau2", "k_lower", "k_upper", "u_max",
+             "disturbance_amplitude", "disturbance_frequency_rad_s")
+    values = np.column_stack([columns[name] for name in names]).tolist()
+    loops = [_loop(part, *row) for row in values]
+    simulation = {name: np.empty(size) for name in SIMULATION_COLUMNS}
+    diverged_at_s = np.empty(size)
+    settings = np.column_stack([columns["dt"], columns["t_final"]])
+    pairs, group = np.unique(settings, axis=0, return_inverse=True)
+    for g, (dt, t_final) in enumerate(pairs.tolist()):
+        members = np.flatnonzero(group.ravel() == g)
+        result = simulate([loops[i] for i in members], t_final=t_final, dt=dt,
+                          record_points=1, divergence_bound=DIVERGENCE_LIMIT)
+        for name in ("rms_error", "max_error", "rms_control"):
+            simulation[name][members] = result.metrics[name]
+        # θ̂ = (k, k_r); θ̂(0) = 0, so the largest θ̂ is the listing's max(max_k, k) from 0
+        simulation["max_k"][members], simulation["max_kr"][members] = result.theta_max.T
+        simulation["final_k"][members], simulation["final_kr"][members] = result.theta_final.T
+        diverged_at_s[members] = result.diverged_at_s
+    return simulation, diverged_at_s

@@ -209,7 +209,7 @@ def bounds_vector(name: str, value, q: int) -> np.ndarray:
         raise invalid_type(name, f"{q} real numbers (one per parameter)", value) from None
     if array.shape == (1,) and q > 1:
         array = np.full(q, array[0])
-    if array.shape != (q,) or not np.all(np.isfinite(array)):
+    if array.shape != (q,) or not np.isfinite(array).all():
         raise invalid_value(name, f"{q} finite numbers (one per parameter)", value)
     return array
 

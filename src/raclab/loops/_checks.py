@@ -20,7 +20,7 @@ def matrix(name: str, value, shape: tuple[int | None, int | None]) -> np.ndarray
             cols is not None and array.shape[1] != cols):
         want = f"{rows if rows is not None else 'n'}x{cols if cols is not None else 'n'}"
         raise invalid_value(name, f"a {want} matrix", f"shape {array.shape}")
-    if not np.all(np.isfinite(array)):
+    if not np.isfinite(array).all():
         raise invalid_value(name, "finite entries", value)
     array.setflags(write=False)
     return array

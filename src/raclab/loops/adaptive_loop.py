@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import cmath
 import functools
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -21,6 +21,9 @@ from .unmodeled import Actuator, FirstOrderLag, SecondOrderMode, Sensor, StateSp
 
 
 # -- the loop ------------------------------------------------------------------------------
+_NO_ACTUATOR, _NO_SENSOR = Actuator(), Sensor()
+
+
 @dataclass(frozen=True, eq=False)
 class AdaptiveLoop(ValueEquality):
     """A complete adaptive loop: everything ``simulate`` and the frozen analysis need.
@@ -55,8 +58,10 @@ class AdaptiveLoop(ValueEquality):
     reference_model: ReferenceModel
     controller: StateFeedback | OutputFeedback
     law: GradientLaw
-    actuator: Actuator = field(default_factory=Actuator)
-    sensor: Sensor = field(default_factory=Sensor)
+    # one shared default part each (parts are immutable): the loops of a batch then share
+    # them, which the simulation's memos recognise by identity
+    actuator: Actuator = _NO_ACTUATOR
+    sensor: Sensor = _NO_SENSOR
     reference: Signal = 1.0
     input_disturbance: Signal = 0.0
     output_disturbance: Signal = 0.0
@@ -83,7 +88,8 @@ class AdaptiveLoop(ValueEquality):
                 raise invalid_value("law.error", "'lyapunov' (ε = eᵀPB) for state feedback of "
                                     "order > 1", self.law.error)
             for name in ("noise", "output_disturbance"):
-                if getattr(self, name) != Constant(0.0):
+                signal = getattr(self, name)
+                if not (isinstance(signal, Constant) and signal.value == 0.0):
                     raise invalid_value(name, "none with state feedback (the controller reads the "
                                         "state directly; use output feedback for a measured y)",
                                         getattr(self, name))
@@ -92,12 +98,12 @@ class AdaptiveLoop(ValueEquality):
                                     "is measured directly)", self.sensor.dynamics)
         q = self.controller.parameter_count(n)
         theta0 = np.zeros(q) if self.theta0 is None else np.atleast_1d(np.asarray(self.theta0, dtype=float))
-        if theta0.shape != (q,) or not np.all(np.isfinite(theta0)):
+        if theta0.shape != (q,) or not np.isfinite(theta0).all():
             raise invalid_value("theta0", f"{q} finite values ({', '.join(self.controller.parameter_names(n))})",
                                 self.theta0)
         object.__setattr__(self, "theta0", tuple(theta0.tolist()))
         x0 = np.zeros(n) if self.x0 is None else np.atleast_1d(np.asarray(self.x0, dtype=float))
-        if x0.shape != (n,) or not np.all(np.isfinite(x0)):
+        if x0.shape != (n,) or not np.isfinite(x0).all():
             raise invalid_value("x0", f"{n} finite values", self.x0)
         object.__setattr__(self, "x0", tuple(x0.tolist()))
         self.law.check_size(q)

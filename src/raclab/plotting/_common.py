@@ -70,7 +70,7 @@ def _require(name: str, value, kind, expected: str):
 def _checked_frequencies(omega) -> np.ndarray:
     """A caller's drawing grid: at least two finite frequencies > 0 rad/s."""
     grid = np.asarray(omega, dtype=float)
-    if grid.ndim != 1 or grid.size < 2 or np.any(grid <= 0) or not np.all(np.isfinite(grid)):
+    if grid.ndim != 1 or grid.size < 2 or np.any(grid <= 0) or not np.isfinite(grid).all():
         raise invalid_value("omega", "at least two finite frequencies > 0 rad/s", omega)
     return grid
 

@@ -303,7 +303,7 @@ def small_gain(loop, theta, *, highlight=None, omega=None, title: str | None = N
         raise invalid_type("theta", f"{q} numbers or rows of {q}", theta) from None
     single = rows.ndim == 1
     rows = np.atleast_2d(rows)
-    if rows.ndim != 2 or rows.shape[1] != q or rows.shape[0] == 0 or not np.all(np.isfinite(rows)):
+    if rows.ndim != 2 or rows.shape[1] != q or rows.shape[0] == 0 or not np.isfinite(rows).all():
         raise invalid_value("theta", f"{q} finite numbers or rows of {q} "
                             f"({', '.join(loop.parameter_names)})", f"shape {rows.shape}")
     rho = small_gain_indices(loop, rows)
@@ -311,7 +311,7 @@ def small_gain(loop, theta, *, highlight=None, omega=None, title: str | None = N
         best = rows[int(np.argmax(np.where(np.isnan(rho), -np.inf, rho)))]
     else:
         best = np.asarray(highlight, dtype=float).ravel()
-        if best.shape != (q,) or not np.all(np.isfinite(best)):
+        if best.shape != (q,) or not np.isfinite(best).all():
             raise invalid_value("highlight", f"{q} finite numbers", highlight)
     best_rho = float(small_gain_indices(loop, best[None, :])[0])
     t0 = complementary_sensitivity(loop.frozen_loop(np.vstack([rows, best]), true=False))

@@ -209,7 +209,7 @@ def residual_set(bound, result, index: int = 0, *, theta_star, ax=None):
     i = _index("index", index, len(result))
     q = result.theta_hat.shape[2]
     theta_star = _vector("theta_star", theta_star, q)
-    if not np.all(np.isfinite(theta_star)):
+    if not np.isfinite(theta_star).all():
         raise invalid_value("theta_star", f"{q} finite numbers", theta_star)
     e = result.error_norm[i]
     theta_error = np.linalg.norm(result.theta_hat[i] - theta_star, axis=1)

@@ -204,7 +204,8 @@ def benchmark_report(table, *, max_cases: int = 4, record_points: int = 1000,
                 "status": str(table.status[i]), "diverged_at_s": float(table.diverged_at_s[i])}
                for i in range(len(table))]
     metrics_section = section = report.section(
-        "Metrics", "The simulation columns come from the compiled benchmark kernel; the frozen "
+        "Metrics", "The simulation columns come from raclab's simulation engine (forward Euler in "
+        "the listing's order); the frozen "
         "columns are exact (loop_margins, small_gain_index) at the largest feedback gain reached.")
     section.table(metrics, "benchmark metrics", transpose=len(metrics) <= 6, id="table-metrics")
     section.figure(plotting.benchmark_summary(table), caption("summary"), id="fig-summary")

@@ -10,6 +10,7 @@ to the output directory. Either way an interrupted sweep keeps every chunk writt
 
 from __future__ import annotations
 
+import logging
 import math
 import os
 import sys
@@ -219,7 +220,11 @@ def _run_dask(spec, store, chunks, scheduler, dask_local, workers, security, bar
                     n_workers=dask_local, threads_per_worker=1, processes=True,
                     host="127.0.0.1", dashboard_address=None, security=Security.temporary(),
                     scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
-                    env={"NUMBA_NUM_THREADS": str(threads)})
+                    env={"NUMBA_NUM_THREADS": str(threads)},
+                    # the workers share our stderr: after a Ctrl-C (this process ends at
+                    # once) they would log their lost connection there; their failures
+                    # reach us as task errors (KilledWorker), not as log lines
+                    silence_logs=logging.CRITICAL)
             address, security = cluster, cluster.security
         else:
             threads, address = workers, scheduler

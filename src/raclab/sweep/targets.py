@@ -6,12 +6,13 @@ a chunk gives the same numbers, bit for bit, whatever chunk, process or machine 
 
 Routes:
 
-* the benchmark through its dedicated kernel (:func:`raclab.benchmarks.actuator_poles.run`),
-  with the exact frozen loop at the largest gain k reached;
-* the benchmark through the general engine when the spec needs what that kernel lacks (a
-  transport delay, sampled-data control, or frozen analysis along each run); ``max_k`` is then max |k̂|, the same
-  as the kernel's whenever k̂ stays >= 0 (a lower bound >= 0, the default 0);
-* a TOML scenario through the general engine, frozen at the final θ̂ and along the run.
+* the benchmark as :func:`raclab.benchmarks.actuator_poles.run` gives it, with the exact
+  frozen loop at the largest gain k reached;
+* the benchmark as loops of its own when the spec needs what ``run`` does not model (a
+  transport delay, sampled-data control, or frozen analysis along each run);
+* a TOML scenario, frozen at the final θ̂ and along the run.
+
+Every route simulates through the one engine, :func:`raclab.simulate.simulate`.
 """
 
 from __future__ import annotations
@@ -61,7 +62,7 @@ def evaluate(spec: SweepSpec, rows):
     if len(rows) == 0:
         raise ValueError("evaluate needs at least one row")
     if spec.benchmark is not None and not _needs_general_engine(spec):
-        results = _benchmark_kernel(spec, rows)
+        results = _benchmark_table(spec, rows)
     else:
         results = _general_engine(spec, rows)
     out = rows.reset_index(drop=True).copy()
@@ -71,13 +72,13 @@ def evaluate(spec: SweepSpec, rows):
 
 
 def _needs_general_engine(spec: SweepSpec) -> bool:
-    beyond_kernel = [name for name in ("delay_s", "sample_period_s")
-                     if spec.base.get(name, 0.0) > 0.0 or name in spec.parameter_names]
-    return bool(beyond_kernel) or spec.frozen_along_run
+    beyond_run = [name for name in ("delay_s", "sample_period_s")
+                  if spec.base.get(name, 0.0) > 0.0 or name in spec.parameter_names]
+    return bool(beyond_run) or spec.frozen_along_run
 
 
-# -- the benchmark's dedicated kernel ------------------------------------------------------
-def _benchmark_kernel(spec: SweepSpec, rows) -> dict:
+# -- the benchmark's table -----------------------------------------------------------------
+def _benchmark_table(spec: SweepSpec, rows) -> dict:
     params = _benchmark_columns(spec, rows)
     del params["delay_s"], params["sample_period_s"]
     k_bounds = np.column_stack([params.pop("k_lower"), params.pop("k_upper")])
@@ -159,8 +160,8 @@ def _frozen_points(spec: SweepSpec, loops, result) -> list[dict]:
     suffix = "_at_max_k" if benchmark else "_final"
     points = result.theta_final.copy()
     if benchmark:
-        points[:, 0] = np.maximum(result.theta_max_abs[:, 0], 1.0e-8)
-    finite = [j for j in range(len(loops)) if np.all(np.isfinite(points[j]))]
+        points[:, 0] = np.maximum(result.theta_max[:, 0], 1.0e-8)
+    finite = [j for j in range(len(loops)) if np.isfinite(points[j]).all()]
     rows = [_frozen_missing(suffix) for _ in loops]
     if finite:
         margins, rho = frozen_figures([loops[j] for j in finite], [points[j] for j in finite])
@@ -173,11 +174,13 @@ def _frozen_points(spec: SweepSpec, loops, result) -> list[dict]:
 def _scenario_row(spec: SweepSpec, result, j: int, frozen: dict, trajectory) -> dict:
     row = {"status": str(result.status[j]), "diverged_at_s": float(result.diverged_at_s[j])}
     benchmark = spec.benchmark is not None
-    names = ("k", "kr") if benchmark else result.parameter_names  # the kernel's names
+    names = ("k", "kr") if benchmark else result.parameter_names  # the table's names
     for name in METRICS:
         row[name] = float(result.metrics[name][j])
     for i, name in enumerate(names):
-        row[f"max_{name}" if benchmark else f"max_abs_{name}"] = float(result.theta_max_abs[j, i])
+        # the benchmark's max_k is the listing's largest k (from 0), a scenario's max |θ̂_i|
+        row[f"max_{name}" if benchmark else f"max_abs_{name}"] = float(
+            result.theta_max[j, i] if benchmark else result.theta_max_abs[j, i])
         row[f"final_{name}"] = float(result.theta_final[j, i])
     row.update(frozen)
     if trajectory is not None:
