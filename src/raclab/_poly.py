@@ -528,7 +528,7 @@ def half_plane_counts(descending):
 
 
 # ---------------------------------------------------------------------------------------
-# exact scaling (numpy, over a batch)
+# exact scaling (compiled, over a batch)
 # ---------------------------------------------------------------------------------------
 def balance(num: np.ndarray, den: np.ndarray, name: str = "loop"):
     """Exact power-of-two scaling of each row of N/D (highest power first, same widths).
@@ -541,26 +541,15 @@ def balance(num: np.ndarray, den: np.ndarray, name: str = "loop"):
     Raises InvalidValueError naming ``name`` when the balanced coefficients still span
     more than 2^400 (about 1e120): double precision cannot then hold |L(jω)|².
     """
+    from ._threads import run_in_parts
+
     width = den.shape[1]
-    powers = np.arange(width - 1, -1, -1, dtype=float)
-    coefficients = np.concatenate([num, den], axis=1)
-    k = np.concatenate([powers, powers])
-    nonzero = coefficients != 0.0
-    logs = np.zeros_like(coefficients)
-    np.log2(np.abs(coefficients), out=logs, where=nonzero)
-    count = nonzero.sum(axis=1)
-    k_mean = (k * nonzero).sum(axis=1) / count
-    log_mean = (logs * nonzero).sum(axis=1) / count
-    dk = (k - k_mean[:, None]) * nonzero
-    variance = (dk * dk).sum(axis=1)
-    covariance = (dk * (logs - log_mean[:, None])).sum(axis=1)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        slope = np.where(variance > 0.0, covariance / variance, 0.0)
-    e = np.rint(-slope).astype(np.int64)
-    shifted = logs + k * e[:, None]
-    high = np.where(nonzero, shifted, -np.inf).max(axis=1)
-    low = np.where(nonzero, shifted, np.inf).min(axis=1)
-    spread = high - low
+    coefficients = np.ascontiguousarray(np.concatenate([num, den], axis=1), dtype=float)
+    scaled = np.empty_like(coefficients)
+    e = np.empty(coefficients.shape[0], dtype=np.int64)
+    spread = np.empty(coefficients.shape[0])
+    run_in_parts(_balance_rows, coefficients.shape[0], coefficients, width, scaled, e, spread,
+                 serial_below=20_000)
     if np.any(spread > MAX_SPREAD_LOG2):
         i = int(np.argmax(spread))
         member = f" (member {i})" if num.shape[0] > 1 else ""
@@ -568,8 +557,74 @@ def balance(num: np.ndarray, den: np.ndarray, name: str = "loop"):
             name, "coefficients that double precision can hold once frequency-scaled: at "
             f"most 1e120 between the largest and smallest of N and D together{member}",
             f"a spread of 1e{spread[i] * math.log10(2.0):.0f}")
-    g = np.rint(0.5 * (high + low)).astype(np.int64)
-    exponents = (k[None, :] * e[:, None]).astype(np.int64) - g[:, None]
-    scaled = np.ldexp(coefficients, exponents)
     return (np.ascontiguousarray(scaled[:, :width]), np.ascontiguousarray(scaled[:, width:]), e)
 
+
+@njit(cache=True, nogil=True)
+def _balance_rows(first, last, coefficients, width, scaled, e_out, spread_out):
+    """:func:`balance` of rows ``first`` to ``last`` of [N D]. The sums are numpy's
+    (``_row_sum``), so that the exponents are those of the numpy form this replaced, to
+    the bit, even where the fit's slope is a tie between two integers."""
+    m = coefficients.shape[1]
+    powers = np.empty(m)
+    logs = np.empty(m)
+    mask = np.empty(m)
+    dk = np.empty(m)
+    work = np.empty(m)
+    for i in range(m):
+        powers[i] = float(width - 1 - i % width)
+    for r in range(first, last):
+        c = coefficients[r]
+        count = 0
+        for i in range(m):
+            nonzero = c[i] != 0.0
+            logs[i] = math.log2(abs(c[i])) if nonzero else 0.0
+            mask[i] = 1.0 if nonzero else 0.0
+            count += nonzero
+        for i in range(m):
+            work[i] = powers[i] * mask[i]
+        k_mean = _row_sum(work) / count
+        for i in range(m):
+            work[i] = logs[i] * mask[i]
+        log_mean = _row_sum(work) / count
+        for i in range(m):
+            dk[i] = (powers[i] - k_mean) * mask[i]
+            work[i] = dk[i] * dk[i]
+        variance = _row_sum(work)
+        for i in range(m):
+            work[i] = dk[i] * (logs[i] - log_mean)
+        covariance = _row_sum(work)
+        e = int(np.rint(-(covariance / variance))) if variance > 0.0 else 0
+        high, low = -math.inf, math.inf
+        for i in range(m):
+            if c[i] != 0.0:
+                shifted = logs[i] + powers[i] * e
+                high, low = max(high, shifted), min(low, shifted)
+        g = int(np.rint(0.5 * (high + low)))
+        for i in range(m):
+            scaled[r, i] = math.ldexp(c[i], int(powers[i]) * e - g)
+        e_out[r] = e
+        spread_out[r] = high - low
+
+
+@njit(cache=True)
+def _row_sum(v):
+    """Σ v as numpy's add.reduce sums a contiguous row: in order below 8 terms, else in 8
+    interleaved partial sums joined pairwise (its pairwise summation, up to 128 terms)."""
+    n = v.shape[0]
+    if n < 8:
+        total = 0.0
+        for i in range(n):
+            total += v[i]
+        return total
+    r0, r1, r2, r3, r4, r5, r6, r7 = v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7]
+    i = 8
+    while i < n - n % 8:
+        r0, r1, r2, r3 = r0 + v[i], r1 + v[i + 1], r2 + v[i + 2], r3 + v[i + 3]
+        r4, r5, r6, r7 = r4 + v[i + 4], r5 + v[i + 5], r6 + v[i + 6], r7 + v[i + 7]
+        i += 8
+    total = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        total += v[i]
+        i += 1
+    return total

@@ -10,6 +10,7 @@ to the output directory. Either way an interrupted sweep keeps every chunk writt
 
 from __future__ import annotations
 
+import gc
 import logging
 import math
 import os
@@ -167,6 +168,10 @@ def _run_local(spec, store, chunks, workers, bar) -> list[int]:
     # Each chunk's rows are its own, and they are stored in order, from this thread.
     in_flight = 1 if threads == 1 else 2
     written, pending = [], deque()
+    # The objects alive now (modules, compiled kernels, the spec) stay out of the cyclic
+    # collector's scans while the chunks run: its full passes over them cost 4% of a
+    # scenario-file sweep. They return to it at the end.
+    gc.freeze()
 
     def store_oldest():
         chunk, future = pending.popleft()
@@ -185,6 +190,7 @@ def _run_local(spec, store, chunks, workers, bar) -> list[int]:
         finally:
             for _, future in pending:  # an error or an interruption: start nothing more
                 future.cancel()
+            gc.unfreeze()
     return written
 
 
