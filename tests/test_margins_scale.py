@@ -128,3 +128,42 @@ def test_unrepresentable_loop_is_refused():
     not a wrong number."""
     with pytest.raises(InvalidValueError, match="loop: expected coefficients"):
         loop_margins(TransferFunction([1e200], [1.0, 1.0]))
+
+
+def _balance_by_numpy(num, den):
+    """The least-squares power-of-two scaling of _poly.balance written with numpy array
+    operations (the form the compiled kernel replaced)."""
+    width = den.shape[1]
+    powers = np.arange(width - 1, -1, -1, dtype=float)
+    coefficients = np.concatenate([num, den], axis=1)
+    k = np.concatenate([powers, powers])
+    nonzero = coefficients != 0.0
+    logs = np.zeros_like(coefficients)
+    np.log2(np.abs(coefficients), out=logs, where=nonzero)
+    count = nonzero.sum(axis=1)
+    dk = (k - ((k * nonzero).sum(axis=1) / count)[:, None]) * nonzero
+    centred = logs - ((logs * nonzero).sum(axis=1) / count)[:, None]
+    variance = (dk * dk).sum(axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        slope = np.where(variance > 0.0, (dk * centred).sum(axis=1) / variance, 0.0)
+    e = np.rint(-slope).astype(np.int64)
+    shifted = logs + k * e[:, None]
+    g = np.rint(0.5 * (np.where(nonzero, shifted, -np.inf).max(axis=1)
+                       + np.where(nonzero, shifted, np.inf).min(axis=1))).astype(np.int64)
+    scaled = np.ldexp(coefficients, (k[None, :] * e[:, None]).astype(np.int64) - g[:, None])
+    return scaled[:, :width], scaled[:, width:], e
+
+
+@pytest.mark.parametrize("width", [1, 2, 3, 5, 8, 13])
+def test_balance_is_the_numpy_least_squares_scaling_to_the_bit(width):
+    """The compiled scaling sums as numpy does, so its exponents are the numpy form's even
+    where small-integer coefficients make the fitted slope a tie between two integers."""
+    from raclab import _poly
+
+    rng = np.random.default_rng(width)
+    rows = 20_000
+    den = rng.integers(1, 17, (rows, width)) * 2.0 ** rng.integers(-30, 30, (rows, width))
+    num = rng.integers(-8, 9, (rows, width)) * 2.0 ** rng.integers(-30, 30, (rows, width))
+    num[np.all(num == 0, axis=1), -1] = 1.0
+    for got, want in zip(_poly.balance(num, den), _balance_by_numpy(num, den)):
+        np.testing.assert_array_equal(got, want)
