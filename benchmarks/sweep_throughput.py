@@ -13,9 +13,12 @@ scenarios. Measured:
 3. that both stores hold the same rows, bit for bit;
 4. a 10,000-scenario sweep of a scenario file (``examples/rohrs_sinusoid.toml`` over the
    unmodeled mode's frequency and damping and the adaptation gain, Latin hypercube, 15 s
-   Euler runs at dt = 1e-3 as the file says, frozen margins at 100 instants along every run), as the
-   ``raclab sweep`` command, and its time as a ratio of the benchmark sweep's command above
-   (issue 13 asks at most 3x).
+   Euler runs at dt = 1e-3 as the file says), as the ``raclab sweep`` command, and its time
+   as a ratio of the benchmark sweep's command above (issue 13 asks at most 3x): first with
+   frozen margins at 100 instants along every run (``[frozen] points = 100, refine = 0``,
+   the issue's workload), then with the sweep's default ``refine = 1`` (each figure's worst
+   recorded instant then located at the simulation's step: a second simulation and about
+   90 more frozen loops per run).
 
 Run: python benchmarks/sweep_throughput.py
 """
@@ -66,6 +69,7 @@ range = [0.5, 2.0]
 samples = 10000
 [frozen]
 points = 100
+refine = {refine}
 """
 
 
@@ -111,13 +115,15 @@ def main() -> None:
         print(f"diverged: {(a['status'] != 'ok').sum()}; dask backend: {dask.backend}")
 
         scenario = Path(__file__).resolve().parents[1] / "examples" / "rohrs_sinusoid.toml"
-        (tmp / "scenario_sweep.toml").write_text(SCENARIO_TOML.format(scenario=scenario))
-        seconds = timed_command(tmp / "scenario_sweep.toml", tmp / "scenario")
-        print(f"raclab sweep of a scenario file (the Rohrs loop, 10,000 scenarios, 15 s, frozen "
-              f"margins at 100 instants each): {seconds:.2f} s, {10_000 / seconds:.0f} "
-              f"scenarios/s; {seconds / command:.1f}x the benchmark sweep's command "
-              "(issue 13 asks at most 3x)")
-
+        for refine, label in ((0, "frozen margins at 100 instants each"),
+                              (1, "the same, each figure's worst refined at the step")):
+            path = tmp / f"scenario_sweep_{refine}.toml"
+            path.write_text(SCENARIO_TOML.format(scenario=scenario, refine=refine))
+            seconds = timed_command(path, tmp / f"scenario_{refine}")
+            print(f"raclab sweep of a scenario file (the Rohrs loop, 10,000 scenarios, 15 s, "
+                  f"{label}): {seconds:.2f} s, {10_000 / seconds:.0f} scenarios/s; "
+                  f"{seconds / command:.1f}x the benchmark sweep's command"
+                  + (" (issue 13 asks at most 3x)" if refine == 0 else ""))
 
 if __name__ == "__main__":
     main()

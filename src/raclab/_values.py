@@ -32,6 +32,8 @@ def by_value(value):
         return name, repr(value)
     if kind is tuple or kind is list:
         return (kind.__name__,) + tuple(map(by_value, value))
+    if kind is dict:  # a TOML table
+        return ("table",) + tuple((k, by_value(v)) for k, v in value.items())
     if kind is np.ndarray:
         return "array", value.shape, value.dtype.str, value.tobytes()
     fields = getattr(kind, "__dataclass_fields__", None)

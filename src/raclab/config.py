@@ -21,7 +21,7 @@ from pathlib import Path
 
 from ._toml import read_toml
 from ._validate import integer, real_number
-from ._values import ValueEquality, by_value
+from ._values import ValueEquality
 from .errors import InvalidValueError, RaclabError, invalid_type, invalid_value
 from .laws import (BoxProjection, DeadZone, EModification, GradientLaw, NormBallProjection,
                    Normalization, RateLimit, SigmaModification, SwitchingSigma)
@@ -181,11 +181,12 @@ def parse_scenario(mapping, source: str = "<dict>", *, sections: dict | None = N
 
     ``source`` names the origin in messages about the top level, and gives the default
     ``name`` (the file name without its extension) when the scenario has none.
-    ``sections``, a dict kept across calls (a sweep's chunk), holds the parts already built
-    from equal tables: scenarios that differ in a few swept values parse the rest once. A
-    table that is the very object of an earlier call is taken as unchanged without being
-    compared (the sweep shares the tables it does not sweep): do not modify a table in
-    place between calls that share ``sections``.
+    ``sections``, a dict kept across calls (a sweep's chunk), holds the parts already built:
+    a table that is the very object of an earlier call is taken as unchanged, without
+    being compared, and its part reused (the sweep shares the tables it does not sweep, and
+    one table for equal swept values), so scenarios that differ in a few swept values
+    parse the rest once. Do not modify a table in place between calls that share
+    ``sections``.
 
     Parameters
     ----------
@@ -219,18 +220,15 @@ def parse_scenario(mapping, source: str = "<dict>", *, sections: dict | None = N
         raise invalid_value("name", "a non-empty string", name)
     description = _string("description", mapping.get("description", ""))
     def part(parse, key, value, *context):
-        """``parse(key, value, *context)``, or the part built from an equal table before."""
+        """``parse(key, value, *context)``, or the part built from this very table before."""
         if sections is None:
             return parse(key, value, *context)
-        contexts = tuple(id(c) for c in context)
-        same = sections.get((key, "object", id(value), contexts))
+        index = (key, id(value), tuple(id(c) for c in context))
+        same = sections.get(index)
         if same is not None and same[0] is value:  # kept alive with it: its id is not reused
             return same[1]
-        index = (key, by_value(value), contexts)
-        if index not in sections:
-            sections[index] = parse(key, value, *context)
-        sections[(key, "object", id(value), contexts)] = (value, sections[index])
-        return sections[index]
+        sections[index] = (value, parse(key, value, *context))
+        return sections[index][1]
 
     settings = part(_simulation, "simulation", mapping["simulation"])
     plant = part(_plant, "plant", mapping["plant"])

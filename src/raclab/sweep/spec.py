@@ -34,7 +34,7 @@ import numpy as np
 
 from .._toml import read_toml
 from .._validate import integer
-from .._values import ValueEquality
+from .._values import ValueEquality, by_value
 from ..errors import InvalidValueError, RaclabError, invalid_type, invalid_value
 from ..requirements import REGISTRY
 
@@ -230,12 +230,29 @@ class SweepSpec(ValueEquality):
     def scenario_mapping(self, row: Mapping) -> dict:
         """The base scenario's TOML mapping with the overrides and ``row`` applied: the tables
         along each swept path are copies, the rest is shared with the base (read only)."""
-        mapping = dict(self._base_mapping)
+        return self.scenario_mappings([row])[0]
+
+    def scenario_mappings(self, rows) -> list[dict]:
+        """:meth:`scenario_mapping` of each row, the rows sharing one top-level table where
+        the values swept in it are equal (a grid repeats them): ``parse_scenario`` then
+        recognises it by identity and builds its part once."""
+        tops: dict = {}  # top-level key -> the swept paths under it
         for name in self.parameter_names:
-            value = row[name]
-            value = int(value) if isinstance(value, (int, np.integer)) else float(value)
-            _set_path(mapping, name, value, f"axes.{name}")
-        return mapping
+            tops.setdefault(name.split(".")[0], []).append(name)
+        built: dict = {}
+        mappings = []
+        for row in rows:
+            mapping = dict(self._base_mapping)
+            for top, names in tops.items():
+                values = tuple(_scalar(row[name]) for name in names)
+                key = (top, *map(by_value, values))
+                if key not in built:
+                    for name, value in zip(names, values):
+                        _set_path(mapping, name, value, f"axes.{name}")
+                    built[key] = mapping[top]
+                mapping[top] = built[key]
+            mappings.append(mapping)
+        return mappings
 
 
 # -- entry points ------------------------------------------------------------------------------
@@ -534,6 +551,11 @@ def _leaves(path: str, table: Mapping, prefix: str = ""):
             yield from _leaves(path, value, f"{prefix}{key}.")
         else:
             yield f"{prefix}{key}", value
+
+
+def _scalar(value):
+    """A swept value as TOML gives it: an int or a float."""
+    return int(value) if isinstance(value, (int, np.integer)) else float(value)
 
 
 def _set_path(mapping: dict, path: str, value, label: str) -> None:

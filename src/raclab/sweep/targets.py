@@ -113,7 +113,7 @@ def _general_engine(spec: SweepSpec, rows) -> dict:
         cases = [_benchmark_case(spec, record) for record in records]
     else:
         sections: dict = {}  # the parts of the chunk's scenarios that its rows share
-        cases = [_scenario_case(spec, record, sections) for record in records]
+        cases = [_scenario_case(mapping, sections) for mapping in spec.scenario_mappings(records)]
     columns: dict = {}
     # one batch per simulation setting; the loops of a sweep share their structure
     groups: dict = {}
@@ -145,10 +145,10 @@ def _benchmark_case(spec: SweepSpec, record):
     return loop, (p["t_final"], p["dt"], "euler", actuator_poles.DIVERGENCE_LIMIT)
 
 
-def _scenario_case(spec: SweepSpec, record, sections: dict):
+def _scenario_case(mapping, sections: dict):
     from ..config import parse_scenario
 
-    scenario = parse_scenario(spec.scenario_mapping(record), source="scenario", sections=sections)
+    scenario = parse_scenario(mapping, source="scenario", sections=sections)
     s = scenario.simulation
     return scenario.loop, (s.t_final, s.dt, s.method, s.divergence_bound)
 
