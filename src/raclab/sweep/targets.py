@@ -33,6 +33,9 @@ __all__ = ["evaluate", "FROZEN_COLUMNS", "ALONG_RUN_COLUMNS"]
 FROZEN_COLUMNS = ("phase_margin_deg", "phase_reserve_deg", "gain_margin_db", "gain_reserve_db",
                   "delay_margin_s", "peak_sensitivity", "small_gain_index", "frozen_stable")
 
+# the FrozenTrajectory array of a frozen column of another name
+_TRAJECTORY_FIELD = {"frozen_stable": "closed_loop_stable"}
+
 #: The worst frozen figures along a run (from :class:`raclab.frozen.FrozenSummary`).
 ALONG_RUN_COLUMNS = ("worst_phase_reserve_deg", "worst_gain_reserve_db", "worst_delay_margin_s",
                      "worst_peak_sensitivity", "worst_small_gain_index", "crossover_min_rad_s",
@@ -127,7 +130,7 @@ def _general_engine(spec: SweepSpec, rows) -> dict:
                           record_points=record_points, divergence_bound=bound)
         along = (frozen_trajectories(loops, result, refine=spec.frozen_refine)
                  if spec.frozen_along_run else [None] * len(loops))
-        frozen = _frozen_points(spec, loops, result)
+        frozen = _frozen_points(spec, loops, result, along)
         for j, i in enumerate(members):
             for name, value in _scenario_row(spec, result, j, frozen[j], along[j]).items():
                 columns.setdefault(name, [None] * len(cases))[i] = value
@@ -153,16 +156,22 @@ def _scenario_case(mapping, sections: dict):
     return scenario.loop, (s.t_final, s.dt, s.method, s.divergence_bound)
 
 
-def _frozen_points(spec: SweepSpec, loops, result) -> list[dict]:
+def _frozen_points(spec: SweepSpec, loops, result, along) -> list[dict]:
     """The frozen figures of each scenario where the benchmark freezes it (its largest k),
-    else at the final estimate: one batch for all of them."""
+    else at the final estimate: one batch for all of them. A scenario's trajectory along
+    the run ends with the loop frozen at its final estimate, and gives them as they are."""
     benchmark = spec.benchmark is not None
     suffix = "_at_max_k" if benchmark else "_final"
     points = result.theta_final.copy()
     if benchmark:
         points[:, 0] = np.maximum(result.theta_max[:, 0], 1.0e-8)
-    finite = [j for j in range(len(loops)) if np.isfinite(points[j]).all()]
     rows = [_frozen_missing(suffix) for _ in loops]
+    ends = set() if benchmark else {j for j, trajectory in enumerate(along) if trajectory is not None
+                                    and trajectory.t.size and trajectory.t[-1] == result.t_final}
+    for j in ends:
+        rows[j] = {f"{name}{suffix}": getattr(along[j], _TRAJECTORY_FIELD.get(name, name))[-1].item()
+                   for name in FROZEN_COLUMNS}
+    finite = [j for j in range(len(loops)) if np.isfinite(points[j]).all() and j not in ends]
     if finite:
         margins, rho = frozen_figures([loops[j] for j in finite], [points[j] for j in finite])
         figures = _frozen(margins, rho, suffix)
