@@ -163,10 +163,12 @@ def _run_local(spec, store, chunks, workers, bar) -> list[int]:
 
     threads = numba.get_num_threads() if workers is None else min(
         workers, numba.config.NUMBA_NUM_THREADS)
-    # Two chunks in flight (one on a single thread): one's Python work (which holds the
-    # GIL) runs while the other's compiled kernels (which release it) keep the cores busy.
-    # Each chunk's rows are its own, and they are stored in order, from this thread.
+    # Two chunks in flight (one on a single thread), the threads shared between them: one's
+    # Python work (which holds the GIL) runs while the other's compiled kernels (which
+    # release it) keep the cores busy, and no more kernel threads run than there are
+    # cores. Each chunk's rows are its own, and they are stored in order, from this thread.
     in_flight = 1 if threads == 1 else 2
+    per_chunk = max(1, threads // in_flight)
     written, pending = [], deque()
     # The objects alive now (modules, compiled kernels, the spec) stay out of the cyclic
     # collector's scans while the chunks run: its full passes over them cost 4% of a
@@ -182,7 +184,7 @@ def _run_local(spec, store, chunks, workers, bar) -> list[int]:
     with ThreadPoolExecutor(max_workers=in_flight, thread_name_prefix="raclab-chunk") as pool:
         try:
             for chunk in chunks:
-                pending.append((chunk, pool.submit(_evaluate_task, spec, chunk, threads)))
+                pending.append((chunk, pool.submit(_evaluate_task, spec, chunk, per_chunk)))
                 if len(pending) == in_flight:
                     store_oldest()
             while pending:
