@@ -472,8 +472,9 @@ def _refinement_steps(trajectory: FrozenTrajectory, result: SimResult, every: in
     unstable one: (start, stop) step ranges, one per candidate."""
     dt = result.dt
     spacing = int(round((result.t[1] - result.t[0]) / dt)) * every
-    recorded = np.isin(trajectory.t, result.t[::every])
-    at = np.flatnonzero(recorded)
+    grid = result.t[::every]  # the recorded samples' times, ascending like trajectory.t
+    where = np.minimum(np.searchsorted(grid, trajectory.t), grid.size - 1)
+    at = np.flatnonzero(grid[where] == trajectory.t)
     ranges = []
     # every figure at once, a row each, keyed so that the worst is the least (NaN never)
     keyed = np.array([-trajectory.reserve(figure)[at] if larger_is_worse
@@ -481,7 +482,8 @@ def _refinement_steps(trajectory: FrozenTrajectory, result: SimResult, every: in
                       for figure, (larger_is_worse, _) in _WORST.items()])
     keyed[np.isnan(keyed)] = np.inf
     # local worsts of the recorded samples (plateaus included), worst first
-    padded = np.pad(keyed, ((0, 0), (1, 1)), constant_values=np.inf)
+    padded = np.full((keyed.shape[0], keyed.shape[1] + 2), np.inf)
+    padded[:, 1:-1] = keyed
     local = (keyed <= padded[:, :-2]) & (keyed <= padded[:, 2:]) & np.isfinite(keyed)
     for row, mask in zip(keyed, local):
         found = np.flatnonzero(mask)
