@@ -41,14 +41,15 @@ def assert_same_margins(got: LoopMargins, expected: LoopMargins, rtol: float) ->
                                        atol=0.0, err_msg=name)
 
 
-def random_stable_loop(rng, states=3, outputs=2, inputs=2):
-    """A random plant with a static controller whose closed loop is stable (a few draws)."""
+def random_stable_loop(rng, states=3, outputs=2, inputs=2, scale=0.5):
+    """A random plant with a static controller (entries of standard deviation ``scale``)
+    whose closed loop is stable (a few draws)."""
     while True:
         a = rng.normal(size=(states, states))
         a -= (np.max(np.linalg.eigvals(a).real) + rng.uniform(0.1, 2.0)) * np.eye(states)
         plant = mimo.StateSpace(a, rng.normal(size=(states, inputs)),
                                 rng.normal(size=(outputs, states)), np.zeros((outputs, inputs)))
-        gain = 0.5 * rng.normal(size=(inputs, outputs))
+        gain = scale * rng.normal(size=(inputs, outputs))
         if mimo.closed_loop_stable(plant, gain).stable:
             return plant, gain
 
@@ -293,3 +294,56 @@ def test_sensitivity_response_is_the_inverse_of_i_plus_the_loop(at):
                             getattr(peaks, f"{at}_complementary_sensitivity"))
     with pytest.raises(InvalidValueError, match="at"):
         peaks.at("middle")
+
+
+def _random_loops_with_crossovers(count):
+    """Random stable 2×2 loops with static gains large enough to cross |L_i| = 1."""
+    rng = np.random.default_rng(8)
+    return [random_stable_loop(rng, states=int(rng.integers(2, 5)), scale=rng.uniform(1.0, 6.0))
+            for _ in range(count)]
+
+
+def test_loop_at_a_time_matches_python_control_breaking_one_loop():
+    """Each channel broken alone, the other closed, as python-control builds it (L = K·P fed
+    back through the other channel's unit gain, then that channel's SISO entry), has
+    python-control's stability_margins: its phase margin, and its gain margin (the factor
+    closest to 1) among ours (every crossing's), on 30 random stable 2×2 loops."""
+    control = pytest.importorskip("control")
+    compared = {"phase": 0, "gain": 0}
+    for plant, gain in _random_loops_with_crossovers(30):
+        ours = mimo.loop_at_a_time(plant, gain)
+        loop = control.ss(plant.a, plant.b, gain @ plant.c, gain @ plant.d)
+        for i, channel in enumerate(ours):
+            others = np.eye(2)
+            others[i, i] = 0.0
+            broken = control.feedback(loop, control.ss([], [], [], others))[i, i]
+            gm, pm, *_ = control.stability_margins(broken)
+            assert np.isinf(pm) == np.isinf(channel.phase_margin_deg)
+            if np.isfinite(pm):
+                assert channel.phase_margin_deg == pytest.approx(pm, abs=1e-9)
+                compared["phase"] += 1
+            assert np.isinf(gm) == (channel.gain_margins.size == 0)
+            if np.isfinite(gm):
+                closest = channel.gain_margins[np.argmin(np.abs(np.log(channel.gain_margins)))]
+                assert closest == pytest.approx(gm, rel=1e-9)
+                compared["gain"] += 1
+    assert compared["phase"] >= 20 and compared["gain"] >= 20, compared
+
+
+def test_multiloop_disk_margin_matches_python_control_mu():
+    """python-control's MIMO disk_margins (μ by SLICOT on a grid of 2,000 frequencies) is
+    never below ours (we take the supremum over frequency, it the grid's largest μ), and
+    at our worst frequency it gives our α: the same μ bound at the same point."""
+    control = pytest.importorskip("control")
+    pytest.importorskip("slycot")
+    grid = np.logspace(-3, 3, 1000)
+    at_our_frequency = 0
+    for plant, gain in _random_loops_with_crossovers(20):
+        ours = mimo.multiloop_disk_margin(plant, gain)
+        loop = control.ss([], [], [], gain) * control.ss(plant.a, plant.b, plant.c, plant.d)
+        assert ours.alpha <= control.disk_margins(loop, grid)[0] * (1.0 + 1e-9)
+        if 0.0 < ours.frequency_rad_s < math.inf:
+            there = control.disk_margins(loop, np.array([ours.frequency_rad_s]))[0]
+            assert there == pytest.approx(ours.alpha, rel=1e-7)
+            at_our_frequency += 1
+    assert at_our_frequency >= 10
