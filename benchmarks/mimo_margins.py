@@ -6,7 +6,11 @@ rates a in [5, 15]. raclab computes per loop: closed-loop stability, the loop-at
 margins at the input and output, the four σ_max peaks and the multiloop input disk margin.
 python-control's MIMO ``disk_margins`` (μ by SLICOT, on a 500-point grid) is timed in the
 same run where slycot is installed; without it, its SISO ``disk_margins`` on the two
-loop-at-a-time loops of each frozen loop stands in. Run: python benchmarks/mimo_margins.py
+loop-at-a-time loops of each frozen loop stands in. Then the multiloop disk margins of a
+batch of 10,000 satellites (spin rates in [5, 15]) in one ``multiloop_disk_margins`` call,
+beside python-control's MIMO ``disk_margins`` rate of the first part and one by one
+``multiloop_disk_margin``, and the largest difference between the batch's α and the one by
+one α (0: each loop's figures are its own). Run: python benchmarks/mimo_margins.py
 [number of loops]
 """
 
@@ -22,6 +26,7 @@ import numpy as np
 from raclab import mimo
 
 N_LOOPS = 1_000
+BATCH = 10_000
 GRID = np.logspace(-2, 3, 500)
 GAIN = np.array([[1.0, -2.0], [0.0, 1.0]])
 
@@ -69,6 +74,20 @@ def main() -> None:
     print(f"python-control {what}: {control_rate:,.0f} loops/s")
     print(f"ratio: {ours_rate / control_rate:.2f}x; largest disk-margin difference "
           f"{difference:.1e} (python-control reads a grid)")
+
+    batch = [(satellite(rate), GAIN) for rate in np.linspace(5.0, 15.0, BATCH)]
+    start = time.perf_counter()
+    margins = mimo.multiloop_disk_margins(batch)
+    batch_rate = BATCH / (time.perf_counter() - start)
+    start = time.perf_counter()
+    singles = [mimo.multiloop_disk_margin(plant, gain) for plant, gain in batch[:size]]
+    single_rate = size / (time.perf_counter() - start)
+    same = max(abs(a.alpha - b.alpha) for a, b in zip(margins, singles))
+    print(f"raclab.mimo.multiloop_disk_margins, a batch of {BATCH:,}: {batch_rate:,.0f} loops/s "
+          f"({batch_rate / single_rate:.1f}x one loop at a time, {single_rate:,.0f} loops/s; "
+          f"largest difference {same:.1e})")
+    if has_mimo_disk_margins():
+        print(f"ratio to python-control's MIMO disk_margins: {batch_rate / control_rate:.0f}x")
 
 
 if __name__ == "__main__":

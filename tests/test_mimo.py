@@ -347,3 +347,19 @@ def test_multiloop_disk_margin_matches_python_control_mu():
             assert there == pytest.approx(ours.alpha, rel=1e-7)
             at_our_frequency += 1
     assert at_our_frequency >= 10
+
+
+def test_a_batch_of_disk_margins_is_each_loops_own():
+    """multiloop_disk_margins gives, to the bit, each loop's multiloop_disk_margin, in
+    whatever order the batch comes (loops of 1 to 4 states, an unstable one among them)."""
+    rng = np.random.default_rng(1)
+    pairs = [random_stable_loop(rng, states=int(rng.integers(1, 5)), scale=rng.uniform(0.5, 5.0))
+             for _ in range(12)]
+    unstable = mimo.StateSpace([[1.0]], [[1.0, 0.0]], [[1.0], [0.0]], np.zeros((2, 2)))
+    pairs += [(SATELLITE, SATELLITE_GAIN), (unstable, np.zeros((2, 2)))]
+    batch = mimo.multiloop_disk_margins(pairs, 0.3, at="output")
+    assert batch == [mimo.multiloop_disk_margin(p, k, 0.3, at="output") for p, k in pairs]
+    assert batch == mimo.multiloop_disk_margins(pairs[::-1], 0.3, at="output")[::-1]
+    assert not batch[-1].closed_loop_stable and batch[-1].alpha == 0.0
+    with pytest.raises(ValueError, match=r"^loops\[1\]: expected a \(P, K\) pair"):
+        mimo.multiloop_disk_margins([(SATELLITE, SATELLITE_GAIN), SATELLITE])

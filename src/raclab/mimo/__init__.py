@@ -11,17 +11,19 @@ K·P, sensitivity S = (I + KP)⁻¹) or output (P·K).
   Hamiltonian iteration of Boyd–Balakrishnan and Bruinsma–Steinbuch (:mod:`.hinf`), to a
   stated relative tolerance.
 * :func:`multiloop_disk_margin`: the simultaneous disk margin of Seiler, Packard & Gahinet
-  (2020), between an upper and a lower bound of μ (:mod:`.disk`).
+  (2020), between an upper and a lower bound of μ (:mod:`.disk`);
+  :func:`multiloop_disk_margins` of many loops at once, in stacked arrays.
 * :func:`mimo_margins`: all of them in one result.
-* :func:`mu_upper_bounds`, :func:`mu_lower_bound`: the bounds of μ at one frequency that
-  the multiloop disk margin is searched with (the disk-margin figure draws them over ω).
+* :func:`mu_upper_bounds`, :func:`mu_lower_bound`, :func:`mu_lower_bounds`: the bounds of
+  μ at one frequency (of a stack of matrices) that the multiloop disk margin is searched
+  with (the disk-margin figure draws them over ω).
 
 The analysis runs one loop at a time in Python over small matrices; it is exact where the
 SISO engine is (a 1×1 loop gives the SISO figures).
 """
 
-from ._mu import mu_lower_bound, mu_upper_bounds
-from .disk import MultiloopDiskMargin, multiloop_disk_margin
+from ._mu import mu_lower_bound, mu_lower_bounds, mu_upper_bounds
+from .disk import MultiloopDiskMargin, multiloop_disk_margin, multiloop_disk_margins
 from .hinf import SingularValuePeak, singular_value_peak
 from .loop_at_a_time import LoopAtATime, loop_at_a_time
 from .peaks import (MimoSmallGainIndex, SensitivityPeaks, sensitivity_peaks, sensitivity_response,
@@ -35,5 +37,6 @@ __all__ = ["StateSpace", "as_state_space", "block_diagonal",
            "LoopAtATime", "loop_at_a_time",
            "SingularValuePeak", "singular_value_peak",
            "SensitivityPeaks", "sensitivity_peaks", "sensitivity_response", "MimoSmallGainIndex", "small_gain_index",
-           "MultiloopDiskMargin", "multiloop_disk_margin", "mu_upper_bounds", "mu_lower_bound",
+           "MultiloopDiskMargin", "multiloop_disk_margin", "multiloop_disk_margins",
+           "mu_upper_bounds", "mu_lower_bound", "mu_lower_bounds",
            "MimoMargins", "mimo_margins"]

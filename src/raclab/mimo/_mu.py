@@ -14,7 +14,7 @@ det(I − ΔM) = 0.
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import minimize, minimize_scalar
+from scipy.optimize import minimize
 
 # log-scalings beyond e^±30 only chase a triangular M's limit max|M_ii|
 _LOG_SCALE_BOUND = 30.0
@@ -71,6 +71,77 @@ def _osborne_start(matrix: np.ndarray) -> np.ndarray:
 
 def mu_lower_bound(matrix: np.ndarray) -> tuple[float, np.ndarray]:
     """max over unit-modulus diagonal Q of ρ(Q M), and the destabilising Δ = Q/λ."""
+    mu, delta = mu_lower_bounds(matrix[None])
+    return float(mu[0]), delta[0]
+
+
+def mu_lower_bounds(matrices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`mu_lower_bound` of each m×m matrix of a stack (G, m, m): (G,) and (G, m).
+
+    Up to two channels all matrices are searched together: the phase grid in one batch of
+    eigenvalues, the polish by a golden-section search run on all of them in step."""
+    size = matrices.shape[-1]
+    if size > 2:
+        found = [_lower_bound_of(matrix) for matrix in matrices]
+        return (np.array([mu for mu, _ in found]),
+                np.array([delta for _, delta in found]).reshape(matrices.shape[:-1]))
+    phases = np.zeros(matrices.shape[:-1])
+    if size == 2:
+        # Q_1 = 1 (a common phase leaves ρ(QM) unchanged): θ_2 on the grid, then polished
+        grid = np.abs(_radius(_PHASE_GRID[None, :], matrices[:, None]))
+        start = _PHASE_GRID[np.argmax(grid, axis=1)]
+        step = _PHASE_GRID[1]
+        polished = golden_maximum(lambda t: np.abs(_radius(t, matrices)), start - step,
+                                   start + step, 1e-12)
+        better = np.abs(_radius(polished, matrices)) > np.abs(_radius(start, matrices))
+        phases[:, 1] = np.where(better, polished, start)
+    eigenvalue = _radius(phases[:, 1] if size == 2 else np.zeros(len(matrices)), matrices)
+    q = np.exp(1j * phases)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        delta = np.where(eigenvalue[:, None] == 0.0, np.inf + 0j, q / eigenvalue[:, None])
+    return np.abs(eigenvalue), delta
+
+
+def _radius(theta, matrices) -> np.ndarray:
+    """The eigenvalue of largest modulus of diag(1, e^{jθ})·M (of M itself for one
+    channel), broadcast over the leading axes of ``theta`` and ``matrices``."""
+    if matrices.shape[-1] == 1:
+        return matrices[..., 0, 0] + 0.0 * theta
+    scaled = matrices * np.stack([np.ones_like(theta), np.exp(1j * theta)], axis=-1)[..., :, None]
+    eigenvalues = np.linalg.eigvals(scaled)
+    return np.take_along_axis(eigenvalues, np.argmax(np.abs(eigenvalues), axis=-1)[..., None],
+                              axis=-1)[..., 0]
+
+
+def golden_maximum(function, low, high, tolerance) -> np.ndarray:
+    """Where ``function`` (of an array of points, one per member) is largest in each
+    [low, high], by golden-section search run on every member in step, to ``tolerance``
+    (one, or one per member; the best point seen is returned). Each member takes its own
+    number of steps, so its result does not depend on the others."""
+    ratio = 0.5 * (np.sqrt(5.0) - 1.0)
+    width = np.asarray(high - low, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        needed = np.where(width > tolerance, np.ceil(np.log(tolerance / width) / np.log(ratio)), 0)
+    c, d = high - ratio * (high - low), low + ratio * (high - low)
+    fc, fd = function(c), function(d)
+    best = np.where(fc >= fd, c, d)
+    best_value = np.maximum(fc, fd)
+    for step in range(int(min(np.max(needed, initial=0), 200))):
+        active = step < needed
+        left = fc >= fd  # the maximum lies in [low, d]
+        low, high = np.where(left, low, c), np.where(left, d, high)
+        c, d = (np.where(left, high - ratio * (high - low), d),
+                np.where(left, c, low + ratio * (high - low)))
+        new = np.where(left, c, d)
+        value = function(new)
+        fc, fd = np.where(left, value, fd), np.where(left, fc, value)
+        improved = active & (value > best_value)
+        best, best_value = np.where(improved, new, best), np.where(improved, value, best_value)
+    return best
+
+
+def _lower_bound_of(matrix: np.ndarray) -> tuple[float, np.ndarray]:
+    """mu_lower_bound of one matrix of three channels or more (Nelder–Mead polish)."""
     size = matrix.shape[0]
 
     def radius(phases):
@@ -78,24 +149,15 @@ def mu_lower_bound(matrix: np.ndarray) -> tuple[float, np.ndarray]:
         return eigenvalues[np.argmax(np.abs(eigenvalues))]
 
     phases = np.zeros(size)
-    for _ in range(_PHASE_SWEEPS if size > 2 else 1):
+    for _ in range(_PHASE_SWEEPS):
         for i in range(1, size):  # Q_1 = 1: a common phase leaves ρ(QM) unchanged
             trial = np.repeat(phases[None, :], _PHASE_GRID.size, axis=0)
             trial[:, i] = _PHASE_GRID
             products = np.exp(1j * trial)[:, :, None] * matrix
             phases = trial[np.argmax(np.max(np.abs(np.linalg.eigvals(products)), axis=1))]
-    if size == 2:
-        step = _PHASE_GRID[1]
-        found = minimize_scalar(lambda t: -abs(radius(np.array([0.0, t]))), method="bounded",
-                                bounds=(phases[1] - step, phases[1] + step),
-                                options={"xatol": 1e-12})
-        polished = np.array([0.0, found.x])
-    elif size > 2:
-        found = minimize(lambda t: -abs(radius(np.concatenate([[0.0], t]))), phases[1:],
-                         method="Nelder-Mead", options={"xatol": 1e-10, "fatol": 1e-14})
-        polished = np.concatenate([[0.0], found.x])
-    else:
-        polished = phases
+    found = minimize(lambda t: -abs(radius(np.concatenate([[0.0], t]))), phases[1:],
+                     method="Nelder-Mead", options={"xatol": 1e-10, "fatol": 1e-14})
+    polished = np.concatenate([[0.0], found.x])
     if abs(radius(polished)) > abs(radius(phases)):
         phases = polished
     eigenvalue = radius(phases)

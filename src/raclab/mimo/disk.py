@@ -9,8 +9,9 @@ M = S + (σ−1)/2·I and Δ = diag(δ_i), so the largest α that keeps the loop
 μ is bounded above by the D-scaling and below by a destabilising diagonal Q
 (``raclab.mimo._mu``). The peak over frequency is searched on a grid (ω = 0 and ∞, 240
 log-spaced points two decades beyond the closed-loop poles, each pole's |λ| and |Im λ|, and
-the frequency of sup σ_max(M)), then refined by a bounded Brent search on the upper
-bound between the best point's neighbours; the lower bound is taken there. α from the
+the frequency of sup σ_max(M)), then refined by a golden-section search on the upper
+bound between the best point's neighbours; the lower bound is taken there. Many loops
+(:func:`multiloop_disk_margins`) are searched together, in stacked arrays. α from the
 upper bound is guaranteed at every frequency searched; α from the lower bound is attained
 by ``worst_delta``. For one channel μ = |M| and both equal the SISO disk margin.
 """
@@ -27,12 +28,13 @@ from .._format import PlainFields
 from .._values import ValueEquality
 from ..margins import disk_gain_interval, disk_gain_margin_db, disk_phase_margin_deg
 from ._interconnect import checked_side, loop_transfer, plant_and_controller, sensitivity
-from ._mu import mu_lower_bound, mu_upper_bounds
+from ..errors import invalid_value
+from ._mu import golden_maximum, mu_lower_bounds, mu_upper_bounds
 from .hinf import singular_value_peak
 from .stability import stability_of
 from .statespace import StateSpace
 
-__all__ = ["MultiloopDiskMargin", "multiloop_disk_margin"]
+__all__ = ["MultiloopDiskMargin", "multiloop_disk_margin", "multiloop_disk_margins"]
 
 _GRID_POINTS = 240
 _DECADES_BEYOND_POLES = 2.0
@@ -101,7 +103,8 @@ def multiloop_disk_margin(P, K, skew: float = 0.0, *, at: str = "input"
 
     The method (module docstring): μ bounded above by D-scaling and below by a
     destabilising diagonal perturbation, over a frequency grid refined around its worst
-    point by Brent's method.
+    point by golden-section search. :func:`multiloop_disk_margins` gives the same for
+    many loops at once.
 
     Parameters
     ----------
@@ -124,31 +127,115 @@ def multiloop_disk_margin(P, K, skew: float = 0.0, *, at: str = "input"
         A skew outside [−1, 1], an unknown ``at``, sizes that do not close a loop or an
         ill-posed loop.
     """
+    return multiloop_disk_margins([(P, K)], skew, at=at)[0]
+
+
+def multiloop_disk_margins(loops, skew: float = 0.0, *, at: str = "input"
+                           ) -> list[MultiloopDiskMargin]:
+    """:func:`multiloop_disk_margin` of every (P, K) pair of ``loops``, searched together:
+    the μ bounds over all their grids in one batch (per size of loop), the refinements
+    and the lower bounds run on every loop in step. Each loop's figures are its own: the
+    same whatever the batch.
+
+    Parameters
+    ----------
+    loops : iterable of pairs
+        One (plant, controller) pair per loop, each as :func:`multiloop_disk_margin`
+        takes them.
+    skew : float, optional
+        σ in [−1, 1] (0: balanced).
+    at : {"input", "output"}, optional
+        Where the loops are broken.
+
+    Returns
+    -------
+    list of MultiloopDiskMargin
+        One per pair, in order.
+
+    Raises
+    ------
+    InvalidValueError
+        What :func:`multiloop_disk_margin` refuses (the message names the pair), or an
+        entry that is not a (P, K) pair.
+    """
     skew = real_number("skew", skew, lambda v: -1.0 <= v <= 1.0, "a number in [-1, 1]")
-    plant, controller = plant_and_controller(P, K)
-    loop = loop_transfer(plant, controller, checked_side(at))
-    s = sensitivity(loop)
-    size = loop.inputs
-    if not stability_of(s.a).stable:
-        return _result(at, skew, 0.0, 0.0, math.nan, np.zeros(size, dtype=complex), False)
-    shift = 0.5 * (skew - 1.0) * np.eye(size)
+    side = checked_side(at)
+    sensitivities = []
+    for i, pair in enumerate(loops):
+        if not isinstance(pair, (tuple, list)) or len(pair) != 2:
+            raise invalid_value(f"loops[{i}]", "a (P, K) pair", pair)
+        plant, controller = plant_and_controller(*pair)
+        sensitivities.append(sensitivity(loop_transfer(plant, controller, side)))
+    results: list = [None] * len(sensitivities)
+    groups: dict = {}  # the stable loops by (states, channels): one stack each
+    for i, s in enumerate(sensitivities):
+        if stability_of(s.a).stable:
+            groups.setdefault((s.states, s.inputs), []).append(i)
+        else:
+            results[i] = _result(at, skew, 0.0, 0.0, math.nan, np.zeros(s.inputs, dtype=complex),
+                                 False)
+    for (_, size), members in groups.items():
+        found = _searched([sensitivities[i] for i in members], 0.5 * (skew - 1.0) * np.eye(size))
+        for i, (alpha_low, alpha_high, frequency, delta) in zip(members, found):
+            results[i] = _result(at, skew, alpha_low, alpha_high, frequency, delta, True)
+    return results
 
-    def bound(omega):
-        return mu_upper_bounds(s.frequency_response(omega) + shift)
 
-    grid = _frequency_grid(s, shift)
-    values = bound(grid)
-    best = int(np.argmax(values))
-    frequency, mu_upper = float(grid[best]), float(values[best])
-    if np.isfinite(frequency):  # between the neighbours (ω = 0 and ∞ are grid points)
-        low = grid[best - 1] if best else 0.0
-        high = grid[best + 1] if np.isfinite(grid[best + 1]) else 10.0 * frequency
-        frequency, mu_upper = _refined(bound, low, high, frequency, mu_upper)
-    mu_lower, delta = mu_lower_bound(s.frequency_response(frequency) + shift)
-    mu_upper = max(mu_upper, mu_lower)  # both are exact for one channel: keep them ordered
-    alpha_low = math.inf if mu_upper == 0.0 else 1.0 / mu_upper
-    alpha_high = math.inf if mu_lower == 0.0 else 1.0 / mu_lower
-    return _result(at, skew, alpha_low, alpha_high, frequency, delta, True)
+def _searched(systems, shift) -> list[tuple]:
+    """(α from the upper bound, α from the lower bound, ω, worst δ) of stable sensitivities
+    of one size: the grid, its refinement and the lower bound at the worst frequency."""
+    m_systems = _Stack(systems, shift)
+    grids = [_frequency_grid(s, shift) for s in systems]
+    owner = np.repeat(np.arange(len(systems)), [grid.size for grid in grids])
+    values = mu_upper_bounds(m_systems.response(owner, np.concatenate(grids)))
+    frequency, mu_upper = np.empty(len(systems)), np.empty(len(systems))
+    low, high = np.zeros(len(systems)), np.zeros(len(systems))
+    start = 0
+    for g, grid in enumerate(grids):
+        best = int(np.argmax(values[start:start + grid.size]))
+        start += grid.size
+        frequency[g], mu_upper[g] = grid[best], values[start - grid.size + best]
+        if np.isfinite(frequency[g]):  # between the neighbours (ω = 0 and ∞ are grid points)
+            low[g] = grid[best - 1] if best else 0.0
+            high[g] = grid[best + 1] if np.isfinite(grid[best + 1]) else 10.0 * frequency[g]
+    inner = np.flatnonzero(np.isfinite(frequency))
+    if inner.size:
+        candidate, value = _refined(m_systems, inner, low[inner], high[inner])
+        better = value > mu_upper[inner] * (1.0 + _ROUNDING)  # a grid point (ω = 0) wins ties
+        frequency[inner[better]], mu_upper[inner[better]] = candidate[better], value[better]
+    mu_lower, delta = mu_lower_bounds(m_systems.response(np.arange(len(systems)), frequency))
+    mu_upper = np.maximum(mu_upper, mu_lower)  # both exact for one channel: keep them ordered
+    with np.errstate(divide="ignore"):
+        alpha_low = np.where(mu_upper == 0.0, math.inf, 1.0 / mu_upper)
+        alpha_high = np.where(mu_lower == 0.0, math.inf, 1.0 / mu_lower)
+    return [(float(alpha_low[g]), float(alpha_high[g]), float(frequency[g]), delta[g])
+            for g in range(len(systems))]
+
+
+class _Stack:
+    """M = S + shift of loops of one size, as stacked arrays: M(jω) of any member at any
+    frequency, in blocks of bounded memory."""
+
+    _BLOCK = 16_384
+
+    def __init__(self, systems, shift):
+        self.a = np.array([s.a for s in systems])
+        self.b = np.array([s.b for s in systems])
+        self.c = np.array([s.c for s in systems])
+        self.d = np.array([s.d for s in systems])
+        self.shift = shift
+
+    def response(self, owner: np.ndarray, omega: np.ndarray) -> np.ndarray:
+        """M_owner[k](jω_k) for each k (ω = inf gives D + shift)."""
+        out = self.d[owner].astype(complex)
+        finite = np.flatnonzero(np.isfinite(omega))
+        states = self.a.shape[1]
+        for first in range(0, finite.size if states else 0, self._BLOCK):
+            rows = finite[first:first + self._BLOCK]
+            who = owner[rows]
+            pencil = 1j * omega[rows, None, None] * np.eye(states) - self.a[who]
+            out[rows] += self.c[who] @ np.linalg.solve(pencil, self.b[who])
+        return out + self.shift
 
 
 def _frequency_grid(s, shift) -> np.ndarray:
@@ -167,23 +254,23 @@ def _frequency_grid(s, shift) -> np.ndarray:
     return np.unique(np.concatenate(points))
 
 
-def _refined(bound, low, high, frequency, value):
-    """The maximum of the bound between the grid neighbours (Brent, on log ω when the
-    interval is away from 0)."""
-    from scipy.optimize import minimize_scalar
+def _refined(m_systems, members, low, high):
+    """The maximum of the upper bound of each member between its grid neighbours: a
+    golden-section search on log ω (on ω when the interval starts at 0), all in step."""
+    logarithmic = low > 0.0
+    with np.errstate(divide="ignore"):
+        lo = np.where(logarithmic, np.log(np.where(logarithmic, low, 1.0)), low)
+        hi = np.where(logarithmic, np.log(high), high)
+    tolerance = np.where(logarithmic, 1e-12, 1e-12 * high)
 
-    if low > 0.0:
-        found = minimize_scalar(lambda x: -float(bound(math.exp(x))), method="bounded",
-                                bounds=(math.log(low), math.log(high)),
-                                options={"xatol": 1e-12})
-        candidate = math.exp(found.x)
-    else:
-        found = minimize_scalar(lambda w: -float(bound(w)), method="bounded", bounds=(low, high),
-                                options={"xatol": 1e-12 * high})
-        candidate = float(found.x)
-    if -found.fun > value * (1.0 + _ROUNDING):  # a grid point (ω = 0) wins ties
-        return candidate, float(-found.fun)
-    return frequency, value
+    def omega(x):
+        return np.where(logarithmic, np.exp(np.where(logarithmic, x, 0.0)), x)
+
+    def bound(x):
+        return mu_upper_bounds(m_systems.response(members, omega(x)))
+
+    x = golden_maximum(bound, lo, hi, tolerance)
+    return omega(x), bound(x)
 
 
 def _result(at, skew, alpha_low, alpha_high, frequency, delta, stable) -> MultiloopDiskMargin:

@@ -18,7 +18,7 @@ import numpy as np
 
 from .._format import format_value
 from ..mimo import (LoopAtATime, MimoMargins, closed_loop_stable, multiloop_disk_margin,
-                    mu_lower_bound, mu_upper_bounds, sensitivity_peaks, sensitivity_response)
+                    mu_lower_bounds, mu_upper_bounds, sensitivity_peaks, sensitivity_response)
 from ._common import (_UNSTABLE_COLOR, _axes, _checked_frequencies, _nyquist_view,
                       _plain_log_axis, _require)
 from ._dispatch import plot
@@ -243,7 +243,7 @@ def multiloop_disk_margin_plot(P, K, *, skew: float = 0.0, at: str = "input", om
     m = sensitivity_response(P, K, w, at=at)
     m = m + 0.5 * (margin.skew - 1.0) * np.eye(m.shape[-1])
     mu_upper = mu_upper_bounds(m)
-    mu_lower = np.array([mu_lower_bound(matrix)[0] for matrix in m])
+    mu_lower = mu_lower_bounds(m)[0]
     with np.errstate(divide="ignore"):  # μ = 0: no diagonal perturbation destabilises
         alpha_guaranteed, alpha_destabilising = 1.0 / mu_upper, 1.0 / mu_lower
     figure, (panel,) = _axes(ax, 1, (8.0, 5.0))
