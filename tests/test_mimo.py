@@ -363,3 +363,23 @@ def test_a_batch_of_disk_margins_is_each_loops_own():
     assert not batch[-1].closed_loop_stable and batch[-1].alpha == 0.0
     with pytest.raises(ValueError, match=r"^loops\[1\]: expected a \(P, K\) pair"):
         mimo.multiloop_disk_margins([(SATELLITE, SATELLITE_GAIN), SATELLITE])
+
+
+def test_a_batch_of_singular_value_peaks_is_each_systems_own():
+    """singular_value_peaks gives each system's singular_value_peak to the bit, in any
+    order: systems of several sizes, unstable ones, integrators (poles on the axis: an
+    infinite peak), a static gain and a zero system among them."""
+    rng = np.random.default_rng(4)
+    systems = []
+    for i in range(15):
+        n, p, m = (int(v) for v in rng.integers(1, 4, size=3))
+        a = np.zeros((n, n)) if i % 7 == 0 else rng.normal(size=(n, n))
+        systems.append(mimo.StateSpace(a, rng.normal(size=(n, m)), rng.normal(size=(p, n)),
+                                       rng.normal(size=(p, m)) * (i % 2)))
+    systems += [mimo.StateSpace(np.zeros((0, 0)), np.zeros((0, 2)), np.zeros((2, 0)), np.ones((2, 2))),
+                mimo.StateSpace([[-1.0]], [[0.0]], [[0.0]], [[0.0]])]
+    batch = mimo.singular_value_peaks(systems)
+    assert batch == [mimo.singular_value_peak(system) for system in systems]
+    assert batch == mimo.singular_value_peaks(systems[::-1])[::-1]
+    assert math.isinf(batch[0].value) and batch[-2].value == pytest.approx(2.0)
+    assert batch[-1].value == 0.0

@@ -24,7 +24,7 @@ SISO engine is (a 1×1 loop gives the SISO figures).
 
 from ._mu import mu_lower_bound, mu_lower_bounds, mu_upper_bounds
 from .disk import MultiloopDiskMargin, multiloop_disk_margin, multiloop_disk_margins
-from .hinf import SingularValuePeak, singular_value_peak
+from .hinf import SingularValuePeak, singular_value_peak, singular_value_peaks
 from .loop_at_a_time import LoopAtATime, loop_at_a_time
 from .peaks import (MimoSmallGainIndex, SensitivityPeaks, sensitivity_peaks, sensitivity_response,
                     small_gain_index)
@@ -35,7 +35,7 @@ from .summary import MimoMargins, mimo_margins
 __all__ = ["StateSpace", "as_state_space", "block_diagonal",
            "ClosedLoopStability", "closed_loop_stable",
            "LoopAtATime", "loop_at_a_time",
-           "SingularValuePeak", "singular_value_peak",
+           "SingularValuePeak", "singular_value_peak", "singular_value_peaks",
            "SensitivityPeaks", "sensitivity_peaks", "sensitivity_response", "MimoSmallGainIndex", "small_gain_index",
            "MultiloopDiskMargin", "multiloop_disk_margin", "multiloop_disk_margins",
            "mu_upper_bounds", "mu_lower_bound", "mu_lower_bounds",

@@ -30,9 +30,9 @@ from ..margins import disk_gain_interval, disk_gain_margin_db, disk_phase_margin
 from ._interconnect import checked_side, loop_transfer, plant_and_controller, sensitivity
 from ..errors import invalid_value
 from ._mu import golden_maximum, mu_lower_bounds, mu_upper_bounds
-from .hinf import singular_value_peak
+from .hinf import singular_value_peaks
 from .stability import stability_of
-from .statespace import StateSpace
+from .statespace import StateSpace, StateSpaceStack
 
 __all__ = ["MultiloopDiskMargin", "multiloop_disk_margin", "multiloop_disk_margins"]
 
@@ -185,7 +185,8 @@ def _searched(systems, shift) -> list[tuple]:
     """(α from the upper bound, α from the lower bound, ω, worst δ) of stable sensitivities
     of one size: the grid, its refinement and the lower bound at the worst frequency."""
     m_systems = _Stack(systems, shift)
-    grids = [_frequency_grid(s, shift) for s in systems]
+    peaks = singular_value_peaks([StateSpace(s.a, s.b, s.c, s.d + shift) for s in systems])
+    grids = [_frequency_grid(s, peak.frequency_rad_s) for s, peak in zip(systems, peaks)]
     owner = np.repeat(np.arange(len(systems)), [grid.size for grid in grids])
     values = mu_upper_bounds(m_systems.response(owner, np.concatenate(grids)))
     frequency, mu_upper = np.empty(len(systems)), np.empty(len(systems))
@@ -212,35 +213,20 @@ def _searched(systems, shift) -> list[tuple]:
             for g in range(len(systems))]
 
 
-class _Stack:
-    """M = S + shift of loops of one size, as stacked arrays: M(jω) of any member at any
-    frequency, in blocks of bounded memory."""
-
-    _BLOCK = 16_384
+class _Stack(StateSpaceStack):
+    """M = S + shift of loops of one size, stacked (see StateSpaceStack)."""
 
     def __init__(self, systems, shift):
-        self.a = np.array([s.a for s in systems])
-        self.b = np.array([s.b for s in systems])
-        self.c = np.array([s.c for s in systems])
-        self.d = np.array([s.d for s in systems])
+        super().__init__(systems)
         self.shift = shift
 
     def response(self, owner: np.ndarray, omega: np.ndarray) -> np.ndarray:
-        """M_owner[k](jω_k) for each k (ω = inf gives D + shift)."""
-        out = self.d[owner].astype(complex)
-        finite = np.flatnonzero(np.isfinite(omega))
-        states = self.a.shape[1]
-        for first in range(0, finite.size if states else 0, self._BLOCK):
-            rows = finite[first:first + self._BLOCK]
-            who = owner[rows]
-            pencil = 1j * omega[rows, None, None] * np.eye(states) - self.a[who]
-            out[rows] += self.c[who] @ np.linalg.solve(pencil, self.b[who])
-        return out + self.shift
+        return super().response(owner, omega) + self.shift
 
 
-def _frequency_grid(s, shift) -> np.ndarray:
+def _frequency_grid(s, peak: float) -> np.ndarray:
     """0, log-spaced points around the closed-loop poles, the poles' own frequencies, the
-    peak of σ_max(M), and ∞ last; sorted."""
+    frequency ``peak`` of sup σ_max(M), and ∞ last; sorted."""
     poles = s.poles()
     magnitudes = np.abs(poles[np.abs(poles) > 0.0])
     points = [[0.0], np.abs(poles.imag), np.abs(poles)]
@@ -248,8 +234,6 @@ def _frequency_grid(s, shift) -> np.ndarray:
         low = np.log10(magnitudes.min()) - _DECADES_BEYOND_POLES
         high = np.log10(magnitudes.max()) + _DECADES_BEYOND_POLES
         points.append(np.logspace(low, high, _GRID_POINTS))
-    shifted = StateSpace(s.a, s.b, s.c, s.d + shift)
-    peak = singular_value_peak(shifted).frequency_rad_s
     points.append([peak, math.inf])
     return np.unique(np.concatenate(points))
 

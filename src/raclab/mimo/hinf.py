@@ -13,7 +13,8 @@ quadratically convergent iteration: from a lower bound γ_lb attained at a known
 take γ = (1 + 2·tol)·γ_lb; the imaginary eigenvalues of H(γ) bound the intervals where
 σ_max > γ, and σ_max at their midpoints is the next, larger γ_lb. When H(γ) has none,
 no frequency exceeds γ: the peak lies in [γ_lb, (1 + 2·tol)·γ_lb]. The frequency is then
-polished by a bounded Brent search on σ_max, which only raises the attained value.
+polished by a golden-section search on σ_max, which only raises the attained value. Many
+systems (:func:`singular_value_peaks`) iterate together, in stacked arrays.
 """
 
 from __future__ import annotations
@@ -27,9 +28,11 @@ from .._validate import real_number
 from .._format import PlainFields
 from .._values import ValueEquality
 from .stability import AXIS_TOLERANCE
-from .statespace import StateSpace, as_state_space
+from ._mu import golden_maximum
+from .statespace import StateSpaceStack, as_state_space
 
-__all__ = ["SingularValuePeak", "singular_value_peak", "RELATIVE_TOLERANCE"]
+__all__ = ["SingularValuePeak", "singular_value_peak", "singular_value_peaks",
+           "RELATIVE_TOLERANCE"]
 
 RELATIVE_TOLERANCE = 1e-10
 # An eigenvalue of H counts as imaginary when its real part is below this fraction of its
@@ -82,39 +85,106 @@ def singular_value_peak(system, relative_tolerance: float = RELATIVE_TOLERANCE
     InvalidValueError
         A tolerance outside (0, 1e-3].
     """
-    system = as_state_space(system)
+    return singular_value_peaks([system], relative_tolerance)[0]
+
+
+def singular_value_peaks(systems, relative_tolerance: float = RELATIVE_TOLERANCE
+                         ) -> list[SingularValuePeak]:
+    """:func:`singular_value_peak` of each system, the iterations of systems of one size
+    run together in stacked arrays. Each system's peak is its own, whatever the batch.
+
+    Parameters
+    ----------
+    systems : iterable
+        Each a StateSpace or anything :func:`as_state_space` accepts.
+    relative_tolerance : float, optional
+        The certified relative distance to each true peak, in (0, 1e-3].
+
+    Returns
+    -------
+    list of SingularValuePeak
+        In order.
+
+    Raises
+    ------
+    InvalidValueError
+        A tolerance outside (0, 1e-3].
+    """
     tol = checked_tolerance(relative_tolerance)
-    d_gain = _sigma_max(system.d)
-    if system.states == 0:
-        return SingularValuePeak(d_gain, 0.0, tol)
-    poles = system.poles()
-    scale = np.linalg.norm(system.a, 1)
-    on_axis = np.abs(poles.real) <= AXIS_TOLERANCE * scale
-    if on_axis.any():
-        return SingularValuePeak(math.inf, float(np.min(np.abs(poles[on_axis].imag))), tol)
-    # start from ω = 0, ∞ and the poles' frequencies (Bruinsma & Steinbuch's start)
-    starts = np.unique(np.concatenate([[0.0], np.abs(poles), np.abs(poles.imag)]))
-    gains = _sigma_max(system.frequency_response(starts))
-    best = int(np.argmax(gains))
-    peak, where, bracket = float(gains[best]), float(starts[best]), None
-    if d_gain >= peak:
-        peak, where = d_gain, math.inf
-    if peak == 0.0:
-        return SingularValuePeak(0.0, 0.0, tol)
+    systems = [as_state_space(system, f"systems[{i}]") for i, system in enumerate(systems)]
+    found: list = [None] * len(systems)
+    groups: dict = {}
+    for i, system in enumerate(systems):
+        if system.states == 0:
+            found[i] = SingularValuePeak(_sigma_max(system.d), 0.0, tol)
+        else:
+            groups.setdefault((system.states, system.outputs, system.inputs), []).append(i)
+    for members in groups.values():
+        for i, (value, where) in zip(members, _peaks(StateSpaceStack([systems[i] for i in members]),
+                                                      tol)):
+            found[i] = SingularValuePeak(value, where, tol)
+    return found
+
+
+def _peaks(stack: StateSpaceStack, tol: float) -> list[tuple[float, float]]:
+    """(peak, frequency) of each system of a stack: the start from ω = 0, ∞ and the
+    poles' frequencies (Bruinsma & Steinbuch's), the Hamiltonian iteration on every
+    system in step, then the polish of the last interval above the level."""
+    size = len(stack)
+    d_gain = _sigma_max(stack.d)
+    poles = np.linalg.eigvals(stack.a)
+    scale = np.abs(stack.a).sum(axis=1).max(axis=1)  # ‖A‖₁
+    on_axis = np.abs(poles.real) <= AXIS_TOLERANCE * scale[:, None]
+    axis = np.flatnonzero(on_axis.any(axis=1))  # an infinite peak, at the pole
+    off = np.flatnonzero(~on_axis.any(axis=1))
+    peak, where = np.zeros(size), np.zeros(size)
+    starts = [np.unique(np.concatenate([[0.0], np.abs(poles[g]), np.abs(poles[g].imag)]))
+              for g in off]
+    owner = np.repeat(off, [start.size for start in starts])
+    gains = _sigma_max(stack.response(owner, np.concatenate(starts))) if off.size else []
+    first = 0
+    for g, start in zip(off, starts):
+        best = int(np.argmax(gains[first:first + start.size]))
+        peak[g], where[g] = gains[first + best], start[best]
+        first += start.size
+    at_infinity = d_gain >= peak
+    peak, where = np.where(at_infinity, d_gain, peak), np.where(at_infinity, math.inf, where)
+    low, high = np.full(size, math.nan), np.full(size, math.nan)  # the last bracket
+    active = ~on_axis.any(axis=1) & (peak > 0.0)
     for _ in range(_MAX_ITERATIONS):
-        crossings = _imaginary_eigenvalues(system, (1.0 + 2.0 * tol) * peak)
-        if crossings.size < 2:
+        members = np.flatnonzero(active)
+        if not members.size:
             break
-        middles = 0.5 * (crossings[:-1] + crossings[1:])
-        gains = _sigma_max(system.frequency_response(middles))
-        best = int(np.argmax(gains))
-        if gains[best] <= peak:
-            break
-        peak, where = float(gains[best]), float(middles[best])
-        bracket = (float(crossings[best]), float(crossings[best + 1]))
-    if bracket is not None:
-        peak, where = _polished(system, peak, where, bracket)
-    return SingularValuePeak(peak, where, tol)
+        crossings = _imaginary_eigenvalues(stack, members, (1.0 + 2.0 * tol) * peak[members])
+        count = np.sum(np.isfinite(crossings), axis=1)
+        middles = 0.5 * (crossings[:, :-1] + crossings[:, 1:])  # NaN past each row's last
+        usable = np.isfinite(middles)
+        rows, columns = np.nonzero(usable)
+        values = np.full(middles.shape, -math.inf)
+        if rows.size:
+            values[rows, columns] = _sigma_max(stack.response(members[rows],
+                                                              middles[rows, columns]))
+        best = np.argmax(values, axis=1)
+        best_value = values[np.arange(members.size), best]
+        grows = (count >= 2) & (best_value > peak[members])
+        chosen = members[grows]
+        peak[chosen], where[chosen] = best_value[grows], middles[grows, best[grows]]
+        low[chosen] = crossings[grows, best[grows]]
+        high[chosen] = crossings[grows, best[grows] + 1]
+        active[members[~grows]] = False
+    bracketed = np.flatnonzero(np.isfinite(low))
+    if bracketed.size:
+        width = np.maximum(high[bracketed], 1e-300)
+        x = golden_maximum(lambda w: _sigma_max(stack.response(bracketed, w)), low[bracketed],
+                           high[bracketed], 1e-12 * width)
+        value = _sigma_max(stack.response(bracketed, x))
+        better = value > peak[bracketed]
+        peak[bracketed[better]], where[bracketed[better]] = value[better], x[better]
+    peak[axis] = math.inf
+    where[axis] = [np.min(np.abs(poles[g][on_axis[g]].imag)) for g in axis]
+    zero = ~on_axis.any(axis=1) & (peak == 0.0)
+    where[zero] = 0.0
+    return [(float(peak[g]), float(where[g])) for g in range(size)]
 
 
 def checked_tolerance(relative_tolerance) -> float:
@@ -131,29 +201,24 @@ def _sigma_max(matrices: np.ndarray) -> np.ndarray | float:
     return values if matrices.ndim > 2 else float(values)
 
 
-def _imaginary_eigenvalues(system: StateSpace, gamma: float) -> np.ndarray:
-    """The frequencies ω >= 0, sorted, where some singular value of G(jω) equals γ."""
-    a, b, c, d = system.a, system.b, system.c, system.d
-    r = d.T @ d - gamma ** 2 * np.eye(system.inputs)
-    s = d @ d.T - gamma ** 2 * np.eye(system.outputs)
-    r_inv_bt = np.linalg.solve(r, b.T)
-    top_left = a - (b @ np.linalg.solve(r, d.T)) @ c
-    hamiltonian = np.block([[top_left, -gamma * b @ r_inv_bt],
-                            [gamma * c.T @ np.linalg.solve(s, c), -top_left.T]])
+def _imaginary_eigenvalues(stack: StateSpaceStack, members: np.ndarray,
+                           gamma: np.ndarray) -> np.ndarray:
+    """Per member (a row), the frequencies ω >= 0 where some singular value of G(jω)
+    equals its γ: sorted, NaN after the last."""
+    a, b, c, d = stack.a[members], stack.b[members], stack.c[members], stack.d[members]
+    gamma2 = (gamma ** 2)[:, None, None]
+    d_t = np.swapaxes(d, 1, 2)
+    r = d_t @ d - gamma2 * np.eye(d.shape[2])
+    s = d @ d_t - gamma2 * np.eye(d.shape[1])
+    r_inv_bt = np.linalg.solve(r, np.swapaxes(b, 1, 2))
+    top_left = a - (b @ np.linalg.solve(r, d_t)) @ c
+    g = gamma[:, None, None]
+    hamiltonian = np.concatenate([
+        np.concatenate([top_left, -g * b @ r_inv_bt], axis=2),
+        np.concatenate([g * np.swapaxes(c, 1, 2) @ np.linalg.solve(s, c),
+                        -np.swapaxes(top_left, 1, 2)], axis=2)], axis=1)
     eigenvalues = np.linalg.eigvals(hamiltonian)
-    size = np.max(np.abs(eigenvalues))
-    imaginary = np.abs(eigenvalues.real) <= _IMAGINARY * (np.abs(eigenvalues) + size)
-    return np.sort(eigenvalues.imag[imaginary & (eigenvalues.imag >= 0.0)])
-
-
-def _polished(system, peak, where, bracket):
-    """The maximum of σ_max on the last interval above the level, by bounded Brent."""
-    from scipy.optimize import minimize_scalar
-
-    low, high = bracket
-    found = minimize_scalar(lambda w: -_sigma_max(system.frequency_response(w)),
-                            bounds=(low, high), method="bounded",
-                            options={"xatol": 1e-12 * max(high, 1e-300)})
-    if -found.fun > peak:
-        return float(-found.fun), float(found.x)
-    return peak, where
+    size = np.max(np.abs(eigenvalues), axis=1, keepdims=True)
+    imaginary = (np.abs(eigenvalues.real) <= _IMAGINARY * (np.abs(eigenvalues) + size)) & (
+        eigenvalues.imag >= 0.0)
+    return np.sort(np.where(imaginary, eigenvalues.imag, math.nan), axis=1)

@@ -13,7 +13,8 @@ from .._values import ValueEquality
 from ..errors import invalid_value
 from ._interconnect import (checked_side, complementary_sensitivity, loop_transfer,
                             plant_and_controller, sensitivity, series)
-from .hinf import RELATIVE_TOLERANCE, SingularValuePeak, checked_tolerance, singular_value_peak
+from .hinf import (RELATIVE_TOLERANCE, SingularValuePeak, checked_tolerance, singular_value_peak,
+                   singular_value_peaks)
 from .stability import AXIS_TOLERANCE, stability_of
 from .statespace import as_state_space
 
@@ -72,14 +73,12 @@ def sensitivity_peaks(P, K, relative_tolerance: float = RELATIVE_TOLERANCE
         Sizes that do not close a loop, an ill-posed loop or a bad tolerance.
     """
     plant, controller = plant_and_controller(P, K)
-    peaks = {}
+    names, systems = [], []
     for side in ("input", "output"):
         loop = loop_transfer(plant, controller, side)
-        peaks[f"{side}_sensitivity"] = singular_value_peak(sensitivity(loop),
-                                                           relative_tolerance)
-        peaks[f"{side}_complementary_sensitivity"] = singular_value_peak(
-            complementary_sensitivity(loop), relative_tolerance)
-    return SensitivityPeaks(**peaks)
+        names += [f"{side}_sensitivity", f"{side}_complementary_sensitivity"]
+        systems += [sensitivity(loop), complementary_sensitivity(loop)]
+    return SensitivityPeaks(**dict(zip(names, singular_value_peaks(systems, relative_tolerance))))
 
 
 def sensitivity_response(P, K, omega, *, at: str = "input") -> np.ndarray:

@@ -13,7 +13,7 @@ from .._values import ValueEquality
 from ..errors import invalid_type, invalid_value
 from ..lti import TransferFunction
 
-__all__ = ["StateSpace", "as_state_space", "block_diagonal"]
+__all__ = ["StateSpace", "StateSpaceStack", "as_state_space", "block_diagonal"]
 
 _ACCEPTED = ("a raclab.mimo.StateSpace, an (A, B, C, D) tuple of arrays, a static gain matrix, "
              "a python-control StateSpace or a SISO raclab.TransferFunction without delay")
@@ -110,6 +110,49 @@ class StateSpace(ValueEquality):
     def to_dict(self) -> dict:
         """The four matrices as nested lists."""
         return {name: getattr(self, name).tolist() for name in ("a", "b", "c", "d")}
+
+
+class StateSpaceStack:
+    """Systems of one size (n states, m inputs, p outputs) as stacked arrays, for analyses
+    that run on many at once: their frequency responses at any (member, ω) pairs, in
+    blocks of bounded memory. Each response is the member's
+    :meth:`StateSpace.frequency_response`, computed the same way."""
+
+    _BLOCK = 16_384
+
+    def __init__(self, systems):
+        self.a = np.array([s.a for s in systems]).reshape(len(systems), *systems[0].a.shape)
+        self.b = np.array([s.b for s in systems]).reshape(len(systems), *systems[0].b.shape)
+        self.c = np.array([s.c for s in systems]).reshape(len(systems), *systems[0].c.shape)
+        self.d = np.array([s.d for s in systems]).reshape(len(systems), *systems[0].d.shape)
+
+    def __len__(self) -> int:
+        return self.a.shape[0]
+
+    def response(self, owner: np.ndarray, omega: np.ndarray) -> np.ndarray:
+        """G_owner[k](jω_k) for each k.
+
+        Parameters
+        ----------
+        owner : numpy.ndarray
+            The member of each point, integers in [0, len(stack)).
+        omega : numpy.ndarray
+            The frequency of each point in rad/s (inf gives D).
+
+        Returns
+        -------
+        numpy.ndarray
+            Complex, shape (K, p, m).
+        """
+        out = self.d[owner].astype(complex)
+        finite = np.flatnonzero(np.isfinite(omega))
+        states = self.a.shape[1]
+        for first in range(0, finite.size if states else 0, self._BLOCK):
+            rows = finite[first:first + self._BLOCK]
+            who = owner[rows]
+            pencil = 1j * omega[rows, None, None] * np.eye(states) - self.a[who]
+            out[rows] += self.c[who] @ np.linalg.solve(pencil, self.b[who])
+        return out
 
 
 def as_state_space(value, name: str = "system") -> StateSpace:
