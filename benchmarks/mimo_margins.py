@@ -6,11 +6,12 @@ rates a in [5, 15]. raclab computes per loop: closed-loop stability, the loop-at
 margins at the input and output, the four σ_max peaks and the multiloop input disk margin.
 python-control's MIMO ``disk_margins`` (μ by SLICOT, on a 500-point grid) is timed in the
 same run where slycot is installed; without it, its SISO ``disk_margins`` on the two
-loop-at-a-time loops of each frozen loop stands in. Then the multiloop disk margins of a
-batch of 10,000 satellites (spin rates in [5, 15]) in one ``multiloop_disk_margins`` call,
-beside python-control's MIMO ``disk_margins`` rate of the first part and one by one
-``multiloop_disk_margin``, and the largest difference between the batch's α and the one by
-one α (0: each loop's figures are its own). Run: python benchmarks/mimo_margins.py
+loop-at-a-time loops of each frozen loop stands in. Then a batch of 10,000 satellites (spin
+rates in [5, 15]): the whole analysis in one ``mimo_margins_of`` call and the multiloop
+disk margins alone in one ``multiloop_disk_margins`` call, each beside the same analysis one
+loop at a time and python-control's MIMO ``disk_margins`` rate of the first part, with the
+largest difference between the batch's α and the one by one α (0: each loop's figures are
+its own). Run: python benchmarks/mimo_margins.py
 [number of loops]
 """
 
@@ -76,19 +77,23 @@ def main() -> None:
           f"{difference:.1e} (python-control reads a grid)")
 
     batch = [(satellite(rate), GAIN) for rate in np.linspace(5.0, 15.0, BATCH)]
-    start = time.perf_counter()
-    margins = mimo.multiloop_disk_margins(batch)
-    batch_rate = BATCH / (time.perf_counter() - start)
-    start = time.perf_counter()
-    singles = [mimo.multiloop_disk_margin(plant, gain) for plant, gain in batch[:size]]
-    single_rate = size / (time.perf_counter() - start)
-    same = max(abs(a.alpha - b.alpha) for a, b in zip(margins, singles))
-    print(f"raclab.mimo.multiloop_disk_margins, a batch of {BATCH:,}: {batch_rate:,.0f} loops/s "
-          f"({batch_rate / single_rate:.1f}x one loop at a time, {single_rate:,.0f} loops/s; "
-          f"largest difference {same:.1e})")
-    if has_mimo_disk_margins():
-        print(f"ratio to python-control's MIMO disk_margins: {batch_rate / control_rate:.0f}x")
-
+    for name, analysis, single in (
+            ("mimo_margins_of (the whole analysis)", mimo.mimo_margins_of,
+             lambda plant, gain: mimo.mimo_margins(plant, gain)),
+            ("multiloop_disk_margins", mimo.multiloop_disk_margins,
+             lambda plant, gain: mimo.multiloop_disk_margin(plant, gain))):
+        start = time.perf_counter()
+        results = analysis(batch)
+        batch_rate = BATCH / (time.perf_counter() - start)
+        start = time.perf_counter()
+        singles = [single(plant, gain) for plant, gain in batch[:size]]
+        single_rate = size / (time.perf_counter() - start)
+        alpha = [getattr(r, "disk", r).alpha for r in results[:size]]
+        same = max(abs(a - getattr(b, "disk", b).alpha) for a, b in zip(alpha, singles))
+        print(f"raclab.mimo.{name}, a batch of {BATCH:,}: {batch_rate:,.0f} loops/s "
+              f"({batch_rate / single_rate:.1f}x one loop at a time, {single_rate:,.0f} loops/s;"
+              f" largest difference of α {same:.1e}); {batch_rate / control_rate:.0f}x "
+              f"python-control's {'MIMO disk_margins' if has_mimo_disk_margins() else 'stand-in'}")
 
 if __name__ == "__main__":
     main()

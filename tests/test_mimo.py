@@ -383,3 +383,19 @@ def test_a_batch_of_singular_value_peaks_is_each_systems_own():
     assert batch == mimo.singular_value_peaks(systems[::-1])[::-1]
     assert math.isinf(batch[0].value) and batch[-2].value == pytest.approx(2.0)
     assert batch[-1].value == 0.0
+
+
+def test_a_batch_of_mimo_margins_is_each_loops_own():
+    """mimo_margins_of (and loops_at_a_time, sensitivity_peaks_of within it) gives each
+    loop's mimo_margins to the bit, in any order."""
+    rng = np.random.default_rng(9)
+    pairs = [random_stable_loop(rng, states=int(rng.integers(1, 5)), scale=rng.uniform(0.5, 5.0))
+             for _ in range(8)] + [(SATELLITE, SATELLITE_GAIN)]
+    def text(results):  # TransferFunction compares by identity: its coefficients as text
+        return [json.dumps(result.to_dict()) for result in results]
+
+    batch = mimo.mimo_margins_of(pairs, skew=0.2)
+    assert text(batch) == text(mimo.mimo_margins(p, k, skew=0.2) for p, k in pairs)
+    assert text(batch) == text(mimo.mimo_margins_of(pairs[::-1], skew=0.2)[::-1])
+    assert [m.disk for m in batch] == [mimo.multiloop_disk_margin(p, k, 0.2) for p, k in pairs]
+    assert mimo.mimo_margins_of([]) == []

@@ -18,25 +18,29 @@ K·P, sensitivity S = (I + KP)⁻¹) or output (P·K).
   μ at one frequency (of a stack of matrices) that the multiloop disk margin is searched
   with (the disk-margin figure draws them over ω).
 
-The analysis runs one loop at a time in Python over small matrices; it is exact where the
-SISO engine is (a 1×1 loop gives the SISO figures).
+Each analysis has a form over many (P, K) pairs (:func:`loops_at_a_time`,
+:func:`sensitivity_peaks_of`, :func:`multiloop_disk_margins`, :func:`mimo_margins_of`,
+:func:`singular_value_peaks` of systems) that runs on all of them at once, in stacked arrays
+and one batched SISO call; the single-loop functions are batches of one, so a loop's figures
+are the same either way. It is exact where the SISO engine is (a 1×1 loop gives the SISO
+figures).
 """
 
 from ._mu import mu_lower_bound, mu_lower_bounds, mu_upper_bounds
 from .disk import MultiloopDiskMargin, multiloop_disk_margin, multiloop_disk_margins
 from .hinf import SingularValuePeak, singular_value_peak, singular_value_peaks
-from .loop_at_a_time import LoopAtATime, loop_at_a_time
-from .peaks import (MimoSmallGainIndex, SensitivityPeaks, sensitivity_peaks, sensitivity_response,
-                    small_gain_index)
+from .loop_at_a_time import LoopAtATime, loop_at_a_time, loops_at_a_time
+from .peaks import (MimoSmallGainIndex, SensitivityPeaks, sensitivity_peaks, sensitivity_peaks_of,
+                    sensitivity_response, small_gain_index)
 from .stability import ClosedLoopStability, closed_loop_stable
 from .statespace import StateSpace, as_state_space, block_diagonal
-from .summary import MimoMargins, mimo_margins
+from .summary import MimoMargins, mimo_margins, mimo_margins_of
 
 __all__ = ["StateSpace", "as_state_space", "block_diagonal",
            "ClosedLoopStability", "closed_loop_stable",
-           "LoopAtATime", "loop_at_a_time",
+           "LoopAtATime", "loop_at_a_time", "loops_at_a_time",
            "SingularValuePeak", "singular_value_peak", "singular_value_peaks",
-           "SensitivityPeaks", "sensitivity_peaks", "sensitivity_response", "MimoSmallGainIndex", "small_gain_index",
+           "SensitivityPeaks", "sensitivity_peaks", "sensitivity_peaks_of", "sensitivity_response", "MimoSmallGainIndex", "small_gain_index",
            "MultiloopDiskMargin", "multiloop_disk_margin", "multiloop_disk_margins",
            "mu_upper_bounds", "mu_lower_bound", "mu_lower_bounds",
-           "MimoMargins", "mimo_margins"]
+           "MimoMargins", "mimo_margins", "mimo_margins_of"]

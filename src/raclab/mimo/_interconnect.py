@@ -20,6 +20,13 @@ def checked_side(at) -> str:
     return at
 
 
+def checked_pair(pair, name: str) -> tuple:
+    """``pair`` if it is a (P, K) pair of a batch of loops."""
+    if not isinstance(pair, (tuple, list)) or len(pair) != 2:
+        raise invalid_value(name, "a (P, K) pair", pair)
+    return tuple(pair)
+
+
 def plant_and_controller(plant, controller) -> tuple[StateSpace, StateSpace]:
     """P (p×m) and K (m×p) as state space, refusing sizes that do not close a loop."""
     plant = as_state_space(plant, "P")

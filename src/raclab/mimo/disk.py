@@ -27,8 +27,8 @@ from .._validate import real_number
 from .._format import PlainFields
 from .._values import ValueEquality
 from ..margins import disk_gain_interval, disk_gain_margin_db, disk_phase_margin_deg
-from ._interconnect import checked_side, loop_transfer, plant_and_controller, sensitivity
-from ..errors import invalid_value
+from ._interconnect import (checked_pair, checked_side, loop_transfer, plant_and_controller,
+                            sensitivity)
 from ._mu import golden_maximum, mu_lower_bounds, mu_upper_bounds
 from .hinf import singular_value_peaks
 from .stability import stability_of
@@ -162,9 +162,7 @@ def multiloop_disk_margins(loops, skew: float = 0.0, *, at: str = "input"
     side = checked_side(at)
     sensitivities = []
     for i, pair in enumerate(loops):
-        if not isinstance(pair, (tuple, list)) or len(pair) != 2:
-            raise invalid_value(f"loops[{i}]", "a (P, K) pair", pair)
-        plant, controller = plant_and_controller(*pair)
+        plant, controller = plant_and_controller(*checked_pair(pair, f"loops[{i}]"))
         sensitivities.append(sensitivity(loop_transfer(plant, controller, side)))
     results: list = [None] * len(sensitivities)
     groups: dict = {}  # the stable loops by (states, channels): one stack each

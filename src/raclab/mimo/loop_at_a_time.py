@@ -10,12 +10,12 @@ import numpy as np
 from .._plottable import Plottable
 from .._format import PlainFields
 from .._values import ValueEquality
-from ..lti import TransferFunction
+from ..lti import TransferFunction, stack
 from ..margins import LoopMargins, loop_margins
-from ._interconnect import (channel_with_others_closed, checked_side, loop_transfer,
+from ._interconnect import (channel_with_others_closed, checked_pair, checked_side, loop_transfer,
                             plant_and_controller, siso_transfer_function)
 
-__all__ = ["LoopAtATime", "loop_at_a_time"]
+__all__ = ["LoopAtATime", "loop_at_a_time", "loops_at_a_time"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -68,7 +68,8 @@ def loop_at_a_time(P, K, *, at: str = "input", skew: float = 0.0) -> LoopAtATime
     L_i is realized from the state space of L (K·P at the input, P·K at the output) with
     the other channels closed, converted to N/D by the determinant formula (see
     ``raclab.mimo._interconnect.siso_transfer_function``), and analysed exactly by
-    :func:`raclab.margins.loop_margins`.
+    :func:`raclab.margins.loop_margins`. :func:`loops_at_a_time` does the same for many
+    loops in one batch.
 
     Parameters
     ----------
@@ -91,8 +92,45 @@ def loop_at_a_time(P, K, *, at: str = "input", skew: float = 0.0) -> LoopAtATime
         Sizes that do not close a loop, an ill-posed loop (also with one channel open),
         an unknown ``at`` or a skew outside [−1, 1].
     """
-    plant, controller = plant_and_controller(P, K)
-    loop = loop_transfer(plant, controller, checked_side(at))
-    loops = tuple(siso_transfer_function(channel_with_others_closed(loop, i))
-                  for i in range(loop.inputs))
-    return LoopAtATime(at, loops, tuple(loop_margins(L, skew=skew) for L in loops))
+    return loops_at_a_time([(P, K)], at=at, skew=skew)[0]
+
+
+def loops_at_a_time(loops, *, at: str = "input", skew: float = 0.0) -> list[LoopAtATime]:
+    """:func:`loop_at_a_time` of every (P, K) pair of ``loops``: the channels of all of
+    them analysed by one batched :func:`raclab.margins.loop_margins` call (each channel's
+    figures are its own, whatever the batch).
+
+    Parameters
+    ----------
+    loops : iterable of pairs
+        One (plant, controller) pair per loop, each as :func:`loop_at_a_time` takes them.
+    at : {"input", "output"}, optional
+        Break the m plant inputs or the p plant outputs.
+    skew : float, optional
+        Skew σ in [−1, 1] of each channel's disk margin.
+
+    Returns
+    -------
+    list of LoopAtATime
+        One per pair, in order.
+
+    Raises
+    ------
+    InvalidValueError
+        What :func:`loop_at_a_time` refuses, or an entry that is not a (P, K) pair.
+    """
+    side = checked_side(at)
+    channels = []
+    for i, pair in enumerate(loops):
+        plant, controller = plant_and_controller(*checked_pair(pair, f"loops[{i}]"))
+        loop = loop_transfer(plant, controller, side)
+        channels.append(tuple(siso_transfer_function(channel_with_others_closed(loop, c))
+                              for c in range(loop.inputs)))
+    flat = [L for loop in channels for L in loop]
+    margins = loop_margins(stack([(L.num[None, :], L.den, 0.0) for L in flat]), skew=skew) \
+        if flat else None
+    out, first = [], 0
+    for loop in channels:
+        out.append(LoopAtATime(at, loop, tuple(margins[first + c] for c in range(len(loop)))))
+        first += len(loop)
+    return out

@@ -11,14 +11,14 @@ import numpy as np
 from .._format import PlainFields
 from .._values import ValueEquality
 from ..errors import invalid_value
-from ._interconnect import (checked_side, complementary_sensitivity, loop_transfer,
+from ._interconnect import (checked_pair, checked_side, complementary_sensitivity, loop_transfer,
                             plant_and_controller, sensitivity, series)
 from .hinf import (RELATIVE_TOLERANCE, SingularValuePeak, checked_tolerance, singular_value_peak,
                    singular_value_peaks)
 from .stability import AXIS_TOLERANCE, stability_of
 from .statespace import as_state_space
 
-__all__ = ["SensitivityPeaks", "sensitivity_peaks", "sensitivity_response", "MimoSmallGainIndex",
+__all__ = ["SensitivityPeaks", "sensitivity_peaks", "sensitivity_peaks_of", "sensitivity_response", "MimoSmallGainIndex",
            "small_gain_index"]
 
 
@@ -72,13 +72,39 @@ def sensitivity_peaks(P, K, relative_tolerance: float = RELATIVE_TOLERANCE
     InvalidValueError
         Sizes that do not close a loop, an ill-posed loop or a bad tolerance.
     """
-    plant, controller = plant_and_controller(P, K)
-    names, systems = [], []
-    for side in ("input", "output"):
-        loop = loop_transfer(plant, controller, side)
-        names += [f"{side}_sensitivity", f"{side}_complementary_sensitivity"]
-        systems += [sensitivity(loop), complementary_sensitivity(loop)]
-    return SensitivityPeaks(**dict(zip(names, singular_value_peaks(systems, relative_tolerance))))
+    return sensitivity_peaks_of([(P, K)], relative_tolerance)[0]
+
+
+def sensitivity_peaks_of(loops, relative_tolerance: float = RELATIVE_TOLERANCE
+                         ) -> list[SensitivityPeaks]:
+    """:func:`sensitivity_peaks` of every (P, K) pair of ``loops``, their four peaks each
+    in one batch of :func:`~raclab.mimo.singular_value_peaks`.
+
+    Parameters
+    ----------
+    loops : iterable of pairs
+        One (plant, controller) pair per loop, each as :func:`sensitivity_peaks` takes them.
+    relative_tolerance : float, optional
+        Of each peak (see :class:`SingularValuePeak`).
+
+    Returns
+    -------
+    list of SensitivityPeaks
+        One per pair, in order.
+
+    Raises
+    ------
+    InvalidValueError
+        What :func:`sensitivity_peaks` refuses, or an entry that is not a (P, K) pair.
+    """
+    systems = []
+    for i, pair in enumerate(loops):
+        plant, controller = plant_and_controller(*checked_pair(pair, f"loops[{i}]"))
+        for side in ("input", "output"):
+            loop = loop_transfer(plant, controller, side)
+            systems += [sensitivity(loop), complementary_sensitivity(loop)]
+    peaks = singular_value_peaks(systems, relative_tolerance)
+    return [SensitivityPeaks(*peaks[first:first + 4]) for first in range(0, len(peaks), 4)]
 
 
 def sensitivity_response(P, K, omega, *, at: str = "input") -> np.ndarray:

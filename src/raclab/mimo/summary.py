@@ -8,13 +8,13 @@ from dataclasses import dataclass
 from .._plottable import Plottable
 from .._format import PlainFields
 from .._values import ValueEquality
-from ._interconnect import plant_and_controller
-from .disk import MultiloopDiskMargin, multiloop_disk_margin
-from .loop_at_a_time import LoopAtATime, loop_at_a_time
-from .peaks import SensitivityPeaks, sensitivity_peaks
+from ._interconnect import checked_pair, plant_and_controller
+from .disk import MultiloopDiskMargin, multiloop_disk_margins
+from .loop_at_a_time import LoopAtATime, loops_at_a_time
+from .peaks import SensitivityPeaks, sensitivity_peaks_of
 from .stability import ClosedLoopStability, closed_loop_stable
 
-__all__ = ["MimoMargins", "mimo_margins"]
+__all__ = ["MimoMargins", "mimo_margins", "mimo_margins_of"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -66,10 +66,36 @@ def mimo_margins(P, K, *, skew: float = 0.0) -> MimoMargins:
     InvalidValueError
         Sizes that do not close a loop, an ill-posed loop or a skew outside [−1, 1].
     """
-    plant, controller = plant_and_controller(P, K)
-    return MimoMargins(
-        stability=closed_loop_stable(plant, controller),
-        input_loops=loop_at_a_time(plant, controller, at="input", skew=skew),
-        output_loops=loop_at_a_time(plant, controller, at="output", skew=skew),
-        peaks=sensitivity_peaks(plant, controller),
-        disk=multiloop_disk_margin(plant, controller, skew, at="input"))
+    return mimo_margins_of([(P, K)], skew=skew)[0]
+
+
+def mimo_margins_of(loops, *, skew: float = 0.0) -> list[MimoMargins]:
+    """:func:`mimo_margins` of every (P, K) pair of ``loops``, each analysis run on all of
+    them at once (:func:`loops_at_a_time`, :func:`sensitivity_peaks_of`,
+    :func:`multiloop_disk_margins`); each loop's figures are its own, whatever the batch.
+
+    Parameters
+    ----------
+    loops : iterable of pairs
+        One (plant, controller) pair per loop, each as :func:`mimo_margins` takes them.
+    skew : float, optional
+        Skew σ in [−1, 1] of the disk margins (loop-at-a-time and multiloop).
+
+    Returns
+    -------
+    list of MimoMargins
+        One per pair, in order.
+
+    Raises
+    ------
+    InvalidValueError
+        What :func:`mimo_margins` refuses, or an entry that is not a (P, K) pair.
+    """
+    pairs = [plant_and_controller(*checked_pair(pair, f"loops[{i}]"))
+             for i, pair in enumerate(loops)]
+    return [MimoMargins(stability=closed_loop_stable(*pair), input_loops=inputs,
+                        output_loops=outputs, peaks=peaks, disk=disk)
+            for pair, inputs, outputs, peaks, disk in zip(
+                pairs, loops_at_a_time(pairs, at="input", skew=skew),
+                loops_at_a_time(pairs, at="output", skew=skew), sensitivity_peaks_of(pairs),
+                multiloop_disk_margins(pairs, skew, at="input"))]
