@@ -46,7 +46,7 @@ def series(first: StateSpace, second: StateSpace) -> StateSpace:
     a = np.block([[first.a, np.zeros((n1, n2))], [second.b @ first.c, second.a]])
     b = np.vstack([first.b, second.b @ first.d])
     c = np.hstack([second.d @ first.c, second.c])
-    return StateSpace(a, b, c, second.d @ first.d)
+    return StateSpace.derived(a, b, c, second.d @ first.d)
 
 
 def loop_transfer(plant: StateSpace, controller: StateSpace, at: str) -> StateSpace:
@@ -70,13 +70,13 @@ def _inverse_of_identity_plus(d: np.ndarray) -> np.ndarray:
 def sensitivity(loop: StateSpace) -> StateSpace:
     """S = (I + L)^{-1}; its A matrix is the closed loop's."""
     e = _inverse_of_identity_plus(loop.d)
-    return StateSpace(loop.a - loop.b @ e @ loop.c, loop.b @ e, -e @ loop.c, e)
+    return StateSpace.derived(loop.a - loop.b @ e @ loop.c, loop.b @ e, -e @ loop.c, e)
 
 
 def complementary_sensitivity(loop: StateSpace) -> StateSpace:
     """T = I − S = L (I + L)^{-1}, on S's state."""
     s = sensitivity(loop)
-    return StateSpace(s.a, s.b, -s.c, np.eye(loop.outputs) - s.d)
+    return StateSpace.derived(s.a, s.b, -s.c, np.eye(loop.outputs) - s.d)
 
 
 def channel_with_others_closed(loop: StateSpace, channel: int) -> StateSpace:
@@ -87,10 +87,10 @@ def channel_with_others_closed(loop: StateSpace, channel: int) -> StateSpace:
     e = _inverse_of_identity_plus(loop.d[np.ix_(rest, rest)])
     b_rest, c_rest = loop.b[:, rest], loop.c[rest, :]
     d_from_channel, d_to_channel = loop.d[np.ix_(rest, keep)], loop.d[np.ix_(keep, rest)]
-    return StateSpace(loop.a - b_rest @ e @ c_rest,
-                      loop.b[:, keep] - b_rest @ e @ d_from_channel,
-                      loop.c[keep, :] - d_to_channel @ e @ c_rest,
-                      loop.d[np.ix_(keep, keep)] - d_to_channel @ e @ d_from_channel)
+    return StateSpace.derived(loop.a - b_rest @ e @ c_rest,
+                              loop.b[:, keep] - b_rest @ e @ d_from_channel,
+                              loop.c[keep, :] - d_to_channel @ e @ c_rest,
+                              loop.d[np.ix_(keep, keep)] - d_to_channel @ e @ d_from_channel)
 
 
 def siso_transfer_function(system: StateSpace) -> TransferFunction:

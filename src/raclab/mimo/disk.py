@@ -183,7 +183,7 @@ def _searched(systems, shift) -> list[tuple]:
     """(α from the upper bound, α from the lower bound, ω, worst δ) of stable sensitivities
     of one size: the grid, its refinement and the lower bound at the worst frequency."""
     m_systems = _Stack(systems, shift)
-    peaks = singular_value_peaks([StateSpace(s.a, s.b, s.c, s.d + shift) for s in systems])
+    peaks = singular_value_peaks([StateSpace.derived(s.a, s.b, s.c, s.d + shift) for s in systems])
     grids = [_frequency_grid(s, peak.frequency_rad_s) for s, peak in zip(systems, peaks)]
     owner = np.repeat(np.arange(len(systems)), [grid.size for grid in grids])
     values = mu_upper_bounds(m_systems.response(owner, np.concatenate(grids)))

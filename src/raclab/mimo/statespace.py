@@ -64,6 +64,28 @@ class StateSpace(ValueEquality):
         for name, value in matrices.items():
             object.__setattr__(self, name, value)
 
+    @classmethod
+    def derived(cls, a, b, c, d) -> "StateSpace":
+        """A system raclab computed from validated ones (a series connection, a closed
+        loop): float matrices of fitting shapes, so only made read-only, not checked
+        again (the checks cost more than the arithmetic on small matrices).
+
+        Parameters
+        ----------
+        a, b, c, d : numpy.ndarray
+            The matrices, as :class:`StateSpace` takes them.
+
+        Returns
+        -------
+        StateSpace
+        """
+        system = object.__new__(cls)
+        for name, value in zip("abcd", (a, b, c, d)):
+            value = np.array(value, dtype=float)
+            value.flags.writeable = False
+            object.__setattr__(system, name, value)
+        return system
+
     @property
     def states(self) -> int:
         """n, the number of states."""
