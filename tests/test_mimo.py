@@ -399,3 +399,30 @@ def test_a_batch_of_mimo_margins_is_each_loops_own():
     assert text(batch) == text(mimo.mimo_margins_of(pairs[::-1], skew=0.2)[::-1])
     assert [m.disk for m in batch] == [mimo.multiloop_disk_margin(p, k, 0.2) for p, k in pairs]
     assert mimo.mimo_margins_of([]) == []
+
+
+def test_siso_transfer_functions_match_the_frequency_response_in_any_batch():
+    """The Cramer / Faddeev–LeVerrier conversion of SISO realizations of orders 0 to 5
+    (poles near 1e-3 and near 1e4 among them) gives N(jω)/D(jω) = C(jωI − A)⁻¹B + D, and a
+    batch gives each realization's own coefficients, in any order."""
+    from raclab.mimo._interconnect import siso_transfer_function, siso_transfer_functions
+
+    rng = np.random.default_rng(12)
+    systems = []
+    for n in (0, 1, 2, 3, 4, 5, 3, 2):
+        scale = 10.0 ** rng.uniform(-3, 4)
+        systems.append(mimo.StateSpace(scale * rng.normal(size=(n, n)), rng.normal(size=(n, 1)),
+                                       rng.normal(size=(1, n)), rng.normal(size=(1, 1))))
+    batch = siso_transfer_functions(systems)
+    for system, tf in zip(systems, batch):
+        poles = np.abs(system.poles())
+        omega = np.array([0.1, 1.0, 10.0]) * (poles.max() if poles.size else 1.0)
+        want = system.frequency_response(omega)[:, 0, 0]
+        got = np.polyval(tf.num, 1j * omega) / np.polyval(tf.den, 1j * omega)
+        np.testing.assert_allclose(got, want, rtol=1e-9)
+        single = siso_transfer_function(system)
+        np.testing.assert_array_equal(tf.num, single.num)
+        np.testing.assert_array_equal(tf.den, single.den)
+    for tf, again in zip(batch, siso_transfer_functions(systems[::-1])[::-1]):
+        np.testing.assert_array_equal(tf.num, again.num)
+        np.testing.assert_array_equal(tf.den, again.den)

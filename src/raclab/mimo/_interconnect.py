@@ -98,29 +98,61 @@ def siso_transfer_function(system: StateSpace) -> TransferFunction:
     / det(sI − A).
 
     D(s) = det(sI − A) = s^n + c_1 s^{n−1} + ... + c_n, from the eigenvalues of A
-    (``numpy.poly``). The adjugate expands as adj(sI − A) = Σ_k s^{n−1−k} Σ_{j<=k} c_j A^{k−j}
-    (Faddeev–LeVerrier), so N's coefficient of s^{n−1−k} is Σ_{j<=k} c_j·h_{k−j} + D·c_{k+1}
-    with the Markov parameters h_i = C A^i B. Unlike the difference det(sI − A + BC) −
-    det(sI − A) of ``scipy.signal.ss2tf`` this loses no digits when L is small, and a zero
-    Markov parameter gives an exactly zero leading coefficient. Uncontrollable or
-    unobservable modes stay as common factors of N and D: they are closed-loop poles of
-    the other channels.
+    (the product of the s − λ_i). The adjugate expands as adj(sI − A) = Σ_k s^{n−1−k}
+    Σ_{j<=k} c_j A^{k−j} (Faddeev–LeVerrier), so N's coefficient of s^{n−1−k} is
+    Σ_{j<=k} c_j·h_{k−j} + D·c_{k+1} with the Markov parameters h_i = C A^i B. Unlike the
+    difference det(sI − A + BC) − det(sI − A) of ``scipy.signal.ss2tf`` this loses no
+    digits when L is small, and a zero Markov parameter gives an exactly zero leading
+    coefficient. Uncontrollable or unobservable modes stay as common factors of N and D:
+    they are closed-loop poles of the other channels. :func:`siso_transfer_functions`
+    converts many realizations at once.
     """
-    n = system.states
-    eigenvalues = np.linalg.eigvals(system.a)
+    return siso_transfer_functions([system])[0]
+
+
+def siso_transfer_functions(systems) -> list[TransferFunction]:
+    """:func:`siso_transfer_function` of each SISO realization, those of one order
+    converted together in stacked arrays (each its own numbers, whatever the batch)."""
+    out: list = [None] * len(systems)
+    orders: dict = {}
+    for i, system in enumerate(systems):
+        orders.setdefault(system.states, []).append(i)
+    for n, members in orders.items():
+        a = np.array([systems[i].a for i in members]).reshape(len(members), n, n)
+        b = np.array([systems[i].b[:, 0] for i in members]).reshape(len(members), n)
+        c = np.array([systems[i].c[0] for i in members]).reshape(len(members), n)
+        d = np.array([systems[i].d[0, 0] for i in members])
+        for i, num, den in zip(members, *_cramer(a, b, c, d)):
+            out[i] = TransferFunction(num, den)
+    return out
+
+
+def _cramer(a, b, c, d):
+    """Numerators and denominators (rows) of G = C (sI − A)⁻¹ B + D for stacks of SISO
+    realizations of one order n (see :func:`siso_transfer_function`)."""
+    size, n = b.shape
+    eigenvalues = np.linalg.eigvals(a) if n else np.zeros((size, 0), dtype=complex)
     # on ŝ = s/2^e with 2^e near the spectral radius, where A^k neither over- nor
     # underflows; a coefficient of ŝ^(n−k) times 2^(e·k) is that of s^(n−k) (exact)
-    exponent = int(np.round(np.log2(np.max(np.abs(eigenvalues))))) if n and np.any(
-        eigenvalues) else 0
-    a_hat = np.ldexp(system.a, -exponent)
-    den = np.atleast_1d(np.poly(np.ldexp(eigenvalues.real, -exponent)
-                                + 1j * np.ldexp(eigenvalues.imag, -exponent)).real)
-    markov = np.empty(n)
-    column = np.ldexp(system.b[:, 0], -exponent)
+    largest = np.max(np.abs(eigenvalues), axis=1, initial=0.0)
+    with np.errstate(divide="ignore"):
+        exponent = np.where(largest > 0.0, np.round(np.log2(np.where(largest > 0.0, largest, 1.0))),
+                            0.0).astype(np.int64)
+    a_hat = np.ldexp(a, -exponent[:, None, None])
+    roots = (np.ldexp(eigenvalues.real, -exponent[:, None])
+             + 1j * np.ldexp(eigenvalues.imag, -exponent[:, None]))
+    den = np.ones((size, 1), dtype=complex)
+    for k in range(n):  # times (ŝ − λ_k)
+        den = np.concatenate([den, np.zeros((size, 1))], axis=1) - roots[:, k:k + 1] * \
+            np.concatenate([np.zeros((size, 1)), den], axis=1)
+    den = den.real
+    markov = np.empty((size, n))
+    column = np.ldexp(b, -exponent[:, None])
     for i in range(n):
-        markov[i] = system.c[0] @ column
-        column = a_hat @ column
-    num = system.d[0, 0] * den
-    num[1:] += np.convolve(den[:n], markov)[:n]
-    powers = exponent * np.arange(n + 1)
-    return TransferFunction(np.ldexp(num, powers), np.ldexp(den, powers))
+        markov[:, i] = np.sum(c * column, axis=1)
+        column = (a_hat @ column[:, :, None])[:, :, 0]
+    num = d[:, None] * den
+    for k in range(n):  # Σ_{j<=k} c_j·h_{k−j}, the coefficient of ŝ^(n−1−k)
+        num[:, k + 1] += np.sum(den[:, :k + 1] * markov[:, k::-1], axis=1)
+    powers = exponent[:, None] * np.arange(n + 1)
+    return np.ldexp(num, powers), np.ldexp(den, powers)

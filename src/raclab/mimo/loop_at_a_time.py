@@ -13,7 +13,7 @@ from .._values import ValueEquality
 from ..lti import TransferFunction, stack
 from ..margins import LoopMargins, loop_margins
 from ._interconnect import (channel_with_others_closed, checked_pair, checked_side, loop_transfer,
-                            plant_and_controller, siso_transfer_function)
+                            plant_and_controller, siso_transfer_functions)
 
 __all__ = ["LoopAtATime", "loop_at_a_time", "loops_at_a_time"]
 
@@ -120,13 +120,15 @@ def loops_at_a_time(loops, *, at: str = "input", skew: float = 0.0) -> list[Loop
         What :func:`loop_at_a_time` refuses, or an entry that is not a (P, K) pair.
     """
     side = checked_side(at)
-    channels = []
+    realizations, counts = [], []
     for i, pair in enumerate(loops):
         plant, controller = plant_and_controller(*checked_pair(pair, f"loops[{i}]"))
         loop = loop_transfer(plant, controller, side)
-        channels.append(tuple(siso_transfer_function(channel_with_others_closed(loop, c))
-                              for c in range(loop.inputs)))
-    flat = [L for loop in channels for L in loop]
+        realizations += [channel_with_others_closed(loop, c) for c in range(loop.inputs)]
+        counts.append(loop.inputs)
+    flat = siso_transfer_functions(realizations)
+    bounds = np.cumsum([0] + counts)
+    channels = [tuple(flat[bounds[k]:bounds[k + 1]]) for k in range(len(counts))]
     margins = loop_margins(stack([(L.num[None, :], L.den, 0.0) for L in flat]), skew=skew) \
         if flat else None
     out, first = [], 0
