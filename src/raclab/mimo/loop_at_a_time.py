@@ -104,10 +104,8 @@ def loops_at_a_time(loops, *, at: str = "input", skew: float = 0.0) -> list[Loop
     ----------
     loops : iterable of pairs
         One (plant, controller) pair per loop, each as :func:`loop_at_a_time` takes them.
-    at : {"input", "output"}, optional
-        Break the m plant inputs or the p plant outputs.
-    skew : float, optional
-        Skew σ in [−1, 1] of each channel's disk margin.
+    at, skew : optional
+        As for :func:`loop_at_a_time`, the same for every loop.
 
     Returns
     -------
