@@ -10,8 +10,9 @@ no member uses is not there at all. Dropping a term that is zero in every member
 result (at most the sign of a zero), so a generated kernel gives, bit for bit, the
 arithmetic of the same equations in the same order for every structure. A structure has two
 kernels at most: without delays, rate limit, sampling and law modifications beyond
-the leakage −σθ̂ and the box (the spec's loop: 20% faster), and with all of them, each behind a
-branch on its parameter (a kernel per combination would multiply compiles).
+the leakage −σθ̂ and the box (the spec's loop; no branch on the law's fields in its step), and
+with all of them, each behind a branch on its parameter (a kernel per combination would
+multiply compiles).
 
 The source goes to ``$NUMBA_CACHE_DIR/raclab-kernels`` (or ``~/.cache/raclab/kernels``), in
 a file named by a hash of the structure, the raclab and numba versions and the code of

@@ -28,8 +28,13 @@ from .._plottable import Plottable
 from .._validate import broadcast_columns, numeric_array, require
 from .._values import ValueEquality
 from ..errors import invalid_type, invalid_value
+from ..laws import BoxProjection, GradientLaw, SigmaModification
+from ..loops import (Actuator, AdaptiveLoop, FirstOrderLag, Plant, ReferenceModel, StateFeedback,
+                     TransportDelay)
 from ..lti import TransferFunction, complementary_sensitivity
 from ..margins import loop_margins
+from ..signals import Sinusoids
+from ..simulate import simulate
 from ..status import RunStatus
 from ..uncertainty import small_gain_index
 
@@ -468,8 +473,6 @@ def _loop(part, gamma, sigma, a, am, bm, tau1, tau2, k_lower, k_upper, u_max,
           disturbance_amplitude, disturbance_frequency_rad_s, delay_s=0.0, sample_period_s=None):
     """The benchmark loop, each part made by ``part(build, *numbers)``: :func:`run` shares
     one part among the scenarios whose numbers are equal (a sweep varies a few)."""
-    from ..loops import AdaptiveLoop
-
     return AdaptiveLoop(
         plant=part(_plant, a), reference_model=part(_reference_model, am, bm),
         controller=part(_controller), law=part(_law, gamma, sigma, k_lower, k_upper),
@@ -479,28 +482,23 @@ def _loop(part, gamma, sigma, a, am, bm, tau1, tau2, k_lower, k_upper, u_max,
 
 
 def _plant(a):
-    from ..loops import Plant
     return Plant([[-a]], [1.0])
 
 
 def _reference_model(am, bm):
-    from ..loops import ReferenceModel
     return ReferenceModel([[-am]], [bm])
 
 
 def _controller():
-    from ..loops import StateFeedback
     return StateFeedback()
 
 
 def _law(gamma, sigma, k_lower, k_upper):
-    from ..laws import BoxProjection, GradientLaw, SigmaModification
     return GradientLaw(gamma, "output", modifications=(SigmaModification(sigma),
                                                        BoxProjection(k_lower, k_upper)))
 
 
 def _actuator(tau1, tau2, delay_s, u_max):
-    from ..loops import Actuator, FirstOrderLag, TransportDelay
     dynamics = (FirstOrderLag(tau1), FirstOrderLag(tau2))
     if delay_s > 0.0:
         dynamics += (TransportDelay(delay_s),)
@@ -508,12 +506,10 @@ def _actuator(tau1, tau2, delay_s, u_max):
 
 
 def _reference():
-    from ..signals import Sinusoids
     return Sinusoids((0.30, 0.15), (0.50, 1.70), offset=1.0)
 
 
 def _disturbance(amplitude, frequency_rad_s):
-    from ..signals import Sinusoids
     return Sinusoids((amplitude,), (frequency_rad_s,))
 
 
@@ -521,8 +517,6 @@ def _simulate(columns: dict) -> tuple[dict, np.ndarray]:
     """The simulation columns and the divergence times of the scenarios of ``columns``
     (one value of each input per scenario), through the general engine: one batch per
     distinct (dt, t_final)."""
-    from ..simulate import simulate
-
     size = columns["a"].size
     parts: dict = {}
 
