@@ -32,6 +32,7 @@ import math
 import numpy as np
 from numba import njit, objmode
 
+from ._threads import run_in_parts
 from .errors import invalid_value
 
 _EPS = 2.220446049250313e-16
@@ -541,8 +542,6 @@ def balance(num: np.ndarray, den: np.ndarray, name: str = "loop"):
     Raises InvalidValueError naming ``name`` when the balanced coefficients still span
     more than 2^400 (about 1e120): double precision cannot then hold |L(jω)|².
     """
-    from ._threads import run_in_parts
-
     width = den.shape[1]
     coefficients = np.ascontiguousarray(np.concatenate([num, den], axis=1), dtype=float)
     scaled = np.empty_like(coefficients)

@@ -350,11 +350,12 @@ def simulate(loops, *, t_final: float, dt: float, method: str = "euler",
         if not np.isnan(diverged).any():
             break  # every scenario diverged: nothing left to step
     k = len(METRICS)
+    theta_max, theta_min = metrics[:, k:k + q], metrics[:, k + 3 * q + 1:]
     return SimResult(
         t=np.arange(rows) * record_every * dt, error_norm=traces[:, :, 0], control=traces[:, :, 1],
         theta_hat=traces[:, :, 2:2 + q], x=traces[:, :, 2 + q:2 + q + n],
         x_m=traces[:, :, 2 + q + n:], metrics={name: metrics[:, i] for i, name in enumerate(METRICS)},
-        theta_max_abs=np.maximum(metrics[:, k:k + q], -metrics[:, k + 3 * q + 1:]),
+        theta_max_abs=np.maximum(theta_max, -theta_min),
         theta_final=metrics[:, k + q:k + 2 * q],
         status=np.where(np.isnan(diverged), RunStatus.OK, RunStatus.DIVERGED), diverged_at_s=diverged,
         parameter_names=first.parameter_names, dt=float(dt), method=method,
@@ -362,8 +363,7 @@ def simulate(loops, *, t_final: float, dt: float, method: str = "euler",
         window_steps=window_steps,
         window_theta=tuple(window_traces[i, :w.size] for i, w in enumerate(window_steps)),
         steps=steps, record_points=record_points, divergence_bound=float(divergence_bound),
-        theta_bar=theta_bar_rows, theta_max=metrics[:, k:k + q],
-        theta_min=metrics[:, k + 3 * q + 1:])
+        theta_bar=theta_bar_rows, theta_max=theta_max, theta_min=theta_min)
 
 
 def _terms(regressor, n: int) -> tuple:

@@ -8,7 +8,7 @@ import numpy as np
 
 from ..errors import invalid_value
 from ..lti import TransferFunction
-from .statespace import StateSpace, as_state_space
+from .statespace import StateSpace, StateSpaceStack, as_state_space
 
 SIDES = ("input", "output")
 
@@ -117,12 +117,10 @@ def siso_transfer_functions(systems) -> list[TransferFunction]:
     orders: dict = {}
     for i, system in enumerate(systems):
         orders.setdefault(system.states, []).append(i)
-    for n, members in orders.items():
-        a = np.array([systems[i].a for i in members]).reshape(len(members), n, n)
-        b = np.array([systems[i].b[:, 0] for i in members]).reshape(len(members), n)
-        c = np.array([systems[i].c[0] for i in members]).reshape(len(members), n)
-        d = np.array([systems[i].d[0, 0] for i in members])
-        for i, num, den in zip(members, *_cramer(a, b, c, d)):
+    for members in orders.values():
+        stack = StateSpaceStack([systems[i] for i in members])
+        for i, num, den in zip(members, *_cramer(stack.a, stack.b[:, :, 0], stack.c[:, 0, :],
+                                                 stack.d[:, 0, 0])):
             out[i] = TransferFunction(num, den)
     return out
 

@@ -32,7 +32,7 @@ from ._interconnect import (checked_pair, checked_side, loop_transfer, plant_and
 from ._mu import golden_maximum, mu_lower_bounds, mu_upper_bounds
 from .hinf import singular_value_peaks
 from .stability import stability_of
-from .statespace import StateSpace, StateSpaceStack
+from .statespace import StateSpace, StateSpaceStack, run_maxima
 
 __all__ = ["MultiloopDiskMargin", "multiloop_disk_margin", "multiloop_disk_margins"]
 
@@ -185,15 +185,13 @@ def _searched(systems, shift) -> list[tuple]:
     m_systems = _Stack(systems, shift)
     peaks = singular_value_peaks([StateSpace.derived(s.a, s.b, s.c, s.d + shift) for s in systems])
     grids = [_frequency_grid(s, peak.frequency_rad_s) for s, peak in zip(systems, peaks)]
-    owner = np.repeat(np.arange(len(systems)), [grid.size for grid in grids])
-    values = mu_upper_bounds(m_systems.response(owner, np.concatenate(grids)))
-    frequency, mu_upper = np.empty(len(systems)), np.empty(len(systems))
+    sizes = [grid.size for grid in grids]
+    values = mu_upper_bounds(m_systems.response(np.repeat(np.arange(len(systems)), sizes),
+                                                np.concatenate(grids)))
+    bests, mu_upper = run_maxima(values, sizes)
+    frequency = np.array([grid[best] for grid, best in zip(grids, bests)])
     low, high = np.zeros(len(systems)), np.zeros(len(systems))
-    start = 0
-    for g, grid in enumerate(grids):
-        best = int(np.argmax(values[start:start + grid.size]))
-        start += grid.size
-        frequency[g], mu_upper[g] = grid[best], values[start - grid.size + best]
+    for g, (grid, best) in enumerate(zip(grids, bests)):
         if np.isfinite(frequency[g]):  # between the neighbours (ω = 0 and ∞ are grid points)
             low[g] = grid[best - 1] if best else 0.0
             high[g] = grid[best + 1] if np.isfinite(grid[best + 1]) else 10.0 * frequency[g]

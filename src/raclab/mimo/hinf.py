@@ -29,7 +29,7 @@ from .._format import PlainFields
 from .._values import ValueEquality
 from .stability import AXIS_TOLERANCE
 from ._mu import golden_maximum
-from .statespace import StateSpaceStack, as_state_space
+from .statespace import StateSpaceStack, as_state_space, run_maxima
 
 __all__ = ["SingularValuePeak", "singular_value_peak", "singular_value_peaks",
            "RELATIVE_TOLERANCE"]
@@ -135,22 +135,20 @@ def _peaks(stack: StateSpaceStack, tol: float) -> list[tuple[float, float]]:
     poles = np.linalg.eigvals(stack.a)
     scale = np.abs(stack.a).sum(axis=1).max(axis=1)  # ‖A‖₁
     on_axis = np.abs(poles.real) <= AXIS_TOLERANCE * scale[:, None]
-    axis = np.flatnonzero(on_axis.any(axis=1))  # an infinite peak, at the pole
-    off = np.flatnonzero(~on_axis.any(axis=1))
+    pole_on_axis = on_axis.any(axis=1)  # an infinite peak, at the pole
+    off = np.flatnonzero(~pole_on_axis)
     peak, where = np.zeros(size), np.zeros(size)
-    starts = [np.unique(np.concatenate([[0.0], np.abs(poles[g]), np.abs(poles[g].imag)]))
-              for g in off]
-    owner = np.repeat(off, [start.size for start in starts])
-    gains = _sigma_max(stack.response(owner, np.concatenate(starts))) if off.size else []
-    first = 0
-    for g, start in zip(off, starts):
-        best = int(np.argmax(gains[first:first + start.size]))
-        peak[g], where[g] = gains[first + best], start[best]
-        first += start.size
+    if off.size:
+        starts = [np.unique(np.concatenate([[0.0], np.abs(poles[g]), np.abs(poles[g].imag)]))
+                  for g in off]
+        sizes = [start.size for start in starts]
+        gains = _sigma_max(stack.response(np.repeat(off, sizes), np.concatenate(starts)))
+        best, peak[off] = run_maxima(gains, sizes)
+        where[off] = [start[i] for start, i in zip(starts, best)]
     at_infinity = d_gain >= peak
     peak, where = np.where(at_infinity, d_gain, peak), np.where(at_infinity, math.inf, where)
     low, high = np.full(size, math.nan), np.full(size, math.nan)  # the last bracket
-    active = ~on_axis.any(axis=1) & (peak > 0.0)
+    active = ~pole_on_axis & (peak > 0.0)
     for _ in range(_MAX_ITERATIONS):
         members = np.flatnonzero(active)
         if not members.size:
@@ -180,10 +178,10 @@ def _peaks(stack: StateSpaceStack, tol: float) -> list[tuple[float, float]]:
         value = _sigma_max(stack.response(bracketed, x))
         better = value > peak[bracketed]
         peak[bracketed[better]], where[bracketed[better]] = value[better], x[better]
+    axis = np.flatnonzero(pole_on_axis)
     peak[axis] = math.inf
     where[axis] = [np.min(np.abs(poles[g][on_axis[g]].imag)) for g in axis]
-    zero = ~on_axis.any(axis=1) & (peak == 0.0)
-    where[zero] = 0.0
+    where[~pole_on_axis & (peak == 0.0)] = 0.0
     return [(float(peak[g]), float(where[g])) for g in range(size)]
 
 

@@ -13,7 +13,7 @@ from .._values import ValueEquality
 from ..errors import invalid_type, invalid_value
 from ..lti import TransferFunction
 
-__all__ = ["StateSpace", "StateSpaceStack", "as_state_space", "block_diagonal"]
+__all__ = ["StateSpace", "StateSpaceStack", "as_state_space", "block_diagonal", "run_maxima"]
 
 _ACCEPTED = ("a raclab.mimo.StateSpace, an (A, B, C, D) tuple of arrays, a static gain matrix, "
              "a python-control StateSpace or a SISO raclab.TransferFunction without delay")
@@ -175,6 +175,29 @@ class StateSpaceStack:
             pencil = 1j * omega[rows, None, None] * np.eye(states) - self.a[who]
             out[rows] += self.c[who] @ np.linalg.solve(pencil, self.b[who])
         return out
+
+
+def run_maxima(values: np.ndarray, sizes) -> tuple[np.ndarray, np.ndarray]:
+    """The first largest of each run of ``sizes[k]`` consecutive ``values`` (the layout of
+    :meth:`StateSpaceStack.response` over each member's own frequencies): its index within
+    the run, and the value.
+
+    Parameters
+    ----------
+    values : numpy.ndarray
+        The runs one after the other, ``sum(sizes)`` values, each run non-empty.
+    sizes : sequence of int
+        The length of each run.
+
+    Returns
+    -------
+    index, value : numpy.ndarray
+        One of each per run.
+    """
+    offsets = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
+    index = np.array([int(np.argmax(values[first:first + size]))
+                      for first, size in zip(offsets, sizes)], dtype=np.int64)
+    return index, values[offsets + index]
 
 
 def as_state_space(value, name: str = "system") -> StateSpace:

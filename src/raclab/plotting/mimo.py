@@ -205,7 +205,7 @@ def multiloop_disk_margin_plot(P, K, *, skew: float = 0.0, at: str = "input", om
 
     At each frequency of the grid, M = S + (σ−1)/2·I gives 1/(upper bound of μ), the
     disk margin guaranteed there, and 1/(lower bound of μ), the size of a destabilising
-    perturbation (:func:`raclab.mimo.mu_upper_bounds`, :func:`raclab.mimo.mu_lower_bound`).
+    perturbation (:func:`raclab.mimo.mu_upper_bounds`, :func:`raclab.mimo.mu_lower_bounds`).
 
     Parameters
     ----------
