@@ -243,13 +243,68 @@ def test_to_dict_is_json_ready():
     assert "alpha" in scalar_bound().to_dict() and scalar_bound().to_dict()["alpha"] is None
 
 
+# -- several inputs -------------------------------------------------------------------------------
+def test_two_input_constants_match_the_hand_formulas():
+    """A_m = diag(−1, −2), B = I, Q = 2I: P = diag(1, 1/2), ‖PB‖ = 1; per-column σ_j, ‖θ*_j‖
+    and Γ_j enter c_θ, c_0 and α as the module docstring derives them."""
+    bound = ultimate_bound(np.diag([-1.0, -2.0]), np.eye(2), 2.0 * np.eye(2), sigma=[0.5, 0.25],
+                           d_max=0.2, theta_star_norm=[2.0, 1.0], eps_d=1.0, eps_theta=0.5,
+                           Gamma=np.array([[[2.0]], [[8.0]]]))
+    c_e = 2.0 - 1.0
+    c_theta = (2 - 0.5) * 0.25                                 # (2 − ε_θ)·min σ_j
+    c_0 = 1.0 * 0.2 ** 2 / 1.0 + (0.5 * 2.0 ** 2 + 0.25 * 1.0 ** 2) / 0.5   # 0.04 + 4.5
+    alpha = min(c_e / 1.0, (2 - 0.5) * min(0.5 * 2.0, 0.25 * 8.0))        # min(1, 1.5)
+    assert bound.inputs == 2 and bound.PB_norm == pytest.approx(1.0, rel=CLOSED_FORM_RTOL)
+    for name, value in dict(c_e=c_e, c_theta=c_theta, c_0=c_0, alpha=alpha,
+                            parameter_error_radius=math.sqrt(c_0 / c_theta)).items():
+        assert getattr(bound, name) == pytest.approx(value, rel=CLOSED_FORM_RTOL), name
+    assert c_0 == pytest.approx(4.54, rel=CLOSED_FORM_RTOL)
+    assert bound.asymptotic_parameter_error_bound == pytest.approx(
+        math.sqrt(c_0 / alpha * 8.0), rel=CLOSED_FORM_RTOL)     # λmax over the Γ_j
+    # V = eᵀPe + Σ θ̃_j²/γ_j
+    assert bound.lyapunov_function([1.0, 2.0], [3.0, 4.0]) == pytest.approx(
+        1.0 + 0.5 * 4.0 + 9.0 / 2.0 + 16.0 / 8.0, rel=CLOSED_FORM_RTOL)
+    # one bound on ‖Θ*‖ instead of the column norms: max σ_j·‖Θ*‖², never tighter
+    loose = ultimate_bound(np.diag([-1.0, -2.0]), np.eye(2), 2.0 * np.eye(2), sigma=[0.5, 0.25],
+                           d_max=0.2, theta_star_norm=math.sqrt(5.0), eps_d=1.0, eps_theta=0.5)
+    assert loose.c_0 == pytest.approx(0.04 + 0.5 * 5.0 / 0.5, rel=CLOSED_FORM_RTOL)
+    assert loose.c_0 > bound.c_0
+    assert json.loads(json.dumps(bound.to_dict()))["sigma"] == [0.5, 0.25]
+
+
+def test_one_column_is_the_single_input_theorem_and_a_shared_gamma_its_stack():
+    """B of one column gives the spec's bound; a shared (p, p) Γ equals m copies of it."""
+    kwargs = dict(sigma=0.5, d_max=0.3, theta_star_norm=1.5, Gamma=np.diag([5.0, 5.0, 3.0]))
+    single = ultimate_bound(A_M2, B_2, Q_2, **kwargs)
+    column = ultimate_bound(A_M2, B_2[:, None], Q_2, **kwargs)
+    assert single == column and single.inputs == 1 and isinstance(single.sigma, float)
+    B = np.array([[1.0, 0.5], [0.0, 1.0]])
+    gamma = np.diag([5.0, 5.0, 3.0])
+    shared = ultimate_bound(A_M2, B, Q_2, sigma=[0.5, 0.8], d_max=0.3, theta_star_norm=[1.0, 2.0],
+                            Gamma=gamma)
+    stacked = ultimate_bound(A_M2, B, Q_2, sigma=[0.5, 0.8], d_max=0.3,
+                             theta_star_norm=[1.0, 2.0], Gamma=np.array([gamma, gamma]))
+    for name in ("c_e", "c_theta", "c_0", "alpha", "asymptotic_V"):
+        assert getattr(shared, name) == getattr(stacked, name), name
+    rng = np.random.default_rng(3)
+    e, theta = rng.normal(size=(5, 2)), rng.normal(size=(5, 6))
+    np.testing.assert_allclose(shared.lyapunov_function(e, theta),
+                               stacked.lyapunov_function(e, theta), rtol=1e-14)
+
+
 # -- bad input names the argument ------------------------------------------------------------------
 @pytest.mark.parametrize("args, changes, name", [
     ((np.array([[0.0, 1.0], [1.0, -1.0]]), B_2, Q_2), {}, "A_m"),        # a pole at +0.62
     ((0.0, 1.0, 1.0), {}, "A_m"),                                         # marginal
     ((np.ones((2, 3)), B_2, Q_2), {}, "A_m"),
     ((A_M2, np.array([0.0, 1.0, 0.0]), Q_2), {}, "B"),
-    ((A_M2, np.ones((2, 2)), Q_2), {}, "B"),
+    ((A_M2, np.ones((3, 2)), Q_2), {}, "B"),
+    ((A_M2, np.ones((2, 0)), Q_2), {}, "B"),
+    ((A_M2, np.ones((2, 2)), Q_2), dict(sigma=[0.5, 0.5, 0.5]), "sigma"),   # 2 columns
+    ((A_M2, np.ones((2, 2)), Q_2), dict(sigma=[0.5, 0.0]), "sigma"),
+    ((A_M2, np.ones((2, 2)), Q_2), dict(theta_star_norm=[1.0]), "theta_star_norm"),
+    ((A_M2, np.ones((2, 2)), Q_2), dict(Gamma=np.ones((3, 1, 1))), "Gamma"),
+    ((A_M2, np.ones((2, 2)), Q_2), dict(Gamma=np.array([[[1.0]], [[-1.0]]])), r"Gamma\[1\]"),
     ((A_M2, B_2, np.eye(3)), {}, "Q"),
     ((A_M2, B_2, np.array([[1.0, 0.5], [0.0, 1.0]])), {}, "Q"),          # not symmetric
     ((A_M2, B_2, np.array([[1.0, 2.0], [2.0, 1.0]])), {}, "Q"),          # indefinite
@@ -308,20 +363,33 @@ def test_envelope_needs_gamma_and_valid_arguments():
 
 
 # -- a simulated loop meeting the assumptions -----------------------------------------------------
-# Plant x' = Ax + B(u − θ*ᵀφ(x) + d(t)), reference model x_m' = A_m x_m + B k_r r, and
-# u = K_x x + k_r r + θ̂ᵀφ(x) with A + BK_x = A_m. Then e = x − x_m obeys exactly the spec's
-# ė = A_m e + B(θ̂ − θ*)ᵀφ + Bd, and θ̂' = −Γφ eᵀPB − σΓθ̂ is the spec's law.
+# Plant x' = Ax + B(u − Θ*ᵀφ(x) + d(t)), reference model x_m' = A_m x_m + Bk_r r, and
+# u = K_x x + k_r r + Θ̂ᵀφ(x) with A + BK_x = A_m. Then e = x − x_m obeys exactly the spec's
+# ė = A_m e + B(Θ̃ᵀφ + d), and θ̂_j' = −Γ_jφ(eᵀPB)_j − σ_jΓ_jθ̂_j is the spec's law, column
+# by column (one column for the spec's single-input theorem).
 LOOPS = {
     "scalar": dict(
-        A=np.array([[1.0]]), B=np.array([2.0]), A_m=np.array([[-2.0]]), k_r=1.0,
-        Q=np.array([[2.0]]), theta_star=np.array([0.8, -1.5]), Gamma=np.diag([4.0, 2.0]),
-        sigma=0.3, d_max=0.4, phi=lambda x: np.array([x[0], math.sin(x[0])]),
-        x0=np.array([2.0]), theta0=np.array([3.0, 2.0]), T=40.0),
+        A=np.array([[1.0]]), B=np.array([[2.0]]), A_m=np.array([[-2.0]]), k_r=np.array([1.0]),
+        Q=np.array([[2.0]]), theta_star=np.array([[0.8], [-1.5]]),
+        Gamma=np.array([np.diag([4.0, 2.0])]), sigma=np.array([0.3]), d_max=0.4,
+        phi=lambda x: np.array([x[0], math.sin(x[0])]),
+        x0=np.array([2.0]), theta0=np.array([[3.0], [2.0]]), T=40.0),
     "two-state": dict(
-        A=np.array([[0.0, 1.0], [1.0, -1.0]]), B=np.array([0.0, 1.0]), A_m=A_M2, k_r=4.0,
-        Q=np.eye(2), theta_star=np.array([1.0, -0.5, 0.7]), Gamma=np.diag([5.0, 5.0, 3.0]),
-        sigma=0.5, d_max=0.3, phi=lambda x: np.array([x[0], x[1], math.tanh(x[0])]),
-        x0=np.array([1.5, -1.0]), theta0=np.array([-2.0, 1.0, 2.5]), T=60.0),
+        A=np.array([[0.0, 1.0], [1.0, -1.0]]), B=np.array([[0.0], [1.0]]), A_m=A_M2,
+        k_r=np.array([4.0]), Q=np.eye(2), theta_star=np.array([[1.0], [-0.5], [0.7]]),
+        Gamma=np.array([np.diag([5.0, 5.0, 3.0])]), sigma=np.array([0.5]), d_max=0.3,
+        phi=lambda x: np.array([x[0], x[1], math.tanh(x[0])]),
+        x0=np.array([1.5, -1.0]), theta0=np.array([[-2.0], [1.0], [2.5]]), T=60.0),
+    # two inputs, columns with their own Γ_j and σ_j, and a disturbance with ‖d‖ = d_max
+    "two-input": dict(
+        A=np.array([[0.0, 1.0], [1.0, -1.0]]), B=np.array([[1.0, 0.5], [0.0, 1.0]]), A_m=A_M2,
+        k_r=np.array([4.0, 0.0]), Q=np.diag([1.0, 2.0]),
+        theta_star=np.array([[1.0, -0.4], [-0.5, 0.3], [0.7, 1.2]]),
+        Gamma=np.array([np.diag([5.0, 5.0, 3.0]), np.diag([2.0, 4.0, 1.0])]),
+        sigma=np.array([0.5, 0.8]), d_max=0.3,
+        phi=lambda x: np.array([x[0], x[1], math.tanh(x[0])]),
+        x0=np.array([1.5, -1.0]), theta0=np.array([[-2.0, 1.0], [1.0, -1.5], [2.5, 0.5]]),
+        T=60.0),
 }
 
 
@@ -329,30 +397,33 @@ def _reference(t):
     return math.sin(0.5 * t) + 0.5 * math.cos(1.3 * t)
 
 
+def _disturbance(t, d_max, m):
+    """|d| = d_max·|sin 3t| for one input; ‖d‖ = d_max for two."""
+    return d_max * (np.array([math.sin(3.0 * t)]) if m == 1
+                    else np.array([math.sin(3.0 * t), math.cos(3.0 * t)]))
+
+
 def simulate_loop(A, B, A_m, k_r, Q, theta_star, Gamma, sigma, d_max, phi, x0, theta0, T):
-    """Integrate the loop (DOP853, rtol 1e-10); e, θ̃, V̇ and d sampled on a fine grid."""
-    n = A.shape[0]
-    K_x = np.linalg.pinv(B[:, None]) @ (A_m - A)          # (1, n)
-    assert np.allclose(A + B[:, None] @ K_x, A_m, atol=1e-14), "matching condition"
-    K_x = K_x.ravel()
+    """Integrate the loop (DOP853, rtol 1e-10); e, Θ̃ (columns stacked), V̇ and d sampled."""
+    n, m = B.shape
+    p = theta_star.shape[0]
+    K_x = np.linalg.pinv(B) @ (A_m - A)                  # (m, n)
+    assert np.allclose(A + B @ K_x, A_m, atol=1e-14), "matching condition"
     P = linalg.solve_continuous_lyapunov(A_m.T, -Q)
     PB = P @ B
 
-    def disturbance(t):
-        return d_max * math.sin(3.0 * t)                  # |d| <= d_max
-
     def rhs(t, y):
-        x, x_m, theta_hat = y[:n], y[n:2 * n], y[2 * n:]
-        features, r, d = phi(x), _reference(t), disturbance(t)
-        u = K_x @ x + k_r * r + theta_hat @ features
-        e = x - x_m
-        return np.concatenate([
-            A @ x + B * (u - theta_star @ features + d),
-            A_m @ x_m + B * k_r * r,
-            -Gamma @ features * (e @ PB) - sigma * Gamma @ theta_hat,
-        ])
+        x, x_m = y[:n], y[n:2 * n]
+        theta_hat = y[2 * n:].reshape(m, p).T            # (p, m), column j = θ̂_j
+        features, r, d = phi(x), _reference(t), _disturbance(t, d_max, m)
+        u = K_x @ x + k_r * r + theta_hat.T @ features
+        eps = (x - x_m) @ PB                             # (eᵀPB)_j
+        theta_dot = np.stack([-Gamma[j] @ (features * eps[j] + sigma[j] * theta_hat[:, j])
+                              for j in range(m)])
+        return np.concatenate([A @ x + B @ (u - theta_star.T @ features + d),
+                               A_m @ x_m + B @ k_r * r, theta_dot.ravel()])
 
-    y0 = np.concatenate([x0, np.zeros(n), theta0])
+    y0 = np.concatenate([x0, np.zeros(n), theta0.T.ravel()])
     t = np.linspace(0.0, T, 8001)
     sol = integrate.solve_ivp(rhs, (0.0, T), y0, method="DOP853", t_eval=t, rtol=1e-10,
                               atol=1e-12)
@@ -362,11 +433,12 @@ def simulate_loop(A, B, A_m, k_r, Q, theta_star, Gamma, sigma, d_max, phi, x0, t
     theta_hat = y[:, 2 * n:]
     rates = np.array([rhs(ti, yi) for ti, yi in zip(t, y)])
     e_dot = rates[:, :n] - rates[:, n:2 * n]
-    theta_dot = rates[:, 2 * n:]
-    theta_tilde = theta_hat - theta_star
-    V_dot = 2 * np.einsum("ti,ij,tj->t", e, P, e_dot) + \
-        2 * np.einsum("ti,ij,tj->t", theta_tilde, np.linalg.inv(Gamma), theta_dot)
-    d = np.array([disturbance(ti) for ti in t])
+    theta_tilde = theta_hat - theta_star.T.ravel()
+    gamma_inv = np.linalg.inv(Gamma)
+    V_dot = 2 * np.einsum("ti,ij,tj->t", e, P, e_dot) + 2 * np.einsum(
+        "tki,kij,tkj->t", theta_tilde.reshape(-1, m, p), gamma_inv,
+        rates[:, 2 * n:].reshape(-1, m, p))
+    d = np.array([_disturbance(ti, d_max, m) for ti in t])
     return dict(t=t, e=e, theta_hat=theta_hat, theta_tilde=theta_tilde, V_dot=V_dot, d=d,
                 P=P)
 
@@ -374,22 +446,27 @@ def simulate_loop(A, B, A_m, k_r, Q, theta_star, Gamma, sigma, d_max, phi, x0, t
 @pytest.fixture(scope="module", params=sorted(LOOPS))
 def simulated(request):
     spec = LOOPS[request.param]
-    bound = ultimate_bound(spec["A_m"], spec["B"], spec["Q"], sigma=spec["sigma"],
+    gamma = spec["Gamma"] if spec["B"].shape[1] > 1 else spec["Gamma"][0]
+    sigma = spec["sigma"] if spec["B"].shape[1] > 1 else float(spec["sigma"][0])
+    bound = ultimate_bound(spec["A_m"], spec["B"], spec["Q"], sigma=sigma,
                            d_max=spec["d_max"],
-                           theta_star_norm=float(np.linalg.norm(spec["theta_star"])),
-                           Gamma=spec["Gamma"])
+                           theta_star_norm=np.linalg.norm(spec["theta_star"], axis=0),
+                           Gamma=gamma)
     run = simulate_loop(**spec)
     run["V"] = bound.lyapunov_function(run["e"], run["theta_tilde"])
     return spec, bound, run
 
 
 def test_simulated_loop_obeys_the_spec_derivative_identity(simulated):
-    """Along the loop V̇ = −eᵀQe + 2eᵀPBd − 2σθ̃ᵀθ̂: the matched terms cancel (sign check)."""
+    """Along the loop V̇ = −eᵀQe + 2eᵀPBd − 2Σσ_jθ̃_jᵀθ̂_j: the matched terms cancel."""
     spec, bound, run = simulated
     e, d = run["e"], run["d"]
-    identity = (-np.einsum("ti,ij,tj->t", e, spec["Q"], e) + 2 * (e @ (bound.P @ spec["B"])) * d
-                - 2 * spec["sigma"] * np.einsum("ti,ti->t", run["theta_tilde"], run["theta_hat"]))
-    assert np.max(np.abs(run["d"])) <= spec["d_max"]
+    m = spec["B"].shape[1]
+    leakage = np.einsum("j,tji,tji->t", spec["sigma"], run["theta_tilde"].reshape(len(e), m, -1),
+                        run["theta_hat"].reshape(len(e), m, -1))
+    identity = (-np.einsum("ti,ij,tj->t", e, spec["Q"], e)
+                + 2 * np.einsum("ti,ij,tj->t", e, bound.P @ spec["B"], d) - 2 * leakage)
+    assert np.max(np.linalg.norm(run["d"], axis=1)) <= spec["d_max"] * (1 + 1e-15)
     # both sides evaluated from the same states: only rounding (terms ~10 → 1e-12)
     np.testing.assert_allclose(run["V_dot"], identity, rtol=0, atol=1e-10)
 

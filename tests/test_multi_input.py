@@ -416,11 +416,15 @@ def test_raclab_check_runs_the_workflow_on_a_multi_input_scenario(tmp_path, caps
     data = json.loads(capsys.readouterr().out)
     rows = {row["name"]: row for row in data["criteria"]}
     assert data["passed"] is True
-    assert rows["boundedness: ultimate bound (spec 7)"]["status"] == "warn"
+    # the box design_projection_box found excludes K*_x[0,0] = 2.795: no section-7 constants
+    assert "θ* lies outside the projection box" in rows["boundedness"]["detail"]
     assert rows["run: first frozen-unstable time (s)"]["passed"]
     assert rows["family: worst phase reserve (deg)"]["value"] >= 45.0
+    assert rows["CQLF over the corners of Ω"]["value"] == "found"
+    assert rows["slow variation: allowed rate"]["status"] == "warn"  # θ̂ moves faster
+    assert "ω_cl/ω_cmd" in rows["bandwidth separation (largest gains)"]["value"]
     html = path.read_text()
-    assert "Verdict" in html and "no ultimate bound" in html
+    assert "Verdict" in html and "Residual set: not drawn" in html
     for fragment in ("fig-run-mimo-frozen", "fig-worst-singular-values", "fig-worst-loop-at-a-time",
                      "fig-worst-disk-margin", "actuator 2", "worst_disk_margin"):
         assert fragment in html, fragment  # the multi-input report's sections
@@ -431,8 +435,17 @@ def test_raclab_check_runs_the_workflow_on_a_multi_input_scenario(tmp_path, caps
     verdict = check(dataclasses.replace(scenario, loop=loop))
     assert not verdict.passed
     assert not verdict["projected set Ω"].passed and "box projection" in verdict["projected set Ω"].hint
-    assert not verdict["boundedness: robust modification"].passed
+    assert not verdict["boundedness"].passed and verdict.ultimate_bound is None
     assert verdict.family is None
+    # leakage alone: the section-7 constants, column by column, and V(t) against them
+    loop = dataclasses.replace(scenario.loop, law=GradientLaw(5.0, "lyapunov", modifications=(
+        SigmaModification(0.02),)))
+    verdict = check(dataclasses.replace(scenario, loop=loop))
+    bound = verdict.ultimate_bound
+    assert bound.inputs == 2 and verdict["boundedness"].value == bound.error_radius
+    assert "per input column" in verdict["boundedness"].detail
+    envelope = verdict["run: V(t) / Lyapunov envelope (max)"]
+    assert envelope.passed and envelope.value <= 1.0 + 1e-6
 
 
 def test_the_small_gain_index_of_a_single_input_loop_is_the_single_input_one():
@@ -550,3 +563,123 @@ def test_a_multi_input_family_and_box_design():
     outside = frozen_family(loop, nominal - 1.1 * design.scale * scales,
                             nominal + 1.1 * design.scale * scales, grid=3, refine=False)
     assert inside.worst["disk_margin"].value >= 0.9 > outside.worst["disk_margin"].value
+
+
+# -- the section-7 ultimate bound, column by column --------------------------------------------
+@pytest.mark.parametrize("convention, gamma", [("gamma_scaled", [4.0, 3.0, 2.0, 2.0, 1.0, 1.5]),
+                                               ("leakage", 2.5)])
+def test_the_error_model_of_a_multi_input_loop_is_its_law_column_by_column(convention, gamma):
+    """The mapping onto the section-7 model is an identity of the law: for any e, ω, θ̂ the
+    loop's rate −Γωε_j − (leakage) with ε = (P B sgnΛ)ᵀe equals the model's
+    −Γ_s,jω(eᵀPB_s)_j − σ_s,jΓ_s,jθ̂_j (P from the model's Q), and Bd = B_s d_s with
+    ‖d_s‖ <= d_max. Λ has a negative entry: the law's sign makes it the model's too."""
+    from raclab.workflow import error_model, ideal_parameters
+
+    lam = np.array([-0.7, 1.3])
+    loop = dataclasses.replace(
+        coupled(), plant=MultiInputPlant(A, B, lam, PHI, THETA_STAR),
+        law=GradientLaw(gamma, "lyapunov", modifications=(
+            SigmaModification(0.05, convention=convention), BoxProjection(-8.0, 8.0))),
+        input_disturbances=(Sinusoids((0.3,), (2.0,)), 0.2))
+    model = error_model(loop).model
+    assert model is not None and model.inputs == 2
+    np.testing.assert_array_equal(model.theta_star, ideal_parameters(loop).theta)
+    w = loop.regressor_size
+    Gamma = loop.law.gamma_matrix(w)
+    sigma = loop.law.modification(SigmaModification).sigma
+    P = solve_continuous_lyapunov(AM.T, -model.Q)
+    np.testing.assert_allclose(P @ model.B_s, loop.lyapunov_pb() * np.abs(lam), rtol=1e-12)
+    rng = np.random.default_rng(7)
+    for _ in range(5):
+        e, omega, theta = rng.normal(size=2), rng.normal(size=w), rng.normal(size=(2, w))
+        eps = loop.lyapunov_pb().T @ e
+        leak = Gamma if convention == "gamma_scaled" else np.eye(w)
+        law_rate = [-Gamma @ omega * eps[j] - sigma * leak @ theta[j] for j in range(2)]
+        model_eps = e @ P @ model.B_s
+        model_rate = [-model.gamma_s[j] @ omega * model_eps[j]
+                      - model.sigma_s[j] * model.gamma_s[j] @ theta[j] for j in range(2)]
+        np.testing.assert_allclose(model_rate, law_rate, rtol=1e-12, atol=1e-14)
+        d = rng.uniform(-1.0, 1.0, size=2) * [0.3, 0.2]   # |d_j| within each signal's bound
+        d_s = np.linalg.solve(np.diag(lam), d)
+        np.testing.assert_allclose(model.B_s @ d_s, B @ d, rtol=1e-12)
+        assert np.linalg.norm(d_s) <= model.d_max
+    assert model.d_max == pytest.approx(np.hypot(0.3 / 0.7, 0.2 / 1.3), rel=1e-14)
+    bound = model.ultimate_bound()
+    assert bound.inputs == 2 and bound.c_theta == pytest.approx(
+        min(model.sigma_s), rel=1e-14)                      # ε_θ = 1: c_θ = min σ_s,j
+    # outside the model: another modification, θ* outside the box, a non-diagonal Γ's box
+    for law, why in ((dataclasses.replace(loop.law, modifications=loop.law.modifications
+                                          + (DeadZone(0.01),)), "DeadZone"),
+                     (dataclasses.replace(loop.law, modifications=(
+                         SigmaModification(0.05, convention=convention),
+                         BoxProjection(-1.0, 1.0))), "outside the projection box")):
+        fit = error_model(dataclasses.replace(loop, law=law))
+        assert fit.model is None and why in fit.reason
+
+
+def test_a_single_input_loop_has_the_single_input_ultimate_bound():
+    """One input: the multi-input mapping gives the single-input error model's bound."""
+    from raclab.workflow import error_model
+
+    siso, mimo = single_input_pair()
+    one, other = error_model(siso).model, error_model(mimo).model
+    assert other.inputs == 1
+    a, b = one.ultimate_bound(), other.ultimate_bound()
+    for name in ("c_e", "c_theta", "c_0", "alpha", "error_radius", "parameter_error_radius",
+                 "asymptotic_error_bound", "asymptotic_parameter_error_bound"):
+        assert getattr(b, name) == pytest.approx(getattr(a, name), rel=1e-12), name
+    np.testing.assert_allclose(b.P, a.P, rtol=1e-12)
+
+
+# -- the certificates beyond frozen analysis -------------------------------------------------
+def test_the_closed_loop_matrices_of_a_multi_input_loop():
+    """A(θ̄) = a − bK̄(θ̄)c of the frozen plant: at the matching gains of the nominal loop its
+    eigenvalues are eig(A_m); with the actuators, the MIMO closed loop's poles; affine in θ̄;
+    the companion form (one characteristic polynomial) is refused by name."""
+    from raclab.certificates import AffineFamily, closed_loop_matrices
+    from raclab.mimo import closed_loop_stable
+    from raclab.workflow import ideal_parameters
+
+    loop = coupled(box=(-8.0, 8.0))
+    star = ideal_parameters(loop).theta  # K* and Θ* (φ's Jacobian at 0 is zero here)
+    nominal = closed_loop_matrices(loop, star, true=False)
+    np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(nominal)),
+                               np.sort_complex(np.linalg.eigvals(AM)), rtol=1e-10)
+    theta = np.array(loop.theta0) + 0.3
+    true = closed_loop_matrices(loop, theta)
+    poles = closed_loop_stable(*loop.frozen_pair(theta)).poles
+    np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(true)), np.sort_complex(poles),
+                               rtol=1e-9)
+    family = AffineFamily.from_loop(loop)
+    np.testing.assert_allclose(family(theta), true, rtol=1e-12, atol=1e-12)
+    assert set(family.active) == set(loop.frozen_parameters)
+    with pytest.raises(InvalidValueError, match="^realization: expected 'states' for a multi-input"):
+        closed_loop_matrices(loop, theta, realization="companion")
+    # four moving gains: the default grid is family-sized (6⁴), not 41⁴
+    from raclab.certificates import slow_variation_bound
+
+    check = slow_variation_bound(loop, [1.0, -0.3, -8, -8, -8, -8, -0.2, 1.0, -8, -8, -8, -8],
+                                 [2.0, 0.3, 8, 8, 8, 8, 0.3, 2.0, 8, 8, 8, 8])
+    assert check.grid_points == 6 ** 4 and check.hurwitz and check.allowed_rate > 0
+
+
+def test_a_single_input_loop_has_the_single_input_certificates():
+    """One input: the multi-input closed-loop matrices have the single-input loop's
+    eigenvalues at every corner, and the bandwidth separation's ω_cl — found on σ_max(T)
+    by a grid and Brent's method — is the single-input one found from polynomial roots."""
+    from raclab.certificates import bandwidth_separation, closed_loop_matrices
+
+    siso, mimo = single_input_pair()
+    rng = np.random.default_rng(5)
+    thetas = np.array(siso.theta0) + rng.normal(scale=0.5, size=(6, siso.parameter_count))
+    thetas[:, :2] += [6.0, 3.0]  # stabilising feedback gains
+    for one, other in zip(closed_loop_matrices(siso, thetas, realization="states"),
+                          closed_loop_matrices(mimo, thetas)):
+        np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(other)),
+                                   np.sort_complex(np.linalg.eigvals(one)), rtol=1e-9)
+    a, b = (bandwidth_separation(loop, thetas[0], required_ratio=3.0) for loop in (siso, mimo))
+    assert b.closed_loop_bandwidth_rad_s == pytest.approx(a.closed_loop_bandwidth_rad_s, rel=1e-9)
+    assert b.dc_gain == pytest.approx(a.dc_gain, rel=1e-12)
+    for name in ("command_bandwidth_rad_s", "unmodeled_bandwidth_rad_s", "closed_loop_stable",
+                 "separated"):
+        assert getattr(b, name) == pytest.approx(getattr(a, name), rel=1e-12), name

@@ -27,7 +27,23 @@ limsup V <= β/α and, from V >= λmin(P)‖e‖², limsup ‖e‖ <= sqrt(β/(�
 residual set lies inside the level set V <= β/α, so these are the bounds trajectories are
 ultimately confined to; the residual set itself is where V̇ may be positive, not a set the
 state must stay in.
+
+**Several inputs.** With B n×m, Θ̃ = [θ̃_1 … θ̃_m] (one column per input), ‖d‖ <= d_max
+(the 2-norm of d ∈ Rᵐ) and each column adapting with its own gain and leakage,
+
+    ė = A_m e + B(Θ̃ᵀφ + d),    θ̂_j' = −Γ_jφ(eᵀPB)_j − σ_jΓ_jθ̂_j,
+
+the same steps with V = eᵀPe + Σ_j θ̃_jᵀΓ_j⁻¹θ̃_j (the cross terms cancel column by column,
+Young's inequality is applied to each 2σ_jθ̃_jᵀθ*_j) give the bound with
+
+    c_θ = (2 − ε_θ)·min_j σ_j,    c_0 = ‖PB‖²d_max²/ε_d + (1/ε_θ)Σ_j σ_j‖θ*_j‖²,
+    α = min(c_e/λmax(P), (2 − ε_θ)·min_j σ_jλmin(Γ_j)),
+
+‖PB‖ the spectral norm and ‖θ̃‖ the Frobenius norm of Θ̃. With one input it is the
+theorem above. (A multi-input loop of raclab, ε = (PB sgnΛ)ᵀe, is this model with B_s = BΛ,
+Γ_j = Γ/|λ_j|, σ_j = σ|λ_j| and d_s = Λ⁻¹d: :func:`raclab.workflow.error_model`.)
 """
+
 
 from __future__ import annotations
 
@@ -57,31 +73,39 @@ class UltimateBound(ValueEquality):
     P : numpy.ndarray
         (n, n) solution of A_mᵀP + PA_m = −Q (symmetric positive definite; read-only).
     PB_norm : float
-        ‖PB‖, the 2-norm.
+        ‖PB‖, the 2-norm (the spectral norm for several inputs).
     lambda_min_Q : float
         λmin(Q).
     lambda_min_P, lambda_max_P : float
         Extreme eigenvalues of P.
     sigma, d_max, theta_star_norm : float
-        The leakage σ, the disturbance bound and the bound on ‖θ*‖ the constants use.
+        The leakage σ, the disturbance bound and the bound on ‖θ*‖ the constants use. With
+        several inputs ``sigma`` is the (m,) array of σ_j and ``theta_star_norm`` the bound
+        given: one on ‖Θ*‖ (Frobenius) or the (m,) array of ‖θ*_j‖.
     eps_d, eps_theta : float
         The Young's-inequality weights ε_d and ε_θ (given, or chosen as described in
         `ultimate_bound`).
     c_e : float
         λmin(Q) − ε_d.
     c_theta : float
-        σ(2 − ε_θ).
+        σ(2 − ε_θ); (2 − ε_θ)·min σ_j with several inputs.
     c_0 : float
-        ‖PB‖²d_max²/ε_d + (σ/ε_θ)‖θ*‖² (the first term is 0 when ‖PB‖d_max = 0).
+        ‖PB‖²d_max²/ε_d + (σ/ε_θ)‖θ*‖² (the first term is 0 when ‖PB‖d_max = 0); the
+        leakage term is (1/ε_θ)Σσ_j‖θ*_j‖² with several inputs (max σ_j·‖Θ*‖² when only a
+        bound on ‖Θ*‖ is given).
     error_radius : float
         sqrt(c_0/c_e): the largest ‖e‖ in the residual set. Not the ultimate bound of
         ‖e(t)‖; that is `asymptotic_error_bound`.
     parameter_error_radius : float
         sqrt(c_0/c_θ): the largest ‖θ̃‖ in the residual set.
     Gamma : float, numpy.ndarray or None
-        The adaptation gain (a scalar γ means γI), when given.
+        The adaptation gain (a scalar γ means γI), when given: shared by the columns, or the
+        (m, p, p) stack of the Γ_j.
     alpha, beta : float or None
-        α = min(c_e/λmax(P), c_θλmin(Γ)) and β = c_0 of V̇ <= −αV + β; None without Γ.
+        α = min(c_e/λmax(P), c_θλmin(Γ)) (min_j over (2 − ε_θ)σ_jλmin(Γ_j) with several
+        inputs) and β = c_0 of V̇ <= −αV + β; None without Γ.
+    inputs : int
+        m, the columns of B (1: the spec's single-input theorem).
     """
 
     P: np.ndarray
@@ -102,6 +126,7 @@ class UltimateBound(ValueEquality):
     Gamma: float | np.ndarray | None = None
     alpha: float | None = None
     beta: float | None = None
+    inputs: int = 1
 
     # -- the residual set -------------------------------------------------------------------
     def residual_set(self, e_norm, theta_err_norm):
@@ -133,15 +158,16 @@ class UltimateBound(ValueEquality):
 
     # -- the envelope (needs Γ) -------------------------------------------------------------
     def lyapunov_function(self, e, theta_tilde):
-        """V = eᵀPe + θ̃ᵀΓ⁻¹θ̃, vectorised over leading (time) axes.
+        """V = eᵀPe + θ̃ᵀΓ⁻¹θ̃ (Σ_j θ̃_jᵀΓ_j⁻¹θ̃_j with several inputs), vectorised over leading
+        (time) axes.
 
         Parameters
         ----------
         e : array_like
             State error(s), shape (..., n); a scalar is accepted when n = 1.
         theta_tilde : array_like
-            Parameter error(s) θ̂ − θ*, shape (..., p) (p fixed by a matrix Γ); a scalar is
-            accepted when p = 1.
+            Parameter error(s) θ̂ − θ*, shape (..., m·p): the columns θ̃_1, …, θ̃_m one after
+            the other (p fixed by a matrix Γ); a scalar is accepted when m·p = 1.
 
         Returns
         -------
@@ -156,14 +182,17 @@ class UltimateBound(ValueEquality):
         self._require_gamma("lyapunov_function")
         n = self.P.shape[0]
         e = _trailing_vector("e", e, n)
-        p = None if np.ndim(self.Gamma) == 0 else self.Gamma.shape[0]
-        theta_tilde = _trailing_vector("theta_tilde", theta_tilde, p)
+        p = None if np.ndim(self.Gamma) == 0 else self.Gamma.shape[-1]
+        theta_tilde = _trailing_vector("theta_tilde", theta_tilde,
+                                       None if p is None else self.inputs * p)
         state = np.einsum("...i,ij,...j->...", e, self.P, e)
         if p is None:
             parameter = np.einsum("...i,...i->...", theta_tilde, theta_tilde) / self.Gamma
         else:
-            gamma_inv = np.linalg.inv(self.Gamma)
-            parameter = np.einsum("...i,ij,...j->...", theta_tilde, gamma_inv, theta_tilde)
+            # one column of Θ̃ per input, each in its own (or the shared) metric Γ_j⁻¹
+            columns = theta_tilde.reshape(theta_tilde.shape[:-1] + (self.inputs, p))
+            gamma_inv = np.broadcast_to(np.linalg.inv(self.Gamma), (self.inputs, p, p))
+            parameter = np.einsum("...ki,kij,...kj->...", columns, gamma_inv, columns)
         try:
             value = state + parameter
         except ValueError:
@@ -220,7 +249,7 @@ class UltimateBound(ValueEquality):
     def asymptotic_parameter_error_bound(self) -> float:
         """sqrt(β·λmax(Γ)/α), the bound on limsup ‖θ̃(t)‖ (from V >= ‖θ̃‖²/λmax(Γ))."""
         lambda_max_gamma = (float(self.Gamma) if np.ndim(self.Gamma) == 0
-                            else float(np.linalg.eigvalsh(self.Gamma)[-1]))
+                            else float(np.max(np.linalg.eigvalsh(self.Gamma))))
         return math.sqrt(self.asymptotic_V * lambda_max_gamma)
 
     def to_dict(self) -> dict:
@@ -251,17 +280,19 @@ def ultimate_bound(A_m, B, Q, *, sigma, d_max, theta_star_norm, eps_d=None, eps_
     A_m : array_like
         (n, n) Hurwitz reference-model matrix (a scalar for n = 1).
     B : array_like
-        Input vector of the matched error model, shape (n,) or (n, 1): single input, as in
-        the spec's ė = A_m e + Bθ̃ᵀφ + Bd.
+        Input matrix of the matched error model: shape (n,) or (n, 1) for the spec's single
+        input ė = A_m e + Bθ̃ᵀφ + Bd; (n, m) for m inputs (see the module docstring).
     Q : array_like
         (n, n) symmetric positive definite right-hand side of A_mᵀP + PA_m = −Q.
-    sigma : float
-        Leakage σ > 0 of θ̂' = −Γφ eᵀPB − σΓθ̂. Without leakage (σ = 0) nothing restores
-        the parameter error and the bound does not exist.
+    sigma : float or array_like
+        Leakage σ > 0 of θ̂' = −Γφ eᵀPB − σΓθ̂; with several inputs also one σ_j > 0 per
+        column. Without leakage (σ = 0) nothing restores the parameter error and the bound
+        does not exist.
     d_max : float
-        Bound on |d(t)| (>= 0).
-    theta_star_norm : float
-        Bound on ‖θ*‖ (>= 0).
+        Bound on |d(t)| (on ‖d(t)‖ with several inputs), >= 0.
+    theta_star_norm : float or array_like
+        Bound on ‖θ*‖ (>= 0); with several inputs a bound on ‖Θ*‖ (Frobenius) or the m
+        column norms ‖θ*_j‖, which give the tighter c_0.
     eps_d : float, optional
         ε_d in 0 < ε_d < λmin(Q); ε_d = 0 is allowed when ‖PB‖d_max = 0 (no disturbance
         term to split). Chosen as below when omitted.
@@ -269,7 +300,8 @@ def ultimate_bound(A_m, B, Q, *, sigma, d_max, theta_star_norm, eps_d=None, eps_
         ε_θ in 0 < ε_θ < 2. Chosen as below when omitted.
     Gamma : float or array_like, optional
         Adaptation gain Γ: a scalar γ > 0 (Γ = γI) or a (p, p) symmetric positive definite
-        matrix. Given, the result also carries α, β and the envelope of Problem 3.
+        matrix, shared by the columns; also an (m, p, p) stack, one Γ_j
+        per column. Given, the result also carries α, β and the envelope of Problem 3.
 
     Returns
     -------
@@ -278,8 +310,8 @@ def ultimate_bound(A_m, B, Q, *, sigma, d_max, theta_star_norm, eps_d=None, eps_
     Raises
     ------
     InvalidValueError
-        A_m not Hurwitz, B or Q of the wrong shape, σ <= 0, a negative bound, or ε_θ, ε_d
-        outside their ranges.
+        A_m not Hurwitz, B or Q of the wrong shape, σ <= 0, a negative bound, a per-column
+        argument without one value per column, or ε_θ, ε_d outside their ranges.
 
     Notes
     -----
@@ -287,9 +319,10 @@ def ultimate_bound(A_m, B, Q, *, sigma, d_max, theta_star_norm, eps_d=None, eps_
 
     * ε_θ = 1. The leakage part of the parameter radius² is
       (σ‖θ*‖²/ε_θ)/(σ(2 − ε_θ)) = ‖θ*‖²/(ε_θ(2 − ε_θ)), smallest at ε_θ = 1, where
-      c_θ = σ: with d_max = 0 this is exactly the minimiser of `parameter_error_radius`.
+      c_θ = σ: with d_max = 0 this is exactly the minimiser of `parameter_error_radius`
+      (with several inputs the same factor 1/(ε_θ(2 − ε_θ)) multiplies it).
     * ε_d minimises the error radius² f(ε) = c_0/c_e = (a/ε + b)/(λ − ε) over (0, λ), with
-      a = ‖PB‖²d_max², b = (σ/ε_θ)‖θ*‖², λ = λmin(Q). Setting f'(ε) = 0 gives
+      a = ‖PB‖²d_max², b the leakage term of c_0, λ = λmin(Q). Setting f'(ε) = 0 gives
       bε² + 2aε − aλ = 0, whose root in (0, λ) is
 
           ε_d = (−a + sqrt(a² + abλ))/b = aλ/(a + sqrt(a² + abλ))   (λ/2 when b = 0),
@@ -314,17 +347,18 @@ def ultimate_bound(A_m, B, Q, *, sigma, d_max, theta_star_norm, eps_d=None, eps_
                             f"eigenvalues {np.round(eigenvalues, 6).tolist()}")
     B = numeric_array("B", B)
     if B.ndim == 0 and n == 1:
-        B = B.reshape(1)
-    elif B.ndim == 2 and B.shape[1] == 1:
-        B = B[:, 0]
-    if B.shape != (n,):
-        raise invalid_value("B", f"a single-input vector of shape ({n},) or ({n}, 1) "
-                            "(n = rows of A_m)", f"shape {B.shape}")
+        B = B.reshape(1, 1)
+    elif B.ndim == 1:
+        B = B[:, None]
+    if B.ndim != 2 or B.shape[0] != n or B.shape[1] == 0:
+        raise invalid_value("B", f"a single-input vector of shape ({n},) or an ({n}, m) input "
+                            "matrix (n = rows of A_m)", f"shape {B.shape}")
+    m = B.shape[1]
     Q = _spd("Q", Q)
     if Q.shape != (n, n):
         raise invalid_value("Q", f"a ({n}, {n}) matrix like A_m", f"shape {Q.shape}")
-    sigma = _real("sigma", sigma)
-    if not sigma > 0:
+    sigmas = _per_column("sigma", sigma, m)
+    if not np.all(sigmas > 0):
         raise invalid_value(
             "sigma", "sigma > 0: the bound needs leakage, since with sigma = 0 nothing restores "
             "the parameter error (c_theta = sigma*(2 - eps_theta) = 0) and a bounded "
@@ -332,15 +366,15 @@ def ultimate_bound(A_m, B, Q, *, sigma, d_max, theta_star_norm, eps_d=None, eps_
     d_max = _real("d_max", d_max)
     if d_max < 0:
         raise invalid_value("d_max", "a disturbance bound >= 0", d_max)
-    theta_star_norm = _real("theta_star_norm", theta_star_norm)
-    if theta_star_norm < 0:
+    norms = _per_column("theta_star_norm", theta_star_norm, m, allow_one=True)
+    if np.any(norms < 0):
         raise invalid_value("theta_star_norm", "a norm bound >= 0", theta_star_norm)
 
     P = linalg.solve_continuous_lyapunov(A_m.T, -Q)
     P = 0.5 * (P + P.T)  # the solver's rounding asymmetry
     lambda_P = np.linalg.eigvalsh(P)
     lambda_min_Q = float(np.linalg.eigvalsh(Q)[0])
-    PB_norm = float(np.linalg.norm(P @ B))
+    PB_norm = float(np.linalg.norm(P @ B, 2))
     a = PB_norm ** 2 * d_max ** 2
 
     if eps_theta is None:
@@ -350,7 +384,10 @@ def ultimate_bound(A_m, B, Q, *, sigma, d_max, theta_star_norm, eps_d=None, eps_
         if not 0 < eps_theta < 2:
             raise invalid_value("eps_theta", "0 < eps_theta < 2 (so that c_theta = "
                                 "sigma*(2 - eps_theta) > 0)", eps_theta)
-    b = sigma / eps_theta * theta_star_norm ** 2
+    # Σσ_j‖θ*_j‖², or max σ_j·‖Θ*‖² from one bound on the whole Θ*
+    leakage_weight = (float(sigmas.max() * norms[0] ** 2) if norms.size != m
+                      else float(np.sum(sigmas * norms ** 2)))
+    b = leakage_weight / eps_theta
     if eps_d is None:
         eps_d = 0.0 if a == 0 else a * lambda_min_Q / (a + math.sqrt(a * a + a * b * lambda_min_Q))
     else:
@@ -362,23 +399,37 @@ def ultimate_bound(A_m, B, Q, *, sigma, d_max, theta_star_norm, eps_d=None, eps_
                                 "||PB|| d_max = 0)", eps_d)
 
     c_e = lambda_min_Q - eps_d
-    c_theta = sigma * (2.0 - eps_theta)
+    column_c_theta = sigmas * (2.0 - eps_theta)
+    c_theta = float(column_c_theta.min())
     c_0 = (a / eps_d if a > 0 else 0.0) + b
 
     gamma = alpha = beta = None
     if Gamma is not None:
-        gamma = _gain("Gamma", Gamma)
-        lambda_min_gamma = gamma if np.ndim(gamma) == 0 else float(np.linalg.eigvalsh(gamma)[0])
-        alpha = min(c_e / float(lambda_P[-1]), c_theta * lambda_min_gamma)
+        gamma = _gain("Gamma", Gamma, m)
+        lambda_min_gamma = (gamma if np.ndim(gamma) == 0
+                            else np.linalg.eigvalsh(gamma)[..., 0])
+        alpha = min(c_e / float(lambda_P[-1]), float(np.min(column_c_theta * lambda_min_gamma)))
         beta = c_0
 
     P.setflags(write=False)
+    if m == 1:  # the spec's theorem: its symbols as plain numbers
+        sigma_value, norm_value = float(sigmas[0]), float(norms[0])
+    else:
+        sigma_value, norm_value = _frozen(sigmas), (float(norms[0]) if norms.size != m
+                                                    else _frozen(norms))
     return UltimateBound(
         P=P, PB_norm=PB_norm, lambda_min_Q=lambda_min_Q, lambda_min_P=float(lambda_P[0]),
-        lambda_max_P=float(lambda_P[-1]), sigma=sigma, d_max=d_max,
-        theta_star_norm=theta_star_norm, eps_d=float(eps_d), eps_theta=float(eps_theta),
+        lambda_max_P=float(lambda_P[-1]), sigma=sigma_value, d_max=d_max,
+        theta_star_norm=norm_value, eps_d=float(eps_d), eps_theta=float(eps_theta),
         c_e=c_e, c_theta=c_theta, c_0=c_0, error_radius=math.sqrt(c_0 / c_e),
-        parameter_error_radius=math.sqrt(c_0 / c_theta), Gamma=gamma, alpha=alpha, beta=beta)
+        parameter_error_radius=math.sqrt(c_0 / c_theta), Gamma=gamma, alpha=alpha, beta=beta,
+        inputs=m)
+
+
+def _frozen(array: np.ndarray) -> np.ndarray:
+    array = array.copy()
+    array.setflags(write=False)
+    return array
 
 
 # -- argument checks --------------------------------------------------------------------------
@@ -413,15 +464,35 @@ def _spd(name: str, value) -> np.ndarray:
     return matrix
 
 
-def _gain(name: str, value):
+def _gain(name: str, value, inputs: int = 1):
+    """A scalar gain, an SPD matrix, or (several inputs) an (m, p, p) stack of SPD matrices."""
     if np.ndim(value) == 0:
         gain = _real(name, value)
         if not gain > 0:
             raise invalid_value(name, "a gain > 0 or a symmetric positive definite matrix", gain)
         return gain
+    if np.ndim(value) == 3:
+        stack = numeric_array(name, value)
+        if stack.shape[0] != inputs:
+            raise invalid_value(name, f"one (p, p) gain per input column: an ({inputs}, p, p) "
+                                "stack", f"shape {stack.shape}")
+        stack = np.array([_spd(f"{name}[{j}]", g) for j, g in enumerate(stack)])
+        stack.setflags(write=False)
+        return stack
     matrix = _spd(name, value)
     matrix.setflags(write=False)
     return matrix
+
+
+def _per_column(name: str, value, inputs: int, allow_one: bool = False) -> np.ndarray:
+    """One finite number, or one per input column, as a float array (1 or m entries)."""
+    if np.ndim(value) == 0 or isinstance(value, str):
+        return np.full(1 if allow_one else inputs, _real(name, value))
+    array = numeric_array(name, value)
+    if array.shape != (inputs,) or not np.all(np.isfinite(array)):
+        raise invalid_value(name, f"one finite number, or one per input column ({inputs})",
+                            f"shape {array.shape}" if array.shape != (inputs,) else array.tolist())
+    return array.astype(float)
 
 
 def _nonnegative_array(name: str, value) -> np.ndarray:

@@ -6,7 +6,7 @@ import numpy as np
 
 from .._validate import integer, numeric_array, real_number
 from ..errors import invalid_type, invalid_value
-from ..loops import AdaptiveLoop
+from ..loops import AdaptiveLoop, MultiInputLoop
 from ..simulate import SimResult
 
 
@@ -69,6 +69,9 @@ def require_result(result, index) -> None:
         raise invalid_value("index", expected, index)
 
 
-def require_loop(loop) -> None:
-    if not isinstance(loop, AdaptiveLoop):
-        raise invalid_type("loop", "a raclab AdaptiveLoop", loop)
+def require_loop(loop, multi_input: bool = False) -> None:
+    """``loop`` is an AdaptiveLoop (or, where ``multi_input``, also a MultiInputLoop)."""
+    kinds = (AdaptiveLoop, MultiInputLoop) if multi_input else AdaptiveLoop
+    if not isinstance(loop, kinds):
+        raise invalid_type("loop", "a raclab AdaptiveLoop" + (" or MultiInputLoop" if multi_input
+                                                              else ""), loop)

@@ -18,7 +18,8 @@ from .._validate import numeric_array
 from .._values import ValueEquality
 from ..errors import invalid_value
 from ..lti import TransferFunction, as_transfer_function
-from ..loops import AdaptiveLoop
+from ..loops import AdaptiveLoop, MultiInputLoop
+from ..loops.unmodeled import element_modes
 from ..margins import loop_margins
 from ..signals import Constant, Signal, Sinusoids, Step, Sum
 from ..simulate import SimResult
@@ -87,7 +88,7 @@ class BandwidthSeparation(ValueEquality):
         return out
 
 
-def bandwidth_separation(loop: AdaptiveLoop, theta, *, reference_bandwidth_rad_s: float | None = None,
+def bandwidth_separation(loop: AdaptiveLoop | MultiInputLoop, theta, *, reference_bandwidth_rad_s: float | None = None,
                          required_ratio: float | None = None, result: SimResult | None = None,
                          index: int = 0) -> BandwidthSeparation:
     r"""The three bandwidths of spec section 8 at the frozen θ̄, and their ratios.
@@ -104,6 +105,11 @@ def bandwidth_separation(loop: AdaptiveLoop, theta, *, reference_bandwidth_rad_s
     * ω_unmodeled: min |p| over the poles p of ``loop.unmodeled()``, and 1/τ for a total
       delay τ (the frequency where its phase lag reaches one radian), whichever is smaller.
 
+    For a multi-input loop: ω_cmd over its commands, ω_cl where σ_max(T(jω)) of the frozen
+    loop at the plant input first falls below σ_max(T(0))/√2 (bracketed on a grid, as for
+    a delay), ω_unmodeled over every input channel's dynamics and delay, and the MIMO
+    closed-loop stability.
+
     The spec calls the separation a design discipline, not a theorem: the ratios are
     reported, and a verdict (``separated``) only for a ``required_ratio`` the caller
     chooses. With ``result`` the spec's rate bound ‖θ̂'‖ <= ‖Γ‖‖ω‖|ε| is evaluated along
@@ -111,7 +117,7 @@ def bandwidth_separation(loop: AdaptiveLoop, theta, *, reference_bandwidth_rad_s
 
     Parameters
     ----------
-    loop : AdaptiveLoop
+    loop : AdaptiveLoop or MultiInputLoop
         The loop: its frozen loop at θ̄ gives ω_cl, its reference ω_cmd and its unmodeled
         dynamics (``loop.unmodeled()``, ``loop.unmodeled_delay_s``) ω_unmodeled.
     theta : array_like, shape (q,)
@@ -147,27 +153,34 @@ def bandwidth_separation(loop: AdaptiveLoop, theta, *, reference_bandwidth_rad_s
         the frozen loop has no ω_cl (see :func:`closed_loop_bandwidth`); ``index`` is not a
         scenario of ``result`` or ``result`` has another number of parameters.
     """
-    require_loop(loop)
+    require_loop(loop, multi_input=True)
     theta = numeric_array("theta", theta)
     q = loop.parameter_count
     if theta.shape != (q,):
         raise invalid_value("theta", f"{q} parameters ({', '.join(loop.parameter_names)})",
                             f"shape {theta.shape}")
+    multi_input = isinstance(loop, MultiInputLoop)
     if reference_bandwidth_rad_s is not None:
         omega_cmd = nonnegative_number("reference_bandwidth_rad_s", reference_bandwidth_rad_s)
     else:
-        omega_cmd = _command_bandwidth(loop.reference)
+        references = loop.references if multi_input else (loop.reference,)
+        omega_cmd = max(_command_bandwidth(r) for r in references)
     if required_ratio is not None:
         required_ratio = positive_number("required_ratio", required_ratio)
-    L = loop.frozen_loop(theta, true=True)
-    omega_cl = closed_loop_bandwidth(L)
-    num, den = L.stacked()
-    dc_gain = abs(float(num[0, -1] / (den[0, -1] + num[0, -1])))
-    stable = _frozen_stable(L)
-
-    poles = loop.unmodeled().poles()
+    if multi_input:
+        omega_cl, dc_gain, stable = _multi_input_closed_loop(loop, theta)
+        poles = np.concatenate([np.zeros(0), *element_modes(
+            e for a in loop.actuators for e in a.dynamics)])
+        delay = max(a.delay_s for a in loop.actuators)
+    else:
+        L = loop.frozen_loop(theta, true=True)
+        omega_cl = closed_loop_bandwidth(L)
+        num, den = L.stacked()
+        dc_gain = abs(float(num[0, -1] / (den[0, -1] + num[0, -1])))
+        stable = _frozen_stable(L)
+        poles = loop.unmodeled().poles()
+        delay = loop.unmodeled_delay_s
     omega_pole = float(np.min(np.abs(poles))) if poles.size else math.inf
-    delay = loop.unmodeled_delay_s
     omega_delay = 1.0 / delay if delay > 0 else math.inf
     omega_unmodeled = min(omega_pole, omega_delay)
     source = "none" if not math.isfinite(omega_unmodeled) else (
@@ -246,13 +259,20 @@ def closed_loop_bandwidth(loop: TransferFunction) -> float:
             if _poly.poly_eval(f, degree, beyond) < 0:
                 return math.ldexp(math.sqrt(root), int(exponent[0]))
         return math.inf
-    omega = np.logspace(-6, 6, 12 * 200 + 1)
     level = 0.5 * t0 * t0
 
     def excess(w):
         value = loop.frequency_response(np.atleast_1d(w))
         return np.abs(value / (1.0 + value)) ** 2 - level
 
+    return _first_fall(excess)
+
+
+def _first_fall(excess) -> float:
+    """The first ω where ``excess`` (> 0 at low frequency) turns negative: bracketed on a grid
+    of 200 points per decade from 10⁻⁶ to 10⁶ rad/s and refined by Brent's method; inf
+    when it never does."""
+    omega = np.logspace(-6, 6, 12 * 200 + 1)
     values = excess(omega)
     below = np.flatnonzero(values < 0)
     if below.size == 0:
@@ -262,6 +282,30 @@ def closed_loop_bandwidth(loop: TransferFunction) -> float:
         return float(omega[0])
     return float(optimize.brentq(lambda w: float(excess(w)[0]), omega[k - 1], omega[k],
                                  xtol=1e-14, rtol=4 * _EPS))
+
+
+def _multi_input_closed_loop(loop: MultiInputLoop, theta) -> tuple[float, float, bool]:
+    """(ω_cl, σ_max(T(0)), stable) of a multi-input loop's frozen loop at the plant input.
+
+    ω_cl is where σ_max(T(jω)), T = I − S the complementary sensitivity at the input, first
+    falls below σ_max(T(0))/√2: the single-input definition with the largest gain over the
+    input directions. σ_max is not rational, so the crossing is found as for a delay."""
+    from ..mimo import closed_loop_stable, sensitivity_response
+
+    P, K = loop.frozen_pair(theta)
+    identity = np.eye(loop.inputs)
+
+    def sigma_max(w):
+        return np.linalg.svd(identity - sensitivity_response(P, K, np.atleast_1d(w)),
+                             compute_uv=False)[..., 0]
+
+    t0 = float(sigma_max(0.0)[0])
+    if not (math.isfinite(t0) and t0 > 0):
+        raise invalid_value("loop", "a frozen loop with 0 < σ_max(T(0)) < inf (the bandwidth "
+                            "is measured from the DC gain)", f"σ_max(T(0)) = {t0:g}")
+    level = 0.5 * t0 * t0
+    omega_cl = _first_fall(lambda w: sigma_max(w) ** 2 - level)
+    return omega_cl, t0, bool(closed_loop_stable(P, K).stable)
 
 
 def _command_bandwidth(reference: Signal) -> float:

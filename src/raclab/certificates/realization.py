@@ -14,7 +14,8 @@ import numpy as np
 from .._validate import numeric_array
 from .._values import ValueEquality
 from ..errors import invalid_type, invalid_value
-from ..loops import AdaptiveLoop, FirstOrderLag, SecondOrderMode, StateSpaceDynamics, TransportDelay
+from ..loops import (AdaptiveLoop, FirstOrderLag, MultiInputLoop, SecondOrderMode,
+                     StateSpaceDynamics, TransportDelay)
 from ._checks import parameter_box, require_loop
 
 __all__ = ["closed_loop_matrices", "AffineFamily"]
@@ -22,8 +23,8 @@ __all__ = ["closed_loop_matrices", "AffineFamily"]
 _REALIZATIONS = ("companion", "states")
 
 
-def closed_loop_matrices(loop: AdaptiveLoop, vertices, *, true: bool = True,
-                         realization: str = "companion") -> np.ndarray:
+def closed_loop_matrices(loop: AdaptiveLoop | MultiInputLoop, vertices, *, true: bool = True,
+                         realization: str | None = None) -> np.ndarray:
     r"""The frozen closed-loop state matrices A(θ̄) of a loop, one per row of ``vertices``.
 
     The frozen controller C(θ̄) (``loop.frozen_controller``) closes the loop broken at the
@@ -65,16 +66,22 @@ def closed_loop_matrices(loop: AdaptiveLoop, vertices, *, true: bool = True,
     The CQLF outcome is the same in both (a common similarity relates them); the
     slow-variation bound is not, since its Q = I is placed in different coordinates.
 
+    A multi-input loop (``MultiInputLoop``) has the ``"states"`` realization only:
+    A(θ̄) = a − b·K̄(θ̄)·c with (a, b, c) its frozen plant from u to x (``loop.frozen_plant``
+    with ``true=True``: the actuator chains then the plant; ``loop.nominal_plant``, in x,
+    otherwise) and K̄(θ̄) = ``loop.frozen_gain(θ̄)``, affine in θ̄.
+
     Parameters
     ----------
-    loop : AdaptiveLoop
+    loop : AdaptiveLoop or MultiInputLoop
         The loop whose frozen controller C(θ̄) closes the loop.
     vertices : array_like, shape (m, q) or (q,)
         Frozen parameter vectors θ̄ (rows, finite), q = ``loop.parameter_count``.
     true : bool, optional
         Include the actuator and sensor dynamics (default) or not.
     realization : {"companion", "states"}, optional
-        The common coordinates (default ``"companion"``), as described above.
+        The common coordinates, as described above: ``"companion"`` by default for a
+        single-input loop, ``"states"`` (the only one) for a multi-input loop.
 
     Returns
     -------
@@ -85,18 +92,25 @@ def closed_loop_matrices(loop: AdaptiveLoop, vertices, *, true: bool = True,
     Raises
     ------
     InvalidTypeError
-        ``loop`` is not an AdaptiveLoop, ``true`` not a bool, or ``vertices`` not numeric.
+        ``loop`` is not a loop, ``true`` not a bool, or ``vertices`` not numeric.
     InvalidValueError
-        ``realization`` is unknown; ``vertices`` are not rows of q finite numbers;
+        ``realization`` is unknown (or ``"companion"`` for a multi-input loop); ``vertices``
+        are not rows of q finite numbers;
         ``true=True`` for a loop with an unmodeled delay (a transport delay, or the ZOH of
         a sampled controller); ``"companion"`` for a loop whose open loop from the plant
         input is not controllable, or that is ill-posed (1 + L(∞) = 0).
     """
-    require_loop(loop)
+    require_loop(loop, multi_input=True)
     if not isinstance(true, bool):
         raise invalid_type("true", "a bool", true)
-    if realization not in _REALIZATIONS:
-        raise invalid_value("realization", " or ".join(repr(r) for r in _REALIZATIONS), realization)
+    multi_input = isinstance(loop, MultiInputLoop)
+    if realization is None:
+        realization = "states" if multi_input else "companion"
+    if realization not in _REALIZATIONS or (multi_input and realization != "states"):
+        raise invalid_value("realization", "'states' for a multi-input loop (the companion "
+                            "form is of one characteristic polynomial: a single input's)"
+                            if multi_input else " or ".join(repr(r) for r in _REALIZATIONS),
+                            realization)
     theta = numeric_array("vertices", vertices)
     single = theta.ndim == 1
     theta = np.atleast_2d(theta)
@@ -104,6 +118,10 @@ def closed_loop_matrices(loop: AdaptiveLoop, vertices, *, true: bool = True,
     if theta.ndim != 2 or theta.shape[1] != q or theta.shape[0] == 0:
         raise invalid_value("vertices", f"rows of {q} parameters ({', '.join(loop.parameter_names)})",
                             f"shape {theta.shape}")
+    if multi_input:
+        plant = loop.frozen_plant if true else loop.nominal_plant  # refuses a delay by channel
+        out = plant.a[None] - plant.b @ loop.frozen_gain(theta) @ plant.c
+        return out[0] if single else out
     if true and loop.unmodeled_delay_s > 0:
         raise invalid_value("loop", f"no {_delay_origin(loop)} when true=True (a delay has an "
                             "infinite-dimensional state: no finite closed-loop matrix exists; use "
@@ -332,8 +350,8 @@ class AffineFamily(ValueEquality):
         return self(np.array(rows))
 
     @classmethod
-    def from_loop(cls, loop: AdaptiveLoop, *, true: bool = True,
-                  realization: str = "companion") -> "AffineFamily":
+    def from_loop(cls, loop: AdaptiveLoop | MultiInputLoop, *, true: bool = True,
+                  realization: str | None = None) -> "AffineFamily":
         """The family of ``closed_loop_matrices(loop, θ̄, true=..., realization=...)``.
 
         A_0 = A(0) and A_i = A(e_i) − A(0), exact because the frozen controller is linear in
@@ -341,12 +359,12 @@ class AffineFamily(ValueEquality):
 
         Parameters
         ----------
-        loop : AdaptiveLoop
+        loop : AdaptiveLoop or MultiInputLoop
             The loop; its ``parameter_names`` name the family's parameters.
         true : bool, optional
             Include the actuator and sensor dynamics (default).
         realization : {"companion", "states"}, optional
-            The common coordinates (default ``"companion"``; see
+            The common coordinates (the loop kind's default; see
             :func:`closed_loop_matrices`).
 
         Returns
@@ -360,7 +378,7 @@ class AffineFamily(ValueEquality):
             As :func:`closed_loop_matrices` raises them; InvalidValueError also when the
             closed loop is not affine in θ̄.
         """
-        require_loop(loop)
+        require_loop(loop, multi_input=True)
         q = loop.parameter_count
         points = np.vstack([np.zeros(q), np.eye(q), np.full(q, 2.0)])
         A = closed_loop_matrices(loop, points, true=true, realization=realization)

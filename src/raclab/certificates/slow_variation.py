@@ -20,7 +20,7 @@ from .._validate import integer, numeric_array
 from .._values import ValueEquality
 from ..errors import invalid_type, invalid_value
 from ..laws import BoxProjection
-from ..loops import AdaptiveLoop
+from ..loops import AdaptiveLoop, MultiInputLoop
 from ..simulate import SimResult
 from ._checks import parameter_box, require_result, symmetric_positive_definite
 from .realization import AffineFamily
@@ -29,6 +29,7 @@ __all__ = ["FrozenLyapunov", "frozen_lyapunov", "SlowVariationCheck", "slow_vari
 
 #: a grid over Ω larger than this is refused (the sup is a grid search plus a local refinement)
 _MAX_GRID_POINTS = 100_000
+_DEFAULT_POINTS = 41  # per axis (its square bounds the grid of many parameters)
 
 
 @dataclass(frozen=True, eq=False)
@@ -191,9 +192,9 @@ class SlowVariationCheck(ValueEquality):
 
 
 def slow_variation_bound(system, lower=None, upper=None, *, Q=None, norm: str = "2",
-                         points_per_axis: int = 41, result: SimResult | None = None,
+                         points_per_axis: int | None = None, result: SimResult | None = None,
                          index: int = 0, true: bool = True,
-                         realization: str = "companion") -> SlowVariationCheck:
+                         realization: str | None = None) -> SlowVariationCheck:
     r"""Largest parameter rate for which the frozen Lyapunov function still decreases.
 
     The argument is the frozen-Lyapunov-function theorem for slowly varying linear systems
@@ -236,7 +237,7 @@ def slow_variation_bound(system, lower=None, upper=None, *, Q=None, norm: str = 
 
     Parameters
     ----------
-    system : AffineFamily or AdaptiveLoop
+    system : AffineFamily, AdaptiveLoop or MultiInputLoop
         A loop becomes ``AffineFamily.from_loop(loop, true=true, realization=realization)``.
     lower, upper : float or array_like, optional
         The box Ω (one bound, or one per parameter; finite for every parameter that moves
@@ -246,8 +247,10 @@ def slow_variation_bound(system, lower=None, upper=None, *, Q=None, norm: str = 
     norm : {"2", "inf"}, optional
         The norm of θ' the rate is stated in (default ``"2"``).
     points_per_axis : int, optional
-        Grid values per moving parameter (>= 2, default 41; the grid at most 100,000
-        points).
+        Grid values per moving parameter (>= 2; the grid at most 100,000 points). By default
+        41, up to three moving parameters; for more (a multi-input loop's gains), the most
+        that keep the grid within 41² = 1,681 points (6 for four), whose worst point the
+        local search then refines.
     result : SimResult, optional
         A simulation of the system (the same parameters), scenario ``index``.
     index : int, optional
@@ -255,7 +258,8 @@ def slow_variation_bound(system, lower=None, upper=None, *, Q=None, norm: str = 
     true : bool, optional
         For a loop only: include the actuator and sensor dynamics (default).
     realization : {"companion", "states"}, optional
-        For a loop only: its coordinates (see :func:`closed_loop_matrices`).
+        For a loop only: its coordinates (the loop kind's default; see
+        :func:`closed_loop_matrices`).
 
     Returns
     -------
@@ -266,7 +270,7 @@ def slow_variation_bound(system, lower=None, upper=None, *, Q=None, norm: str = 
     Raises
     ------
     InvalidTypeError
-        ``system`` is neither an AffineFamily nor an AdaptiveLoop, ``Q`` is not numeric,
+        ``system`` is neither an AffineFamily nor a loop, ``Q`` is not numeric,
         ``points_per_axis`` or ``index`` is not an integer, or ``result`` is not a
         SimResult; for a loop, as :meth:`AffineFamily.from_loop` raises.
     InvalidValueError
@@ -278,27 +282,31 @@ def slow_variation_bound(system, lower=None, upper=None, *, Q=None, norm: str = 
         AffineFamily; ``index`` not a scenario of ``result`` or ``result`` with another number
         of parameters; for a loop, as :meth:`AffineFamily.from_loop` raises.
     """
-    if isinstance(system, AdaptiveLoop):
+    if isinstance(system, (AdaptiveLoop, MultiInputLoop)):
         family = AffineFamily.from_loop(system, true=true, realization=realization)
         if lower is None and upper is None:
             lower, upper = _loop_box(system)
     elif isinstance(system, AffineFamily):
-        if true is not True or realization != "companion":
+        if true is not True or realization not in (None, "companion"):
             raise invalid_value("true/realization", "their defaults for an AffineFamily (they "
                                 "choose how a loop becomes a family)", (true, realization))
         family = system
     else:
-        raise invalid_type("system", "a raclab AffineFamily or AdaptiveLoop", system)
+        raise invalid_type("system", "a raclab AffineFamily, AdaptiveLoop or MultiInputLoop",
+                           system)
     if lower is None or upper is None:
         raise invalid_value("lower/upper", "the box Ω of the parameters (both bounds)", (lower, upper))
     p = family.parameter_count
     lower, upper = parameter_box(lower, upper, p)
     if norm not in ("2", "inf"):
         raise invalid_value("norm", "'2' or 'inf'", norm)
+    active = family.active
+    if points_per_axis is None:  # 41 where the grid allows it; beyond, a family-sized grid
+        points_per_axis = (_DEFAULT_POINTS if _DEFAULT_POINTS ** len(active) <= _MAX_GRID_POINTS
+                           else max(2, _largest_root(_DEFAULT_POINTS ** 2, len(active))))
     points_per_axis = integer("points_per_axis", points_per_axis, 2, "an integer >= 2")
     Q = np.eye(family.order) if Q is None else symmetric_positive_definite("Q", Q, family.order)
     lambda_min_Q = float(np.linalg.eigvalsh(Q)[0])
-    active = family.active
     for i in active:
         if not (math.isfinite(lower[i]) and math.isfinite(upper[i])):
             raise invalid_value("lower/upper", f"finite bounds for {family.parameter_names[i]}, "
@@ -382,6 +390,16 @@ def slow_variation_bound(system, lower=None, upper=None, *, Q=None, norm: str = 
         allowed, norm, tuple(sup_each.tolist()),
         None if worst is None else tuple(np.asarray(worst).tolist()), c1, c2, True, count,
         lower_t, upper_t, _number(simulated), inside, satisfied, _number(decay), statement)
+
+
+def _largest_root(count: int, power: int) -> int:
+    """The largest k with k**power <= count (exact, unlike a floating-point root)."""
+    k = int(round(count ** (1.0 / power)))
+    while k ** power > count:
+        k -= 1
+    while (k + 1) ** power <= count:
+        k += 1
+    return k
 
 
 def _number(value) -> float:

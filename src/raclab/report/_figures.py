@@ -101,6 +101,13 @@ def run_figures(report: Report, heading: str, loop, result, index: int, trajecto
                       "(value, and the time it occurs)", id=f"table-{key}-frozen-summary")
         section.figure(plotting.frozen_margins(trajectory, requirements=requirements),
                        caption("frozen"), id=f"fig-{key}-frozen-margins")
+    residual_figure(section, bound, theta_star, result, index, key)
+
+
+def residual_figure(section: Section, bound, theta_star, result, index: int, key: str) -> None:
+    """The run in the section-7 residual set, or why it is not drawn."""
+    from .. import plotting
+
     if bound is not None and theta_star is not None:
         section.figure(plotting.residual_set(bound, result, index, theta_star=theta_star),
                        caption("residual", f"c_e = {format_value(bound.c_e)}, c_θ = "

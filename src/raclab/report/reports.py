@@ -10,7 +10,7 @@ from .._validate import integer
 from ..errors import invalid_type
 from ..requirements import REGISTRY
 from ..status import RunStatus
-from ._figures import caption, family_figures, frozen_loop_figures, run_figures
+from ._figures import caption, family_figures, frozen_loop_figures, residual_figure, run_figures
 from ._sections import (checked_result, checked_scenario, omega_grid, parameters_section,
                         section7, theta_text, trajectory_of, verdict_html, worst_theta_along)
 from .builder import Report, slug
@@ -111,6 +111,7 @@ def _multi_input_sections(report: Report, scenario, result, trajectory, requirem
     from .. import plotting
     from ..frozen_mimo import frozen_mimo_trajectory
     from ..mimo import loop_at_a_time
+    from ..workflow import ideal_parameters
 
     loop = scenario.loop
     result = scenario.simulate() if result is None else checked_result(result, loop)
@@ -122,8 +123,11 @@ def _multi_input_sections(report: Report, scenario, result, trajectory, requirem
     section = report.section("The run")
     section.figure(plotting.time_response(result, 0, loop=loop), caption("time"),
                    id="fig-run-time-response")
-    section.figure(plotting.parameter_trajectories(result, 0, loop=loop), caption("parameters"),
-                   id="fig-run-parameters")
+    bound, theta_star = section7(loop)
+    section.figure(plotting.parameter_trajectories(result, 0, loop=loop,
+                                                   ideal=ideal_parameters(loop).theta),
+                   caption("parameters"), id="fig-run-parameters")
+    residual_figure(section, bound, theta_star, result, 0, "run")
     summary = trajectory.summary()
     section.table(summary.to_dict(), "worst frozen MIMO figures along the run (value, when, "
                   "which input channel)", id="table-run-frozen-summary")

@@ -112,8 +112,10 @@ def boundedness_row(ctx: Context):
             return qualitative(f"σ = {sigma_mod.sigma:g}", f"leakage bounds θ̂ ({error})")
         detail = (f"residual-set radius of ‖e‖ (reduced model); ‖θ̃‖ <= "
                   f"{bound.parameter_error_radius:.4g}, limsup ‖e‖ <= "
-                  f"{bound.asymptotic_error_bound:.4g}; σ_s = {model.sigma_s:.4g}, d_max = "
-                  f"{model.d_max:g}, ‖θ*‖ = {bound.theta_star_norm:.4g}")
+                  f"{bound.asymptotic_error_bound:.4g}; σ_s = {_numbers(model.sigma_s)}, "
+                  f"d_max = {model.d_max:.4g}, ‖θ*‖ = {_numbers(bound.theta_star_norm)}")
+        if model.inputs > 1:
+            detail += " (σ_s and ‖θ*‖ per input column)"
         return Criterion("boundedness", bound.error_radius, requirement, True, None, detail,
                          step), bound, model
     if (mod := law.modification(EModification)) is not None and mod.nu > 0:
@@ -131,6 +133,11 @@ def boundedness_row(ctx: Context):
                          "no leakage term", step), None, None
     return Criterion("boundedness", "plain gradient law", requirement, False, _PLAIN_HINT,
                      "no robust modification", step), None, None
+
+
+def _numbers(value) -> str:
+    """A number, or the numbers of an array, to 4 significant digits."""
+    return ", ".join(f"{v:.4g}" for v in np.atleast_1d(value))
 
 
 def _sigma_suggestion(ctx: Context) -> str:

@@ -1,13 +1,13 @@
 """The workflow of a multi-input loop: the flowchart's steps with the frozen MIMO figures.
 
-What carries over from the single-input flowchart, with the MIMO figures at the plant input
-(:mod:`raclab.frozen_mimo`): the uncertainty listed per input channel, a robust
-modification, a bounded Ω, the frozen family over Ω (:func:`raclab.design.frozen_family`:
-the worst channel's loop-at-a-time reserves, Ms = sup σ_max(S), the multiloop disk margin,
-ρ), the nonlinear run and the frozen loops along it. What does not: the section-7 ultimate
-bound and the certificates beyond frozen analysis (slow variation, common Lyapunov
-function, bandwidth separation) are derived for the single-input loop; their rows say so
-as warnings, never as a pass of what was not computed.
+Every step of the single-input flowchart, with the MIMO figures at the plant input
+(:mod:`raclab.frozen_mimo`): the uncertainty listed per input channel, the boundedness of
+the law (the section-7 ultimate bound, column by column: :mod:`raclab.lyapunov`), a
+bounded Ω, the frozen family over Ω (:func:`raclab.design.frozen_family`: the worst
+channel's loop-at-a-time reserves, Ms = sup σ_max(S), the multiloop disk margin, ρ), the
+nonlinear run, the frozen loops and V(t) along it, and the certificates beyond frozen
+analysis (a common Lyapunov function over the corners of Ω, slow variation, bandwidth
+separation: :mod:`raclab.certificates`, which take multi-input loops).
 """
 
 from __future__ import annotations
@@ -18,22 +18,20 @@ import numpy as np
 
 from ..design import frozen_family
 from ..frozen_mimo import frozen_mimo_trajectory
-from ..laws import BoxProjection, DeadZone, EModification, NormBallProjection, SigmaModification
 from ..requirements import REGISTRY
+from ._boundedness import boundedness_row
 from ._context import ROW_NAMES, Context
 from ._projection import _family_checks
-from ._run import simulation_rows, worst_along_the_run
+from ._run import beyond_frozen_rows, envelope_row, simulation_rows, worst_along_the_run
 from .verdict import Criterion, Verdict
 
 __all__ = ["multi_input_verdict"]
 
-_ROBUST = (SigmaModification, EModification, DeadZone, BoxProjection, NormBallProjection)
-
-
 def multi_input_verdict(loop, settings, reqs: dict, name: str, source: str) -> Verdict:
     """The verdict of a multi-input loop (see the module docstring)."""
     ctx = Context(loop, reqs)
-    rows = [_uncertainty_row(loop), *_boundedness_rows(ctx)]
+    bound_row, bound, model = boundedness_row(ctx)
+    rows = [_uncertainty_row(loop), bound_row]
     family = None
     omega_row = _projected_set_row(ctx)
     rows.append(omega_row)
@@ -44,17 +42,13 @@ def multi_input_verdict(loop, settings, reqs: dict, name: str, source: str) -> V
     rows.extend(simulation_rows(ctx, result))
     run_rows, summary = _along_the_run_rows(ctx, result)
     rows.extend(run_rows)
-    rows.append(Criterion(
-        "beyond frozen: slow variation, common Lyapunov function, bandwidth separation",
-        "not computed", "informational", True, None, "derived for single-input loops; the "
-        "frozen MIMO figures are diagnostics, not a proof for the time-varying loop",
-        "L. beyond frozen analysis", warning=True))
+    envelope = envelope_row(ctx, result, bound, model, "K. monitoring along the run")
+    if envelope is not None:
+        rows.append(envelope)
+    rows.extend(beyond_frozen_rows(ctx, result))
     return Verdict(scenario=name, source=source, criteria=tuple(rows), requirements=dict(reqs),
-                   ultimate_bound=None, family=family, simulation=result.summary(0),
-                   trajectory=summary, note=(
-                       "Frozen figures are diagnostics, not a proof, and for a multi-input loop "
-                       "no ultimate bound is computed: this verdict is of the frozen MIMO loops "
-                       "over Ω and along the run, and of the run (spec sections 5 and 10)."))
+                   ultimate_bound=bound, family=family, simulation=result.summary(0),
+                   trajectory=summary)
 
 
 def _uncertainty_row(loop) -> Criterion:
@@ -74,22 +68,6 @@ def _uncertainty_row(loop) -> Criterion:
     return Criterion("uncertainty listed", "; ".join(items) or "none", "informational", True,
                      None, f"{loop.inputs} inputs; the actuators enter the frozen loop and ρ as "
                      "multiplicative uncertainty at the plant input", "B. nonparametric uncertainty")
-
-
-def _boundedness_rows(ctx: Context) -> list:
-    step = "D. boundedness"
-    law = ctx.loop.law
-    robust = [type(m).__name__ for m in law.modifications if isinstance(m, _ROBUST)]
-    rows = [Criterion("boundedness: robust modification", ", ".join(robust) or "none",
-                      "a robust modification (σ, e-modification, dead zone, projection)",
-                      bool(robust), None if robust else (
-                          f"{ctx.leakage_text()} or project θ̂ onto a box: the plain gradient "
-                          "law lets θ̂ drift under disturbances and unmodeled dynamics"), "", step)]
-    rows.append(Criterion("boundedness: ultimate bound (spec 7)", "not computed",
-                          "informational", True, None,
-                          "the section-7 constants are derived for the single-input loop",
-                          step, warning=True))
-    return rows
 
 
 def _projected_set_row(ctx: Context) -> Criterion:

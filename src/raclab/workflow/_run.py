@@ -157,13 +157,13 @@ def along_the_run_rows(ctx: Context, result, bound, model):
     rows.append(Criterion("run: gain crossover range (rad/s)", crossover, "informational", True,
                           None, "" if corner is None else
                           f"slowest unmodeled dynamics at {corner:.4g} rad/s", step))
-    envelope = _envelope_row(ctx, result, bound, model, step)
+    envelope = envelope_row(ctx, result, bound, model, step)
     if envelope is not None:
         rows.append(envelope)
     return _failed_if_diverged(rows, result), s
 
 
-def _envelope_row(ctx: Context, result, bound, model, step):
+def envelope_row(ctx: Context, result, bound, model, step):
     """V(t) of the real run against the section-7 comparison envelope of the reduced model."""
     if bound is None or model is None:
         return None

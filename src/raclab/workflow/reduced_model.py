@@ -23,6 +23,7 @@ import numpy as np
 from .._format import PlainFields
 from .._values import ValueEquality
 from ..laws import BoxProjection, NormBallProjection, SigmaModification
+from ..loops import MultiInputLoop
 from ..lyapunov import UltimateBound, ultimate_bound
 from ..signals import Constant, Sampled, Sinusoids, SquareWave, Step, Sum
 
@@ -63,7 +64,7 @@ def ideal_parameters(loop) -> IdealParameters:
         plant's; otherwise None and the reason (output feedback, matching conditions
         off the range of BΛ, a different regressor).
     """
-    multi_input = not hasattr(loop, "controller")  # a MultiInputLoop: state feedback
+    multi_input = isinstance(loop, MultiInputLoop)  # state feedback
     if not multi_input and loop.controller.kind != "state":
         return IdealParameters(None, "output feedback: the ideal gains are not computed")
     plant, model = loop.plant, loop.reference_model
@@ -175,35 +176,45 @@ def signal_bound(signal) -> float | None:
 class MatchedErrorModel(PlainFields, ValueEquality):
     """The section-7 matched error model of a loop, in the spec's symbols.
 
-    ė = A_m e + B_s(θ̃ᵀω + d_s), |d_s| <= d_max, θ̂' = −Γ_s ω eᵀPB_s − σ_sΓ_sθ̂ (P from Q).
+    ė = A_m e + B_s(θ̃ᵀω + d_s), |d_s| <= d_max, θ̂' = −Γ_s ω eᵀPB_s − σ_sΓ_sθ̂ (P from Q);
+    with m inputs each column θ̂_j has its own Γ_s,j and σ_s,j (:mod:`raclab.lyapunov`).
 
     Attributes
     ----------
     A_m, B_s, Q : numpy.ndarray
-        The reference model's matrix, the scaled input matrix BΛ and the Lyapunov weight.
+        The reference model's matrix, the scaled input matrix BΛ (n, or n×m) and the
+        Lyapunov weight.
     gamma_s : float or numpy.ndarray
-        The adaptation gain of the model (a scalar γ_s or the matrix Γ_s).
-    sigma_s : float
-        The leakage of the model.
+        The adaptation gain of the model: a scalar γ_s or the matrix Γ_s; with several
+        inputs the (m, w, w) stack of the Γ_s,j.
+    sigma_s : float or numpy.ndarray
+        The leakage of the model (the m σ_s,j with several inputs).
     d_max : float
-        The bound of the scaled disturbance d_s = d/Λ.
+        The bound of the scaled disturbance d_s = Λ⁻¹d (of ‖d_s‖ with several inputs).
     theta_star : numpy.ndarray
-        The ideal parameters θ*.
+        The ideal parameters θ* (column by column with several inputs).
     """
 
     A_m: np.ndarray
     B_s: np.ndarray
     Q: np.ndarray
     gamma_s: object
-    sigma_s: float
+    sigma_s: object
     d_max: float
     theta_star: np.ndarray
 
+    @property
+    def inputs(self) -> int:
+        return 1 if self.B_s.ndim == 1 else self.B_s.shape[1]
+
     def ultimate_bound(self) -> UltimateBound:
-        """The section-7 ultimate-bound constants (:func:`raclab.lyapunov.ultimate_bound`)."""
+        """The section-7 ultimate-bound constants (:func:`raclab.lyapunov.ultimate_bound`);
+        with several inputs from the column norms ‖θ*_j‖."""
+        m = self.inputs
+        norm = (float(np.linalg.norm(self.theta_star)) if m == 1
+                else np.linalg.norm(self.theta_star.reshape(m, -1), axis=1))
         return ultimate_bound(self.A_m, self.B_s, self.Q, sigma=self.sigma_s, d_max=self.d_max,
-                              theta_star_norm=float(np.linalg.norm(self.theta_star)),
-                              Gamma=self.gamma_s)
+                              theta_star_norm=norm, Gamma=self.gamma_s)
 
 
 @dataclass(frozen=True, eq=False)
@@ -234,9 +245,14 @@ def error_model(loop, leakage: SigmaModification | None = None) -> ErrorModelFit
     Γ_s's metric: box clipping with a diagonal Γ, the ball with Γ = γI. Any other
     modification changes V̇, and the constants are then not the theorem's.
 
+    A multi-input loop (ε = (PB sgnΛ)ᵀe, Λ = diag(λ_j) of known signs) is the model column
+    by column: ε_j = (eᵀPB_s)_j/|λ_j|, so Γ_s,j = Γ/|λ_j| and, by the same conversion,
+    σ_s,j; the disturbance d_s = Λ⁻¹d has ‖d_s‖ <= (Σ_j (d_max,j/|λ_j|)²)^½, and a ball
+    projects each column (θ* inside it column by column).
+
     Parameters
     ----------
-    loop : AdaptiveLoop
+    loop : AdaptiveLoop or MultiInputLoop
     leakage : SigmaModification, optional
         The leakage to model: the loop's own σ-modification when not given (a different
         one answers "what bound would this σ give?").
@@ -253,38 +269,45 @@ def error_model(loop, leakage: SigmaModification | None = None) -> ErrorModelFit
         leakage = law.modification(SigmaModification)
         if leakage is None or leakage.sigma <= 0:
             return ErrorModelFit(None, "no σ-modification: the section-7 law has leakage")
-    if loop.controller.kind != "state":
+    multi_input = isinstance(loop, MultiInputLoop)
+    if not multi_input and loop.controller.kind != "state":
         return ErrorModelFit(None, "output feedback is outside the section-7 error model")
     ideal = ideal_parameters(loop)
     if ideal.theta is None:
         return ErrorModelFit(None, ideal.note)
     q = loop.parameter_count
     plant, model = loop.plant, loop.reference_model
-    lam = plant.input_effectiveness
-    if lam <= 0:
-        return ErrorModelFit(None, "Λ < 0 is outside the section-7 error model")
-    B_s = (plant.B * lam).ravel()
-    if law.error == "lyapunov":
-        Q = law.Q if law.Q is not None else np.eye(model.order)
-        ratio = 1.0 / lam
+    lam = np.atleast_1d(plant.input_effectiveness)
+    if multi_input:
+        # the law's sgn(Λ) makes every column the model's, whatever the sign of λ_j
+        B_s, Q = plant.B * lam, law.Q if law.Q is not None else np.eye(model.order)
+        ratios, size = 1.0 / np.abs(lam), loop.regressor_size
     else:
-        if B_s[0] <= 0:
-            return ErrorModelFit(None, "the output error with BΛ < 0 is outside the section-7 "
-                                 "error model")
-        Q = -2.0 * model.A / B_s[0]
-        ratio = 1.0
-    Gamma = law.gamma_matrix(q) * ratio
-    scalar = np.allclose(Gamma, Gamma[0, 0] * np.eye(q), rtol=1e-12, atol=0.0)
+        if lam[0] <= 0:
+            return ErrorModelFit(None, "Λ < 0 is outside the section-7 error model")
+        B_s = (plant.B * lam[0]).ravel()
+        if law.error == "lyapunov":
+            Q = law.Q if law.Q is not None else np.eye(model.order)
+            ratios = 1.0 / lam
+        else:
+            if B_s[0] <= 0:
+                return ErrorModelFit(None, "the output error with BΛ < 0 is outside the "
+                                     "section-7 error model")
+            Q = -2.0 * model.A / B_s[0]
+            ratios = np.ones(1)
+        size = q
+    Gamma = law.gamma_matrix(size)
+    scalar = np.allclose(Gamma, Gamma[0, 0] * np.eye(size), rtol=1e-12, atol=0.0)
     if leakage.convention == "gamma_scaled":
-        sigma_s, gamma_s = leakage.sigma / ratio, Gamma
+        gammas, sigmas = Gamma[None] * ratios[:, None, None], leakage.sigma / ratios
     else:
         if not scalar:
             return ErrorModelFit(None, "leakage −σθ̂ with a non-scalar Γ is not of the section-7 "
                                  "form −σΓθ̂ (use convention 'gamma_scaled')")
-        gamma_s = float(Gamma[0, 0])
-        if gamma_s <= 0:
+        if Gamma[0, 0] <= 0:
             return ErrorModelFit(None, "Γ = 0: nothing adapts")
-        sigma_s = leakage.sigma / gamma_s
+        gammas = Gamma[0, 0] * ratios[:, None, None] * np.eye(size)
+        sigmas = leakage.sigma / (Gamma[0, 0] * ratios)
     others = [type(m).__name__ for m in law.modifications
               if not isinstance(m, (SigmaModification, BoxProjection, NormBallProjection))]
     if others:
@@ -300,13 +323,20 @@ def error_model(loop, leakage: SigmaModification | None = None) -> ErrorModelFit
             return ErrorModelFit(None, "box clipping with a non-diagonal Γ is not an orthogonal "
                                  "projection")
     if ball is not None:
-        if (1.0 + ball.tolerance) * float(theta_star @ theta_star) > ball.theta_max ** 2:
+        columns = theta_star.reshape(lam.size, -1)
+        if (1.0 + ball.tolerance) * float(np.max(np.sum(columns ** 2, axis=1))) > ball.theta_max ** 2:
             return ErrorModelFit(None, "θ* lies outside the projection ball's inner set")
         if not scalar:
             return ErrorModelFit(None, "the ball projection with a non-scalar Γ is not "
                                  "orthogonal in Γ's metric")
-    d_max = signal_bound(loop.input_disturbance)
-    if d_max is None:
+    disturbances = loop.input_disturbances if multi_input else (loop.input_disturbance,)
+    bounds = [signal_bound(d) for d in disturbances]
+    if any(b is None for b in bounds):
         return ErrorModelFit(None, "the input disturbance has no hard bound (d_max)")
-    return ErrorModelFit(MatchedErrorModel(model.A, B_s, np.atleast_2d(Q), gamma_s, sigma_s,
-                                           d_max / lam, theta_star), "")
+    if not multi_input:
+        gamma_s = Gamma * ratios[0] if leakage.convention == "gamma_scaled" else float(gammas[0, 0, 0])
+        return ErrorModelFit(MatchedErrorModel(model.A, B_s, np.atleast_2d(Q), gamma_s,
+                                               float(sigmas[0]), bounds[0] / lam[0], theta_star), "")
+    d_max = float(np.linalg.norm(np.array(bounds) / np.abs(lam)))
+    return ErrorModelFit(MatchedErrorModel(model.A, B_s, np.atleast_2d(Q), gammas, sigmas,
+                                           d_max, theta_star), "")

@@ -89,9 +89,6 @@ class Verdict(Plottable, ValueEquality):
         The frozen family over Ω, when there is a bounded Ω.
     simulation : dict or None
         ``SimResult.summary()`` of the run.
-    note : str
-        The closing remark of the text and HTML forms: what the verdict does and does not
-        prove.
     trajectory : FrozenSummary or MimoFrozenSummary or None
         The worst frozen figures along the run.
     """
@@ -104,8 +101,6 @@ class Verdict(Plottable, ValueEquality):
     family: object = field(default=None, repr=False)
     simulation: dict | None = field(default=None, repr=False)
     trajectory: object = field(default=None, repr=False)
-    note: str = field(default="Frozen figures are diagnostics, not a proof: the boundedness "
-                      "row carries the time-varying loop (spec sections 5 and 10).", repr=False)
 
     @property
     def passed(self) -> bool:
@@ -165,7 +160,8 @@ class Verdict(Plottable, ValueEquality):
                 lines.extend(textwrap.wrap(f"hint: {c.hint}", width, initial_indent=" " * 8,
                                            subsequent_indent=" " * 14))
         lines.append(f"verdict: {'PASS' if self.passed else 'FAIL'} ({self.counts()})")
-        lines.append(self.note)
+        lines.append("Frozen figures are diagnostics, not a proof: the boundedness row carries the "
+                     "time-varying loop (spec sections 5 and 10).")
         return "\n".join(lines)
 
     def to_html(self) -> str:
@@ -194,7 +190,8 @@ class Verdict(Plottable, ValueEquality):
                 out.append(f'<tr class="hint"><td></td><td colspan="4">hint: {html.escape(c.hint)}'
                            "</td></tr>")
         out.append("</tbody></table>")
-        out.append(f'<p class="note">{html.escape(self.note)}</p></div>')
+        out.append('<p class="note">Frozen figures are diagnostics, not a proof: the boundedness '
+                   "row carries the time-varying loop (spec sections 5 and 10).</p></div>")
         return "\n".join(out)
 
     _repr_html_ = to_html
