@@ -296,6 +296,49 @@ def test_the_frozen_trajectory_is_the_mimo_analysis_of_each_instant():
     assert late.min() >= 0 and np.all(trajectory.reserve("disk_margin")[~stable] == 0)
 
 
+def test_the_frozen_figures_at_the_output_are_those_of_the_measured_states():
+    """at="output": each instant's figures are raclab.mimo's at the plant output (a channel
+    per measured state, n = 3 > m = 2: L_o = P K̄ has rank 2), ρ stays at the input; and a
+    decoupled loop (B = I, A and K̄ diagonal: L_o = L_i) has the input's figures there."""
+    from raclab.frozen_mimo import mimo_figures
+    from raclab.mimo import mimo_margins, multiloop_disk_margin
+
+    A3 = np.array([[0.0, 1.0, 0.0], [0.5, -1.0, 0.3], [0.0, 0.2, -2.0]])
+    B3 = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
+    loop = MultiInputLoop(
+        MultiInputPlant(A3, B3, [0.8, 1.2]), MultiInputReferenceModel(
+            np.array([[0.0, 1.0, 0.0], [-4.0, -2.8, 0.0], [0.0, 0.0, -3.0]]), B3),
+        GradientLaw(1.0, "lyapunov"), actuators=(Actuator((FirstOrderLag(0.02),)), Actuator()))
+    theta = np.array([[5.0, 2.0, 0.3, 1.0, 0.0, 0.1, 0.2, 2.0, 0.0, 1.0]]) + np.outer(
+        np.linspace(0.0, 1.0, 4), np.r_[1.0, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0])
+    t = np.arange(4.0)
+    output = mimo_figures(loop, t, theta, 3.0, at="output")
+    inside = mimo_figures(loop, t, theta, 3.0)
+    assert output.at == "output" and output.summary().at == "output"
+    assert output.phase_reserve_deg.shape == (4, 3) and inside.phase_reserve_deg.shape == (4, 2)
+    np.testing.assert_array_equal(output.small_gain_index, inside.small_gain_index)
+    np.testing.assert_array_equal(output.closed_loop_stable, inside.closed_loop_stable)
+    for i in range(4):
+        pair = loop.frozen_pair(theta[i])
+        alone = mimo_margins(*pair)
+        np.testing.assert_array_equal(output.phase_reserve_deg[i],
+                                      alone.output_loops.figure("phase_reserve_deg"))
+        assert output.peak_sensitivity[i] == alone.peaks.output_sensitivity.value
+        assert output.disk_margin[i] == multiloop_disk_margin(*pair, at="output").alpha_lower_bound
+    decoupled = MultiInputLoop(
+        MultiInputPlant(np.diag([0.5, -1.0]), np.eye(2)), MultiInputReferenceModel(
+            np.diag([-2.0, -3.0]), np.eye(2)), GradientLaw(1.0, "lyapunov"),
+        actuators=(Actuator((FirstOrderLag(0.05),)), Actuator((SecondOrderMode(20.0, 0.3),))))
+    theta = np.array([[2.5, 0.0, 1.0, 0.0, 0.0, 2.0, 0.0, 1.0], [4.0, 0.0, 1.0, 0.0, 0.0, 6.0, 0.0, 1.0]])
+    one, other = (mimo_figures(decoupled, [0.0, 1.0], theta, at=at) for at in ("input", "output"))
+    for name in ("disk_margin", "phase_reserve_deg", "gain_reserve_db", "delay_margin_s",
+                 "peak_sensitivity", "singular_value_phase_margin_deg"):
+        np.testing.assert_allclose(getattr(other, name), getattr(one, name), rtol=1e-9,
+                                   err_msg=name)
+    with pytest.raises(InvalidValueError, match="^at: "):
+        mimo_figures(decoupled, [0.0], theta[:1], at="sensor")
+
+
 def test_the_frozen_trajectory_refuses_a_single_input_loop():
     from raclab import frozen_mimo_trajectory
 
@@ -380,6 +423,13 @@ def test_raclab_simulate_runs_a_multi_input_scenario(capsys):
     assert frozen["first_frozen_unstable_at_s"] is None and frozen["worst_disk_margin"] > 0.5
     assert main(["simulate", EXAMPLE, "--trajectory"]) == 0
     assert "worst_phase_reserve_channel" in capsys.readouterr().out
+    assert main(["simulate", EXAMPLE, "--trajectory", "--at", "output", "--format", "json"]) == 0
+    output = json.loads(capsys.readouterr().out)["frozen_trajectory"]
+    assert output["at"] == "output" and output["worst_small_gain_index"] == frozen["worst_small_gain_index"]
+    for bad, expected in ((["--at", "sensor", "--trajectory"], "'input' or 'output', received"),
+                          (["--at", "output"], "'output' only with --trajectory")):
+        assert main(["simulate", EXAMPLE, *bad]) == 2
+        assert capsys.readouterr().err.startswith(f"raclab: error: --at: expected {expected}")
 
 
 # -- figures, report, and what is single-input only ---------------------------------------------

@@ -116,6 +116,9 @@ def _build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--format", default="table", help="table, csv or json")
     sim.add_argument("--trajectory", action="store_true",
                      help="also report the frozen margins along the run")
+    sim.add_argument("--at", default="input", metavar="SIDE",
+                     help="with --trajectory, for a multi-input loop: break the frozen loop at "
+                     "the plant 'input' (default) or at its 'output' (the measured states)")
     _add_report_options(sim)
     sim.set_defaults(run=_run_simulate)
 
@@ -505,11 +508,18 @@ def _run_simulate(args) -> int:
     result = scenario.simulate()
     summary = result.summary(0)
     multi_input = isinstance(scenario.loop, MultiInputLoop)
+    if args.at not in ("input", "output"):
+        raise invalid_value("--at", "'input' or 'output'", args.at)
+    if args.at == "output" and not (args.trajectory and multi_input):
+        raise invalid_value("--at", "'output' only with --trajectory of a multi-input scenario "
+                            "(a single-input loop has one loop to break)", "output " + (
+                                "without --trajectory" if not args.trajectory
+                                else "for a single-input scenario"))
     trajectory = None
     if args.trajectory and multi_input:  # the MIMO figures of a multi-input loop
         from .frozen_mimo import frozen_mimo_trajectory
 
-        trajectory = frozen_mimo_trajectory(scenario.loop, result).summary()
+        trajectory = frozen_mimo_trajectory(scenario.loop, result, at=args.at).summary()
     elif args.trajectory:
         trajectory = frozen_trajectory(scenario.loop, result).summary()
     _write_report(args, lambda: _reports().simulation_report(scenario, result))
@@ -528,8 +538,8 @@ def _run_simulate(args) -> int:
         for key, value in summary.items():
             print(f"{key:32s} {value if isinstance(value, str) else fixed6(value)}")
         if trajectory is not None and multi_input:
-            print("\nFrozen MIMO loop along the run (at the plant input; worst value, when, "
-                  "which channel):")
+            print(f"\nFrozen MIMO loop along the run (at the plant {args.at}; worst value, "
+                  "when, which channel):")
             for key, value in trajectory.to_dict().items():
                 print(f"{key:40s} {fixed6(value) if isinstance(value, float) else value}")
         elif trajectory is not None:

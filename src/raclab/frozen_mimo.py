@@ -1,5 +1,6 @@
 """Frozen-time analysis along a simulated multi-input run: the MIMO figures of the frozen
-loop u = −K̄(θ̂(t))x at every recorded instant, broken at the plant input.
+loop u = −K̄(θ̂(t))x at every recorded instant, broken at the plant input (or, with
+``at="output"``, at its output: the n measured states, each a channel).
 
 At each instant the frozen plant (actuator chains, then A_eff, BΛ; the state measured) and
 the static gain K̄ = K̂_xᵀ + Θ̂ᵀ∂φ/∂x(0) go through :mod:`raclab.mimo` in one batch for the
@@ -13,7 +14,14 @@ frozen loop is not stable. ``peak_sensitivity`` (sup σ_max of S at the input) a
 small-gain index ρ = sup σ_max(T0·W) are peaks: larger is worse, inf where the (nominal)
 frozen loop is not stable. ρ takes the actuators as multiplicative uncertainty at the input,
 W = diag(G_a,j − 1), around the nominal loop T0 (no actuators): ρ < 1 certifies the frozen
-loop for every such uncertainty of that size (the small-gain theorem, spec section 6).
+loop for every such uncertainty of that size (the small-gain theorem, spec section 6). The
+actuators are where they are, so ρ is at the input whichever side the other figures are.
+
+At the output the loop is L_o = P K̄ (n×n, of rank m): its disk margin and loop-at-a-time
+reserves are what each state measurement, or all of them at once, tolerates in gain and
+phase before the frozen loop is lost. The input is the usual place for a state-feedback
+design, since the actuators' uncertainty enters there; the output side shows whether the
+feedback leans on one measurement.
 """
 
 from __future__ import annotations
@@ -31,6 +39,7 @@ from .frozen import checked_loops, checked_scenario, instants_of
 from .loops import MultiInputLoop
 from .mimo import (closed_loop_stable, loops_at_a_time, multiloop_disk_margins, peaks_at,
                    small_gain_indices)
+from .mimo._interconnect import checked_side
 from .mimo.singular_value_margins import from_peaks
 from .simulate import SimResult
 
@@ -59,7 +68,7 @@ class MimoFrozenSummary(ValueEquality):
     worst_phase_reserve_deg, worst_phase_reserve_at_s : float
         The smallest loop-at-a-time phase reserve over the channels, in degrees, and when.
     worst_phase_reserve_channel : int
-        The input channel it is on.
+        The channel it is on (an input, or a measured state when ``at`` is "output").
     worst_gain_reserve_db, worst_gain_reserve_at_s, worst_gain_reserve_channel
         The same for the two-sided gain reserve in dB.
     worst_delay_margin_s, worst_delay_margin_at_s, worst_delay_margin_channel
@@ -72,6 +81,8 @@ class MimoFrozenSummary(ValueEquality):
         The first instant whose frozen loop is not stable (NaN: none).
     t_final : float
         The run's horizon in seconds.
+    at : str
+        Where the loop is broken: "input" or "output".
     """
 
     worst_disk_margin: float
@@ -95,6 +106,7 @@ class MimoFrozenSummary(ValueEquality):
     worst_small_gain_index_at_s: float
     first_frozen_unstable_at_s: float
     t_final: float
+    at: str = "input"
 
     def to_dict(self) -> dict:
         return dict(self.__dict__)
@@ -124,15 +136,19 @@ class MimoFrozenTrajectory(Plottable, ValueEquality):
         The singular-value margins at the input (:func:`raclab.mimo.singular_value_margins`,
         full perturbations): the phase margin and the two-sided gain reserve in dB.
     phase_reserve_deg, gain_reserve_db, delay_margin_s : numpy.ndarray
-        Loop-at-a-time reserves at the plant input, each channel broken alone with the
-        others closed, shape (T, m); 0 where the frozen loop is not stable.
+        Loop-at-a-time reserves, each channel broken alone with the others closed, shape
+        (T, m) at the plant input, (T, n) at its output; 0 where the frozen loop is not
+        stable.
     peak_sensitivity, peak_complementary_sensitivity : numpy.ndarray
-        sup σ_max of S and T at the input, Ms and Mt of the MIMO loop (inf where the frozen
-        loop is not stable).
+        sup σ_max of S and T, Ms and Mt of the MIMO loop (inf where the frozen loop is not
+        stable).
     small_gain_index : numpy.ndarray
-        ρ = sup σ_max(T0·W) (inf where the nominal frozen loop is not stable).
+        ρ = sup σ_max(T0·W) at the input (inf where the nominal frozen loop is not stable).
     t_final : float
         The run's horizon in seconds.
+    at : str
+        Where the loop is broken for every figure but ρ: "input" (the plant input, the
+        default) or "output" (the measured states).
     """
 
     t: np.ndarray
@@ -152,6 +168,7 @@ class MimoFrozenTrajectory(Plottable, ValueEquality):
     peak_complementary_sensitivity: np.ndarray
     small_gain_index: np.ndarray
     t_final: float = math.nan
+    at: str = "input"
 
     def reserve(self, figure: str) -> np.ndarray:
         """``figure`` with the reserve convention: none where the frozen loop is not stable
@@ -163,7 +180,7 @@ class MimoFrozenTrajectory(Plottable, ValueEquality):
         return np.where(stable, values, _WORST[figure][1])
 
     def worst_channel(self, figure: str) -> np.ndarray:
-        """:meth:`reserve`, of the worst input channel for a per-channel figure; shape (T,)."""
+        """:meth:`reserve`, of the worst channel for a per-channel figure; shape (T,)."""
         values = self.reserve(figure)
         if values.ndim == 1:
             return values
@@ -184,17 +201,18 @@ class MimoFrozenTrajectory(Plottable, ValueEquality):
             *worst("disk_margin"), *worst("singular_value_phase_margin_deg"),
             *worst("singular_value_gain_reserve_db"), *worst("phase_reserve_deg"), *worst("gain_reserve_db"),
             *worst("delay_margin_s"), *worst("peak_sensitivity"), *worst("small_gain_index"),
-            float(self.t[unstable[0]]) if unstable.size else math.nan, self.t_final)
+            float(self.t[unstable[0]]) if unstable.size else math.nan, self.t_final, self.at)
 
     def to_dict(self) -> dict:
         out = {name: np.asarray(value).tolist() for name, value in self.__dict__.items()
                if isinstance(value, np.ndarray)}
+        out["at"] = self.at
         out["summary"] = self.summary().to_dict()
         return out
 
 
 def frozen_mimo_trajectory(loop: MultiInputLoop, result: SimResult, *, every: int = 1,
-                           index: int = 0) -> MimoFrozenTrajectory:
+                           index: int = 0, at: str = "input") -> MimoFrozenTrajectory:
     """Freeze θ̂ along scenario ``index`` of a multi-input run and analyse every frozen loop.
 
     Parameters
@@ -207,6 +225,8 @@ def frozen_mimo_trajectory(loop: MultiInputLoop, result: SimResult, *, every: in
         largest excursion are always used).
     index : int, optional
         Which scenario of a batch.
+    at : {"input", "output"}, optional
+        Where the loop is broken (see the module docstring).
 
     Returns
     -------
@@ -218,8 +238,8 @@ def frozen_mimo_trajectory(loop: MultiInputLoop, result: SimResult, *, every: in
     InvalidTypeError
         ``loop`` is not a MultiInputLoop or ``result`` not a SimResult.
     InvalidValueError
-        ``index`` is not a scenario of ``result``, ``every`` is not an integer >= 1, or
-        ``loop`` is not the loop simulated.
+        ``index`` is not a scenario of ``result``, ``every`` is not an integer >= 1,
+        ``loop`` is not the loop simulated, or ``at`` is unknown.
     """
     checked_scenario(loop, result, index, MultiInputLoop)
     every = integer("every", every, 1, "an integer >= 1")
@@ -227,10 +247,11 @@ def frozen_mimo_trajectory(loop: MultiInputLoop, result: SimResult, *, every: in
         raise invalid_value("loop", f"the loop simulated in result ({result.theta_hat.shape[2]} "
                             "parameters)", f"a loop with {loop.parameter_count}")
     t, theta = instants_of(result, index, every)
-    return mimo_figures(loop, t, theta, result.t_final)
+    return mimo_figures(loop, t, theta, result.t_final, at=at)
 
 
-def frozen_mimo_trajectories(loops, result: SimResult, *, every: int = 1) -> list[MimoFrozenTrajectory]:
+def frozen_mimo_trajectories(loops, result: SimResult, *, every: int = 1,
+                             at: str = "input") -> list[MimoFrozenTrajectory]:
     """:func:`frozen_mimo_trajectory` of every scenario of ``result`` (``loops`` in the order
     simulated), the frozen loops of all of them in one batch of each analysis.
 
@@ -242,6 +263,8 @@ def frozen_mimo_trajectories(loops, result: SimResult, *, every: int = 1) -> lis
         Their simulation.
     every : int, optional
         Use every ``every``-th sample of the decimated trace.
+    at : {"input", "output"}, optional
+        Where the loop is broken.
 
     Returns
     -------
@@ -258,10 +281,11 @@ def frozen_mimo_trajectories(loops, result: SimResult, *, every: int = 1) -> lis
     loops = checked_loops(loops, result, MultiInputLoop)
     every = integer("every", every, 1, "an integer >= 1")
     parts = [(loop, *instants_of(result, index, every)) for index, loop in enumerate(loops)]
-    return mimo_figures_of(parts, result.t_final)
+    return mimo_figures_of(parts, result.t_final, at=at)
 
 
-def mimo_figures(loop: MultiInputLoop, t, theta, t_final: float = math.nan) -> MimoFrozenTrajectory:
+def mimo_figures(loop: MultiInputLoop, t, theta, t_final: float = math.nan, *,
+                 at: str = "input") -> MimoFrozenTrajectory:
     """The MIMO frozen figures of ``loop`` at the estimates ``theta`` (one row per instant
     ``t``), all the frozen loops in one batch of each analysis.
 
@@ -275,12 +299,14 @@ def mimo_figures(loop: MultiInputLoop, t, theta, t_final: float = math.nan) -> M
         θ̂ at each instant, one row each.
     t_final : float, optional
         The run's horizon in seconds.
+    at : {"input", "output"}, optional
+        Where the loop is broken.
 
     Returns
     -------
     MimoFrozenTrajectory
     """
-    return mimo_figures_of([(loop, t, theta)], t_final)[0]
+    return mimo_figures_of([(loop, t, theta)], t_final, at=at)[0]
 
 
 # which batched analysis each figure comes from
@@ -293,7 +319,8 @@ _ANALYSIS = {"disk_margin": "disk", "disk_margin_upper_bound": "disk",
              "small_gain_index": "rho"}
 
 
-def mimo_figures_of(parts, t_final: float = math.nan, *, figures=None) -> list[MimoFrozenTrajectory]:
+def mimo_figures_of(parts, t_final: float = math.nan, *, figures=None,
+                    at: str = "input") -> list[MimoFrozenTrajectory]:
     """:func:`mimo_figures` of every ``(loop, t, theta)`` of ``parts``, in one batch of each
     analysis (each loop's figures are its own, whatever the batch).
 
@@ -307,12 +334,15 @@ def mimo_figures_of(parts, t_final: float = math.nan, *, figures=None) -> list[M
         Only these figures (fields of :class:`MimoFrozenTrajectory`; the others are NaN),
         by only the analyses they need: what a search evaluating one figure at a time asks.
         Stability is always computed. All of them by default.
+    at : {"input", "output"}, optional
+        Where the loop is broken (ρ is at the input either way).
 
     Returns
     -------
     list of MimoFrozenTrajectory
         One per part, in order.
     """
+    at = checked_side(at)
     needs = set(_ANALYSIS.values()) if figures is None else {_ANALYSIS[f] for f in figures}
     parts = [(loop, np.asarray(t, dtype=float), np.asarray(theta, dtype=float).reshape(
         -1, loop.parameter_count)) for loop, t, theta in parts]
@@ -320,12 +350,12 @@ def mimo_figures_of(parts, t_final: float = math.nan, *, figures=None) -> list[M
     pairs = [loop.frozen_pair(row) for loop, row in frozen]
     count = len(pairs)
     missing = [None] * count
-    channels = loops_at_a_time(pairs, at="input") if "channels" in needs else missing
-    disks = multiloop_disk_margins(pairs, 0.0, at="input") if "disk" in needs else missing
+    channels = loops_at_a_time(pairs, at=at) if "channels" in needs else missing
+    disks = multiloop_disk_margins(pairs, 0.0, at=at) if "disk" in needs else missing
     # the disk margin's stability is the closed loop's (the input sensitivity's A matrix)
     stable = np.array([disk.closed_loop_stable for disk in disks] if "disk" in needs else
                       [closed_loop_stable(*pair).stable for pair in pairs], dtype=bool)
-    peaks = peaks_at(pairs, "input") if "peaks" in needs else [(None, None)] * count
+    peaks = peaks_at(pairs, at) if "peaks" in needs else [(None, None)] * count
     rho = small_gain_indices([loop.frozen_pair(row, true=False) for loop, row in frozen],
                              [loop.multiplicative_weight for loop, _ in frozen]) \
         if "rho" in needs else missing
@@ -335,12 +365,13 @@ def mimo_figures_of(parts, t_final: float = math.nan, *, figures=None) -> list[M
     for loop, t, theta in parts:
         rows = range(start, start + len(theta))
         start += len(theta)
+        width = loop.inputs if at == "input" else loop.plant.order
 
         def over_channels(name):
             if channels is missing:
-                return np.full((len(rows), loop.inputs), np.nan)
+                return np.full((len(rows), width), np.nan)
             return np.array([channels[i].figure(name) for i in rows], dtype=float).reshape(
-                len(rows), loop.inputs)
+                len(rows), width)
 
         def of(items, name, field=None):
             if items is missing:
@@ -362,5 +393,5 @@ def mimo_figures_of(parts, t_final: float = math.nan, *, figures=None) -> list[M
             delay_margin_s=over_channels("delay_margin_s"),
             peak_sensitivity=of(peaks if "peaks" in needs else missing, "value", 0),
             peak_complementary_sensitivity=of(peaks if "peaks" in needs else missing, "value", 1),
-            small_gain_index=of(rho, "value"), t_final=float(t_final)))
+            small_gain_index=of(rho, "value"), t_final=float(t_final), at=at))
     return out

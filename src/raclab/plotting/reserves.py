@@ -119,7 +119,8 @@ def frozen_margins(trajectory, *, requirements=None, ax=None):
 
 @plot.register(MimoFrozenTrajectory)
 def mimo_frozen_margins(trajectory, *, ax=None):
-    """The MIMO frozen figures of a multi-input run against time, at the plant input: the
+    """The MIMO frozen figures of a multi-input run against time, where the trajectory broke
+    the loop (``trajectory.at``: the plant input or its output; ρ at the input): the
     multiloop disk margin α (guaranteed, with the size of the destabilising perturbation
     found), the simultaneous phase margins (disk and singular-value), each channel's
     loop-at-a-time phase reserve and delay margin, sup σ_max(S) and the small-gain index ρ.
@@ -144,13 +145,14 @@ def mimo_frozen_margins(trajectory, *, ax=None):
              "a MimoFrozenTrajectory (frozen_mimo_trajectory)")
     figure, axes = _axes(ax, 6, (8.0, 11.5))
     t = trajectory.t
+    side = trajectory.at  # the channels: inputs, or the measured states at the output
     panels = (
         ("disk margin α", (("disk_margin", "α (guaranteed: μ upper bound)", "-"),
                                      ("disk_margin_upper_bound", "destabilising size found", ":"))),
         ("simultaneous PM (deg)", (("disk_phase_margin_deg", "disk (diagonal)", "-"),
                                    ("singular_value_phase_margin_deg", "singular value (full)", "--"))),
-        ("phase reserve (deg)", (("phase_reserve_deg", "input (loop at a time)", "-"),)),
-        ("delay margin (s)", (("delay_margin_s", "input (loop at a time)", "-"),)),
+        ("phase reserve (deg)", (("phase_reserve_deg", f"{side} (loop at a time)", "-"),)),
+        ("delay margin (s)", (("delay_margin_s", f"{side} (loop at a time)", "-"),)),
         ("sup σ_max(S)", (("peak_sensitivity", "", "-"),)),
         ("ρ = sup σ_max(T0·W)", (("small_gain_index", "", "-"),)),
     )
@@ -172,7 +174,7 @@ def mimo_frozen_margins(trajectory, *, ax=None):
     for panel in axes:
         _shade(panel, intervals, _UNSTABLE_COLOR, "frozen_unstable", None)
     first = trajectory.summary().first_frozen_unstable_at_s
-    axes[0].set_title("frozen MIMO loop along the run: " + (
+    axes[0].set_title(f"frozen MIMO loop along the run, at the plant {side}: " + (
         "stable at every instant" if math.isnan(first)
         else f"first unstable at t = {format_value(first)} s"), fontsize="medium")
     axes[-1].set_xlabel("t (s)")
