@@ -14,7 +14,7 @@ run's compile, from an empty cache, is printed separately):
 * simulate: scenario-steps per second of the two-input batch, and its time over the
   baseline's (two single-input loops per scenario);
 * frozen analysis along the runs: frozen loops per second of ``frozen_mimo_trajectories``
-  (the whole MIMO analysis at the plant input) and of the single-input
+  (refine=0: the whole MIMO analysis at the plant input) and of the single-input
   ``frozen_trajectories`` (refine=0) on the baseline, and their ratio.
 
 Run: python benchmarks/mimo_simulation.py [scenarios]
@@ -99,7 +99,7 @@ def main() -> None:
     mimo_part, siso_part = mimo_loops[:count], siso_loops[:2 * count]
     mimo_run = simulate(mimo_part, t_final=T_FINAL, dt=DT, record_points=POINTS)
     siso_run = simulate(siso_part, t_final=T_FINAL, dt=DT, record_points=POINTS)
-    frozen_mimo_s, mimo_frozen = cpu(lambda: frozen_mimo_trajectories(mimo_part, mimo_run))
+    frozen_mimo_s, mimo_frozen = cpu(lambda: frozen_mimo_trajectories(mimo_part, mimo_run, refine=0))
     frozen_siso_s, siso_frozen = cpu(lambda: frozen_trajectories(siso_part, siso_run, refine=0))
     mimo_n = sum(t.t.size for t in mimo_frozen)
     siso_n = sum(t.t.size for t in siso_frozen)

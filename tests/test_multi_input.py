@@ -296,6 +296,39 @@ def test_the_frozen_trajectory_is_the_mimo_analysis_of_each_instant():
     assert late.min() >= 0 and np.all(trajectory.reserve("disk_margin")[~stable] == 0)
 
 
+def test_the_refinement_locates_the_worst_mimo_instants_at_the_step():
+    """refine: the run simulated again keeps θ̂ at every step around the worst recorded
+    samples; each added instant is a step of the run with that step's θ̂ (bit for bit), its
+    figures are that frozen loop's, and no worst is better than the recorded one."""
+    from raclab import frozen_mimo_trajectory
+    from raclab.config import load_scenario
+    from raclab.frozen_mimo import mimo_figures
+
+    loop = load_scenario(EXAMPLE).loop
+    coarse = simulate(loop, t_final=4.0, dt=1e-3, record_points=20)
+    every_step = simulate(loop, t_final=4.0, dt=1e-3, record_points=4001)
+    plain = frozen_mimo_trajectory(loop, coarse, refine=False)
+    refined = frozen_mimo_trajectory(loop, coarse, refine=1)
+    assert refined.refined and refined.summary().refined and not plain.refined
+    assert refined.t.size > plain.t.size and np.all(np.diff(refined.t) > 0)
+    steps = np.rint(refined.t / 1e-3).astype(int)
+    recorded = steps < every_step.t.size  # the last instant is the end of the run
+    assert np.all(np.abs(every_step.t[steps[recorded]] - refined.t[recorded]) < 1e-12)
+    np.testing.assert_array_equal(refined.theta_hat[recorded],
+                                  every_step.theta_hat[0][steps[recorded]])
+    np.testing.assert_array_equal(refined.theta_hat[~recorded], every_step.theta_final)
+    added = ~np.isin(refined.t, plain.t)
+    again = mimo_figures(loop, refined.t[added], refined.theta_hat[added])
+    np.testing.assert_array_equal(again.disk_margin, refined.disk_margin[added])
+    np.testing.assert_array_equal(again.phase_reserve_deg, refined.phase_reserve_deg[added])
+    one, other = plain.summary(), refined.summary()
+    assert other.worst_disk_margin <= one.worst_disk_margin
+    assert other.worst_phase_reserve_deg <= one.worst_phase_reserve_deg
+    assert other.worst_peak_sensitivity >= one.worst_peak_sensitivity
+    assert other.worst_disk_margin < one.worst_disk_margin or \
+        other.worst_phase_reserve_deg < one.worst_phase_reserve_deg  # it found something
+
+
 def test_the_frozen_figures_at_the_output_are_those_of_the_measured_states():
     """at="output": each instant's figures are raclab.mimo's at the plant output (a channel
     per measured state, n = 3 > m = 2: L_o = P K̄ has rank 2), ρ stays at the input; and a
@@ -558,7 +591,7 @@ def test_a_multi_input_sweep_has_the_mimo_columns_whatever_the_chunking(tmp_path
                            mapping["actuator"][1]]
     scenario = parse_scenario(mapping, "alone")
     result = simulate(scenario.loop, t_final=2.0, dt=1e-3, record_points=20)
-    alone = frozen_mimo_trajectory(scenario.loop, result).summary()
+    alone = frozen_mimo_trajectory(scenario.loop, result, refine=1).summary()  # the sweep's
     assert row["worst_disk_margin"] == alone.worst_disk_margin
     assert row["worst_phase_reserve_deg"] == alone.worst_phase_reserve_deg
     assert row["rms_error"] == result.metrics["rms_error"][0]

@@ -429,25 +429,61 @@ def checked_loops(loops, result, kind) -> list:
     return loops
 
 
-def _trajectories(loops, result, indices, every, refine) -> list[FrozenTrajectory]:
-    every = integer("every", every, 1, "an integer >= 1")
+@dataclass(frozen=True)
+class Refinement:
+    """What locating a trajectory's worst instants at the simulation's step needs of its
+    kind (single-input here, multi-input in :mod:`raclab.frozen_mimo`).
+
+    Attributes
+    ----------
+    figures : dict
+        The figures located: name → (larger is worse, its value where unstable).
+    values : callable
+        (trajectory, figure) → the figure's reserve at each instant, shape (T,).
+    analysed : callable
+        (loops, [(t, θ̂), ...], t_final) → the trajectories of those instants, one batch.
+    """
+
+    figures: dict
+    values: object
+    analysed: object
+
+
+def refine_candidates(refine) -> int:
+    """The number of recorded local worsts to refine that ``refine`` asks for."""
     if isinstance(refine, float) or not isinstance(refine, (bool, int)) or refine < 0:
         raise invalid_value("refine", "True, False or a number of candidates >= 0", refine)
-    candidates = REFINED_CANDIDATES if refine is True else int(refine)
+    return REFINED_CANDIDATES if refine is True else int(refine)
+
+
+def checked_parameters(loops, result) -> None:
+    """Every loop has the parameters of ``result``'s."""
     for loop in loops:
         if result.theta_hat.shape[2] != loop.parameter_count:
             raise invalid_value("loop", f"the loop simulated in result ({result.theta_hat.shape[2]} "
                                 "parameters)", f"a loop with {loop.parameter_count}")
+
+
+def _trajectories(loops, result, indices, every, refine) -> list[FrozenTrajectory]:
+    every = integer("every", every, 1, "an integer >= 1")
+    candidates = refine_candidates(refine)
+    checked_parameters(loops, result)
     trajectories = _analysed_all(loops, [instants_of(result, index, every) for index in indices],
                                  result.t_final)
+    return refined(loops, result, indices, every, candidates, trajectories, _SINGLE_INPUT)
+
+
+def refined(loops, result, indices, every, candidates, trajectories, refinement) -> list:
+    """``trajectories`` (of ``loops``, scenarios ``indices`` of ``result``) with the worst
+    instants of ``refinement.figures`` and the first unstable one located at the step."""
     if candidates == 0 or result.steps == 0 or result.t.size < 2:
         return trajectories
-    ranges = [_refinement_steps(trajectory, result, every, candidates)
+    ranges = [_refinement_steps(trajectory, result, every, candidates, refinement)
               for trajectory in trajectories]
     rerun = simulate(loops, t_final=result.t_final, dt=result.dt, method=result.method,
                      record_points=1, divergence_bound=result.divergence_bound,
                      theta_bar=result.theta_bar[indices], windows=ranges)
-    return _refined_all(loops, rerun, trajectories, ranges)
+    return _refined_all(loops, rerun, trajectories, ranges, refinement)
 
 
 def instants_of(result: SimResult, index: int, every: int):
@@ -490,8 +526,8 @@ def _analysed_all(loops, parts, t_final, refined: bool = False) -> list[FrozenTr
     return out
 
 
-def _refinement_steps(trajectory: FrozenTrajectory, result: SimResult, every: int,
-                      candidates: int) -> np.ndarray:
+def _refinement_steps(trajectory, result: SimResult, every: int, candidates: int,
+                      refinement: Refinement) -> np.ndarray:
     """The steps around the worst recorded samples of each figure and before the first
     unstable one: (start, stop) step ranges, one per candidate."""
     dt = result.dt
@@ -501,9 +537,9 @@ def _refinement_steps(trajectory: FrozenTrajectory, result: SimResult, every: in
     at = np.flatnonzero(grid[where] == trajectory.t)
     ranges = []
     # every figure at once, a row each, keyed so that the worst is the least (NaN never)
-    keyed = np.array([-trajectory.reserve(figure)[at] if larger_is_worse
-                      else trajectory.reserve(figure)[at]
-                      for figure, (larger_is_worse, _) in _REFINED.items()])
+    keyed = np.array([-refinement.values(trajectory, figure)[at] if larger_is_worse
+                      else refinement.values(trajectory, figure)[at]
+                      for figure, (larger_is_worse, _) in refinement.figures.items()])
     keyed[np.isnan(keyed)] = np.inf
     # local worsts of the recorded samples (plateaus included), worst first
     padded = np.full((keyed.shape[0], keyed.shape[1] + 2), np.inf)
@@ -521,7 +557,7 @@ def _refinement_steps(trajectory: FrozenTrajectory, result: SimResult, every: in
     return np.array(ranges, dtype=np.int64).reshape(-1, 2)
 
 
-def _refined_all(loops, rerun, trajectories, ranges) -> list[FrozenTrajectory]:
+def _refined_all(loops, rerun, trajectories, ranges, refinement: Refinement) -> list:
     """Each trajectory with the frozen loops at every step of its ``ranges`` where they
     matter.
 
@@ -538,18 +574,18 @@ def _refined_all(loops, rerun, trajectories, ranges) -> list[FrozenTrajectory]:
         width = int(np.max(spans[:, 1] - spans[:, 0])) if spans.size else 1
         windows.append((steps, theta, max(1, int(math.isqrt(max(width, 1))))))
     coarse = [steps % stride == 0 for steps, _, stride in windows]
-    first = _analysed_all(loops, [(steps[c] * rerun.dt, theta[c]) for (steps, theta, _), c
-                                  in zip(windows, coarse)], rerun.t_final)
-    near = [_near_the_worst(pass_one, steps, c, stride, spans)
+    first = refinement.analysed(loops, [(steps[c] * rerun.dt, theta[c]) for (steps, theta, _), c
+                                        in zip(windows, coarse)], rerun.t_final)
+    near = [_near_the_worst(pass_one, steps, c, stride, spans, refinement)
             for pass_one, (steps, _, stride), c, spans in zip(first, windows, coarse, ranges)]
-    second = _analysed_all(loops, [(steps[m] * rerun.dt, theta[m]) for (steps, theta, _), m
-                                   in zip(windows, near)], rerun.t_final)
-    return [_merged((trajectory, a, b), rerun.t_final) if spans.size
+    second = refinement.analysed(loops, [(steps[m] * rerun.dt, theta[m]) for (steps, theta, _), m
+                                         in zip(windows, near)], rerun.t_final)
+    return [_merged((trajectory, a, b)) if spans.size
             else dataclasses.replace(trajectory, refined=True)
             for trajectory, a, b, spans in zip(trajectories, first, second, ranges)]
 
 
-def _near_the_worst(first, steps, coarse, stride, ranges) -> np.ndarray:
+def _near_the_worst(first, steps, coarse, stride, ranges, refinement: Refinement) -> np.ndarray:
     """The steps off the coarse grid within a stride of each window's worst coarse step
     (``steps`` ascending)."""
     grid = steps[coarse]
@@ -557,10 +593,10 @@ def _near_the_worst(first, steps, coarse, stride, ranges) -> np.ndarray:
     used = inside.any(axis=1)
     inside = inside[used]
     picks = []
-    for figure, (larger_is_worse, _) in _REFINED.items():
+    for figure, (larger_is_worse, _) in refinement.figures.items():
         # _worst_index in each window: outside it every value is +inf, so the first
         # least value is the window's unless all of the window's are +inf too
-        keyed = first.reserve(figure)
+        keyed = refinement.values(first, figure)
         keyed = np.where(np.isnan(keyed), np.inf, -keyed if larger_is_worse else keyed)
         best = np.argmin(np.where(inside, keyed, np.inf), axis=1)
         none_finite = ~inside[np.arange(best.size), best]
@@ -575,8 +611,14 @@ def _near_the_worst(first, steps, coarse, stride, ranges) -> np.ndarray:
     return (np.cumsum(marks[:-1]) > 0) & ~coarse
 
 
-def _merged(parts, t_final) -> FrozenTrajectory:
-    joined = {name: np.concatenate([getattr(p, name) for p in parts]) for name in _ARRAYS}
+def _merged(parts):
+    """One trajectory of the instants of ``parts`` (the same kind and run), sorted by t."""
+    joined = {name: np.concatenate([getattr(p, name) for p in parts])
+              for name, value in vars(parts[0]).items() if isinstance(value, np.ndarray)}
     t, first = np.unique(joined["t"], return_index=True)
-    return FrozenTrajectory(**{name: values[first] for name, values in joined.items()},
-                            t_final=t_final, refined=True)
+    return dataclasses.replace(parts[0], **{name: values[first] for name, values in joined.items()},
+                               refined=True)
+
+
+_SINGLE_INPUT = Refinement(_REFINED, lambda trajectory, figure: trajectory.reserve(figure),
+                           _analysed_all)

@@ -22,6 +22,12 @@ reserves are what each state measurement, or all of them at once, tolerates in g
 phase before the frozen loop is lost. The input is the usual place for a state-feedback
 design, since the actuators' uncertainty enters there; the output side shows whether the
 feedback leans on one measurement.
+
+The instants are the run's recorded samples, its end and its largest excursion; with
+``refine`` (the default, as for a single-input loop) the run is simulated again, bit for
+bit, keeping θ̂ at every step around the worst recorded samples of each figure a
+requirement reads and around the first frozen-unstable one, and those worst instants are
+located at the simulation's own step (:func:`raclab.frozen.refined`).
 """
 
 from __future__ import annotations
@@ -34,8 +40,8 @@ import numpy as np
 from ._plottable import Plottable
 from ._validate import integer
 from ._values import ValueEquality
-from .errors import invalid_value
-from .frozen import checked_loops, checked_scenario, instants_of
+from .frozen import (Refinement, checked_loops, checked_parameters, checked_scenario,
+                     instants_of, refine_candidates, refined)
 from .loops import MultiInputLoop
 from .mimo import (closed_loop_stable, loops_at_a_time, multiloop_disk_margins, peaks_at,
                    small_gain_indices)
@@ -83,6 +89,8 @@ class MimoFrozenSummary(ValueEquality):
         The run's horizon in seconds.
     at : str
         Where the loop is broken: "input" or "output".
+    refined : bool
+        The worst instants were located at the simulation's step.
     """
 
     worst_disk_margin: float
@@ -107,6 +115,7 @@ class MimoFrozenSummary(ValueEquality):
     first_frozen_unstable_at_s: float
     t_final: float
     at: str = "input"
+    refined: bool = False
 
     def to_dict(self) -> dict:
         return dict(self.__dict__)
@@ -149,6 +158,8 @@ class MimoFrozenTrajectory(Plottable, ValueEquality):
     at : str
         Where the loop is broken for every figure but ρ: "input" (the plant input, the
         default) or "output" (the measured states).
+    refined : bool
+        The worst instants were located at the simulation's step.
     """
 
     t: np.ndarray
@@ -169,6 +180,7 @@ class MimoFrozenTrajectory(Plottable, ValueEquality):
     small_gain_index: np.ndarray
     t_final: float = math.nan
     at: str = "input"
+    refined: bool = False
 
     def reserve(self, figure: str) -> np.ndarray:
         """``figure`` with the reserve convention: none where the frozen loop is not stable
@@ -201,18 +213,20 @@ class MimoFrozenTrajectory(Plottable, ValueEquality):
             *worst("disk_margin"), *worst("singular_value_phase_margin_deg"),
             *worst("singular_value_gain_reserve_db"), *worst("phase_reserve_deg"), *worst("gain_reserve_db"),
             *worst("delay_margin_s"), *worst("peak_sensitivity"), *worst("small_gain_index"),
-            float(self.t[unstable[0]]) if unstable.size else math.nan, self.t_final, self.at)
+            float(self.t[unstable[0]]) if unstable.size else math.nan, self.t_final, self.at,
+            self.refined)
 
     def to_dict(self) -> dict:
         out = {name: np.asarray(value).tolist() for name, value in self.__dict__.items()
                if isinstance(value, np.ndarray)}
-        out["at"] = self.at
+        out["at"], out["refined"] = self.at, self.refined
         out["summary"] = self.summary().to_dict()
         return out
 
 
 def frozen_mimo_trajectory(loop: MultiInputLoop, result: SimResult, *, every: int = 1,
-                           index: int = 0, at: str = "input") -> MimoFrozenTrajectory:
+                           index: int = 0, at: str = "input",
+                           refine: int | bool = True) -> MimoFrozenTrajectory:
     """Freeze θ̂ along scenario ``index`` of a multi-input run and analyse every frozen loop.
 
     Parameters
@@ -227,6 +241,9 @@ def frozen_mimo_trajectory(loop: MultiInputLoop, result: SimResult, *, every: in
         Which scenario of a batch.
     at : {"input", "output"}, optional
         Where the loop is broken (see the module docstring).
+    refine : int or bool, optional
+        How many recorded local worsts of each figure to locate at the simulation's step
+        (True: ``raclab.frozen.REFINED_CANDIDATES``; 0 or False: the recorded instants only).
 
     Returns
     -------
@@ -239,19 +256,14 @@ def frozen_mimo_trajectory(loop: MultiInputLoop, result: SimResult, *, every: in
         ``loop`` is not a MultiInputLoop or ``result`` not a SimResult.
     InvalidValueError
         ``index`` is not a scenario of ``result``, ``every`` is not an integer >= 1,
-        ``loop`` is not the loop simulated, or ``at`` is unknown.
+        ``loop`` is not the loop simulated, or ``at`` or ``refine`` is unknown.
     """
     checked_scenario(loop, result, index, MultiInputLoop)
-    every = integer("every", every, 1, "an integer >= 1")
-    if result.theta_hat.shape[2] != loop.parameter_count:
-        raise invalid_value("loop", f"the loop simulated in result ({result.theta_hat.shape[2]} "
-                            "parameters)", f"a loop with {loop.parameter_count}")
-    t, theta = instants_of(result, index, every)
-    return mimo_figures(loop, t, theta, result.t_final, at=at)
+    return _trajectories([loop], result, [index], every, at, refine)[0]
 
 
-def frozen_mimo_trajectories(loops, result: SimResult, *, every: int = 1,
-                             at: str = "input") -> list[MimoFrozenTrajectory]:
+def frozen_mimo_trajectories(loops, result: SimResult, *, every: int = 1, at: str = "input",
+                             refine: int | bool = True) -> list[MimoFrozenTrajectory]:
     """:func:`frozen_mimo_trajectory` of every scenario of ``result`` (``loops`` in the order
     simulated), the frozen loops of all of them in one batch of each analysis.
 
@@ -265,6 +277,9 @@ def frozen_mimo_trajectories(loops, result: SimResult, *, every: int = 1,
         Use every ``every``-th sample of the decimated trace.
     at : {"input", "output"}, optional
         Where the loop is broken.
+    refine : int or bool, optional
+        As for :func:`frozen_mimo_trajectory`; the refining simulation runs once for the
+        whole batch.
 
     Returns
     -------
@@ -279,9 +294,29 @@ def frozen_mimo_trajectories(loops, result: SimResult, *, every: int = 1,
         ``loops`` is not one MultiInputLoop per scenario of ``result``.
     """
     loops = checked_loops(loops, result, MultiInputLoop)
+    return _trajectories(loops, result, list(range(len(result))), every, at, refine)
+
+
+# the figures whose worst the refinement locates: those requirements read, with α
+_REFINED = ("disk_margin", "phase_reserve_deg", "gain_reserve_db", "delay_margin_s",
+            "peak_sensitivity", "small_gain_index")
+
+
+def _trajectories(loops, result, indices, every, at, refine) -> list[MimoFrozenTrajectory]:
     every = integer("every", every, 1, "an integer >= 1")
-    parts = [(loop, *instants_of(result, index, every)) for index, loop in enumerate(loops)]
-    return mimo_figures_of(parts, result.t_final, at=at)
+    at = checked_side(at)
+    candidates = refine_candidates(refine)
+    checked_parameters(loops, result)
+
+    def analysed(loops, parts, t_final):
+        return mimo_figures_of([(loop, t, theta) for loop, (t, theta) in zip(loops, parts)],
+                               t_final, at=at)
+
+    trajectories = analysed(loops, [instants_of(result, i, every) for i in indices],
+                            result.t_final)
+    refinement = Refinement({name: _WORST[name] for name in _REFINED},
+                            lambda trajectory, figure: trajectory.worst_channel(figure), analysed)
+    return refined(loops, result, indices, every, candidates, trajectories, refinement)
 
 
 def mimo_figures(loop: MultiInputLoop, t, theta, t_final: float = math.nan, *,
@@ -349,6 +384,8 @@ def mimo_figures_of(parts, t_final: float = math.nan, *, figures=None,
     frozen = [(loop, row) for loop, _, theta in parts for row in theta]
     pairs = [loop.frozen_pair(row) for loop, row in frozen]
     count = len(pairs)
+    if not count:  # no instant at all (a refinement window of a diverged run)
+        needs = set()
     missing = [None] * count
     channels = loops_at_a_time(pairs, at=at) if "channels" in needs else missing
     disks = multiloop_disk_margins(pairs, 0.0, at=at) if "disk" in needs else missing

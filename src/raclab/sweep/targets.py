@@ -11,8 +11,8 @@ Routes:
 * the benchmark as loops of its own when the spec needs what ``run`` does not model (a
   transport delay, sampled-data control, or frozen analysis along each run);
 * a TOML scenario, frozen at the final θ̂ and along the run; a multi-input scenario's
-  frozen figures are the MIMO ones at the plant input (:mod:`raclab.frozen_mimo`, at the
-  recorded instants: no refinement), under the same column names where the concept is the
+  frozen figures are the MIMO ones at the plant input (:mod:`raclab.frozen_mimo`, refined
+  as a single-input scenario's), under the same column names where the concept is the
   same (the loop-at-a-time reserves of the worst channel, Ms = sup σ_max(S), ρ) and the
   multiloop disk margin and singular-value margins beside them.
 
@@ -157,7 +157,7 @@ def _general_engine(spec: SweepSpec, rows) -> dict:
         elif multi_input:
             from ..frozen_mimo import frozen_mimo_trajectories  # raclab.mimo: scipy.optimize
 
-            along = frozen_mimo_trajectories(loops, result)
+            along = frozen_mimo_trajectories(loops, result, refine=spec.frozen_refine)
         else:
             along = frozen_trajectories(loops, result, refine=spec.frozen_refine)
         frozen = (_mimo_frozen_points if multi_input else _frozen_points)(spec, loops, result, along)
