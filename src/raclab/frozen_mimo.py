@@ -40,12 +40,12 @@ import numpy as np
 from ._plottable import Plottable
 from ._validate import integer
 from ._values import ValueEquality
+from .errors import invalid_value
 from .frozen import (Refinement, checked_loops, checked_parameters, checked_scenario,
                      instants_of, refine_candidates, refined)
 from .loops import MultiInputLoop
 from .mimo import (closed_loop_stable, loops_at_a_time, multiloop_disk_margins, peaks_at,
                    small_gain_indices)
-from .mimo._interconnect import checked_side
 from .mimo.singular_value_margins import from_peaks
 from .simulate import SimResult
 
@@ -304,7 +304,6 @@ _REFINED = ("disk_margin", "phase_reserve_deg", "gain_reserve_db", "delay_margin
 
 def _trajectories(loops, result, indices, every, at, refine) -> list[MimoFrozenTrajectory]:
     every = integer("every", every, 1, "an integer >= 1")
-    at = checked_side(at)
     candidates = refine_candidates(refine)
     checked_parameters(loops, result)
 
@@ -377,7 +376,8 @@ def mimo_figures_of(parts, t_final: float = math.nan, *, figures=None,
     list of MimoFrozenTrajectory
         One per part, in order.
     """
-    at = checked_side(at)
+    if at not in ("input", "output"):  # checked here: a figure subset may run no analysis
+        raise invalid_value("at", '"input" or "output"', at)
     needs = set(_ANALYSIS.values()) if figures is None else {_ANALYSIS[f] for f in figures}
     parts = [(loop, np.asarray(t, dtype=float), np.asarray(theta, dtype=float).reshape(
         -1, loop.parameter_count)) for loop, t, theta in parts]
