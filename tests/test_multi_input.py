@@ -32,11 +32,14 @@ PHI = Regressor(("abs_state_times_state",))
 THETA_STAR = np.array([[0.3, -0.2], [0.1, 0.4]])  # p×m
 
 
+GAMMA = [4.0, 3.0, 2.0, 2.0, 1.0, 1.5]
+
+
 def coupled(sigma=0.05, box=(-8.0, 8.0), u_max=(1.5, np.inf), tau=0.02, d_in=(0.0, 0.2),
-            modifications=(), delay=0.0, rate_limit=np.inf):
+            modifications=(), delay=0.0, rate_limit=np.inf, gamma=GAMMA):
     return MultiInputLoop(
         MultiInputPlant(A, B, LAM, PHI, THETA_STAR), MultiInputReferenceModel(AM, BM),
-        GradientLaw([4.0, 3.0, 2.0, 2.0, 1.0, 1.5], "lyapunov", modifications=(
+        GradientLaw(gamma, "lyapunov", modifications=(
             SigmaModification(sigma), BoxProjection(*box)) + tuple(modifications)),
         regressor=PHI,
         actuators=(Actuator((FirstOrderLag(tau),) + ((TransportDelay(delay),) if delay else ()),
@@ -50,7 +53,7 @@ def hand_stepped(loop, t_final, dt, tau):
     from the step's start, then the update, then the box): the oracle."""
     n, m = 2, 2
     law = loop.law
-    gamma = np.diag(law.gamma)
+    gammas = law.column_gammas(loop.regressor_size, m)  # Γ_j of each column
     sigma = law.modification(SigmaModification).sigma
     box = law.modification(BoxProjection)
     dead_zone = law.modification(DeadZone)
@@ -89,9 +92,9 @@ def hand_stepped(loop, t_final, dt, tau):
             column = theta[:, j]
             active = dead_zone is None or abs(eps[j]) > dead_zone.width
             scale = 1.0 / (1.0 + normalization.kappa * omega @ omega) if normalization else 1.0
-            rate = -(gamma @ omega) * eps[j] * scale * active - sigma * column
+            rate = -(gammas[j] @ omega) * eps[j] * scale * active - sigma * column
             if e_mod is not None:
-                rate = rate - e_mod.nu * abs(eps[j]) * (gamma @ column)
+                rate = rate - e_mod.nu * abs(eps[j]) * (gammas[j] @ column)
             if ball is not None:
                 top2, tol = ball.theta_max ** 2, ball.tolerance
                 f = ((1 + tol) * column @ column - top2) / (tol * top2)
@@ -175,6 +178,24 @@ def test_each_column_follows_the_single_input_law_with_its_own_error(modificatio
     np.testing.assert_allclose(result.theta_hat[0], thetas, rtol=1e-8, atol=1e-11)
     norms = np.linalg.norm(thetas.reshape(len(thetas), 2, -1), axis=2)
     assert 0.2 / np.sqrt(1.2) < norms.max() <= 0.2  # inside the ball's boundary layer: it binds
+
+
+def test_each_column_adapts_with_its_own_gain():
+    """Γ as a stack of Γ_j, one per column (a block-diagonal Γ): the engine's run is the
+    matrix oracle with each column's Γ_j, and a stack of equal Γ_j is the shared Γ to the
+    bit."""
+    other = [1.0, 0.5, 2.0, 2.0, 3.0, 0.7]
+    loop = coupled(gamma=np.array([np.diag(GAMMA), np.diag(other)]))
+    result = simulate(loop, t_final=3.0, dt=1e-3, record_points=3000)
+    xs, thetas, _ = hand_stepped(loop, 3.0, 1e-3, 0.02)
+    np.testing.assert_allclose(result.x[0], xs, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(result.theta_hat[0], thetas, rtol=1e-9, atol=1e-12)
+    shared, stacked = (simulate(coupled(gamma=g), t_final=1.0, dt=1e-3)
+                       for g in (GAMMA, np.array([np.diag(GAMMA)] * 2)))
+    np.testing.assert_array_equal(shared.theta_hat, stacked.theta_hat)
+    assert loop.law.gamma_matrix(12)[6:, 6:].diagonal().tolist() == other
+    with pytest.raises(InvalidValueError, match=r"^gamma: expected one 6x6 Γ_j per column"):
+        coupled(gamma=np.array([np.diag(GAMMA)] * 3))
 
 
 def test_a_batch_of_multi_input_loops_gives_each_its_own_numbers():
@@ -435,6 +456,9 @@ def _mapping(**changes):
     (dict(plant__input_effectiveness=[1.0, 0.0]), "plant.input_effectiveness: expected 2 finite nonzero"),
     (dict(plant__command_input=[1.0, 0.0, 0.0]), "plant.command_input: expected a 2xn matrix"),
     (dict(actuator=[{"u_max": -1.0}, {}]), r"actuator\[0\].u_max: expected a number > 0"),
+    (dict(law__gamma=[np.eye(4).tolist()] * 3), "law.gamma: expected one 4x4 Γ_j per column"),
+    (dict(law__gamma=[np.eye(4).tolist(), np.eye(3).tolist()]),
+     "law.gamma: expected matrices of one common shape"),
 ])
 def test_a_bad_multi_input_scenario_names_the_key(changes, message):
     from raclab.config import parse_scenario
@@ -649,8 +673,10 @@ def test_a_multi_input_family_and_box_design():
 
 
 # -- the section-7 ultimate bound, column by column --------------------------------------------
-@pytest.mark.parametrize("convention, gamma", [("gamma_scaled", [4.0, 3.0, 2.0, 2.0, 1.0, 1.5]),
-                                               ("leakage", 2.5)])
+@pytest.mark.parametrize("convention, gamma", [
+    ("gamma_scaled", GAMMA), ("leakage", 2.5),
+    ("gamma_scaled", [np.diag(GAMMA), np.diag([1.0, 0.5, 2.0, 2.0, 3.0, 0.7])]),  # Γ_j per column
+    ("leakage", [2.5 * np.eye(6), 0.8 * np.eye(6)])])
 def test_the_error_model_of_a_multi_input_loop_is_its_law_column_by_column(convention, gamma):
     """The mapping onto the section-7 model is an identity of the law: for any e, ω, θ̂ the
     loop's rate −Γωε_j − (leakage) with ε = (P B sgnΛ)ᵀe equals the model's
@@ -668,7 +694,7 @@ def test_the_error_model_of_a_multi_input_loop_is_its_law_column_by_column(conve
     assert model is not None and model.inputs == 2
     np.testing.assert_array_equal(model.theta_star, ideal_parameters(loop).theta)
     w = loop.regressor_size
-    Gamma = loop.law.gamma_matrix(w)
+    gammas = loop.law.column_gammas(w, 2)
     sigma = loop.law.modification(SigmaModification).sigma
     P = solve_continuous_lyapunov(AM.T, -model.Q)
     np.testing.assert_allclose(P @ model.B_s, loop.lyapunov_pb() * np.abs(lam), rtol=1e-12)
@@ -676,8 +702,8 @@ def test_the_error_model_of_a_multi_input_loop_is_its_law_column_by_column(conve
     for _ in range(5):
         e, omega, theta = rng.normal(size=2), rng.normal(size=w), rng.normal(size=(2, w))
         eps = loop.lyapunov_pb().T @ e
-        leak = Gamma if convention == "gamma_scaled" else np.eye(w)
-        law_rate = [-Gamma @ omega * eps[j] - sigma * leak @ theta[j] for j in range(2)]
+        leak = gammas if convention == "gamma_scaled" else np.array([np.eye(w)] * 2)
+        law_rate = [-gammas[j] @ omega * eps[j] - sigma * leak[j] @ theta[j] for j in range(2)]
         model_eps = e @ P @ model.B_s
         model_rate = [-model.gamma_s[j] @ omega * model_eps[j]
                       - model.sigma_s[j] * model.gamma_s[j] @ theta[j] for j in range(2)]

@@ -294,7 +294,9 @@ class _Generator:
         w = self.w
         t = self.t[column * w:(column + 1) * w]
         r_t = [f"r_t{column * w + i}" for i in range(w)]
-        G = self.matrix("gamma", w, w, "gamma")
+        # Γ_j: rows column·w ... of the stacked gains (Γ itself for one input)
+        G = {(i - column * w, j): name for (i, j), name in
+             self.matrix("gamma", self.st.m * w, w, "gamma").items() if i // w == column}
         full = "law_modifications" in self.st.features
         # GradientLaw.compiled's fields, in the order of laws.LAW_FIELDS (read once)
         sigma, *others = [f"law_{f}" if column else self.param(f"law_{f}", f"law[b, {f}]")

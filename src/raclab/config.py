@@ -676,7 +676,8 @@ def _vector(path, value) -> tuple:
 
 
 def _array(path, value):
-    """A number, an array of numbers, or an array of rows of numbers (a matrix).
+    """A number, an array of numbers, an array of rows of numbers (a matrix), or an array of
+    such matrices of one shape.
 
     Returned as plain floats and lists, so that engine messages show readable values.
     """
@@ -684,6 +685,13 @@ def _array(path, value):
         return _number(path, value)
     if not isinstance(value, (list, tuple)):
         raise invalid_type(path, "a number, an array of numbers or an array of rows", value)
+    if value and all(isinstance(row, (list, tuple)) and row and isinstance(row[0], (list, tuple))
+                     for row in value):  # a stack of matrices (Γ_j, one per input)
+        stack = [_array(f"{path}[{i}]", block) for i, block in enumerate(value)]
+        shapes = sorted({(len(block), len(block[0])) for block in stack})
+        if len(shapes) != 1:
+            raise invalid_value(path, "matrices of one common shape", f"shapes {shapes}")
+        return stack
     if value and all(isinstance(row, (list, tuple)) for row in value):
         rows = [[_number(f"{path}[{i}][{j}]", v) for j, v in enumerate(row)]
                 for i, row in enumerate(value)]

@@ -218,7 +218,9 @@ class GradientLaw(ValueEquality):
     ----------
     gamma : float, sequence or matrix
         Γ: a scalar, a diagonal (one gain per parameter) or a full symmetric positive
-        definite matrix.
+        definite matrix; for a multi-input loop, shared by the columns of Θ̂, or an
+        (m, w, w) stack with one Γ_j per column (a block-diagonal Γ: a Γ coupling the
+        columns would need to commute with the unknown Λ for the Lyapunov proof).
     error : str
         ``"output"`` (ε = e, the scalar output-error form) or ``"lyapunov"`` (ε = eᵀPB).
     Q : matrix, optional
@@ -244,12 +246,13 @@ class GradientLaw(ValueEquality):
         if self.error not in ("output", "lyapunov"):
             raise invalid_value("error", "'output' (ε = e) or 'lyapunov' (ε = eᵀPB)", self.error)
         gamma = np.asarray(self.gamma, dtype=float) if not isinstance(self.gamma, str) else None
-        if gamma is None or gamma.ndim > 2 or not np.isfinite(gamma).all():
-            raise invalid_value("gamma", "a finite number, vector or matrix", self.gamma)
-        if gamma.ndim == 2:
-            if gamma.shape[0] != gamma.shape[1] or not np.allclose(gamma, gamma.T) or \
-                    np.min(np.linalg.eigvalsh(gamma)) < 0:
-                raise invalid_value("gamma", "a symmetric positive semidefinite matrix", self.gamma)
+        if gamma is None or gamma.ndim > 3 or not np.isfinite(gamma).all():
+            raise invalid_value("gamma", "a finite number, vector, matrix or stack of matrices",
+                                self.gamma)
+        if gamma.ndim >= 2:
+            if gamma.shape[-2] != gamma.shape[-1] or not np.allclose(gamma, np.swapaxes(gamma, -1, -2)) \
+                    or np.min(np.linalg.eigvalsh(gamma)) < 0:
+                raise invalid_value("gamma", "symmetric positive semidefinite matrices", self.gamma)
         elif np.any(gamma < 0):
             raise invalid_value("gamma", "gains >= 0", self.gamma)
         object.__setattr__(self, "gamma", gamma)
@@ -285,14 +288,20 @@ class GradientLaw(ValueEquality):
             Γ's size: the entries of ω.
         parameters : int, optional
             The box's size: the parameters (``size`` unless a multi-input loop shares Γ
-            between the columns of θ̂).
+            between the columns of θ̂, or gives one per column).
 
         Raises
         ------
         InvalidValueError
             Γ or the box of another size.
         """
-        if self.gamma.ndim >= 1 and self.gamma.shape[0] != size:
+        columns = 1 if parameters is None else parameters // size
+        if self.gamma.ndim == 3 and self.gamma.shape != (columns, size, size):
+            raise invalid_value("gamma", f"one {size}x{size} Γ_j per column of θ̂: a stack of "
+                                f"shape ({columns}, {size}, {size})" if columns > 1 else
+                                "a number, vector or matrix (a stack of Γ_j is for the "
+                                "columns of a multi-input loop)", f"shape {self.gamma.shape}")
+        if 1 <= self.gamma.ndim <= 2 and self.gamma.shape[0] != size:
             raise invalid_value("gamma", f"{size} gains (one per parameter) or a {size}x{size} matrix",
                                 f"shape {self.gamma.shape}")
         box = self.modification(BoxProjection)
@@ -300,9 +309,35 @@ class GradientLaw(ValueEquality):
             box.bounds(size if parameters is None else parameters)
 
     def gamma_matrix(self, size: int) -> np.ndarray:
+        """Γ of ``size`` parameters (a stack of Γ_j: its block-diagonal matrix)."""
         if self.gamma.ndim == 0:
             return float(self.gamma) * np.eye(size)
+        if self.gamma.ndim == 3:
+            m, w, _ = self.gamma.shape
+            matrix = np.zeros((m * w, m * w))
+            for j, block in enumerate(self.gamma):
+                matrix[j * w:(j + 1) * w, j * w:(j + 1) * w] = block
+            return matrix
         return np.diag(self.gamma) if self.gamma.ndim == 1 else np.array(self.gamma)
+
+    def column_gammas(self, size: int, columns: int) -> np.ndarray:
+        """The Γ_j of each column of θ̂: the stack given, or the shared Γ repeated.
+
+        Parameters
+        ----------
+        size : int
+            The entries of one column (w).
+        columns : int
+            The columns of θ̂ (m; 1 for a single-input loop).
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (columns, size, size).
+        """
+        if self.gamma.ndim == 3:
+            return np.array(self.gamma)
+        return np.repeat(self.gamma_matrix(size)[None], columns, axis=0)
 
     def compiled(self, size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(parameters by LAW_FIELDS, box lower, box upper) for the kernel (computed once per

@@ -349,7 +349,9 @@ def simulate(loops, *, t_final: float, dt: float, method: str = "euler",
         Am=stack(lambda loop: loop.reference_model.A),
         Bm=stack(lambda loop: loop.reference_model.B.ravel()),
         Cm=stack(lambda loop: loop.reference_model.C.ravel() if measured else np.zeros(nm)),
-        law=np.array([c[0] for c in compiled_laws]), gamma=stack(lambda loop: loop.law.gamma_matrix(w)),
+        law=np.array([c[0] for c in compiled_laws]),
+        # one Γ_j per column of θ̂, stacked by rows (m = 1: Γ itself)
+        gamma=stack(lambda loop: loop.law.column_gammas(w, m).reshape(m * w, w)),
         PB=stack(lambda loop: loop.lyapunov_pb().ravel() if loop.law.error == "lyapunov"
                  else np.zeros(n)),
         u_max=stack(lambda loop: [chain.u_max for chain in loop.actuators]),
@@ -412,8 +414,8 @@ def _engine_structure(first, packed: dict, actuator, sensor, method: str, m: int
 
     n, q, w = first.plant.order, first.parameter_count, first.regressor_size
     gamma = nonzero(packed["gamma"])
-    if all(i % (w + 1) == 0 for i in gamma):  # a diagonal Γ: one kernel whatever its zeros
-        gamma = tuple(range(0, w * w, w + 1))
+    if all(i % (w * w) % (w + 1) == 0 for i in gamma):  # diagonal Γ_j: one kernel whatever its zeros
+        gamma = tuple(j * w * w + i for j in range(m) for i in range(0, w * w, w + 1))
     # delays, the rate limit, sampling and law modifications beyond the leakage −σθ̂ (−σΓθ̂
     # included): all in the kernel (branching per scenario) when some member uses one, else
     # none (two kernels per structure, not one per combination)

@@ -86,8 +86,9 @@ def loop_rows(loop) -> list[dict]:
             ("controller", f"state feedback, {loop.inputs} inputs, θ = "
                            f"[{', '.join(loop.parameter_names)}], continuous"),
             ("θ̂(0)", format_value(list(loop.theta0))),
-            ("adaptive law", f"Γ = {format_value(gamma)} (shared by the columns), error "
-                             f"{law.error}"),
+            ("adaptive law", f"Γ = {format_value(gamma)} ("
+                             f"{'one per column' if law.gamma.ndim == 3 else 'shared by the columns'}"
+                             f"), error {law.error}"),
             ("modifications", "; ".join(repr(m) for m in law.modifications) or "none"),
             *((f"actuator {j + 1}", f"{'; '.join(repr(e) for e in a.dynamics) or 'none'}; "
                                     f"|u| <= {format_value(a.u_max)}, rate limit "

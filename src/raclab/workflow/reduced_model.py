@@ -246,9 +246,10 @@ def error_model(loop, leakage: SigmaModification | None = None) -> ErrorModelFit
     modification changes V̇, and the constants are then not the theorem's.
 
     A multi-input loop (ε = (PB sgnΛ)ᵀe, Λ = diag(λ_j) of known signs) is the model column
-    by column: ε_j = (eᵀPB_s)_j/|λ_j|, so Γ_s,j = Γ/|λ_j| and, by the same conversion,
-    σ_s,j; the disturbance d_s = Λ⁻¹d has ‖d_s‖ <= (Σ_j (d_max,j/|λ_j|)²)^½, and a ball
-    projects each column (θ* inside it column by column).
+    by column: ε_j = (eᵀPB_s)_j/|λ_j|, so Γ_s,j = Γ_j/|λ_j| (Γ_j the column's gain, or the
+    shared Γ) and, by the same conversion, σ_s,j; the disturbance d_s = Λ⁻¹d has
+    ‖d_s‖ <= (Σ_j (d_max,j/|λ_j|)²)^½, and a ball projects each column (θ* inside it
+    column by column).
 
     Parameters
     ----------
@@ -296,18 +297,19 @@ def error_model(loop, leakage: SigmaModification | None = None) -> ErrorModelFit
             Q = -2.0 * model.A / B_s[0]
             ratios = np.ones(1)
         size = q
-    Gamma = law.gamma_matrix(size)
-    scalar = np.allclose(Gamma, Gamma[0, 0] * np.eye(size), rtol=1e-12, atol=0.0)
+    stack = law.column_gammas(size, lam.size)  # Γ_j of each column (one for one input)
+    gains = stack[:, 0, 0]
+    scalar = np.allclose(stack, gains[:, None, None] * np.eye(size), rtol=1e-12, atol=0.0)
     if leakage.convention == "gamma_scaled":
-        gammas, sigmas = Gamma[None] * ratios[:, None, None], leakage.sigma / ratios
+        gammas, sigmas = stack * ratios[:, None, None], leakage.sigma / ratios
     else:
         if not scalar:
             return ErrorModelFit(None, "leakage −σθ̂ with a non-scalar Γ is not of the section-7 "
                                  "form −σΓθ̂ (use convention 'gamma_scaled')")
-        if Gamma[0, 0] <= 0:
+        if np.any(gains <= 0):
             return ErrorModelFit(None, "Γ = 0: nothing adapts")
-        gammas = Gamma[0, 0] * ratios[:, None, None] * np.eye(size)
-        sigmas = leakage.sigma / (Gamma[0, 0] * ratios)
+        gammas = gains[:, None, None] * ratios[:, None, None] * np.eye(size)
+        sigmas = leakage.sigma / (gains * ratios)
     others = [type(m).__name__ for m in law.modifications
               if not isinstance(m, (SigmaModification, BoxProjection, NormBallProjection))]
     if others:
@@ -319,7 +321,7 @@ def error_model(loop, leakage: SigmaModification | None = None) -> ErrorModelFit
         lower, upper = box.bounds(q)
         if not np.all((lower <= theta_star) & (theta_star <= upper)):
             return ErrorModelFit(None, "θ* lies outside the projection box")
-        if not np.allclose(Gamma, np.diag(np.diag(Gamma))):
+        if not np.allclose(stack, stack * np.eye(size)):
             return ErrorModelFit(None, "box clipping with a non-diagonal Γ is not an orthogonal "
                                  "projection")
     if ball is not None:
@@ -334,7 +336,7 @@ def error_model(loop, leakage: SigmaModification | None = None) -> ErrorModelFit
     if any(b is None for b in bounds):
         return ErrorModelFit(None, "the input disturbance has no hard bound (d_max)")
     if not multi_input:
-        gamma_s = Gamma * ratios[0] if leakage.convention == "gamma_scaled" else float(gammas[0, 0, 0])
+        gamma_s = gammas[0] if leakage.convention == "gamma_scaled" else float(gammas[0, 0, 0])
         return ErrorModelFit(MatchedErrorModel(model.A, B_s, np.atleast_2d(Q), gamma_s,
                                                float(sigmas[0]), bounds[0] / lam[0], theta_star), "")
     d_max = float(np.linalg.norm(np.array(bounds) / np.abs(lam)))
