@@ -371,7 +371,7 @@ def frozen_trajectory(loop: AdaptiveLoop, result: SimResult, *, every: int = 1,
         ``index`` is not a scenario of ``result``, or ``every``/``refine`` is not usable.
     """
     checked_scenario(loop, result, index, AdaptiveLoop)
-    return _trajectories([loop], result, [index], every, refine)[0]
+    return trajectories_of([loop], result, [index], every, refine, _SINGLE_INPUT)[0]
 
 
 def frozen_trajectories(loops, result: SimResult, *, every: int = 1,
@@ -403,7 +403,8 @@ def frozen_trajectories(loops, result: SimResult, *, every: int = 1,
         ``loops`` is not one AdaptiveLoop per scenario of ``result``.
     """
     loops = checked_loops(loops, result, AdaptiveLoop)
-    return _trajectories(loops, result, list(range(len(result))), every, refine)
+    return trajectories_of(loops, result, list(range(len(result))), every, refine,
+                           _SINGLE_INPUT)
 
 
 def checked_scenario(loop, result, index, kind) -> None:
@@ -449,33 +450,20 @@ class Refinement:
     analysed: object
 
 
-def refine_candidates(refine) -> int:
-    """The number of recorded local worsts to refine that ``refine`` asks for."""
+def trajectories_of(loops, result, indices, every, refine, refinement) -> list:
+    """The trajectories of scenarios ``indices`` of ``result`` (simulated from ``loops``):
+    ``refinement.analysed`` at the recorded instants, then, with ``refine``, the worst
+    instants of ``refinement.figures`` and the first unstable one located at the step."""
+    every = integer("every", every, 1, "an integer >= 1")
     if isinstance(refine, float) or not isinstance(refine, (bool, int)) or refine < 0:
         raise invalid_value("refine", "True, False or a number of candidates >= 0", refine)
-    return REFINED_CANDIDATES if refine is True else int(refine)
-
-
-def checked_parameters(loops, result) -> None:
-    """Every loop has the parameters of ``result``'s."""
+    candidates = REFINED_CANDIDATES if refine is True else int(refine)
     for loop in loops:
         if result.theta_hat.shape[2] != loop.parameter_count:
             raise invalid_value("loop", f"the loop simulated in result ({result.theta_hat.shape[2]} "
                                 "parameters)", f"a loop with {loop.parameter_count}")
-
-
-def _trajectories(loops, result, indices, every, refine) -> list[FrozenTrajectory]:
-    every = integer("every", every, 1, "an integer >= 1")
-    candidates = refine_candidates(refine)
-    checked_parameters(loops, result)
-    trajectories = _analysed_all(loops, [instants_of(result, index, every) for index in indices],
-                                 result.t_final)
-    return refined(loops, result, indices, every, candidates, trajectories, _SINGLE_INPUT)
-
-
-def refined(loops, result, indices, every, candidates, trajectories, refinement) -> list:
-    """``trajectories`` (of ``loops``, scenarios ``indices`` of ``result``) with the worst
-    instants of ``refinement.figures`` and the first unstable one located at the step."""
+    trajectories = refinement.analysed(
+        loops, [instants_of(result, index, every) for index in indices], result.t_final)
     if candidates == 0 or result.steps == 0 or result.t.size < 2:
         return trajectories
     ranges = [_refinement_steps(trajectory, result, every, candidates, refinement)

@@ -27,7 +27,7 @@ The instants are the run's recorded samples, its end and its largest excursion; 
 ``refine`` (the default, as for a single-input loop) the run is simulated again, bit for
 bit, keeping θ̂ at every step around the worst recorded samples of each figure a
 requirement reads and around the first frozen-unstable one, and those worst instants are
-located at the simulation's own step (:func:`raclab.frozen.refined`).
+located at the simulation's own step (:func:`raclab.frozen.trajectories_of`).
 """
 
 from __future__ import annotations
@@ -38,11 +38,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._plottable import Plottable
-from ._validate import integer
 from ._values import ValueEquality
 from .errors import invalid_value
-from .frozen import (Refinement, checked_loops, checked_parameters, checked_scenario,
-                     instants_of, refine_candidates, refined)
+from .frozen import Refinement, checked_loops, checked_scenario, trajectories_of
 from .loops import MultiInputLoop
 from .mimo import (closed_loop_stable, loops_at_a_time, multiloop_disk_margins, peaks_at,
                    small_gain_indices)
@@ -303,19 +301,13 @@ _REFINED = ("disk_margin", "phase_reserve_deg", "gain_reserve_db", "delay_margin
 
 
 def _trajectories(loops, result, indices, every, at, refine) -> list[MimoFrozenTrajectory]:
-    every = integer("every", every, 1, "an integer >= 1")
-    candidates = refine_candidates(refine)
-    checked_parameters(loops, result)
-
     def analysed(loops, parts, t_final):
         return mimo_figures_of([(loop, t, theta) for loop, (t, theta) in zip(loops, parts)],
                                t_final, at=at)
 
-    trajectories = analysed(loops, [instants_of(result, i, every) for i in indices],
-                            result.t_final)
     refinement = Refinement({name: _WORST[name] for name in _REFINED},
                             lambda trajectory, figure: trajectory.worst_channel(figure), analysed)
-    return refined(loops, result, indices, every, candidates, trajectories, refinement)
+    return trajectories_of(loops, result, indices, every, refine, refinement)
 
 
 def mimo_figures(loop: MultiInputLoop, t, theta, t_final: float = math.nan, *,

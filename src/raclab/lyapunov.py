@@ -415,8 +415,7 @@ def ultimate_bound(A_m, B, Q, *, sigma, d_max, theta_star_norm, eps_d=None, eps_
     if m == 1:  # the spec's theorem: its symbols as plain numbers
         sigma_value, norm_value = float(sigmas[0]), float(norms[0])
     else:
-        sigma_value, norm_value = _frozen(sigmas), (float(norms[0]) if norms.size != m
-                                                    else _frozen(norms))
+        sigma_value, norm_value = sigmas, float(norms[0]) if norms.size != m else norms
     return UltimateBound(
         P=P, PB_norm=PB_norm, lambda_min_Q=lambda_min_Q, lambda_min_P=float(lambda_P[0]),
         lambda_max_P=float(lambda_P[-1]), sigma=sigma_value, d_max=d_max,
@@ -424,12 +423,6 @@ def ultimate_bound(A_m, B, Q, *, sigma, d_max, theta_star_norm, eps_d=None, eps_
         c_e=c_e, c_theta=c_theta, c_0=c_0, error_radius=math.sqrt(c_0 / c_e),
         parameter_error_radius=math.sqrt(c_0 / c_theta), Gamma=gamma, alpha=alpha, beta=beta,
         inputs=m)
-
-
-def _frozen(array: np.ndarray) -> np.ndarray:
-    array = array.copy()
-    array.setflags(write=False)
-    return array
 
 
 # -- argument checks --------------------------------------------------------------------------
@@ -485,14 +478,19 @@ def _gain(name: str, value, inputs: int = 1):
 
 
 def _per_column(name: str, value, inputs: int, allow_one: bool = False) -> np.ndarray:
-    """One finite number, or one per input column, as a float array (1 or m entries)."""
+    """One finite number, or one per input column, as a new read-only float array (1 or m
+    entries)."""
     if np.ndim(value) == 0 or isinstance(value, str):
-        return np.full(1 if allow_one else inputs, _real(name, value))
-    array = numeric_array(name, value)
-    if array.shape != (inputs,) or not np.all(np.isfinite(array)):
-        raise invalid_value(name, f"one finite number, or one per input column ({inputs})",
-                            f"shape {array.shape}" if array.shape != (inputs,) else array.tolist())
-    return array.astype(float)
+        array = np.full(1 if allow_one else inputs, _real(name, value))
+    else:
+        array = numeric_array(name, value)
+        if array.shape != (inputs,) or not np.all(np.isfinite(array)):
+            raise invalid_value(name, f"one finite number, or one per input column ({inputs})",
+                                f"shape {array.shape}" if array.shape != (inputs,)
+                                else array.tolist())
+        array = array.astype(float)  # a copy: the caller's array stays its own
+    array.setflags(write=False)
+    return array
 
 
 def _nonnegative_array(name: str, value) -> np.ndarray:
