@@ -460,3 +460,13 @@ def test_an_unstable_loop_has_no_singular_value_margin():
     margins = mimo.singular_value_margins(([[1.0]], [[1.0]], [[1.0]], [[0.0]]), [[0.5]])
     assert not margins.closed_loop_stable and margins.phase_margin_deg == 0.0
     assert margins.gain_interval == (1.0, 1.0)
+
+
+def test_a_loop_without_feedback_tolerates_every_gain_and_phase():
+    """K = 0 on a stable plant (θ̂ = 0 of an adaptive loop): T ≡ 0, so β = 1/‖T‖∞ is inf and
+    every gain factor in [0, inf) and every phase are guaranteed (not a division by zero)."""
+    plant = (np.diag([-1.0, -2.0]), np.eye(2), np.eye(2), np.zeros((2, 2)))
+    margins = mimo.singular_value_margins(plant, np.zeros((2, 2)))
+    assert margins.closed_loop_stable and margins.alpha == pytest.approx(1.0, rel=1e-9)
+    assert margins.beta == math.inf and margins.gain_interval == (0.0, math.inf)
+    assert margins.gain_reserve_db == math.inf and margins.phase_margin_deg == 180.0

@@ -11,13 +11,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 from scipy.linalg import solve_continuous_lyapunov
+from scipy.optimize import minimize_scalar
 
 from raclab.errors import InvalidTypeError, InvalidValueError
 from raclab.laws import (BoxProjection, DeadZone, EModification, GradientLaw, NormBallProjection,
                          Normalization, SigmaModification)
 from raclab.loops import (Actuator, AdaptiveLoop, FirstOrderLag, MultiInputLoop, MultiInputPlant,
                           MultiInputReferenceModel, Plant, ReferenceModel, Regressor,
-                          SecondOrderMode, StateFeedback, TransportDelay)
+                          SecondOrderMode, Sensor, StateFeedback, TransportDelay)
 from raclab.signals import Sinusoids, Step
 from raclab.simulate import METRICS, simulate
 
@@ -36,7 +37,7 @@ GAMMA = [4.0, 3.0, 2.0, 2.0, 1.0, 1.5]
 
 
 def coupled(sigma=0.05, box=(-8.0, 8.0), u_max=(1.5, np.inf), tau=0.02, d_in=(0.0, 0.2),
-            modifications=(), delay=0.0, rate_limit=np.inf, gamma=GAMMA):
+            modifications=(), delay=0.0, rate_limit=np.inf, gamma=GAMMA, sensors=None):
     return MultiInputLoop(
         MultiInputPlant(A, B, LAM, PHI, THETA_STAR), MultiInputReferenceModel(AM, BM),
         GradientLaw(gamma, "lyapunov", modifications=(
@@ -45,12 +46,16 @@ def coupled(sigma=0.05, box=(-8.0, 8.0), u_max=(1.5, np.inf), tau=0.02, d_in=(0.
         actuators=(Actuator((FirstOrderLag(tau),) + ((TransportDelay(delay),) if delay else ()),
                             u_max=u_max[0]), Actuator(u_max=u_max[1], rate_limit=rate_limit)),
         references=(Sinusoids((1.0,), (0.7,), offset=0.5), Step(1.0, -1.0)),
-        input_disturbances=d_in, x0=(0.1, -0.2))
+        input_disturbances=d_in, x0=(0.1, -0.2),
+        sensors=Sensor() if sensors is None else tuple(Sensor(FirstOrderLag(t)) if t else Sensor()
+                                                       for t in sensors))
 
 
-def hand_stepped(loop, t_final, dt, tau):
+def hand_stepped(loop, t_final, dt, tau, sensor_taus=(0.0, 0.0)):
     """The loop's equations in matrix form, forward Euler in the engine's order (every rate
-    from the step's start, then the update, then the box): the oracle."""
+    from the step's start, then the update, then the box): the oracle. A state with a
+    sensor lag τ_s is measured as z' = (x − z)/τ_s, z(0) = 0; the controller and the law
+    see z, the plant's φ the true x."""
     n, m = 2, 2
     law = loop.law
     gammas = law.column_gammas(loop.regressor_size, m)  # Γ_j of each column
@@ -63,6 +68,7 @@ def hand_stepped(loop, t_final, dt, tau):
     P = solve_continuous_lyapunov(AM.T, -np.eye(n))
     PB = P @ B * np.sign(LAM)
     x, xm, a = np.array(loop.x0), np.zeros(n), 0.0
+    z, lagged = np.zeros(n), np.array(sensor_taus) > 0
     theta = np.zeros((loop.regressor_size, m))
     u_max = np.array([a.u_max for a in loop.actuators])
     slew = np.array([a.rate_limit for a in loop.actuators])
@@ -74,10 +80,11 @@ def hand_stepped(loop, t_final, dt, tau):
         t = np.array([k * dt])
         r = np.array([s.sample(t)[0] for s in loop.references])
         d = np.array([s.sample(t)[0] for s in loop.input_disturbances])
-        e = x - xm
+        measured = np.where(lagged, z, x)
+        e = measured - xm
         eps = PB.T @ e
-        phi = np.abs(x) * x
-        omega = np.concatenate([-x, r, -phi])
+        phi, phi_measured = np.abs(x) * x, np.abs(measured) * measured
+        omega = np.concatenate([-measured, r, -phi_measured])
         u = np.clip(theta.T @ omega, np.maximum(-u_max, u_prev - slew * dt),
                     np.minimum(u_max, u_prev + slew * dt))
         u_prev = u
@@ -103,7 +110,8 @@ def hand_stepped(loop, t_final, dt, tau):
                     rate = rate - f * g * (g @ rate) / (g @ g)
             theta_rate[:, j] = rate
         a_rate = (u_lag_in - a) / tau
-        x, xm, a = x + dt * x_rate, xm + dt * xm_rate, a + dt * a_rate
+        z_rate = np.where(lagged, (x - z) / np.where(lagged, sensor_taus, 1.0), 0.0)
+        x, xm, a, z = x + dt * x_rate, xm + dt * xm_rate, a + dt * a_rate, z + dt * z_rate
         theta = np.clip(theta + dt * theta_rate, box.lower, box.upper)
     return np.array(xs), np.array(thetas), np.array(us)
 
@@ -130,6 +138,23 @@ def test_the_engine_steps_the_matrix_equations(delay, rate_limit):
     assert result.metrics["saturated_fraction"][0] > 0
     if rate_limit < np.inf:  # the rate limit binds
         assert np.abs(np.diff(us[:, 1])).max() == pytest.approx(rate_limit * 1e-3, rel=1e-9)
+
+
+@pytest.mark.parametrize("sensor_taus", [(0.03, 0.0), (0.02, 0.05)])
+def test_the_controller_and_the_law_see_the_measured_states(sensor_taus):
+    """A sensor lag on one state, or on each: the controller's −K̂_xᵀx̃ and φ(x̃) and the
+    law's e = x̃ − x_m are of the measured state, the plant's φ(x) of the true one, in the
+    engine as in the matrix oracle."""
+    loop = coupled(sensors=sensor_taus)
+    result = simulate(loop, t_final=3.0, dt=1e-3, record_points=3000)
+    xs, thetas, us = hand_stepped(loop, 3.0, 1e-3, 0.02, sensor_taus)
+    assert result.status[0] == "ok"
+    np.testing.assert_allclose(result.x[0], xs, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(result.theta_hat[0], thetas, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(result.control[0], us, rtol=1e-9, atol=1e-12)
+    # the lag matters: without it the run is another one
+    plain = simulate(coupled(), t_final=3.0, dt=1e-3, record_points=3000)
+    assert np.abs(plain.control[0] - result.control[0]).max() > 1e-3
 
 
 def single_input_pair(modifications=(), u_max=2.0):
@@ -393,6 +418,102 @@ def test_the_frozen_figures_at_the_output_are_those_of_the_measured_states():
         mimo_figures(decoupled, [0.0], theta[:1], at="sensor")
 
 
+def test_the_frozen_loop_carries_the_sensors_of_the_measured_states():
+    """Sensor dynamics per state enter the frozen plant after the plant (u to x̃). Decoupled
+    (A, Λ and K̄ diagonal, B = I): each channel, at the input and at the output, has the exact
+    SISO margins of k_j λ_j/(s − a_j)·G_a,j·G_s,j. Coupled: the closed-loop poles and the
+    input sensitivity are python-control's of the same interconnection (its own
+    realization of each element); ρ is the actuators' alone, the sensors' W_o diag(G_s − 1)."""
+    import control
+
+    from raclab.frozen_mimo import mimo_figures
+    from raclab.lti import TransferFunction
+    from raclab.margins import loop_margins
+    from raclab.mimo import closed_loop_stable, sensitivity_response
+
+    lag, mode, sensor_lag = FirstOrderLag(0.05), SecondOrderMode(20.0, 0.3), FirstOrderLag(0.01)
+    sensor_mode = SecondOrderMode(60.0, 0.5)
+    decoupled = MultiInputLoop(
+        MultiInputPlant(np.diag([0.5, -1.0]), np.eye(2), [0.8, 1.5]), MultiInputReferenceModel(
+            np.diag([-2.0, -3.0]), np.eye(2)), GradientLaw(1.0, "lyapunov"),
+        actuators=(Actuator(lag), Actuator(mode)), sensors=(Sensor(sensor_lag), Sensor(sensor_mode)))
+    theta = np.array([[2.5, 0.0, 1.0, 0.0, 0.0, 2.0, 0.0, 1.0], [4.0, 0.0, 1.0, 0.0, 0.0, 6.0, 0.0, 1.0]])
+    figures = {at: mimo_figures(decoupled, [0.0, 1.0], theta, at=at) for at in ("input", "output")}
+    for i, row in enumerate(theta):
+        for j, (a, lam, k, actuator, sensor) in enumerate(zip(
+                (0.5, -1.0), (0.8, 1.5), (row[0], row[5]), (lag, mode), (sensor_lag, sensor_mode))):
+            single = loop_margins(TransferFunction([k * lam], [1.0, -a])
+                                  * actuator.transfer_function() * sensor.transfer_function())
+            for trajectory in figures.values():
+                for name in ("phase_reserve_deg", "gain_reserve_db", "delay_margin_s"):
+                    assert getattr(trajectory, name)[i, j] == pytest.approx(
+                        getattr(single, name), rel=1e-9), name
+                assert trajectory.closed_loop_stable[i] == single.closed_loop_stable
+        # ρ_o: the largest channel's sup |T0_j·(G_s,j − 1)|, T0_j = kλ/(s − a + kλ)
+        peaks = []
+        for a, lam, k, sensor in zip((0.5, -1.0), (0.8, 1.5), (row[0], row[5]),
+                                     (sensor_lag, sensor_mode)):
+            def weighted(w, a=a, lam=lam, k=k, sensor=sensor):
+                s = 1j * w
+                G = sensor.transfer_function()
+                return abs(k * lam / (s - a + k * lam) * (np.polyval(G.num, s) / np.polyval(G.den, s) - 1))
+            grid = np.logspace(-2, 4, 4001)
+            best = grid[np.argmax([weighted(w) for w in grid])]
+            found = minimize_scalar(lambda v: -weighted(np.exp(v)), bracket=(
+                np.log(best) - 0.01, np.log(best), np.log(best) + 0.01), tol=1e-12)
+            peaks.append(-found.fun)
+        for trajectory in figures.values():
+            assert trajectory.sensor_small_gain_index[i] == pytest.approx(max(peaks), rel=1e-7)
+    assert figures["input"].summary().worst_sensor_small_gain_index == pytest.approx(
+        figures["input"].sensor_small_gain_index.max(), rel=0)
+    # coupled, against python-control's interconnection
+    loop = coupled(sensors=(0.02, 0.05))
+    theta = loop.theta0 + np.r_[3.0, 0.5, 1.0, 0.0, 0.1, 0.0, 0.2, 2.5, 1.0, 0.0, 0.0, 0.2]
+    P, K = loop.frozen_pair(theta)
+    gain = loop.frozen_gain(theta)
+
+    def static(d):
+        return control.ss(np.zeros((0, 0)), np.zeros((0, d.shape[1])), np.zeros((d.shape[0], 0)), d)
+
+    plant = control.ss(loop.plant.effective_A, loop.plant.B * LAM, np.eye(2), np.zeros((2, 2)))
+    actuators = control.append(control.ss(control.tf([1.0], [0.02, 1.0])), static(np.ones((1, 1))))
+    sensors = control.append(control.ss(control.tf([1.0], [0.02, 1.0])),
+                             control.ss(control.tf([1.0], [0.05, 1.0])))
+    closed = control.feedback(sensors * plant * actuators, static(gain))
+    np.testing.assert_allclose(np.sort_complex(closed_loop_stable(P, K).poles),
+                               np.sort_complex(control.poles(closed)), rtol=1e-9, atol=1e-9)
+    omega = np.logspace(-1, 3, 60)
+    loop_input = static(gain) * sensors * plant * actuators
+    for w, response in zip(omega, sensitivity_response(P, K, omega)):
+        np.testing.assert_allclose(response, np.linalg.inv(np.eye(2) + loop_input(1j * w)),
+                                   rtol=1e-9, atol=1e-12)
+    without = coupled()
+    rho = mimo_figures(loop, [0.0], theta).small_gain_index
+    np.testing.assert_array_equal(rho, mimo_figures(without, [0.0], theta).small_gain_index)
+    # no sensor dynamics: ρ_o is 0 (inf where the nominal loop is not stable, as ρ)
+    unstable = np.zeros_like(theta)
+    unstable[[0, 7]] = -5.0  # K̄ = −5 I: u = +5x
+    plain = mimo_figures(without, [0.0, 1.0, 2.0], np.array([theta, unstable, 0.0 * theta]))
+    np.testing.assert_array_equal(plain.sensor_small_gain_index, [0.0, np.inf, 0.0])
+    assert plain.small_gain_index[1] == np.inf and plain.closed_loop_stable[2]  # K̄ = 0
+    assert plain.singular_value_gain_reserve_db[2] == np.inf
+    weight = loop.output_multiplicative_weight
+    for w, response in zip((0.3, 30.0), weight.frequency_response([0.3, 30.0])):
+        s = 1j * w
+        np.testing.assert_allclose(response, np.diag([1 / (0.02 * s + 1) - 1, 1 / (0.05 * s + 1) - 1]),
+                                   rtol=1e-12, atol=1e-15)
+
+
+def test_a_multi_input_sensor_is_one_per_state_without_delay():
+    with pytest.raises(InvalidValueError, match="^sensors: .*one entry per measured state"):
+        dataclasses.replace(coupled(), sensors=(Sensor(),) * 3)
+    with pytest.raises(InvalidTypeError, match=r"^sensors\[1\]"):
+        dataclasses.replace(coupled(), sensors=(Sensor(), Actuator()))
+    with pytest.raises(InvalidValueError, match=r"^sensors\[0\]: expected no transport delay"):
+        dataclasses.replace(coupled(), sensors=Sensor(TransportDelay(0.01)))
+    assert not coupled().has_sensor_dynamics and coupled(sensors=(0.0, 0.1)).has_sensor_dynamics
+
+
 def test_the_frozen_trajectory_refuses_a_single_input_loop():
     from raclab import frozen_mimo_trajectory
 
@@ -447,7 +568,10 @@ def _mapping(**changes):
 
 
 @pytest.mark.parametrize("changes, message", [
-    (dict(sensor={}), "sensor: expected none in a multi-input scenario"),
+    (dict(noise=0.1), "noise: expected none in a multi-input scenario"),
+    (dict(sensor=[{}, {}, {}]), "sensor: expected one entry per measured state (2)"),
+    (dict(sensor=[{}, {"dynamics": [{"type": "delay", "seconds": 0.01}]}]),
+     r"sensor\[1\]: expected no transport delay"),
     (dict(actuator=[{}, {}, {}]), "actuator: expected one entry per input (2)"),
     (dict(reference=[1.0]), "reference: expected one entry per command (2)"),
     (dict(theta0=[1.0, 2.0]), "theta0: expected a 4×2 matrix"),
@@ -466,6 +590,17 @@ def test_a_bad_multi_input_scenario_names_the_key(changes, message):
     with pytest.raises((InvalidValueError, InvalidTypeError), match=message.replace("(", r"\(").replace(")", r"\)")
                        if "\\" not in message else message):
         parse_scenario(_mapping(**changes), "two_input_coupled.toml")
+
+
+def test_a_scenario_gives_each_measured_state_its_sensor():
+    """[[sensor]] is one table per measured state, [sensor] one for them all."""
+    from raclab.config import parse_scenario
+
+    lag = {"dynamics": [{"type": "lag", "tau": 0.01}]}
+    each = parse_scenario(_mapping(sensor=[lag, {}]), "two_input_coupled.toml").loop
+    assert each.sensors == (Sensor(FirstOrderLag(0.01)), Sensor())
+    every = parse_scenario(_mapping(sensor=lag), "two_input_coupled.toml").loop
+    assert every.sensors == (Sensor(FirstOrderLag(0.01)),) * 2 and every.has_sensor_dynamics
 
 
 def test_raclab_simulate_runs_a_multi_input_scenario(capsys):
@@ -536,10 +671,15 @@ def test_raclab_check_runs_the_workflow_on_a_multi_input_scenario(tmp_path, caps
                      "fig-worst-disk-margin", "actuator 2", "worst_disk_margin"):
         assert fragment in html, fragment  # the multi-input report's sections
     assert data["family"]["evaluated"] == 1296  # a grid of 6 on each of K_x's 4 entries
-    # without a box there is no family to check, and the verdict says what to add
+    # without a box there is no family to check, and the verdict says what to add; the
+    # sensors (here on every state) are listed with the uncertainty
     scenario = load_scenario(EXAMPLE)
-    loop = dataclasses.replace(scenario.loop, law=GradientLaw(5.0, "lyapunov"))
+    loop = dataclasses.replace(scenario.loop, law=GradientLaw(5.0, "lyapunov"),
+                               sensors=Sensor(FirstOrderLag(0.01)))
     verdict = check(dataclasses.replace(scenario, loop=loop))
+    listed = verdict["uncertainty listed"]
+    assert "sensor of x[1]: FirstOrderLag(tau=0.01)" in listed.value
+    assert "ρ, which is the actuators' alone" in listed.detail
     assert not verdict.passed
     assert not verdict["projected set Ω"].passed and "box projection" in verdict["projected set Ω"].hint
     assert not verdict["boundedness"].passed and verdict.ultimate_bound is None

@@ -72,7 +72,8 @@ class Structure(ValueEquality):
     Sizes: plant order ``n``, inputs ``m``, commands ``commands`` (the entries of r),
     actuator/sensor/reference-model states ``na``, ``ns``, ``nm``, parameters ``q`` (``q/m``
     per input: the entries of ω) and matched terms ``p``. ``actuator`` holds, per input
-    channel, ``(kind, states)`` per element, and ``sensor`` ``(kind, states)`` per element;
+    channel, ``(kind, states)`` per element, and ``sensor`` ``(kind, states)`` per element
+    (of y; ``state_sensors``: one such chain per measured state of a multi-input loop);
     ``plant_terms`` and ``control_terms`` ``(term, width)`` per regressor term (a name of ``loops.REGRESSOR_TERMS``). ``features`` names what some
     member uses among ``u_delay``, ``y_delay``, ``sampled``, ``rate_limit`` and
     ``law_modifications`` (beyond the leakage −σθ̂ and the box). ``nonzero`` maps each parameter array to
@@ -98,13 +99,14 @@ class Structure(ValueEquality):
     features: frozenset
     nonzero: tuple  # ((name, indices), ...)
     functions: tuple = (None, None)
+    state_sensors: tuple = ()  # a multi-input loop: (kind, states) per element, per state
 
     def key(self) -> str:
         """A hash of everything the generated source depends on."""
         parts = [repr((self.n, self.m, self.commands, self.na, self.ns, self.nm, self.q, self.p,
                        self.actuator, self.sensor, self.plant_terms, self.control_terms, self.output_feedback,
                        self.lyapunov, self.rk4, sorted(self.features),
-                       self.nonzero)), __version__, numba.__version__, _SOURCE_HASH]
+                       self.nonzero, self.state_sensors)), __version__, numba.__version__, _SOURCE_HASH]
         parts += [_function_fingerprint(f) for f in self.functions]
         return hashlib.sha256("\n".join(parts).encode()).hexdigest()[:24]
 
@@ -252,31 +254,34 @@ class _Generator:
             at += width
         return signal
 
-    def regressor(self, src: _Source, terms, side: str, map_name: str, map_array: str) -> list:
-        """Names of the values of φ(x), in order (library terms and the user function)."""
+    def regressor(self, src: _Source, terms, side: str, map_name: str, map_array: str,
+                  states=None) -> list:
+        """Names of the values of φ(x), in order (library terms and the user function), of
+        the plant's state or of ``states`` (the measured one)."""
         n = self.st.n
+        x = self.x if states is None else states
         values = []
         rows_at = 0
         for term, width in terms:
             if term == "bias":
                 values.append("1.0")
             elif term == "state":
-                values.extend(self.x)
+                values.extend(x)
             elif term == "abs_state_times_state":
-                values.extend(f"(abs({v}) * {v})" for v in self.x)
+                values.extend(f"(abs({v}) * {v})" for v in x)
             elif term == "cube":
-                values.extend(f"({v} * {v} * {v})" for v in self.x)
+                values.extend(f"({v} * {v} * {v})" for v in x)
             elif term == "linear":
                 K = self.matrix(map_name, width, n, map_array)
                 for row in range(width):
                     name = f"{side}_lin{rows_at + row}"
-                    src(f"{name} = " + _sum([f"{K[row, i]} * {self.x[i]}" for i in range(n)
+                    src(f"{name} = " + _sum([f"{K[row, i]} * {x[i]}" for i in range(n)
                                              if (row, i) in K]))
                     values.append(name)
                 rows_at += width
             else:
                 for i in range(n):
-                    src(f"xw[{i}] = {self.x[i]}")
+                    src(f"xw[{i}] = {x[i]}")
                 src(f"{side}_fv = _{side}_function(xw)")
                 for i in range(width):
                     src(f"{side}_f{i} = {side}_fv[{i}]")
@@ -342,6 +347,20 @@ class _Generator:
             for i in range(w):
                 src(f"{r_t[i]} = min({rate_max}, max(-{rate_max}, {r_t[i]}))")
 
+    def measured(self, src: _Source, rates: dict) -> list:
+        """The measured states x̃_i, each through its sensor chain (x_i itself without
+        one); the chains' elements are the rows of ``s_par`` in order."""
+        if not self.st.state_sensors:
+            return list(self.x)
+        out, at, first = [], 0, 0
+        for i, elements in enumerate(self.st.state_sensors):
+            width = sum(w for _, w in elements)
+            out.append(self.chain(src, elements, self.z[at:at + width], "se", self.x[i], rates,
+                                  "s_par", first))
+            at += width
+            first += len(elements)
+        return out
+
     def stage(self) -> str:
         """The stage function: the rates of the packed state at one instant."""
         st = self.st
@@ -365,9 +384,10 @@ class _Generator:
         else:
             # several inputs: PB is n×m row-major, ε_j = Σ_i e_i PB[i, j]
             PB = self.vector("PB", n * m, "PB") if st.lyapunov else {}
+            measured = self.measured(body, rates)
             terms = []
             for i in range(n):
-                body(f"e{i} = {self.x[i]} - {self.m[i]}")
+                body(f"e{i} = {measured[i]} - {self.m[i]}")
                 terms.append(f"e{i} * e{i}")
             body("e2 = " + _sum(terms))
             if st.lyapunov:
@@ -376,13 +396,14 @@ class _Generator:
                                                       if i * m + j in PB]))
             else:  # the first state's error (a single input: several need the Lyapunov form)
                 body(f"eps = {self.x[0]} - {self.m[0]}")
-            omega = [f"(-{v})" for v in self.x] + [self.r(j) for j in range(st.commands)]
+            omega = [f"(-{v})" for v in measured] + [self.r(j) for j in range(st.commands)]
         names = [f"w{i}" for i in range(w)]
         sampled = "sampled" in f
         # a continuous controller is evaluated at every stage: no branch
         with (body.block("if control:") if sampled else _Indent(_Source())):
             if not st.output_feedback:
-                phi = self.regressor(body, st.control_terms, "control", "ctrl_map", "ctrl_map")
+                phi = self.regressor(body, st.control_terms, "control", "ctrl_map", "ctrl_map",
+                                     measured)
                 omega += [f"(-{v})" for v in phi]
             for i in range(w):
                 body(f"w{i} = {omega[i]}")

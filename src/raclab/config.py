@@ -268,8 +268,9 @@ def _scenario(loop, settings, name, description, mapping, part, source) -> Scena
                     requirements=requirements, source=source)
 
 
-# keys a multi-input scenario cannot have: its state is measured, its controller continuous
-_SINGLE_INPUT_ONLY = ("sensor", "output_disturbance", "noise")
+# keys a multi-input scenario cannot have: its controller is continuous state feedback (its
+# sensors are per measured state, [[sensor]])
+_SINGLE_INPUT_ONLY = ("output_disturbance", "noise")
 
 
 def _multi_input_loop(mapping, plant: MultiInputPlant, part) -> MultiInputLoop:
@@ -287,9 +288,8 @@ def _multi_input_loop(mapping, plant: MultiInputPlant, part) -> MultiInputLoop:
     regressor = _regressor("controller", controller) if (
         "regressor" in controller or "linear_map" in controller) else plant.regressor
     law, law_paths = part(_law, "law", mapping["law"])
-    actuators = mapping.get("actuator", {})
-    actuators = part(_actuator, "actuator", actuators) if isinstance(actuators, Mapping) else tuple(
-        _actuator(f"actuator[{j}]", table) for j, table in enumerate(_list("actuator", actuators)))
+    actuators, sensors = (_per_channel_tables(mapping, key, parse, part)
+                          for key, parse in (("actuator", _actuator), ("sensor", _sensor)))
     signals = {}
     for key, name in (("reference", "references"), ("input_disturbance", "input_disturbances")):
         if key in mapping:
@@ -302,10 +302,18 @@ def _multi_input_loop(mapping, plant: MultiInputPlant, part) -> MultiInputLoop:
     if "x0" in mapping:
         initial["x0"] = _vector("x0", mapping["x0"])
     return _build("", MultiInputLoop, plant=plant, reference_model=reference_model, law=law,
-                  regressor=regressor, actuators=actuators, **signals, **initial,
-                  rename={"gamma": "law.gamma", "references": "reference",
-                          "input_disturbances": "input_disturbance", "actuators": "actuator",
-                          **law_paths})
+                  regressor=regressor, actuators=actuators, sensors=sensors, **signals,
+                  **initial, rename={"gamma": "law.gamma", "references": "reference",
+                                     "input_disturbances": "input_disturbance",
+                                     "actuators": "actuator", "sensors": "sensor", **law_paths})
+
+
+def _per_channel_tables(mapping, key: str, parse, part):
+    """``[key]`` (one table for every channel) or ``[[key]]`` (one per channel)."""
+    value = mapping.get(key, {})
+    if isinstance(value, Mapping):
+        return part(parse, key, value)
+    return tuple(parse(f"{key}[{j}]", table) for j, table in enumerate(_list(key, value)))
 
 
 def _list(path, value) -> list:
@@ -748,7 +756,9 @@ def _located(error: RaclabError, path: str, rename: dict) -> RaclabError:
     if match is None:
         return type(error)(f"{path}: {message}" if path else message)
     name, rest = match.groups()
-    return type(error)(f"{_join(path, rename.get(name, name))}: {rest}")
+    head, bracket, index = name.partition("[")  # sensors[1] -> sensor[1]
+    name = rename.get(name, rename.get(head, head) + bracket + index)
+    return type(error)(f"{_join(path, name)}: {rest}")
 
 
 def _default_name(source: str) -> str:

@@ -2,7 +2,8 @@
 loop u = −K̄(θ̂(t))x at every recorded instant, broken at the plant input (or, with
 ``at="output"``, at its output: the n measured states, each a channel).
 
-At each instant the frozen plant (actuator chains, then A_eff, BΛ; the state measured) and
+At each instant the frozen plant (actuator chains, then A_eff, BΛ, then the sensor chain of
+each measured state, when there are sensors) and
 the static gain K̄ = K̂_xᵀ + Θ̂ᵀ∂φ/∂x(0) go through :mod:`raclab.mimo` in one batch for the
 whole run (:func:`raclab.mimo.loops_at_a_time`, :func:`~raclab.mimo.multiloop_disk_margins`,
 :func:`~raclab.mimo.sensitivity_peaks_of`, :func:`~raclab.mimo.closed_loop_stable`).
@@ -16,6 +17,11 @@ frozen loop is not stable. ρ takes the actuators as multiplicative uncertainty 
 W = diag(G_a,j − 1), around the nominal loop T0 (no actuators): ρ < 1 certifies the frozen
 loop for every such uncertainty of that size (the small-gain theorem, spec section 6). The
 actuators are where they are, so ρ is at the input whichever side the other figures are.
+Sensor dynamics are in every figure but ρ: ρ is the actuators' alone, around a nominal loop
+without sensors. The sensors' own index is ρ_o = sup σ_max(T_o0·W_o) at the plant output,
+W_o = diag(G_s,i − 1) (``sensor_small_gain_index``; 0 without sensor dynamics). Each certifies
+its side's uncertainty with the other side nominal; a joint certificate of both needs a
+structured bound, not offered yet (the true loop, with both, is in every other figure).
 
 At the output the loop is L_o = P K̄ (n×n, of rank m): its disk margin and loop-at-a-time
 reserves are what each state measurement, or all of them at once, tolerates in gain and
@@ -54,7 +60,8 @@ __all__ = ["MimoFrozenSummary", "MimoFrozenTrajectory", "frozen_mimo_trajectory"
 _WORST = {"disk_margin": (False, 0.0), "singular_value_phase_margin_deg": (False, 0.0),
           "singular_value_gain_reserve_db": (False, 0.0), "phase_reserve_deg": (False, 0.0),
           "gain_reserve_db": (False, 0.0), "delay_margin_s": (False, 0.0),
-          "peak_sensitivity": (True, math.inf), "small_gain_index": (True, math.inf)}
+          "peak_sensitivity": (True, math.inf), "small_gain_index": (True, math.inf),
+          "sensor_small_gain_index": (True, math.inf)}
 
 
 @dataclass(frozen=True, eq=False)
@@ -81,6 +88,8 @@ class MimoFrozenSummary(ValueEquality):
         The largest sup σ_max(S) at the input, and when.
     worst_small_gain_index, worst_small_gain_index_at_s : float
         The largest ρ = sup σ_max(T0·W), and when.
+    worst_sensor_small_gain_index, worst_sensor_small_gain_index_at_s : float
+        The largest ρ_o of the sensors at the output, and when.
     first_frozen_unstable_at_s : float
         The first instant whose frozen loop is not stable (NaN: none).
     t_final : float
@@ -114,6 +123,8 @@ class MimoFrozenSummary(ValueEquality):
     t_final: float
     at: str = "input"
     refined: bool = False
+    worst_sensor_small_gain_index: float = 0.0
+    worst_sensor_small_gain_index_at_s: float = 0.0
 
     def to_dict(self) -> dict:
         return dict(self.__dict__)
@@ -150,7 +161,11 @@ class MimoFrozenTrajectory(Plottable, ValueEquality):
         sup σ_max of S and T, Ms and Mt of the MIMO loop (inf where the frozen loop is not
         stable).
     small_gain_index : numpy.ndarray
-        ρ = sup σ_max(T0·W) at the input (inf where the nominal frozen loop is not stable).
+        ρ = sup σ_max(T0·W) at the input, of the actuators (inf where the nominal frozen loop
+        is not stable).
+    sensor_small_gain_index : numpy.ndarray
+        ρ_o = sup σ_max(T_o0·W_o) at the output, of the sensors (0 without sensor dynamics,
+        inf where the nominal frozen loop is not stable).
     t_final : float
         The run's horizon in seconds.
     at : str
@@ -176,6 +191,7 @@ class MimoFrozenTrajectory(Plottable, ValueEquality):
     peak_sensitivity: np.ndarray
     peak_complementary_sensitivity: np.ndarray
     small_gain_index: np.ndarray
+    sensor_small_gain_index: np.ndarray
     t_final: float = math.nan
     at: str = "input"
     refined: bool = False
@@ -184,7 +200,7 @@ class MimoFrozenTrajectory(Plottable, ValueEquality):
         """``figure`` with the reserve convention: none where the frozen loop is not stable
         (0, or inf for the sensitivity peak); shape (T,) or (T, m)."""
         values = np.asarray(getattr(self, figure), dtype=float)
-        if figure == "small_gain_index":  # inf already where the nominal loop is not stable
+        if figure.endswith("small_gain_index"):  # inf already where the nominal loop is not stable
             return values
         stable = self.closed_loop_stable.reshape((-1,) + (1,) * (values.ndim - 1))
         return np.where(stable, values, _WORST[figure][1])
@@ -212,7 +228,7 @@ class MimoFrozenTrajectory(Plottable, ValueEquality):
             *worst("singular_value_gain_reserve_db"), *worst("phase_reserve_deg"), *worst("gain_reserve_db"),
             *worst("delay_margin_s"), *worst("peak_sensitivity"), *worst("small_gain_index"),
             float(self.t[unstable[0]]) if unstable.size else math.nan, self.t_final, self.at,
-            self.refined)
+            self.refined, *worst("sensor_small_gain_index"))
 
     def to_dict(self) -> dict:
         out = {name: np.asarray(value).tolist() for name, value in self.__dict__.items()
@@ -305,7 +321,10 @@ def _trajectories(loops, result, indices, every, at, refine) -> list[MimoFrozenT
         return mimo_figures_of([(loop, t, theta) for loop, (t, theta) in zip(loops, parts)],
                                t_final, at=at)
 
-    refinement = Refinement({name: _WORST[name] for name in _REFINED},
+    # ρ_o too where there are sensors (elsewhere it is 0 at every instant: nothing to locate)
+    refined = _REFINED + (("sensor_small_gain_index",) if any(
+        loop.has_sensor_dynamics for loop in loops) else ())
+    refinement = Refinement({name: _WORST[name] for name in refined},
                             lambda trajectory, figure: trajectory.worst_channel(figure), analysed)
     return trajectories_of(loops, result, indices, every, refine, refinement)
 
@@ -342,7 +361,7 @@ _ANALYSIS = {"disk_margin": "disk", "disk_margin_upper_bound": "disk",
              "singular_value_gain_reserve_db": "peaks", "phase_reserve_deg": "channels",
              "gain_reserve_db": "channels", "delay_margin_s": "channels",
              "peak_sensitivity": "peaks", "peak_complementary_sensitivity": "peaks",
-             "small_gain_index": "rho"}
+             "small_gain_index": "rho", "sensor_small_gain_index": "rho"}
 
 
 def mimo_figures_of(parts, t_final: float = math.nan, *, figures=None,
@@ -385,9 +404,16 @@ def mimo_figures_of(parts, t_final: float = math.nan, *, figures=None,
     stable = np.array([disk.closed_loop_stable for disk in disks] if "disk" in needs else
                       [closed_loop_stable(*pair).stable for pair in pairs], dtype=bool)
     peaks = peaks_at(pairs, at) if "peaks" in needs else [(None, None)] * count
-    rho = small_gain_indices([loop.frozen_pair(row, true=False) for loop, row in frozen],
-                             [loop.multiplicative_weight for loop, _ in frozen]) \
+    nominal = [loop.frozen_pair(row, true=False) for loop, row in frozen] if "rho" in needs else []
+    rho = small_gain_indices(nominal, [loop.multiplicative_weight for loop, _ in frozen]) \
         if "rho" in needs else missing
+    rho_o = np.full(count, math.nan)
+    if rho is not missing:  # the sensors' index at the output (0 without them: W_o = 0)
+        rho_o = np.array([0.0 if math.isfinite(r.value) else math.inf for r in rho])
+        sensed = [i for i, (loop, _) in enumerate(frozen) if loop.has_sensor_dynamics]
+        rho_o[sensed] = [r.value for r in small_gain_indices(
+            [nominal[i] for i in sensed], [frozen[i][0].output_multiplicative_weight
+                                           for i in sensed], at="output")]
     singular = [from_peaks(s_peak, t_peak, s) for (s_peak, t_peak), s in zip(peaks, stable)] \
         if "peaks" in needs else missing
     out, start = [], 0
@@ -422,5 +448,6 @@ def mimo_figures_of(parts, t_final: float = math.nan, *, figures=None,
             delay_margin_s=over_channels("delay_margin_s"),
             peak_sensitivity=of(peaks if "peaks" in needs else missing, "value", 0),
             peak_complementary_sensitivity=of(peaks if "peaks" in needs else missing, "value", 1),
-            small_gain_index=of(rho, "value"), t_final=float(t_final), at=at))
+            small_gain_index=of(rho, "value"), sensor_small_gain_index=rho_o[rows.start:rows.stop],
+            t_final=float(t_final), at=at))
     return out

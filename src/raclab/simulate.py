@@ -202,7 +202,16 @@ def _batch_key(loop) -> tuple:
             loop.plant.regressor.terms, id(loop.plant.regressor.function),
             ctrl and ctrl.terms, ctrl and id(ctrl.function),
             tuple(_chain_tables(actuator)[0] for actuator in loop.actuators),
-            _chain_tables(loop.sensor)[0], loop.law.error, loop.parameter_count)
+            _chain_tables(loop.sensor)[0], _state_sensor_tables(loop), loop.law.error,
+            loop.parameter_count)
+
+
+def _state_sensor_tables(loop) -> tuple:
+    """The (kind, states) of each measured state's sensor elements (a multi-input loop
+    with sensor dynamics; () otherwise)."""
+    if not isinstance(loop, MultiInputLoop) or not loop.has_sensor_dynamics:
+        return ()
+    return tuple(_chain_tables(sensor)[0] for sensor in loop.sensors)
 
 
 def _linear_map(regressor, n: int) -> np.ndarray:
@@ -273,7 +282,8 @@ def simulate(loops, *, t_final: float, dt: float, method: str = "euler",
             raise invalid_value(f"loops[{i}]", "the structure of loops[0] (same orders, elements, "
                                 "regressors, controller and error form)", "a different structure")
     modes = _Memo("linear_modes", lambda loop: (loop.plant.A, loop.reference_model.A,
-                                                loop.actuators, loop.sensor.dynamics))
+                                                loop.actuators, loop.sensor.dynamics,
+                                                getattr(loop, "sensors", ())))
     checked = set()  # loops with equal linear parts share one modes array: one check each
     for i, loop in enumerate(batch):
         loop_modes = modes(loop)
@@ -290,7 +300,11 @@ def simulate(loops, *, t_final: float, dt: float, method: str = "euler",
     m, w = len(first.actuators), first.regressor_size
     actuator = tuple(_chain_tables(chain)[0] for chain in first.actuators)
     na = sum(_chain_tables(chain)[2] for chain in first.actuators)
-    sensor, _, ns = _chain_tables(first.sensor)
+    # the sensor of y (a single input), or of each measured state (several; the other is 1)
+    state_sensors = _state_sensor_tables(first)
+    sensors = first.sensors if state_sensors else (first.sensor,)
+    sensor = _chain_tables(first.sensor)[0]
+    ns = sum(_chain_tables(chain)[2] for chain in sensors)
     steps = step_count(t_final, dt)
     for i, loop in enumerate(batch):
         check_fits_run(loop, steps * dt, f"loops[{i}]." if len(batch) > 1 else "")
@@ -345,7 +359,9 @@ def simulate(loops, *, t_final: float, dt: float, method: str = "euler",
         a_par=stack(lambda loop: np.concatenate([_chain_tables(chain)[1]
                                                  for chain in loop.actuators])
                     ).reshape(len(batch), -1, _MAX_ELEMENT_PARAMS),
-        s_par=stack(lambda loop: _chain_tables(loop.sensor)[1]).reshape(len(batch), -1, _MAX_ELEMENT_PARAMS),
+        s_par=stack(lambda loop: np.concatenate([_chain_tables(chain)[1] for chain in (
+            loop.sensors if state_sensors else (loop.sensor,))])
+                    ).reshape(len(batch), -1, _MAX_ELEMENT_PARAMS),
         Am=stack(lambda loop: loop.reference_model.A),
         Bm=stack(lambda loop: loop.reference_model.B.ravel()),
         Cm=stack(lambda loop: loop.reference_model.C.ravel() if measured else np.zeros(nm)),
@@ -359,7 +375,8 @@ def simulate(loops, *, t_final: float, dt: float, method: str = "euler",
         rate_limit=stack(lambda loop: [chain.rate_limit for chain in loop.actuators]),
         lower=np.array([c[1] for c in compiled_laws]), upper=np.array([c[2] for c in compiled_laws]),
         theta_bar=theta_bar_rows, excursion_weights=weights)
-    kernel = kernel_for(_engine_structure(first, packed, (actuator, na), (sensor, ns), method, m))
+    kernel = kernel_for(_engine_structure(first, packed, (actuator, na), (sensor, ns), method, m,
+                                          state_sensors))
     carry = np.zeros((len(batch), len(CARRY_FIELDS) + 2 * q + m))
     carry[:, CARRY_FIELDS.index("diverged")] = np.nan
     diverged = np.full(len(batch), np.nan)
@@ -404,7 +421,8 @@ def _terms(regressor, n: int) -> tuple:
     return tuple((t, widths[t]) for t in regressor.terms)
 
 
-def _engine_structure(first, packed: dict, actuator, sensor, method: str, m: int) -> Structure:
+def _engine_structure(first, packed: dict, actuator, sensor, method: str, m: int,
+                      state_sensors: tuple = ()) -> Structure:
     """The structure the generated kernel is written for: sizes and kinds from the first
     loop, the features used and the nonzero entries from the whole packed batch."""
 
@@ -439,7 +457,8 @@ def _engine_structure(first, packed: dict, actuator, sensor, method: str, m: int
         nonzero=(("gamma", gamma),) + tuple((name, nonzero(packed[name])) for name in (
             "A", "BL", "Bd", "Bc", "C", "theta_star", "plant_map", "ctrl_map", "Am", "Bm", "Cm", "PB",
             "excursion_weights")),
-        functions=(first.plant.regressor.function, ctrl.function if ctrl is not None else None))
+        functions=(first.plant.regressor.function, ctrl.function if ctrl is not None else None),
+        state_sensors=state_sensors)
 
 
 class _Memo:

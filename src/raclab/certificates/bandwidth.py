@@ -170,7 +170,7 @@ def bandwidth_separation(loop: AdaptiveLoop | MultiInputLoop, theta, *, referenc
     if multi_input:
         omega_cl, dc_gain, stable = _multi_input_closed_loop(loop, theta)
         poles = np.concatenate([np.zeros(0), *element_modes(
-            e for a in loop.actuators for e in a.dynamics)])
+            e for chain in loop.actuators + loop.sensors for e in chain.dynamics)])
         delay = max(a.delay_s for a in loop.actuators)
     else:
         L = loop.frozen_loop(theta, true=True)

@@ -67,8 +67,8 @@ def closed_loop_matrices(loop: AdaptiveLoop | MultiInputLoop, vertices, *, true:
     slow-variation bound is not, since its Q = I is placed in different coordinates.
 
     A multi-input loop (``MultiInputLoop``) has the ``"states"`` realization only:
-    A(θ̄) = a − b·K̄(θ̄)·c with (a, b, c) its frozen plant from u to x (``loop.frozen_plant``
-    with ``true=True``: the actuator chains then the plant; ``loop.nominal_plant``, in x,
+    A(θ̄) = a − b·K̄(θ̄)·c with (a, b, c) its frozen plant from u to x̃ (``loop.frozen_plant``
+    with ``true=True``: the actuator chains, the plant, the sensors; ``loop.nominal_plant``, in x,
     otherwise) and K̄(θ̄) = ``loop.frozen_gain(θ̄)``, affine in θ̄.
 
     Parameters

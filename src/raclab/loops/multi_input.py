@@ -3,9 +3,10 @@ frozen loops as MIMO state space (the plant input broken, for :mod:`raclab.mimo`
 
     x' = A x + B(Λ(u_a + Θ*ᵀφ(x)) + d_in) + B_c r   B n×m, Λ = diag(λ) (signs known)
     u_a,j = G_a,j(s)·sat_j(u_j)                        one actuator per input channel
+    x̃_i = G_s,i(s)·x_i                                 one sensor per measured state
     x_m' = A_m x_m + B_m r                             r: k commands (k = m usually)
-    u = −K̂_xᵀx + K̂_rᵀr − Θ̂ᵀφ(x) = Θ̂_allᵀω,  ω = [−x, r, −φ(x)]
-    Θ̂_all' = −Γ ω εᵀ,  ε = B_sᵀ P e,  B_s = B·sgn(Λ),  e = x − x_m   (plus modifications)
+    u = −K̂_xᵀx̃ + K̂_rᵀr − Θ̂ᵀφ(x̃) = Θ̂_allᵀω,  ω = [−x̃, r, −φ(x̃)]
+    Θ̂_all' = −Γ ω εᵀ,  ε = B_sᵀ P e,  B_s = B·sgn(Λ),  e = x̃ − x_m   (plus modifications)
 
 B_c (zero by default) carries commands that enter the plant directly, as the integral of
 the tracking error of an integral-augmented plant does (x_e' = r − z; Lavretsky & Wise 2013,
@@ -14,6 +15,10 @@ parameters of channel j are θ̂[j·w : (j+1)·w], w = n + k + p, and channel j'
 single-input law with ε_j (so every modification acts per column: the dead zone and the
 e-modification on |ε_j|, the norm ball and the switching σ on ‖θ̂_j‖). Γ (w×w) is shared
 by the columns; a box may bound every entry. A single-input loop is this loop with m = 1.
+
+The controller and the law see the measured state x̃; the plant's own φ(x) is of the true
+state. Without sensor dynamics x̃ = x. A sensor's states start at 0, as a single-input
+loop's do.
 """
 
 from __future__ import annotations
@@ -170,6 +175,10 @@ class MultiInputLoop(ValueEquality):
         Θ̂_all(0), w×m (or n_θ values column by column); zeros by default.
     x0 : array_like, optional
         x(0), n values; zeros by default.
+    sensors : Sensor or sequence of n Sensor, optional
+        Each measured state's unmodeled dynamics x̃_i = G_s,i(s)·x_i (one for all states, or
+        one per state; none by default). A sensor delay is refused: the measurements of a
+        multi-input loop are not buffered.
 
     Raises
     ------
@@ -189,8 +198,10 @@ class MultiInputLoop(ValueEquality):
     input_disturbances: Signal | float | tuple = 0.0
     theta0: np.ndarray | None = None
     x0: tuple[float, ...] | None = None
+    sensors: Sensor | tuple = _NO_SENSOR
 
-    # what simulate reads of every loop, fixed for this structure
+    # what simulate reads of every loop, fixed for this structure (the single-input sensor
+    # of y; a multi-input loop's sensors are per measured state)
     sensor = _NO_SENSOR
     sample_period_s = None
     output_disturbance = noise = Constant(0.0)
@@ -211,6 +222,13 @@ class MultiInputLoop(ValueEquality):
             raise invalid_value("law.error", "'lyapunov' (ε = B_sᵀPe) for a multi-input loop",
                                 self.law.error)
         object.__setattr__(self, "actuators", _per_channel("actuators", self.actuators, m, Actuator))
+        object.__setattr__(self, "sensors", _per_channel("sensors", self.sensors, n, Sensor,
+                                                         what="measured state"))
+        for i, sensor in enumerate(self.sensors):
+            if sensor.delay_s > 0:
+                raise invalid_value(f"sensors[{i}]", "no transport delay (the measurements of a "
+                                    "multi-input loop are not buffered)",
+                                    f"a delay of {sensor.delay_s:g} s")
         for name, size, what in (("references", k, "command"), ("input_disturbances", m, "input")):
             object.__setattr__(self, name, _per_channel(name, getattr(self, name), size, Signal,
                                                         as_signal, what))
@@ -282,7 +300,8 @@ class MultiInputLoop(ValueEquality):
     def linear_modes(self) -> np.ndarray:
         """Eigenvalues of the linear parts: the modes a simulation step must follow."""
         return np.concatenate([self.plant.eigenvalues, self.reference_model.eigenvalues,
-                               *element_modes(e for a in self.actuators for e in a.dynamics)])
+                               *element_modes(e for chain in self.actuators + self.sensors
+                                              for e in chain.dynamics)])
 
     @functools.cached_property
     def frozen_parameters(self) -> tuple[int, ...]:
@@ -305,16 +324,27 @@ class MultiInputLoop(ValueEquality):
 
     @functools.cached_property
     def frozen_plant(self):
-        """The plant seen by the frozen controller, as a MIMO StateSpace from u (m) to x
-        (n): the actuator chains (block diagonal) in series with (A_eff, BΛ, I)."""
+        """The plant seen by the frozen controller, as a MIMO StateSpace from u (m) to x̃
+        (n): the actuator chains (block diagonal) in series with (A_eff, BΛ, I), then the
+        sensor chains when some state has one."""
         from ..mimo import block_diagonal, series
 
-        chains = block_diagonal([_chain_state_space(a, j) for j, a in enumerate(self.actuators)])
-        return series(chains, self.nominal_plant)
+        chains = block_diagonal([_chain_state_space(a, f"actuators[{j}]")
+                                 for j, a in enumerate(self.actuators)])
+        plant = series(chains, self.nominal_plant)
+        if self.has_sensor_dynamics:
+            plant = series(plant, block_diagonal([_chain_state_space(s, f"sensors[{i}]")
+                                                  for i, s in enumerate(self.sensors)]))
+        return plant
+
+    @property
+    def has_sensor_dynamics(self) -> bool:
+        """Some measured state has sensor dynamics (x̃ ≠ x)."""
+        return not all(sensor.is_rational_unity for sensor in self.sensors)
 
     @functools.cached_property
     def nominal_plant(self):
-        """The plant the law was designed for, without the actuators: (A_eff, BΛ, I, 0)."""
+        """The plant the law was designed for, without actuators or sensors: (A_eff, BΛ, I, 0)."""
         from ..mimo import StateSpace
 
         n = self.plant.order
@@ -325,13 +355,13 @@ class MultiInputLoop(ValueEquality):
     def multiplicative_weight(self):
         """W = diag(G_a,j(s) − 1): the actuators as multiplicative uncertainty at the plant
         input, P = P0(I + W) (0 on a channel without dynamics), for the small-gain index."""
-        from ..mimo import StateSpace, block_diagonal
+        return _error_weight(self.actuators, "actuators")
 
-        errors = []
-        for j, actuator in enumerate(self.actuators):
-            chain = _chain_state_space(actuator, j)
-            errors.append(StateSpace(chain.a, chain.b, chain.c, chain.d - 1.0))
-        return block_diagonal(errors)
+    @functools.cached_property
+    def output_multiplicative_weight(self):
+        """W_o = diag(G_s,i − 1): the sensors as multiplicative uncertainty at the plant
+        output, x̃ = (I + W_o)x (0 on a state without dynamics)."""
+        return _error_weight(self.sensors, "sensors")
 
     def frozen_pair(self, theta, *, true: bool = True):
         """(P, K) of the frozen loop at θ̄ for :mod:`raclab.mimo`: u = −K x.
@@ -346,7 +376,7 @@ class MultiInputLoop(ValueEquality):
         Returns
         -------
         tuple of StateSpace
-            P (u to x) and the static gain K̄.
+            P (u to x̃) and the static gain K̄.
         """
         from ..mimo import StateSpace
 
@@ -355,19 +385,30 @@ class MultiInputLoop(ValueEquality):
             np.zeros((0, 0)), np.zeros((0, gain.shape[1])), np.zeros((gain.shape[0], 0)), gain)
 
 
-def _chain_state_space(actuator: Actuator, channel: int):
+def _error_weight(chains, name: str):
+    """diag(G_j − 1) of the chains: their multiplicative errors, block diagonal."""
+    from ..mimo import StateSpace, block_diagonal
+
+    errors = []
+    for j, chain in enumerate(chains):
+        part = _chain_state_space(chain, f"{name}[{j}]")
+        errors.append(StateSpace(part.a, part.b, part.c, part.d - 1.0))
+    return block_diagonal(errors)
+
+
+def _chain_state_space(chain, name: str):
     """One channel's dynamics in series, 1×1 state space (1 when there are none), realized
-    element by element: the realization of ``actuator.rational()``'s product polynomial
+    element by element: the realization of ``chain.rational()``'s product polynomial
     (``mimo.as_state_space``) would mix time constants many decades apart in one set of
     coefficients. A transport delay is refused: a MIMO loop with delays is not rational."""
     from ..mimo import StateSpace, series
 
-    if actuator.delay_s > 0:
-        raise invalid_value(f"actuators[{channel}]", "no transport delay in the frozen MIMO "
-                            "analysis (a MIMO loop with delays is not rational; it is simulated "
-                            "exactly)", f"a delay of {actuator.delay_s:g} s")
+    if chain.delay_s > 0:
+        raise invalid_value(name, "no transport delay in the frozen MIMO analysis (a MIMO loop "
+                            "with delays is not rational; it is simulated exactly)",
+                            f"a delay of {chain.delay_s:g} s")
     system = StateSpace(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.ones((1, 1)))
-    for element in actuator.dynamics:
+    for element in chain.dynamics:
         if isinstance(element, TransportDelay):  # of zero seconds (refused above otherwise)
             continue
         if isinstance(element, FirstOrderLag):

@@ -119,7 +119,8 @@ def from_peaks(s_peak, t_peak, stable: bool, at: str = "input") -> SingularValue
     a batch that already has them, e.g. a frozen trajectory, reads)."""
     if not stable:
         return SingularValueMargins(at, 0.0, 0.0, (1.0, 1.0), 0.0, 0.0, 0.0, False)
-    alpha, beta = 1.0 / s_peak.value, 1.0 / t_peak.value
+    # T ≡ 0 (no feedback, K = 0): every gain and phase is tolerated
+    alpha, beta = (1.0 / peak.value if peak.value > 0 else math.inf for peak in (s_peak, t_peak))
     low = min(1.0 / (1.0 + alpha), max(1.0 - beta, 0.0))
     high = max(1.0 / (1.0 - alpha) if alpha < 1.0 else math.inf, 1.0 + beta)
     phase = 2.0 * math.degrees(math.asin(min(max(alpha, beta), 2.0) / 2.0))

@@ -94,6 +94,8 @@ def loop_rows(loop) -> list[dict]:
                                     f"|u| <= {format_value(a.u_max)}, rate limit "
                                     f"{format_value(a.rate_limit)}")
               for j, a in enumerate(loop.actuators)),
+            *((f"sensor of x[{i}]", "; ".join(repr(e) for e in s.dynamics))
+              for i, s in enumerate(loop.sensors) if s.dynamics),
             ("references r(t)", "; ".join(repr(r) for r in loop.references)),
             ("input disturbances", "; ".join(repr(d) for d in loop.input_disturbances)),
         ]

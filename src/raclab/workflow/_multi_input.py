@@ -61,13 +61,18 @@ def _uncertainty_row(loop) -> Criterion:
             parts.append(f"|du/dt| <= {actuator.rate_limit:g}")
         if parts:
             items.append(f"input {j + 1}: " + ", ".join(parts))
+    items += [f"sensor of x[{i}]: " + ", ".join(repr(e) for e in sensor.dynamics)
+              for i, sensor in enumerate(loop.sensors) if sensor.dynamics]
     disturbed = [j + 1 for j, d in enumerate(loop.input_disturbances)
                  if not (getattr(d, "value", None) == 0.0)]
     if disturbed:
         items.append("input disturbance on input " + ", ".join(map(str, disturbed)))
     return Criterion("uncertainty listed", "; ".join(items) or "none", "informational", True,
                      None, f"{loop.inputs} inputs; the actuators enter the frozen loop and ρ as "
-                     "multiplicative uncertainty at the plant input", "B. nonparametric uncertainty")
+                     "multiplicative uncertainty at the plant input" + (
+                         "; the sensors enter the frozen loop (every figure but ρ, which is "
+                         "the actuators' alone)" if loop.has_sensor_dynamics else ""),
+                     "B. nonparametric uncertainty")
 
 
 def _projected_set_row(ctx: Context) -> Criterion:
