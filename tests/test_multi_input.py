@@ -523,7 +523,8 @@ def test_the_frozen_trajectory_refuses_a_single_input_loop():
         frozen_mimo_trajectory(siso, result)
 
 
-def test_the_frozen_mimo_loop_refuses_a_transport_delay():
+def test_the_rational_frozen_pair_refuses_a_transport_delay():
+    """(The frozen figures take delays through raclab.mimo.delayed, test_mimo_delayed.py.)"""
     loop = coupled(delay=0.01)
     with pytest.raises(InvalidValueError, match=r"actuators\[0\]"):
         loop.frozen_pair(loop.theta0)

@@ -6,7 +6,10 @@ At each instant the frozen plant (actuator chains, then A_eff, BΛ, then the sen
 each measured state, when there are sensors) and
 the static gain K̄ = K̂_xᵀ + Θ̂ᵀ∂φ/∂x(0) go through :mod:`raclab.mimo` in one batch for the
 whole run (:func:`raclab.mimo.loops_at_a_time`, :func:`~raclab.mimo.multiloop_disk_margins`,
-:func:`~raclab.mimo.sensitivity_peaks_of`, :func:`~raclab.mimo.closed_loop_stable`).
+:func:`~raclab.mimo.sensitivity_peaks_of`, :func:`~raclab.mimo.closed_loop_stable`). A loop
+with actuator delays is not rational: its instants go through
+:func:`raclab.mimo.delayed_mimo_margins_of` (the delays at the plant input; ρ's weights
+W_j = G_a,j·e^{-sτ_j} − 1), whose method that module states.
 
 Every figure compared with a requirement is a reserve (how far from instability, >= 0): the
 multiloop disk margin α (its guaranteed value, the μ upper bound's), and per input channel
@@ -48,8 +51,8 @@ from ._values import ValueEquality
 from .errors import invalid_value
 from .frozen import Refinement, checked_loops, checked_scenario, trajectories_of
 from .loops import MultiInputLoop
-from .mimo import (closed_loop_stable, loops_at_a_time, multiloop_disk_margins, peaks_at,
-                   small_gain_indices)
+from .mimo import (closed_loop_stable, delayed_mimo_margins_of, delayed_small_gain_indices,
+                   loops_at_a_time, multiloop_disk_margins, peaks_at, small_gain_indices)
 from .mimo.singular_value_margins import from_peaks
 from .simulate import SimResult
 
@@ -393,27 +396,23 @@ def mimo_figures_of(parts, t_final: float = math.nan, *, figures=None,
     parts = [(loop, np.asarray(t, dtype=float), np.asarray(theta, dtype=float).reshape(
         -1, loop.parameter_count)) for loop, t, theta in parts]
     frozen = [(loop, row) for loop, _, theta in parts for row in theta]
-    pairs = [loop.frozen_pair(row) for loop, row in frozen]
-    count = len(pairs)
+    count = len(frozen)
     if not count:  # no instant at all (a refinement window of a diverged run)
         needs = set()
     missing = [None] * count
-    channels = loops_at_a_time(pairs, at=at) if "channels" in needs else missing
-    disks = multiloop_disk_margins(pairs, 0.0, at=at) if "disk" in needs else missing
-    # the disk margin's stability is the closed loop's (the input sensitivity's A matrix)
-    stable = np.array([disk.closed_loop_stable for disk in disks] if "disk" in needs else
-                      [closed_loop_stable(*pair).stable for pair in pairs], dtype=bool)
-    peaks = peaks_at(pairs, at) if "peaks" in needs else [(None, None)] * count
-    nominal = [loop.frozen_pair(row, true=False) for loop, row in frozen] if "rho" in needs else []
-    rho = small_gain_indices(nominal, [loop.multiplicative_weight for loop, _ in frozen]) \
-        if "rho" in needs else missing
-    rho_o = np.full(count, math.nan)
-    if rho is not missing:  # the sensors' index at the output (0 without them: W_o = 0)
-        rho_o = np.array([0.0 if math.isfinite(r.value) else math.inf for r in rho])
-        sensed = [i for i, (loop, _) in enumerate(frozen) if loop.has_sensor_dynamics]
-        rho_o[sensed] = [r.value for r in small_gain_indices(
-            [nominal[i] for i in sensed], [frozen[i][0].output_multiplicative_weight
-                                           for i in sensed], at="output")]
+    # per instant: stability, the channels, the disk margin, the (S, T) peaks, ρ and ρ_o;
+    # a loop with input delays by raclab.mimo.delayed, the others by the rational analyses
+    found = [None] * count
+    delayed = [i for i, (loop, _) in enumerate(frozen) if loop.has_input_delays]
+    rational = sorted(set(range(count)) - set(delayed))
+    for indices, analyse in ((rational, _rational_analyses), (delayed, _delayed_analyses)):
+        if indices:
+            for i, record in zip(indices, analyse([frozen[i] for i in indices], needs, at)):
+                found[i] = record
+    stable = np.array([record[0] for record in found], dtype=bool)
+    channels, disks, peaks = ([record[k] for record in found] if key in needs else missing
+                              for k, key in ((1, "channels"), (2, "disk"), (3, "peaks")))
+    rho, rho_o = (np.array([record[k] for record in found], dtype=float) for k in (4, 5))
     singular = [from_peaks(s_peak, t_peak, s) for (s_peak, t_peak), s in zip(peaks, stable)] \
         if "peaks" in needs else missing
     out, start = [], 0
@@ -446,8 +445,59 @@ def mimo_figures_of(parts, t_final: float = math.nan, *, figures=None,
             phase_reserve_deg=over_channels("phase_reserve_deg"),
             gain_reserve_db=over_channels("gain_reserve_db"),
             delay_margin_s=over_channels("delay_margin_s"),
-            peak_sensitivity=of(peaks if "peaks" in needs else missing, "value", 0),
-            peak_complementary_sensitivity=of(peaks if "peaks" in needs else missing, "value", 1),
-            small_gain_index=of(rho, "value"), sensor_small_gain_index=rho_o[rows.start:rows.stop],
-            t_final=float(t_final), at=at))
+            peak_sensitivity=of(peaks, "value", 0),
+            peak_complementary_sensitivity=of(peaks, "value", 1),
+            small_gain_index=rho[rows.start:rows.stop],
+            sensor_small_gain_index=rho_o[rows.start:rows.stop], t_final=float(t_final), at=at))
     return out
+
+
+def _rational_analyses(frozen, needs, at) -> list[tuple]:
+    """(stable, channels, disk margin, (S peak, T peak), ρ, ρ_o) of each frozen (loop, θ̄),
+    each analysis in one batch."""
+    pairs = [loop.frozen_pair(row) for loop, row in frozen]
+    count = len(pairs)
+    missing = [None] * count
+    channels = loops_at_a_time(pairs, at=at) if "channels" in needs else missing
+    disks = multiloop_disk_margins(pairs, 0.0, at=at) if "disk" in needs else missing
+    # the disk margin's stability is the closed loop's (the input sensitivity's A matrix)
+    stable = [disk.closed_loop_stable for disk in disks] if "disk" in needs else [
+        closed_loop_stable(*pair).stable for pair in pairs]
+    peaks = peaks_at(pairs, at) if "peaks" in needs else missing
+    rho, rho_o = np.full(count, math.nan), np.full(count, math.nan)
+    if "rho" in needs:
+        nominal = [loop.frozen_pair(row, true=False) for loop, row in frozen]
+        rho = np.array([r.value for r in small_gain_indices(
+            nominal, [loop.multiplicative_weight for loop, _ in frozen])])
+        rho_o = _sensor_indices(frozen, nominal, rho)
+    return list(zip(stable, channels, disks, peaks, rho, rho_o))
+
+
+def _delayed_analyses(frozen, needs, at) -> list[tuple]:
+    """:func:`_rational_analyses` of loops with input delays (:mod:`raclab.mimo.delayed`):
+    the delays at the plant input, and in ρ's weights W_j = G_a,j·e^{-sτ_j} − 1."""
+    pairs = [(loop.rational_frozen_plant, loop.frozen_gain(row)) for loop, row in frozen]
+    delays = [loop.input_delays_s for loop, _ in frozen]
+    margins = delayed_mimo_margins_of(pairs, delays, at=at, figures=needs)
+    count = len(pairs)
+    rho, rho_o = np.full(count, math.nan), np.full(count, math.nan)
+    if "rho" in needs:
+        nominal = [loop.frozen_pair(row, true=False) for loop, row in frozen]
+        rho = np.array(delayed_small_gain_indices(
+            [(plant, gain) for (plant, _), (_, gain) in zip(nominal, pairs)],
+            [(loop.actuator_chains, loop.input_delays_s) for loop, _ in frozen]))
+        rho_o = _sensor_indices(frozen, nominal, rho)
+    return [(m.closed_loop_stable, m.loops, m.disk_margin,
+             (m.sensitivity, m.complementary_sensitivity), r, r_o)
+            for m, r, r_o in zip(margins, rho, rho_o)]
+
+
+def _sensor_indices(frozen, nominal, rho) -> np.ndarray:
+    """ρ_o, the sensors' index at the output (0 without them: W_o = 0; inf with ρ where
+    the nominal loop is not stable)."""
+    rho_o = np.where(np.isfinite(rho), 0.0, math.inf)
+    sensed = [i for i, (loop, _) in enumerate(frozen) if loop.has_sensor_dynamics]
+    rho_o[sensed] = [r.value for r in small_gain_indices(
+        [nominal[i] for i in sensed], [frozen[i][0].output_multiplicative_weight
+                                       for i in sensed], at="output")]
+    return rho_o

@@ -326,16 +326,39 @@ class MultiInputLoop(ValueEquality):
     def frozen_plant(self):
         """The plant seen by the frozen controller, as a MIMO StateSpace from u (m) to x̃
         (n): the actuator chains (block diagonal) in series with (A_eff, BΛ, I), then the
-        sensor chains when some state has one."""
+        sensor chains when some state has one. A transport delay is refused (see
+        ``rational_frozen_plant``)."""
+        for j, actuator in enumerate(self.actuators):
+            _rational_only(actuator, f"actuators[{j}]")
+        return self.rational_frozen_plant
+
+    @functools.cached_property
+    def rational_frozen_plant(self):
+        """``frozen_plant`` without the actuators' transport delays (``input_delays_s``),
+        which :mod:`raclab.mimo.delayed` puts back at the plant input."""
         from ..mimo import block_diagonal, series
 
-        chains = block_diagonal([_chain_state_space(a, f"actuators[{j}]")
-                                 for j, a in enumerate(self.actuators)])
-        plant = series(chains, self.nominal_plant)
+        plant = series(self.actuator_chains, self.nominal_plant)
         if self.has_sensor_dynamics:
-            plant = series(plant, block_diagonal([_chain_state_space(s, f"sensors[{i}]")
-                                                  for i, s in enumerate(self.sensors)]))
+            plant = series(plant, block_diagonal([_chain_state_space(s)
+                                                  for s in self.sensors]))
         return plant
+
+    @functools.cached_property
+    def actuator_chains(self):
+        """diag(G_a,j(s)): the rational part of each input channel's actuator (m × m)."""
+        from ..mimo import block_diagonal
+
+        return block_diagonal([_chain_state_space(a) for a in self.actuators])
+
+    @property
+    def input_delays_s(self) -> tuple:
+        """Each input channel's transport delay τ_j in seconds."""
+        return tuple(actuator.delay_s for actuator in self.actuators)
+
+    @property
+    def has_input_delays(self) -> bool:
+        return any(tau > 0 for tau in self.input_delays_s)
 
     @property
     def has_sensor_dynamics(self) -> bool:
@@ -391,25 +414,30 @@ def _error_weight(chains, name: str):
 
     errors = []
     for j, chain in enumerate(chains):
-        part = _chain_state_space(chain, f"{name}[{j}]")
+        part = _chain_state_space(_rational_only(chain, f"{name}[{j}]"))
         errors.append(StateSpace(part.a, part.b, part.c, part.d - 1.0))
     return block_diagonal(errors)
 
 
-def _chain_state_space(chain, name: str):
-    """One channel's dynamics in series, 1×1 state space (1 when there are none), realized
-    element by element: the realization of ``chain.rational()``'s product polynomial
-    (``mimo.as_state_space``) would mix time constants many decades apart in one set of
-    coefficients. A transport delay is refused: a MIMO loop with delays is not rational."""
+def _rational_only(chain, name: str):
+    """``chain``, if it has no transport delay: what a state-space analysis can take."""
+    if chain.delay_s > 0:
+        raise invalid_value(name, "no transport delay in a rational (state-space) analysis "
+                            "(the frozen MIMO figures take delays through raclab.mimo.delayed; "
+                            "the certificates do not)", f"a delay of {chain.delay_s:g} s")
+    return chain
+
+
+def _chain_state_space(chain):
+    """One channel's rational dynamics in series (its delays apart), 1×1 state space (1
+    when there are none), realized element by element: the realization of
+    ``chain.rational()``'s product polynomial (``mimo.as_state_space``) would mix time
+    constants many decades apart in one set of coefficients."""
     from ..mimo import StateSpace, series
 
-    if chain.delay_s > 0:
-        raise invalid_value(name, "no transport delay in the frozen MIMO analysis (a MIMO loop "
-                            "with delays is not rational; it is simulated exactly)",
-                            f"a delay of {chain.delay_s:g} s")
     system = StateSpace(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.ones((1, 1)))
     for element in chain.dynamics:
-        if isinstance(element, TransportDelay):  # of zero seconds (refused above otherwise)
+        if isinstance(element, TransportDelay):
             continue
         if isinstance(element, FirstOrderLag):
             part = StateSpace([[-1.0 / element.tau]], [[1.0 / element.tau]], [[1.0]], [[0.0]])

@@ -19,6 +19,10 @@ K·P, sensitivity S = (I + KP)⁻¹) or output (P·K).
 * :func:`mu_upper_bounds`, :func:`mu_lower_bound`, :func:`mu_lower_bounds`: the bounds of
   μ at one frequency (of a stack of matrices) that the multiloop disk margin is searched
   with (the disk-margin figure draws them over ω).
+* :func:`delayed_mimo_margins` (:mod:`.delayed`): a loop with a transport delay on each
+  plant input, which is not rational: stability by the argument principle on its
+  characteristic function, the peaks, the disk margin and each channel's margins from the
+  exact frequency response searched on a grid that resolves the delays.
 
 Each analysis has a form over many (P, K) pairs (:func:`loops_at_a_time`,
 :func:`sensitivity_peaks_of`, :func:`multiloop_disk_margins`, :func:`mimo_margins_of`,
@@ -29,6 +33,8 @@ figures).
 """
 
 from ._mu import mu_lower_bound, mu_lower_bounds, mu_upper_bounds
+from .delayed import (DelayedChannelMargins, DelayedLoopAtATime, DelayedMimoMargins,
+                      delayed_mimo_margins, delayed_mimo_margins_of, delayed_small_gain_indices)
 from .disk import MultiloopDiskMargin, multiloop_disk_margin, multiloop_disk_margins
 from .hinf import SingularValuePeak, singular_value_peak, singular_value_peaks
 from .loop_at_a_time import LoopAtATime, loop_at_a_time, loops_at_a_time
@@ -49,4 +55,6 @@ __all__ = ["StateSpace", "as_state_space", "block_diagonal", "series",
            "MultiloopDiskMargin", "multiloop_disk_margin", "multiloop_disk_margins",
            "mu_upper_bounds", "mu_lower_bound", "mu_lower_bounds",
            "SingularValueMargins", "singular_value_margins", "singular_value_margins_of",
-           "MimoMargins", "mimo_margins", "mimo_margins_of"]
+           "MimoMargins", "mimo_margins", "mimo_margins_of",
+           "DelayedChannelMargins", "DelayedLoopAtATime", "DelayedMimoMargins",
+           "delayed_mimo_margins", "delayed_mimo_margins_of", "delayed_small_gain_indices"]

@@ -18,8 +18,34 @@ from ._interconnect import (channel_with_others_closed, checked_pair, checked_si
 __all__ = ["LoopAtATime", "loop_at_a_time", "loops_at_a_time"]
 
 
+class ChannelFigures:
+    """What a loop-at-a-time result with ``channels`` offers: its length, a channel by
+    index, and one field over the channels."""
+
+    def __len__(self) -> int:
+        return len(self.channels)
+
+    def __getitem__(self, channel: int):
+        return self.channels[channel]
+
+    def figure(self, name: str) -> np.ndarray:
+        """One field of every channel's margins, as an array over the channels.
+
+        Parameters
+        ----------
+        name : str
+            A scalar field of the channels' margins, e.g. ``"gain_margin_db"`` or
+            ``"delay_margin_s"``.
+
+        Returns
+        -------
+        numpy.ndarray
+        """
+        return np.array([getattr(channel, name) for channel in self.channels])
+
+
 @dataclass(frozen=True, eq=False)
-class LoopAtATime(Plottable, PlainFields, ValueEquality):
+class LoopAtATime(ChannelFigures, Plottable, PlainFields, ValueEquality):
     """One :class:`~raclab.margins.LoopMargins` per channel, the other channels closed.
 
     Each channel's ``closed_loop_stable`` is the whole MIMO loop's: its loop transfer
@@ -39,27 +65,6 @@ class LoopAtATime(Plottable, PlainFields, ValueEquality):
     at: str
     loops: tuple[TransferFunction, ...]
     channels: tuple[LoopMargins, ...]
-
-    def __len__(self) -> int:
-        return len(self.channels)
-
-    def __getitem__(self, channel: int) -> LoopMargins:
-        return self.channels[channel]
-
-    def figure(self, name: str) -> np.ndarray:
-        """One field of every channel's LoopMargins, as an array over the channels.
-
-        Parameters
-        ----------
-        name : str
-            A scalar field of :class:`~raclab.margins.LoopMargins`, e.g.
-            ``"gain_margin_db"`` or ``"delay_margin_s"``.
-
-        Returns
-        -------
-        numpy.ndarray
-        """
-        return np.array([getattr(channel, name) for channel in self.channels])
 
 
 def loop_at_a_time(P, K, *, at: str = "input", skew: float = 0.0) -> LoopAtATime:

@@ -139,6 +139,16 @@ def _multi_input_sections(report: Report, scenario, result, trajectory, requirem
         where = f"at t = {format_value(at)} s (the smallest multiloop disk margin)"
         worst = report.section("Frozen MIMO loop at the worst instant",
                                f"The frozen loop {where}: θ̄ = {theta_text(loop.parameter_names, theta)}.")
+        if loop.has_input_delays:  # not rational: its figures, without the state-space plots
+            worst.table({name: np.asarray(getattr(trajectory, name)[i]).tolist() for name in (
+                "closed_loop_stable", "disk_margin", "disk_margin_upper_bound",
+                "disk_margin_frequency_rad_s", "phase_reserve_deg", "gain_reserve_db",
+                "delay_margin_s", "peak_sensitivity", "peak_complementary_sensitivity",
+                "small_gain_index")}, "the frozen figures there, with the input delays "
+                f"{format_value(list(loop.input_delays_s))} s (raclab.mimo.delayed; the "
+                "singular-value, Nyquist and μ plots need a rational loop)",
+                id="table-worst-delayed")
+            return
         pair = loop.frozen_pair(theta)
         worst.figure(plotting.singular_values(*pair), caption("singular_values"),
                      id="fig-worst-singular-values")
