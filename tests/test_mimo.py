@@ -470,3 +470,45 @@ def test_a_loop_without_feedback_tolerates_every_gain_and_phase():
     assert margins.closed_loop_stable and margins.alpha == pytest.approx(1.0, rel=1e-9)
     assert margins.beta == math.inf and margins.gain_interval == (0.0, math.inf)
     assert margins.gain_reserve_db == math.inf and margins.phase_margin_deg == 180.0
+
+
+def test_loop_at_a_time_is_exact_on_a_loop_whose_modes_span_many_decades():
+    """A coupled 2×2 loop with actuator and sensor modes from 0.6 to 10⁴ rad/s (15 states):
+    its channels' N/D from Markov parameters alone cancel in their low coefficients and put
+    the gain crossover where |L| = 1 − 6e-6. Checked against mpmath (50 digits) on the
+    realization itself: at every reported gain crossover |L_c| = 1 and 180° + ∠L_c is the
+    reported phase margin."""
+    import mpmath
+
+    def lag(tau):
+        return mimo.StateSpace([[-1.0 / tau]], [[1.0 / tau]], [[1.0]], [[0.0]])
+
+    def mode(wn, zeta):
+        return mimo.StateSpace([[0.0, 1.0], [-wn * wn, -2.0 * zeta * wn]], [[0.0], [wn * wn]],
+                               [[1.0, 0.0]], [[0.0]])
+
+    actuators = mimo.block_diagonal([mimo.series(mode(3000.0, 0.3), lag(0.05)),
+                                     mimo.series(mode(5000.0, 0.2), mode(30.0, 0.4))])
+    sensors = mimo.block_diagonal([mimo.series(lag(1e-4), mode(1e4, 0.5)),
+                                   mimo.series(lag(2e-4), mode(5e3, 0.5))])
+    plant = mimo.StateSpace([[0.0, 1.0], [1.0, -1.0]], [[0.7, 0.26], [0.28, 1.3]], np.eye(2),
+                            np.zeros((2, 2)))
+    P = mimo.series(mimo.series(actuators, plant), sensors)
+    K = np.array([[1.9565, 0.1087], [0.2174, 1.9565]])
+    assert P.states == 15
+    result = mimo.loop_at_a_time(P, K)
+    mpmath.mp.dps = 50
+    a, b, c = (mpmath.matrix(m.tolist()) for m in (P.a, P.b, P.c))
+    gain = mpmath.matrix(K.tolist())
+    for channel, margins in enumerate(result.channels):
+        assert margins.closed_loop_stable and margins.gain_crossovers_rad_s.size
+        for w, pm in zip(margins.gain_crossovers_rad_s, margins.phase_margins_deg):
+            pencil = mpmath.mpc(0, w) * mpmath.eye(15) - a
+            columns = [mpmath.lu_solve(pencil, b.column(j)) for j in range(2)]
+            loop = gain * c * mpmath.matrix([[x[i] for x in columns] for i in range(15)])
+            other = 1 - channel
+            seen = loop[channel, channel] - loop[channel, other] * loop[other, channel] / (
+                1 + loop[other, other])
+            assert float(abs(seen)) == pytest.approx(1.0, abs=1e-9)
+            assert ((float(mpmath.degrees(mpmath.arg(seen))) + 360.0) % 360.0 - 180.0
+                    == pytest.approx(pm, abs=1e-7))

@@ -112,7 +112,7 @@ def test_a_decoupled_loop_has_each_channels_siso_figures():
     assert rho == pytest.approx(max(peaks), rel=1e-9)
 
 
-def _pade_plant(plant: mimo.StateSpace, tau, order: int = 4) -> mimo.StateSpace:
+def _pade_plant(plant: mimo.StateSpace, tau, order: int = 10) -> mimo.StateSpace:
     """The plant with each input delay as its [order/order] Padé approximant in front."""
     parts = []
     for t in tau:
@@ -126,8 +126,9 @@ def _pade_plant(plant: mimo.StateSpace, tau, order: int = 4) -> mimo.StateSpace:
 
 def test_several_delays_against_a_pade_model_of_every_delay():
     """Both channels delayed (different delays), coupled: the count of unstable roots is
-    the [4/4] Padé model's (where its rightmost root is clear of the axis), and the
-    peaks, disk margin and channel reserves are its figures to the Padé error."""
+    the [10/10] Padé model's (where its rightmost root is clear of the axis), and the
+    peaks, disk margin and channel reserves are its figures (24 states: the rational
+    analysis must hold its N/D to the realization, see test_mimo.py)."""
     plant = coupled_plant()
     tau = np.array([0.03, 0.06])
     gains = _gains(11, 10)
@@ -145,14 +146,14 @@ def test_several_delays_against_a_pade_model_of_every_delay():
             continue
         margins = mimo.mimo_margins(pade[k], gain)
         assert found[k].sensitivity.value == pytest.approx(
-            margins.peaks.input_sensitivity.value, rel=1e-6)
+            margins.peaks.input_sensitivity.value, rel=1e-8)
         assert found[k].complementary_sensitivity.value == pytest.approx(
-            margins.peaks.input_complementary_sensitivity.value, rel=1e-6)
+            margins.peaks.input_complementary_sensitivity.value, rel=1e-8)
         assert found[k].disk_margin.alpha == pytest.approx(
-            mimo.multiloop_disk_margin(pade[k], gain).alpha, rel=1e-6)
+            mimo.multiloop_disk_margin(pade[k], gain).alpha, rel=1e-8)
         for name in ("phase_reserve_deg", "delay_margin_s"):
             np.testing.assert_allclose(found[k].loops.figure(name),
-                                       margins.input_loops.figure(name), rtol=1e-6)
+                                       margins.input_loops.figure(name), rtol=1e-8)
     assert compared >= 6
 
 

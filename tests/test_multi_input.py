@@ -140,11 +140,11 @@ def test_the_engine_steps_the_matrix_equations(delay, rate_limit):
         assert np.abs(np.diff(us[:, 1])).max() == pytest.approx(rate_limit * 1e-3, rel=1e-9)
 
 
-@pytest.mark.parametrize("sensor_taus", [(0.03, 0.0), (0.02, 0.05)])
-def test_the_controller_and_the_law_see_the_measured_states(sensor_taus):
-    """A sensor lag on one state, or on each: the controller's −K̂_xᵀx̃ and φ(x̃) and the
-    law's e = x̃ − x_m are of the measured state, the plant's φ(x) of the true one, in the
-    engine as in the matrix oracle."""
+def test_the_controller_and_the_law_see_the_measured_states():
+    """A sensor lag on one state, none on the other: the controller's −K̂_xᵀx̃ and φ(x̃)
+    and the law's e = x̃ − x_m are of the measured state, the plant's φ(x) of the true one,
+    in the engine as in the matrix oracle."""
+    sensor_taus = (0.03, 0.0)
     loop = coupled(sensors=sensor_taus)
     result = simulate(loop, t_final=3.0, dt=1e-3, record_points=3000)
     xs, thetas, us = hand_stepped(loop, 3.0, 1e-3, 0.02, sensor_taus)

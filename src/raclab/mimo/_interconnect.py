@@ -120,6 +120,16 @@ def siso_transfer_function(system: StateSpace) -> TransferFunction:
     coefficient. Uncontrollable or unobservable modes stay as common factors of N and D:
     they are closed-loop poles of the other channels. :func:`siso_transfer_functions`
     converts many realizations at once.
+
+    The Markov parameters of a realization whose modes span many decades cancel in the low
+    coefficients of N: its N/D then departs from the realization's own frequency response
+    (a 15-state loop with modes from 0.1 to 10⁴ rad/s put its gain crossover where
+    |L| = 1 − 6e-6). So N/D is checked against the realization's response (``C(jωI − A)⁻¹B
+    + D`` by a solve, well conditioned) at every pole's frequency and on a log grid across
+    them; where it departs by more than 1e-9 relative, N is rebuilt from its roots instead,
+    the finite eigenvalues of the system pencil [[A, B], [C, D]] − s[[I, 0], [0, 0]], times
+    the first nonzero Markov parameter (for stable poles and zeros the product of the
+    factors cancels nothing), and the better of the two is kept.
     """
     return siso_transfer_functions([system])[0]
 
@@ -133,10 +143,76 @@ def siso_transfer_functions(systems) -> list[TransferFunction]:
         orders.setdefault(system.states, []).append(i)
     for members in orders.values():
         stack = StateSpaceStack([systems[i] for i in members])
-        for i, num, den in zip(members, *_cramer(stack.a, stack.b[:, :, 0], stack.c[:, 0, :],
-                                                 stack.d[:, 0, 0])):
+        nums, dens = _cramer(stack.a, stack.b[:, :, 0], stack.c[:, 0, :], stack.d[:, 0, 0])
+        departures = _departure(stack, nums, dens)
+        for k in np.flatnonzero(departures > _DEPARTURE):
+            num = _from_roots(stack.a[k], stack.b[k], stack.c[k], stack.d[k, 0, 0])
+            if num is not None and _departure(StateSpaceStack([systems[members[k]]]), num[None],
+                                              dens[k:k + 1])[0] < departures[k]:
+                nums[k] = num
+        for i, num, den in zip(members, nums, dens):
             out[i] = TransferFunction(num, den)
     return out
+
+
+# N/D departing from the realization's response by more than this (relative): N from roots
+_DEPARTURE = 1e-9
+_CHECK_POINTS = 24
+
+
+def _departure(stack: StateSpaceStack, nums: np.ndarray, dens: np.ndarray) -> np.ndarray:
+    """The largest |N/D − G|/|G| of each member over its poles' frequencies and a log
+    grid across them (G by the realization; points where G vanishes left out)."""
+    size, n = stack.a.shape[:2]
+    if n == 0:
+        return np.zeros(size)
+    eigenvalues = np.linalg.eigvals(stack.a)
+    poles = np.abs(eigenvalues)
+    low = np.maximum(np.min(np.where(poles > 0.0, poles, np.inf), axis=1), 1e-300)
+    high = np.maximum(np.max(poles, axis=1), low)
+    low = np.where(np.isfinite(low), low, 1.0)
+    grid = np.geomspace(0.1 * low, 10.0 * high, _CHECK_POINTS, axis=1)
+    # each mode's resonance (its |Im λ|), nudged off a pole on the axis, where G is infinite
+    resonance = np.abs(eigenvalues.imag) + np.maximum(np.abs(eigenvalues.real), 1e-3 * poles)
+    omega = np.concatenate([grid, np.where(resonance > 0.0, resonance, grid[:, :1])], axis=1)
+    owner = np.repeat(np.arange(size), omega.shape[1])
+    exact = stack.response(owner, omega.ravel())[:, 0, 0].reshape(omega.shape)
+    s = 1j * omega
+    # Horner on each row (N and D share the layout: n + 1 coefficients)
+    value_n, value_d = np.zeros_like(s), np.zeros_like(s)
+    for j in range(n + 1):
+        value_n = value_n * s + nums[:, j:j + 1]
+        value_d = value_d * s + dens[:, j:j + 1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        error = np.abs(value_n / value_d - exact) / np.abs(exact)
+    return np.max(np.where(np.isfinite(error), error, 0.0), axis=1)
+
+
+def _from_roots(a, b, c, d) -> np.ndarray | None:
+    """N's n + 1 coefficients (leading zeros for the relative degree) from the finite
+    zeros of the system pencil and the first nonzero Markov parameter, on ŝ = s/2^e like
+    :func:`_cramer`; None when the zeros cannot be told from the infinite ones."""
+    from scipy.linalg import eigvals
+
+    n = a.shape[0]
+    largest = np.max(np.abs(np.linalg.eigvals(a)), initial=0.0)
+    e = int(np.round(np.log2(largest))) if largest > 0.0 else 0
+    a_hat, b_hat = np.ldexp(a, -e), np.ldexp(b, -e)
+    pencil = np.block([[a_hat, b_hat], [c, np.array([[d]])]])
+    mass = np.zeros((n + 1, n + 1))
+    mass[:n, :n] = np.eye(n)
+    alpha, beta = eigvals(pencil, mass, homogeneous_eigvals=True)
+    finite = np.abs(beta) > 1e-9 * np.abs(alpha)
+    zeros = alpha[finite] / beta[finite]
+    degree = n - zeros.size  # the relative degree
+    if degree < 0:
+        return None
+    gain = d if degree == 0 else float((c @ np.linalg.matrix_power(a_hat, degree - 1) @ b_hat).item())
+    if gain == 0.0:
+        return None
+    num = np.zeros(n + 1)
+    num[degree:] = gain * np.real(np.poly(zeros)) if zeros.size else gain
+    return np.ldexp(num, e * np.arange(n + 1))
 
 
 def _cramer(a, b, c, d):
