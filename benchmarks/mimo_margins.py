@@ -11,8 +11,10 @@ rates in [5, 15]): the whole analysis in one ``mimo_margins_of`` call and the mu
 disk margins alone in one ``multiloop_disk_margins`` call, each beside the same analysis one
 loop at a time and python-control's MIMO ``disk_margins`` rate of the first part, with the
 largest difference between the batch's α and the one by one α (0: each loop's figures are
-its own). Run: python benchmarks/mimo_margins.py
-[number of loops]
+its own). Last, the first part's loops with input delays of 10 and 20 ms through
+``delayed_mimo_margins_of`` (stability, peaks, disk margin and channels at the input),
+beside the rational input analysis of the same loops without delay.
+Run: python benchmarks/mimo_margins.py [number of loops]
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ N_LOOPS = 1_000
 BATCH = 10_000
 GRID = np.logspace(-2, 3, 500)
 GAIN = np.array([[1.0, -2.0], [0.0, 1.0]])
+DELAYS = (0.01, 0.02)
 
 
 def satellite(rate: float) -> mimo.StateSpace:
@@ -94,6 +97,25 @@ def main() -> None:
               f"({batch_rate / single_rate:.1f}x one loop at a time, {single_rate:,.0f} loops/s;"
               f" largest difference of α {same:.1e}); {batch_rate / control_rate:.0f}x "
               f"python-control's {'MIMO disk_margins' if has_mimo_disk_margins() else 'stand-in'}")
+
+    # the same loops with a transport delay on each input: not rational, so the delayed
+    # analysis (argument-principle stability, the frequency response on a grid resolving
+    # the delays) against the rational one of the loops without them, at the plant input
+    delayed = [(plant, GAIN) for plant in plants]
+    start = time.perf_counter()
+    found = mimo.delayed_mimo_margins_of(delayed, [DELAYS] * size)
+    delayed_rate = size / (time.perf_counter() - start)
+    start = time.perf_counter()
+    pairs = [(plant, GAIN) for plant in plants]
+    mimo.loops_at_a_time(pairs), mimo.multiloop_disk_margins(pairs), mimo.peaks_at(pairs, "input")
+    rational_rate = size / (time.perf_counter() - start)
+    alphas = np.array([result.disk_margin.alpha for result in found])
+    print(f"raclab.mimo.delayed_mimo_margins_of, the {size:,} satellites with input delays "
+          f"{list(DELAYS)} s: {delayed_rate:,.0f} loops/s, {delayed_rate / rational_rate:.2f}x "
+          f"the rational input analysis of the loops without delay ({rational_rate:,.0f} "
+          f"loops/s); disk margin {alphas.min():.4f}..{alphas.max():.4f}, "
+          f"{sum(r.closed_loop_stable for r in found)} of {size} stable")
+
 
 if __name__ == "__main__":
     main()

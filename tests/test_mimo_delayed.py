@@ -20,8 +20,6 @@ from raclab.margins import loop_margins
 from raclab.mimo.delayed import (delayed_mimo_margins, delayed_mimo_margins_of,
                                  delayed_small_gain_indices)
 
-pytestmark = pytest.mark.xdist_group("multi_input")
-
 # a coupled two-input plant with a lag on each input: u (2) -> x (2), 4 states
 A = np.array([[0.2, 1.0], [-0.5, -0.3]])
 B = np.array([[1.0, 0.2], [0.4, 1.0]])
@@ -267,3 +265,24 @@ def test_raclab_simulate_gives_the_frozen_figures_of_a_delayed_multi_input_scena
         assert main(["simulate", str(source), "--trajectory", "--format", "json"]) == 0
         worst[name] = json.loads(capsys.readouterr().out)["frozen_trajectory"]
     assert worst["delayed"]["worst_delay_margin_s"] < worst["plain"]["worst_delay_margin_s"]
+
+
+def test_the_spinning_satellite_with_input_delays():
+    """MATLAB's diskmargin example with 10 and 20 ms on its inputs: the others' closed loop
+    of a channel has poles on the axis (L_c infinite there: no crossing is made of it), and
+    the multiloop disk margin, whose worst frequency is ω = 0 where a delay does nothing,
+    stays the undelayed one."""
+    plant = mimo.StateSpace([[0.0, 10.0], [-10.0, 0.0]], np.eye(2), [[1.0, 10.0], [-10.0, 1.0]],
+                            np.zeros((2, 2)))
+    gain = np.array([[1.0, -2.0], [0.0, 1.0]])
+    found = delayed_mimo_margins(plant, gain, [0.01, 0.02])
+    rational = mimo.mimo_margins(plant, gain)
+    assert found.closed_loop_stable
+    assert found.disk_margin.alpha == pytest.approx(rational.disk.alpha, rel=1e-9)
+    assert found.disk_margin.frequency_rad_s == 0.0
+    # with the first channel's delay alone, its loop is e^{-sτ}·L_1: its delay margin is the
+    # undelayed one less τ (one gain crossover)
+    alone = delayed_mimo_margins(plant, gain, [0.01, 0.0]).loops[0]
+    assert rational.input_loops[0].gain_crossovers_rad_s.size == 1
+    assert alone.delay_margin_s == pytest.approx(rational.input_loops[0].delay_margin_s - 0.01,
+                                                 rel=1e-9)

@@ -504,6 +504,15 @@ def test_the_frozen_loop_carries_the_sensors_of_the_measured_states():
                                    rtol=1e-12, atol=1e-15)
 
 
+def test_the_workflow_lists_the_sensors_with_the_uncertainty():
+    from raclab.workflow._multi_input import _uncertainty_row
+
+    row = _uncertainty_row(coupled(sensors=(0.0, 0.01)))
+    assert "sensor of x[1]: FirstOrderLag(tau=0.01)" in row.value and "x[0]" not in row.value
+    assert "ρ, which is the actuators' alone" in row.detail
+    assert "sensor" not in _uncertainty_row(coupled()).value
+
+
 def test_a_multi_input_sensor_is_one_per_state_without_delay():
     with pytest.raises(InvalidValueError, match="^sensors: .*one entry per measured state"):
         dataclasses.replace(coupled(), sensors=(Sensor(),) * 3)
@@ -672,15 +681,10 @@ def test_raclab_check_runs_the_workflow_on_a_multi_input_scenario(tmp_path, caps
                      "fig-worst-disk-margin", "actuator 2", "worst_disk_margin"):
         assert fragment in html, fragment  # the multi-input report's sections
     assert data["family"]["evaluated"] == 1296  # a grid of 6 on each of K_x's 4 entries
-    # without a box there is no family to check, and the verdict says what to add; the
-    # sensors (here on every state) are listed with the uncertainty
+    # without a box there is no family to check, and the verdict says what to add
     scenario = load_scenario(EXAMPLE)
-    loop = dataclasses.replace(scenario.loop, law=GradientLaw(5.0, "lyapunov"),
-                               sensors=Sensor(FirstOrderLag(0.01)))
+    loop = dataclasses.replace(scenario.loop, law=GradientLaw(5.0, "lyapunov"))
     verdict = check(dataclasses.replace(scenario, loop=loop))
-    listed = verdict["uncertainty listed"]
-    assert "sensor of x[1]: FirstOrderLag(tau=0.01)" in listed.value
-    assert "ρ, which is the actuators' alone" in listed.detail
     assert not verdict.passed
     assert not verdict["projected set Ω"].passed and "box projection" in verdict["projected set Ω"].hint
     assert not verdict["boundedness"].passed and verdict.ultimate_bound is None

@@ -542,7 +542,12 @@ def _channel_response(loop_matrix: np.ndarray, c) -> np.ndarray:
     rows = np.arange(loop_matrix.shape[0])[:, None, None]
     permuted = loop_matrix[rows, order[:, :, None], order[:, None, :]]
     closed = np.eye(size - 1) + permuted[:, 1:, 1:]
+    # where the others' closed loop has a pole on the axis L_c is infinite: NaN there,
+    # which no crossing search brackets
+    singular = np.linalg.det(closed) == 0.0
+    closed[singular] = np.eye(size - 1)
     coupling = np.linalg.solve(closed, permuted[:, 1:, :1])[:, :, 0]
+    coupling[singular] = np.nan
     return permuted[:, 0, 0] - np.einsum("kr,kr->k", permuted[:, 0, 1:], coupling)
 
 
