@@ -21,17 +21,23 @@ Hamiltonian peaks, transfer functions per channel) do not apply. What does:
   (L_c = L_cc − L_cr(I + L_rr)⁻¹L_rc), σ_max(T0·W) of the small-gain index — on one grid
   per loop: 0, log-spaced points from three decades below the slowest pole to ω_ℓ, steps
   of at most 2°/τ_max up to ω_ℓ, each pole's |Im λ| and |λ| and |Im λ| ± |Re λ|/2, and ∞.
-  ω_ℓ is the last frequency where σ_max(P(jω))·‖K‖ reaches 1e-6 (the Hamiltonian of P,
-  exactly): beyond it ‖L‖ < 1e-6, so S and T are within 1e-6 of I and 0 and no channel
-  crosses |L_c| = 1. Each peak is refined by golden-section search between the neighbours
-  of its best grid point; each channel's gain and phase crossovers are bracketed by sign
-  changes on the grid and refined by Brent's method, phase crossovers listed while
-  |L_c| >= 1e-6 (gain margins up to 120 dB), as for a delayed SISO loop.
+  ω_ℓ is the last frequency where σ_max(P(jω))·‖K‖ reaches ℓ = 1e-3 (the Hamiltonian of P,
+  exactly; for ρ, where σ_max(T0) reaches ℓ/sup‖W‖, with the delays' steps only where
+  σ_max(T0·G) >= ℓ). Beyond it ‖L‖ < ℓ, so no channel crosses |L_c| = 1 and each figure is
+  bounded by ‖L‖ alone: ‖S‖ <= 1 + b, ‖T‖ <= b, μ(S + (σ−1)/2·I) <= (1 + σ)/2 + b and
+  |L_c| <= b, b = ℓ/(1 − ℓ). Each peak is refined by golden-section search between the
+  neighbours of its best grid point and is reported as at least that bound (at ω = inf when
+  the bound is larger: never optimistic); each channel's gain and phase crossovers are
+  bracketed by sign changes on the grid and bisected to the last bit, and its upper gain
+  margin is at most 1/b (60 dB) when no crossover in the band limits it.
 
 The figures are exact at the frequencies searched; a resonance narrower than a grid step
-is found only if the grid sees it, as in the rational loop's disk-margin search. With every
-delay 0 they are the rational loop's to that search's accuracy, and with one channel, or
-one delayed channel of a decoupled loop, the delayed SISO engine's (the tests).
+is found only if the grid sees it, as in the rational loop's disk-margin search. The cost
+grows with the band and the delay (ω_ℓ·τ_max/2° points): about 10 ms a loop for a loop
+that rolls off as 1/ω² past its actuators, 50 ms for one that rolls off as 1/ω (the
+spinning satellite, ω_ℓ = 12,000 rad/s). With every delay 0 the figures are the rational
+loop's to that search's accuracy, and with one delayed channel the delayed SISO engine's of
+that channel (the tests).
 """
 
 from __future__ import annotations
