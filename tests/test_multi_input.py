@@ -937,3 +937,11 @@ def test_a_single_input_loop_has_the_single_input_certificates():
     for name in ("command_bandwidth_rad_s", "unmodeled_bandwidth_rad_s", "closed_loop_stable",
                  "separated"):
         assert getattr(b, name) == pytest.approx(getattr(a, name), rel=1e-12), name
+    # with a delay on the actuator: T of the delayed loop (raclab.mimo.delayed) against the
+    # single-input delayed loop's bandwidth, and the delay among the unmodeled dynamics
+    delayed = Actuator(siso.actuator.dynamics + (TransportDelay(0.04),), u_max=siso.actuator.u_max)
+    a, b = (bandwidth_separation(loop, thetas[0], required_ratio=3.0) for loop in (
+        dataclasses.replace(siso, actuator=delayed), dataclasses.replace(mimo, actuators=delayed)))
+    assert b.closed_loop_bandwidth_rad_s == pytest.approx(a.closed_loop_bandwidth_rad_s, rel=1e-9)
+    assert b.unmodeled_bandwidth_rad_s == a.unmodeled_bandwidth_rad_s == pytest.approx(25.0)
+    assert b.closed_loop_stable == a.closed_loop_stable

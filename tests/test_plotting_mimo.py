@@ -214,3 +214,31 @@ def test_mimo_figures_refuse_bad_arguments():
         plotting.multiloop_disk_margin_plot(SATELLITE, SATELLITE_K, skew=2.0)
     with pytest.raises(InvalidTypeError, match="^result:"):
         plotting.loop_at_a_time_nyquist(mimo.sensitivity_peaks(SATELLITE, SATELLITE_K))
+
+
+def test_the_figures_of_a_loop_with_input_delays_draw_the_delayed_loop():
+    """With input_delays the three figures draw raclab.mimo.delayed's loop: the σ_max(S)
+    curve is its exact response, the peaks and the disk margin its figures, and each
+    channel's phase-margin marker sits on the unit circle at −180° + PM."""
+    delays = (0.05, 0.02)
+    found = mimo.delayed_mimo_margins(DIAGONAL, np.eye(2), delays)
+    (panel,) = plotting.singular_values(DIAGONAL, np.eye(2), input_delays=delays).axes
+    curve = only(panel.lines, "sigma_max_S")
+    w, drawn = curve.get_data()
+    exact = np.linalg.svd(mimo.delayed_sensitivity_response(DIAGONAL, np.eye(2), delays, w),
+                          compute_uv=False)[:, 0]
+    np.testing.assert_allclose(drawn, exact, rtol=1e-12)
+    assert np.max(np.diff(w)) * max(delays) <= math.radians(2.0) * (1 + 1e-9)
+    assert marker(panel, "sensitivity_peak")[1] == found.sensitivity.value
+    (panel,) = plotting.delayed_loop_at_a_time_nyquist(DIAGONAL, np.eye(2), delays).axes
+    for c, channel in enumerate(found.loops.channels):
+        point = complex(*marker(panel, f"phase_margin_channel_{c}"))
+        assert abs(point) == pytest.approx(1.0, abs=1e-9)
+        assert math.degrees(cmath.phase(point)) == pytest.approx(
+            -180.0 + channel.phase_margin_deg, abs=1e-7)
+    (panel,) = plotting.multiloop_disk_margin_plot(DIAGONAL, np.eye(2), input_delays=delays).axes
+    assert marker(panel, "disk_margin_minimum")[1] == found.disk_margin.alpha
+    # no delay at all: the rational figures
+    (panel,) = plotting.singular_values(DIAGONAL, np.eye(2), input_delays=(0.0, 0.0)).axes
+    assert marker(panel, "sensitivity_peak")[1] == mimo.sensitivity_peaks(
+        DIAGONAL, np.eye(2)).input_sensitivity.value

@@ -289,15 +289,31 @@ def _multi_input_closed_loop(loop: MultiInputLoop, theta) -> tuple[float, float,
 
     ω_cl is where σ_max(T(jω)), T = I − S the complementary sensitivity at the input, first
     falls below σ_max(T(0))/√2: the single-input definition with the largest gain over the
-    input directions. σ_max is not rational, so the crossing is found as for a delay."""
-    from ..mimo import closed_loop_stable, sensitivity_response
+    input directions. σ_max is not rational, so the crossing is found as for a delay. With
+    actuator delays, T and the stability are the delayed loop's (:mod:`raclab.mimo.delayed`)."""
+    from ..mimo import (closed_loop_stable, delayed_mimo_margins_of, delayed_sensitivity_response,
+                        sensitivity_response)
 
-    P, K = loop.frozen_pair(theta)
     identity = np.eye(loop.inputs)
+    if loop.has_input_delays:
+        P, K, delays = loop.rational_frozen_plant, loop.frozen_gain(theta), loop.input_delays_s
+
+        def response(w):
+            return delayed_sensitivity_response(P, K, delays, w)
+
+        def stable():
+            return delayed_mimo_margins_of([(P, K)], [delays], figures=())[0].closed_loop_stable
+    else:
+        P, K = loop.frozen_pair(theta)
+
+        def response(w):
+            return sensitivity_response(P, K, w)
+
+        def stable():
+            return closed_loop_stable(P, K).stable
 
     def sigma_max(w):
-        return np.linalg.svd(identity - sensitivity_response(P, K, np.atleast_1d(w)),
-                             compute_uv=False)[..., 0]
+        return np.linalg.svd(identity - response(np.atleast_1d(w)), compute_uv=False)[..., 0]
 
     t0 = float(sigma_max(0.0)[0])
     if not (math.isfinite(t0) and t0 > 0):
@@ -305,7 +321,7 @@ def _multi_input_closed_loop(loop: MultiInputLoop, theta) -> tuple[float, float,
                             "is measured from the DC gain)", f"σ_max(T(0)) = {t0:g}")
     level = 0.5 * t0 * t0
     omega_cl = _first_fall(lambda w: sigma_max(w) ** 2 - level)
-    return omega_cl, t0, bool(closed_loop_stable(P, K).stable)
+    return omega_cl, t0, bool(stable())
 
 
 def _command_bandwidth(reference: Signal) -> float:

@@ -34,7 +34,8 @@ figures).
 
 from ._mu import mu_lower_bound, mu_lower_bounds, mu_upper_bounds
 from .delayed import (DelayedChannelMargins, DelayedLoopAtATime, DelayedMimoMargins,
-                      delayed_mimo_margins, delayed_mimo_margins_of, delayed_small_gain_indices)
+                      delayed_channel_responses, delayed_mimo_margins, delayed_mimo_margins_of,
+                      delayed_sensitivity_response, delayed_small_gain_indices)
 from .disk import MultiloopDiskMargin, multiloop_disk_margin, multiloop_disk_margins
 from .hinf import SingularValuePeak, singular_value_peak, singular_value_peaks
 from .loop_at_a_time import LoopAtATime, loop_at_a_time, loops_at_a_time
@@ -57,4 +58,5 @@ __all__ = ["StateSpace", "as_state_space", "block_diagonal", "series",
            "SingularValueMargins", "singular_value_margins", "singular_value_margins_of",
            "MimoMargins", "mimo_margins", "mimo_margins_of",
            "DelayedChannelMargins", "DelayedLoopAtATime", "DelayedMimoMargins",
-           "delayed_mimo_margins", "delayed_mimo_margins_of", "delayed_small_gain_indices"]
+           "delayed_channel_responses", "delayed_mimo_margins", "delayed_mimo_margins_of",
+           "delayed_sensitivity_response", "delayed_small_gain_indices"]

@@ -59,7 +59,8 @@ from .stability import AXIS_TOLERANCE
 from .statespace import StateSpace, StateSpaceStack, run_maxima
 
 __all__ = ["DelayedChannelMargins", "DelayedLoopAtATime", "DelayedMimoMargins",
-           "delayed_mimo_margins", "delayed_mimo_margins_of", "delayed_small_gain_indices"]
+           "delayed_channel_responses", "delayed_mimo_margins", "delayed_mimo_margins_of",
+           "delayed_sensitivity_response", "delayed_small_gain_indices"]
 
 _LEVEL = 1e-3                    # ‖L‖ (σ_max(T0·W) for ρ) beyond the band searched
 _BEYOND = _LEVEL / (1.0 - _LEVEL)  # then ‖T‖, |L_c| <= this and ‖S‖ <= 1 + this
@@ -84,8 +85,9 @@ class DelayedChannelMargins(PlainFields, ValueEquality):
     phase_crossovers_rad_s, gain_margins : numpy.ndarray
         Every ω >= 0 where L_c(jω) is on the negative real axis with |L_c| >= 1e-6, and
         1/|L_c| there.
-    phase_margin_deg : float
-        The phase margin of smallest magnitude (inf without a gain crossover).
+    phase_margin_deg, phase_margin_frequency_rad_s : float
+        The phase margin of smallest magnitude (inf without a gain crossover), and where
+        (NaN without one).
     phase_reserve_deg : float
         min |PM_i| (0 when the loop is not stable).
     gain_margin, gain_margin_lower : float
@@ -104,6 +106,7 @@ class DelayedChannelMargins(PlainFields, ValueEquality):
     phase_crossovers_rad_s: np.ndarray
     gain_margins: np.ndarray
     phase_margin_deg: float
+    phase_margin_frequency_rad_s: float
     phase_reserve_deg: float
     gain_margin: float
     gain_margin_lower: float
@@ -231,13 +234,14 @@ def delayed_mimo_margins_of(loops, delays, *, at: str = "input", skew: float = 0
         batch = _Batch([checked[i] for i in members], side)
         stability = [_stability(*checked[i]) for i in members]
         stable = np.array([found[0] for found in stability], dtype=bool)
-        # ‖L(jω)‖ <= ‖K‖·σ_max(P(jω)) on either side: the band is where it reaches ℓ
-        grids = [_figure_grid(_band_top(plant, _LEVEL / np.linalg.norm(gain, 2))
-                              if np.any(gain) else 0.0, plant.poles(), tau)
-                 for plant, gain, tau in (checked[i] for i in members)]
-        owner, omega, sizes = _layout(grids)
-        response = batch.response(owner, omega)
         peaks, disks, channels = [(None, None)] * len(members), [None] * len(members), [None] * len(members)
+        if set(figures) & {"peaks", "disk", "channels"}:
+            # ‖L(jω)‖ <= ‖K‖·σ_max(P(jω)) on either side: the band is where it reaches ℓ
+            grids = [_figure_grid(_band_top(plant, _LEVEL / np.linalg.norm(gain, 2))
+                                  if np.any(gain) else 0.0, plant.poles(), tau)
+                     for plant, gain, tau in (checked[i] for i in members)]
+            owner, omega, _ = _layout(grids)
+            response = batch.response(owner, omega)
         if "peaks" in figures:
             found = [_peaks(lambda who, w, f=f: _sigma_max(f(batch.response(who, w))), grids,
                             _sigma_max(f(response)), beyond)
@@ -251,6 +255,53 @@ def delayed_mimo_margins_of(loops, delays, *, at: str = "input", skew: float = 0
             out[i] = DelayedMimoMargins(side, tuple(checked[i][2].tolist()), bool(stable[k]),
                                         stability[k][1], *peaks[k], disks[k], channels[k])
     return out
+
+
+def delayed_sensitivity_response(P, K, input_delays_s, omega, *, at: str = "input") -> np.ndarray:
+    """S(jω) = (I + L(jω))⁻¹ of the delayed loop, L = K·P·D at the plant input (P·D·K at
+    its output): the response the figures of :func:`delayed_mimo_margins` are read from.
+
+    Parameters
+    ----------
+    P, K, input_delays_s : as for :func:`delayed_mimo_margins`
+    omega : float or array_like
+        Frequencies in rad/s (not a pole of P on the axis).
+    at : {"input", "output"}, optional
+
+    Returns
+    -------
+    numpy.ndarray
+        Complex, shape ``omega.shape + (m, m)`` (``(p, p)`` at the output).
+    """
+    side = checked_side(at)
+    loop = _checked((P, K), input_delays_s, "loop")
+    omega = np.asarray(omega, dtype=float)
+    flat = omega.reshape(-1)
+    response = _sensitivity(_Batch([loop], side).response(np.zeros(flat.size, dtype=int), flat))
+    return response.reshape(omega.shape + response.shape[1:])
+
+
+def delayed_channel_responses(P, K, input_delays_s, omega, *, at: str = "input") -> np.ndarray:
+    """L_c(jω) of each channel c of the delayed loop, that channel open and the others
+    closed: what :func:`delayed_mimo_margins`'s channel margins are read from.
+
+    Parameters
+    ----------
+    P, K, input_delays_s : as for :func:`delayed_mimo_margins`
+    omega : array_like
+        Frequencies in rad/s.
+    at : {"input", "output"}, optional
+
+    Returns
+    -------
+    numpy.ndarray
+        Complex, shape (len(omega), channels).
+    """
+    side = checked_side(at)
+    loop = _checked((P, K), input_delays_s, "loop")
+    omega = np.atleast_1d(np.asarray(omega, dtype=float))
+    response = _Batch([loop], side).response(np.zeros(omega.size, dtype=int), omega)
+    return np.stack([_channel_response(response, c) for c in range(response.shape[1])], axis=1)
 
 
 def delayed_small_gain_indices(loops, weights) -> list[float]:
@@ -501,7 +552,7 @@ def _peaks(function, grids, values: np.ndarray, beyond: float) -> list[SingularV
         x = golden_maximum(lambda x: function(inner, omega(x)), lo, hi,
                            np.where(logarithmic, _REFINE_TOLERANCE, _REFINE_TOLERANCE * high))
         found = function(inner, omega(x))
-        better = found > maxima[inner]
+        better = found > maxima[inner] * (1.0 + 4.0 * np.finfo(float).eps)  # a grid point wins ties
         frequency[inner[better]], maxima[inner[better]] = omega(x)[better], found[better]
     outside = beyond > maxima
     frequency[outside], maxima[outside] = math.inf, beyond
@@ -635,13 +686,14 @@ def _channel_margins(gain_crossovers, at_gain, phase_crossovers, at_phase,
         delays = np.deg2rad(np.mod(margins, 360.0)) / gain_crossovers
         worst = int(np.argmin(delays))
         phase_margin, delay_margin = float(margins[smallest]), float(delays[worst])
-        delay_frequency = float(gain_crossovers[worst])
+        phase_frequency, delay_frequency = float(gain_crossovers[smallest]), float(gain_crossovers[worst])
     else:
-        phase_margin, delay_margin, delay_frequency = math.inf, math.inf, math.nan
+        phase_margin, delay_margin = math.inf, math.inf
+        phase_frequency = delay_frequency = math.nan
     up = 20.0 * math.log10(gain_margin) if stable else 0.0
     down = (-20.0 * math.log10(gain_margin_lower) if gain_margin_lower > 0.0 else math.inf) \
         if stable else 0.0
     return DelayedChannelMargins(
-        gain_crossovers, margins, phase_crossovers, gain_margins, phase_margin,
+        gain_crossovers, margins, phase_crossovers, gain_margins, phase_margin, phase_frequency,
         abs(phase_margin) if stable else 0.0, gain_margin, gain_margin_lower, up, down,
         min(up, down), delay_margin if stable else 0.0, delay_frequency, stable)

@@ -28,6 +28,7 @@ The figures and what each is for:
 :func:`sweep_pareto`                RMS control against RMS error, worst frozen PM, Pareto front
 :func:`singular_values`             σ_max and σ_min of a MIMO loop's S and T, exact peaks marked
 :func:`loop_at_a_time_nyquist`      each channel's L_i (the others closed) with its PM crossover
+                                    (:func:`delayed_loop_at_a_time_nyquist`: with input delays)
 :func:`multiloop_disk_margin_plot`  the multiloop disk margin's bounds 1/μ(ω), its minimum marked
 ==================================  =============================================================
 
@@ -58,7 +59,8 @@ The analysis modules never import this package; matplotlib is imported inside th
 from ._common import saturation_intervals
 from ._dispatch import plot
 from .frequency import bode, disk_exclusion_circle, nyquist, small_gain
-from .mimo import loop_at_a_time_nyquist, multiloop_disk_margin_plot, singular_values
+from .mimo import (delayed_loop_at_a_time_nyquist, loop_at_a_time_nyquist,
+                   multiloop_disk_margin_plot, singular_values)
 from .reserves import REQUIREMENT_PANELS, frozen_margins, margin_family, mimo_frozen_margins
 from .runs import parameter_trajectories, residual_set, time_response
 from .summaries import benchmark_summary, verdict_overview
@@ -70,6 +72,7 @@ __all__ = [
     "nyquist", "small_gain", "residual_set", "benchmark_summary", "verdict_overview",
     "saturation_intervals", "disk_exclusion_circle", "REQUIREMENT_PANELS",
     "sweep_scatter", "sweep_heatmap", "sweep_cells", "diverged_region", "sweep_pareto",
-    "singular_values", "loop_at_a_time_nyquist", "multiloop_disk_margin_plot",
+    "singular_values", "loop_at_a_time_nyquist", "delayed_loop_at_a_time_nyquist",
+    "multiloop_disk_margin_plot",
     "mimo_frozen_margins",
 ]

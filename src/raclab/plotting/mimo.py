@@ -7,7 +7,10 @@ loops, so they draw themselves (``.plot()``). The σ and μ curves need the loop
 response, which no result keeps: :func:`singular_values` and
 :func:`multiloop_disk_margin_plot` take P and K, and their results
 (:class:`~raclab.mimo.SensitivityPeaks`, :class:`~raclab.mimo.MultiloopDiskMargin`) have
-no ``.plot()``.
+no ``.plot()``. With ``input_delays`` (a transport delay on each plant input, K static) the
+three figures draw the delayed loop (:mod:`raclab.mimo.delayed`): its exact response, on a
+grid that resolves the delays, and its figures marked (:func:`delayed_loop_at_a_time_nyquist`
+for the channels).
 """
 
 from __future__ import annotations
@@ -17,7 +20,8 @@ import math
 import numpy as np
 
 from .._format import format_value
-from ..mimo import (LoopAtATime, MimoMargins, closed_loop_stable, multiloop_disk_margin,
+from ..mimo import (LoopAtATime, MimoMargins, closed_loop_stable, delayed_channel_responses,
+                    delayed_mimo_margins, delayed_sensitivity_response, multiloop_disk_margin,
                     mu_lower_bounds, mu_upper_bounds, sensitivity_peaks, sensitivity_response)
 from ._common import (_UNSTABLE_COLOR, _axes, _checked_frequencies, _nyquist_view,
                       _plain_log_axis, _require)
@@ -26,6 +30,8 @@ from .frequency import _frequency_grid as _siso_frequency_grid
 
 _GRID_POINTS = 400
 _DECADES_BEYOND_POLES = 2
+_DELAY_TURN = math.radians(2.0)  # the delays' largest turn between two drawn points
+_MAX_DELAY_POINTS = 20_000
 
 
 # -- the loop's frequency response ------------------------------------------------------------
@@ -47,6 +53,23 @@ def _frequency_grid(P, K, omega, exact) -> np.ndarray:
     return np.unique(np.concatenate([grid, exact]))
 
 
+def _delayed(input_delays) -> np.ndarray | None:
+    """The input delays when some is positive, else None (the rational loop)."""
+    if input_delays is None:
+        return None
+    delays = np.atleast_1d(np.asarray(input_delays, dtype=float))
+    return delays if np.any(delays > 0.0) else None
+
+
+def _resolving(grid: np.ndarray, delays: np.ndarray | None) -> np.ndarray:
+    """``grid`` with points added so that the longest delay turns at most 2° between two
+    (up to 20,000 of them, over the grid's range)."""
+    if delays is None:
+        return grid
+    count = min(_MAX_DELAY_POINTS, int(math.ceil(grid.max() * delays.max() / _DELAY_TURN)) + 1)
+    return np.unique(np.concatenate([grid, np.linspace(grid.min(), grid.max(), count)]))
+
+
 def _on_log_axis(frequency: float, grid: np.ndarray) -> float:
     """Where a log axis shows ``frequency``: ω = 0 at the grid's first point, ω = ∞ at its
     last."""
@@ -60,7 +83,7 @@ def _at_frequency(frequency: float) -> str:
 
 
 # -- singular values of S and T ---------------------------------------------------------------
-def singular_values(P, K, *, at: str = "input", omega=None, ax=None):
+def singular_values(P, K, *, at: str = "input", omega=None, ax=None, input_delays=None):
     """σ_max and σ_min of S(jω) and T(jω) over frequency, the exact peaks marked.
 
     Parameters
@@ -75,6 +98,9 @@ def singular_values(P, K, *, at: str = "input", omega=None, ax=None):
         Drawing grid (rad/s); two decades beyond the closed-loop poles by default. The
         peak frequencies are always added to it.
     ax : Axes, optional
+    input_delays : sequence of float, optional
+        A transport delay on each plant input (K static): the delayed loop, its peaks
+        those of :func:`raclab.mimo.delayed_mimo_margins`.
 
     Returns
     -------
@@ -92,9 +118,16 @@ def singular_values(P, K, *, at: str = "input", omega=None, ax=None):
         An unknown ``at``, sizes that do not close a loop, an ill-posed loop, or fewer than
         two usable frequencies in ``omega``.
     """
-    s_peak, t_peak = sensitivity_peaks(P, K).at(at)
-    w = _frequency_grid(P, K, omega, [s_peak.frequency_rad_s, t_peak.frequency_rad_s])
-    s = sensitivity_response(P, K, w, at=at)
+    delays = _delayed(input_delays)
+    if delays is None:
+        s_peak, t_peak = sensitivity_peaks(P, K).at(at)
+    else:
+        found = delayed_mimo_margins(P, K, delays, at=at)
+        s_peak, t_peak = found.sensitivity, found.complementary_sensitivity
+    w = _resolving(_frequency_grid(P, K, omega, [s_peak.frequency_rad_s, t_peak.frequency_rad_s]),
+                   delays)
+    s = sensitivity_response(P, K, w, at=at) if delays is None else \
+        delayed_sensitivity_response(P, K, delays, w, at=at)
     t = np.eye(s.shape[-1]) - s
     figure, (panel,) = _axes(ax, 1, (8.0, 5.0))
     for name, response, peak, color, norm in (
@@ -147,9 +180,60 @@ def loop_at_a_time_nyquist(result, *, omega=None, ax=None):
         the same gid plus ``_label`` reading ``PM = <value>°``; ``critical_point`` and
         ``unit_circle``.
     """
+    _require("result", result, LoopAtATime, "a raclab.mimo.LoopAtATime (loop_at_a_time)")
+    curves = []
+    for loop, margins in zip(result.loops, result.channels):
+        w = _siso_frequency_grid(loop, margins, omega, points=4000)
+        crossover = margins.phase_margin_frequency_rad_s
+        curves.append((loop(1j * w), complex(loop(1j * crossover)) if np.isfinite(crossover)
+                       else None, margins))
+    return _nyquist_channels(curves, result.at, ax)
+
+
+def delayed_loop_at_a_time_nyquist(P, K, input_delays, *, at: str = "input", omega=None,
+                                   ax=None):
+    """:func:`loop_at_a_time_nyquist` of the loop with a transport delay on each plant input
+    (:func:`raclab.mimo.delayed_mimo_margins`): each channel's exact L_c(jω), its
+    phase-margin crossover marked.
+
+    Parameters
+    ----------
+    P : StateSpace or anything :func:`raclab.mimo.as_state_space` accepts
+        The plant without its delays, strictly proper.
+    K : array_like or StateSpace
+        The static gain.
+    input_delays : sequence of float
+        τ_j of each plant input.
+    at : {"input", "output"}, optional
+    omega : array_like, optional
+        Drawing grid (rad/s); two decades beyond the closed-loop poles of the loop without
+        delays by default, with points that resolve the delays.
+    ax : Axes, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The gids of :func:`loop_at_a_time_nyquist`.
+    """
+    delays = np.atleast_1d(np.asarray(input_delays, dtype=float))
+    found = delayed_mimo_margins(P, K, delays, at=at)
+    crossovers = [c.phase_margin_frequency_rad_s for c in found.loops.channels]
+    w = _resolving(_frequency_grid(P, K, omega, crossovers), delays if np.any(delays > 0) else None)
+    responses = delayed_channel_responses(P, K, delays, w, at=at)
+    curves = []
+    for c, margins in enumerate(found.loops.channels):
+        crossover = margins.phase_margin_frequency_rad_s
+        point = complex(delayed_channel_responses(P, K, delays, [crossover], at=at)[0, c]) \
+            if np.isfinite(crossover) else None
+        curves.append((responses[:, c], point, margins))
+    return _nyquist_channels(curves, at, ax)
+
+
+def _nyquist_channels(curves, at: str, ax):
+    """Each channel's curve (its response, the point of its phase-margin crossover or None,
+    its margins), with −1 and the unit circle."""
     from matplotlib.patches import Circle
 
-    _require("result", result, LoopAtATime, "a raclab.mimo.LoopAtATime (loop_at_a_time)")
     figure, (panel,) = _axes(ax, 1, (6.5, 6.0))
     panel.plot([-1.0], [0.0], marker="+", ms=12, mew=2, color=_UNSTABLE_COLOR, ls="none",
                gid="critical_point", label="−1")
@@ -157,30 +241,27 @@ def loop_at_a_time_nyquist(result, *, omega=None, ax=None):
                            gid="unit_circle"))
     # the view: −1, the unit circle and the curves where they matter (|L| up to 3)
     view = [np.array([-1.0 - 1.0j, 1.0 + 1.0j])]
-    for i, (loop, margins) in enumerate(zip(result.loops, result.channels)):
-        w = _siso_frequency_grid(loop, margins, omega, points=4000)
-        response = loop(1j * w)
+    for i, (response, point, margins) in enumerate(curves):
         (curve,) = panel.plot(response.real, response.imag, lw=1.5,
                               gid=f"nyquist_channel_{i}",
-                              label=f"L{i + 1}(jω): {result.at} {i + 1} open")
+                              label=f"L{i + 1}(jω): {at} {i + 1} open")
         color = curve.get_color()
         panel.plot(response.real, -response.imag, lw=0.8, ls="--", color=color, alpha=0.6,
                    gid=f"nyquist_mirror_channel_{i}")
         near = response[np.abs(response) <= 3.0]
         view += [near, near.conj()]
-        crossover = margins.phase_margin_frequency_rad_s
-        if np.isfinite(crossover):
-            point = complex(loop(1j * crossover))
+        if point is not None:
             panel.plot([point.real], [point.imag], marker="o", ms=7, color=color, ls="none",
                        gid=f"phase_margin_channel_{i}")
             panel.annotate(f"PM = {format_value(margins.phase_margin_deg)}° "
-                           f"{_at_frequency(crossover)}", xy=(point.real, point.imag),
-                           xytext=(8, 8), textcoords="offset points", fontsize="small",
-                           color=color, gid=f"phase_margin_channel_{i}_label")
+                           f"{_at_frequency(margins.phase_margin_frequency_rad_s)}",
+                           xy=(point.real, point.imag), xytext=(8, 8),
+                           textcoords="offset points", fontsize="small", color=color,
+                           gid=f"phase_margin_channel_{i}_label")
     _nyquist_view(panel, np.concatenate(view))
     panel.set_xlabel("Re L_i")
     panel.set_ylabel("Im L_i")
-    panel.set_title(f"loop at a time at the plant {result.at} (the other channels closed)",
+    panel.set_title(f"loop at a time at the plant {at} (the other channels closed)",
                     fontsize="medium")
     panel.legend(loc="upper right", fontsize="small")
     panel.grid(True, alpha=0.3)
@@ -199,7 +280,7 @@ def _plot_mimo_margins(margins, *, omega=None, ax=None):
 
 # -- multiloop disk margin --------------------------------------------------------------------
 def multiloop_disk_margin_plot(P, K, *, skew: float = 0.0, at: str = "input", omega=None,
-                               ax=None):
+                               ax=None, input_delays=None):
     """The bounds of the multiloop disk margin α(ω) = 1/μ(ω) over frequency, its minimum
     (the disk margin of :func:`raclab.mimo.multiloop_disk_margin`) marked.
 
@@ -221,6 +302,9 @@ def multiloop_disk_margin_plot(P, K, *, skew: float = 0.0, at: str = "input", om
         Drawing grid (rad/s); two decades beyond the closed-loop poles by default. The
         disk margin's frequency is always added to it.
     ax : Axes, optional
+    input_delays : sequence of float, optional
+        A transport delay on each plant input (K static): the delayed loop, its disk margin
+        that of :func:`raclab.mimo.delayed_mimo_margins`.
 
     Returns
     -------
@@ -238,9 +322,12 @@ def multiloop_disk_margin_plot(P, K, *, skew: float = 0.0, at: str = "input", om
         A skew outside [−1, 1], an unknown ``at``, sizes that do not close a loop, an
         ill-posed loop, or fewer than two usable frequencies in ``omega``.
     """
-    margin = multiloop_disk_margin(P, K, skew, at=at)
-    w = _frequency_grid(P, K, omega, [margin.frequency_rad_s])
-    m = sensitivity_response(P, K, w, at=at)
+    delays = _delayed(input_delays)
+    margin = multiloop_disk_margin(P, K, skew, at=at) if delays is None else \
+        delayed_mimo_margins(P, K, delays, at=at, skew=skew).disk_margin
+    w = _resolving(_frequency_grid(P, K, omega, [margin.frequency_rad_s]), delays)
+    m = sensitivity_response(P, K, w, at=at) if delays is None else \
+        delayed_sensitivity_response(P, K, delays, w, at=at)
     m = m + 0.5 * (margin.skew - 1.0) * np.eye(m.shape[-1])
     mu_upper = mu_upper_bounds(m)
     mu_lower = mu_lower_bounds(m)[0]

@@ -139,23 +139,17 @@ def _multi_input_sections(report: Report, scenario, result, trajectory, requirem
         where = f"at t = {format_value(at)} s (the smallest multiloop disk margin)"
         worst = report.section("Frozen MIMO loop at the worst instant",
                                f"The frozen loop {where}: θ̄ = {theta_text(loop.parameter_names, theta)}.")
-        if loop.has_input_delays:  # not rational: its figures, without the state-space plots
-            worst.table({name: np.asarray(getattr(trajectory, name)[i]).tolist() for name in (
-                "closed_loop_stable", "disk_margin", "disk_margin_upper_bound",
-                "disk_margin_frequency_rad_s", "phase_reserve_deg", "gain_reserve_db",
-                "delay_margin_s", "peak_sensitivity", "peak_complementary_sensitivity",
-                "small_gain_index")}, "the frozen figures there, with the input delays "
-                f"{format_value(list(loop.input_delays_s))} s (raclab.mimo.delayed; the "
-                "singular-value, Nyquist and μ plots need a rational loop)",
-                id="table-worst-delayed")
-            return
-        pair = loop.frozen_pair(theta)
-        worst.figure(plotting.singular_values(*pair), caption("singular_values"),
-                     id="fig-worst-singular-values")
-        worst.figure(plotting.loop_at_a_time_nyquist(loop_at_a_time(*pair)),
-                     caption("loop_at_a_time"), id="fig-worst-loop-at-a-time")
-        worst.figure(plotting.multiloop_disk_margin_plot(*pair), caption("mimo_disk"),
-                     id="fig-worst-disk-margin")
+        if loop.has_input_delays:  # not rational: the delayed loop's response
+            pair, delays = (loop.rational_frozen_plant, loop.frozen_gain(theta)), loop.input_delays_s
+            nyquist = plotting.delayed_loop_at_a_time_nyquist(*pair, delays)
+        else:
+            pair, delays = loop.frozen_pair(theta), None
+            nyquist = plotting.loop_at_a_time_nyquist(loop_at_a_time(*pair))
+        worst.figure(plotting.singular_values(*pair, input_delays=delays),
+                     caption("singular_values"), id="fig-worst-singular-values")
+        worst.figure(nyquist, caption("loop_at_a_time"), id="fig-worst-loop-at-a-time")
+        worst.figure(plotting.multiloop_disk_margin_plot(*pair, input_delays=delays),
+                     caption("mimo_disk"), id="fig-worst-disk-margin")
 
 
 def check_report(scenario, verdict, *, result=None, title: str | None = None,
