@@ -26,9 +26,15 @@ B = np.array([[1.0, 0.2], [0.4, 1.0]])
 LAGS = (0.02, 0.05)
 
 
-def coupled_plant() -> mimo.StateSpace:
+def coupled_plant(fast_mode: bool = False) -> mimo.StateSpace:
     lags = mimo.block_diagonal([mimo.StateSpace([[-1 / t]], [[1 / t]], [[1.0]], [[0.0]])
                                 for t in LAGS])
+    if fast_mode:  # a 10⁴ rad/s mode on input 1, realized with ω_n² = 10⁸ in A
+        wn, zeta = 1e4, 0.5
+        mode = mimo.StateSpace([[0.0, 1.0], [-wn * wn, -2 * zeta * wn]], [[0.0], [wn * wn]],
+                               [[1.0, 0.0]], [[0.0]])
+        one = mimo.StateSpace(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), [[1.0]])
+        lags = mimo.series(mimo.block_diagonal([mode, one]), lags)
     return mimo.series(lags, mimo.StateSpace(A, B, np.eye(2), np.zeros((2, 2))))
 
 
@@ -38,12 +44,14 @@ def _gains(seed: int, count: int) -> list:
             for _ in range(count)]
 
 
-@pytest.mark.parametrize("channel", [0, 1])
-def test_one_delayed_channel_is_the_delayed_siso_loop_of_that_channel(channel):
+@pytest.mark.parametrize("channel, fast_mode", [(0, False), (1, False), (0, True)])
+def test_one_delayed_channel_is_the_delayed_siso_loop_of_that_channel(channel, fast_mode):
     """With only channel j delayed, breaking the loop there gives e^{-sτ}·L_j(s), L_j the
     rational loop-at-a-time transfer function (the other channel closed, undelayed): the
-    whole loop's stability and channel j's margins are the exact delayed SISO engine's."""
-    plant = coupled_plant()
+    whole loop's stability and channel j's margins are the exact delayed SISO engine's.
+    Also with a 10⁴ rad/s mode whose realization puts 10⁸ in A (the root count runs on the
+    balanced realization)."""
+    plant = coupled_plant(fast_mode)
     gains = _gains(3, 12)
     tau = np.zeros(2)
     tau[channel] = 0.08

@@ -46,6 +46,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg import matrix_balance
 
 from .._format import PlainFields
 from .._values import ValueEquality
@@ -429,11 +430,19 @@ def _sigma_max(matrices: np.ndarray) -> np.ndarray:
 # -- stability ----------------------------------------------------------------------------
 def _stability(plant: StateSpace, gain: np.ndarray, tau: np.ndarray) -> tuple[bool, int]:
     """(stable, roots in the open right half-plane; −1 when not resolved)."""
-    a, b, kc = plant.a, plant.b, gain @ plant.c
-    n = a.shape[0]
+    n = plant.states
     if n == 0:
         return True, 0
-    bound = np.linalg.norm(a, 2) + np.linalg.norm(b, 2) * np.linalg.norm(kc, 2)
+    # f is the same for T⁻¹AT, T⁻¹B, KCT, and for |d_j| <= 1 every T⁻¹(A − BDKC)T is
+    # bounded entrywise by T⁻¹NT, N = |A| + |B||KC|: with T balancing N, ‖T⁻¹NT‖ is near the
+    # size of the modes (a mode realized with ω_n² in A would otherwise set R, and the
+    # samples, ω_n times too far)
+    kc = gain @ plant.c
+    _, scale = matrix_balance(np.abs(plant.a) + np.abs(plant.b) @ np.abs(kc), permute=False)
+    scale = np.diag(scale)
+    a = plant.a * scale[None, :] / scale[:, None]
+    b, kc = plant.b / scale[:, None], kc * scale[None, :]
+    bound = np.linalg.norm(np.abs(a) + np.abs(b) @ np.abs(kc), 2)
     radius = 2.0 * bound if bound > 0.0 else 1.0
 
     def matrix(omega):  # M(jω) = A − B·D(jω)·K·C, shape (K, n, n)
