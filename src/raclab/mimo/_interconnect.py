@@ -123,8 +123,8 @@ def siso_transfer_function(system: StateSpace) -> TransferFunction:
 
     The Markov parameters of a realization whose modes span many decades cancel in the low
     coefficients of N: its N/D then departs from the realization's own frequency response
-    (a 15-state loop with modes from 0.1 to 10⁴ rad/s put its gain crossover where
-    |L| = 1 − 6e-6). So N/D is checked against the realization's response (``C(jωI − A)⁻¹B
+    (a 15-state loop with modes from 0.6 to 10⁴ rad/s put its gain crossover where
+    |L| = 1 − 2.6e-5, test_mimo.py). So N/D is checked against the realization's response (``C(jωI − A)⁻¹B
     + D`` by a solve, well conditioned) at every pole's frequency and on a log grid across
     them; where it departs by more than 1e-9 relative, N is rebuilt from its roots instead,
     the finite eigenvalues of the system pencil [[A, B], [C, D]] − s[[I, 0], [0, 0]], times
