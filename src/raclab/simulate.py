@@ -206,10 +206,20 @@ def _batch_key(loop) -> tuple:
             loop.parameter_count)
 
 
+def _per_state_sensors(loop) -> bool:
+    return isinstance(loop, MultiInputLoop) and loop.has_sensor_dynamics
+
+
+def _sensor_chains(loop) -> tuple:
+    """The chains whose states the kernel's sensor block holds: each measured state's (a
+    multi-input loop with sensor dynamics), else the sensor of y (none for several inputs)."""
+    return loop.sensors if _per_state_sensors(loop) else (loop.sensor,)
+
+
 def _state_sensor_tables(loop) -> tuple:
     """The (kind, states) of each measured state's sensor elements (a multi-input loop
     with sensor dynamics; () otherwise)."""
-    if not isinstance(loop, MultiInputLoop) or not loop.has_sensor_dynamics:
+    if not _per_state_sensors(loop):
         return ()
     return tuple(_chain_tables(sensor)[0] for sensor in loop.sensors)
 
@@ -300,11 +310,9 @@ def simulate(loops, *, t_final: float, dt: float, method: str = "euler",
     m, w = len(first.actuators), first.regressor_size
     actuator = tuple(_chain_tables(chain)[0] for chain in first.actuators)
     na = sum(_chain_tables(chain)[2] for chain in first.actuators)
-    # the sensor of y (a single input), or of each measured state (several; the other is 1)
     state_sensors = _state_sensor_tables(first)
-    sensors = first.sensors if state_sensors else (first.sensor,)
     sensor = _chain_tables(first.sensor)[0]
-    ns = sum(_chain_tables(chain)[2] for chain in sensors)
+    ns = sum(_chain_tables(chain)[2] for chain in _sensor_chains(first))
     steps = step_count(t_final, dt)
     for i, loop in enumerate(batch):
         check_fits_run(loop, steps * dt, f"loops[{i}]." if len(batch) > 1 else "")
@@ -359,8 +367,8 @@ def simulate(loops, *, t_final: float, dt: float, method: str = "euler",
         a_par=stack(lambda loop: np.concatenate([_chain_tables(chain)[1]
                                                  for chain in loop.actuators])
                     ).reshape(len(batch), -1, _MAX_ELEMENT_PARAMS),
-        s_par=stack(lambda loop: np.concatenate([_chain_tables(chain)[1] for chain in (
-            loop.sensors if state_sensors else (loop.sensor,))])
+        s_par=stack(lambda loop: np.concatenate([_chain_tables(chain)[1]
+                                                 for chain in _sensor_chains(loop)])
                     ).reshape(len(batch), -1, _MAX_ELEMENT_PARAMS),
         Am=stack(lambda loop: loop.reference_model.A),
         Bm=stack(lambda loop: loop.reference_model.B.ravel()),

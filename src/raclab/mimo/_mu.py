@@ -140,6 +140,23 @@ def golden_maximum(function, low, high, tolerance) -> np.ndarray:
     return best
 
 
+def frequency_maximum(function, low, high) -> tuple[np.ndarray, np.ndarray]:
+    """Where ``function`` (of one frequency per member, rad/s) is largest in each
+    [low, high]: :func:`golden_maximum` on log ω, or on ω where the interval starts at 0,
+    to 1e-12 (relative on ω), all members in step. Returns (ω, the value there)."""
+    logarithmic = low > 0.0
+    with np.errstate(divide="ignore"):
+        lo = np.where(logarithmic, np.log(np.where(logarithmic, low, 1.0)), low)
+        hi = np.where(logarithmic, np.log(high), high)
+
+    def omega(x):
+        return np.where(logarithmic, np.exp(np.where(logarithmic, x, 0.0)), x)
+
+    x = golden_maximum(lambda x: function(omega(x)), lo, hi,
+                       np.where(logarithmic, 1e-12, 1e-12 * high))
+    return omega(x), function(omega(x))
+
+
 def _lower_bound_of(matrix: np.ndarray) -> tuple[float, np.ndarray]:
     """mu_lower_bound of one matrix of three channels or more (Nelder–Mead polish)."""
     size = matrix.shape[0]

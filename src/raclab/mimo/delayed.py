@@ -52,11 +52,11 @@ from .._format import PlainFields
 from .._values import ValueEquality
 from ..errors import invalid_value
 from ._interconnect import checked_pair, checked_side, plant_and_controller, series
-from ._mu import golden_maximum, mu_lower_bounds, mu_upper_bounds
+from ._mu import frequency_maximum, mu_lower_bounds, mu_upper_bounds
 from .disk import MultiloopDiskMargin, _result
 from .hinf import SingularValuePeak, _imaginary_eigenvalues, singular_value_peaks
 from .loop_at_a_time import ChannelFigures
-from .stability import AXIS_TOLERANCE
+from .stability import AXIS_TOLERANCE, stability_of
 from .statespace import StateSpace, StateSpaceStack, run_maxima
 
 __all__ = ["DelayedChannelMargins", "DelayedLoopAtATime", "DelayedMimoMargins",
@@ -70,7 +70,6 @@ _FIGURE_TURN = math.radians(2.0)
 _LOG_POINTS = 400
 _MAX_POINTS = 2_000_000          # per loop: beyond it the delay is too long for its dynamics
 _MAX_HALVINGS = 60
-_REFINE_TOLERANCE = 1e-12
 
 
 @dataclass(frozen=True, eq=False)
@@ -274,11 +273,8 @@ def delayed_sensitivity_response(P, K, input_delays_s, omega, *, at: str = "inpu
     numpy.ndarray
         Complex, shape ``omega.shape + (m, m)`` (``(p, p)`` at the output).
     """
-    side = checked_side(at)
-    loop = _checked((P, K), input_delays_s, "loop")
     omega = np.asarray(omega, dtype=float)
-    flat = omega.reshape(-1)
-    response = _sensitivity(_Batch([loop], side).response(np.zeros(flat.size, dtype=int), flat))
+    response = _sensitivity(_loop_response(P, K, input_delays_s, omega.reshape(-1), at))
     return response.reshape(omega.shape + response.shape[1:])
 
 
@@ -298,11 +294,15 @@ def delayed_channel_responses(P, K, input_delays_s, omega, *, at: str = "input")
     numpy.ndarray
         Complex, shape (len(omega), channels).
     """
+    return _channel_responses(_loop_response(P, K, input_delays_s, np.atleast_1d(
+        np.asarray(omega, dtype=float)), at))
+
+
+def _loop_response(P, K, input_delays_s, omega: np.ndarray, at: str) -> np.ndarray:
+    """L(jω) of one delayed loop at the frequencies ``omega`` (1-D)."""
     side = checked_side(at)
     loop = _checked((P, K), input_delays_s, "loop")
-    omega = np.atleast_1d(np.asarray(omega, dtype=float))
-    response = _Batch([loop], side).response(np.zeros(omega.size, dtype=int), omega)
-    return np.stack([_channel_response(response, c) for c in range(response.shape[1])], axis=1)
+    return _Batch([loop], side).response(np.zeros(omega.size, dtype=int), omega)
 
 
 def delayed_small_gain_indices(loops, weights) -> list[float]:
@@ -329,7 +329,7 @@ def delayed_small_gain_indices(loops, weights) -> list[float]:
         plant, gain, tau = _checked(pair, tau, f"loops[{i}]")
         t0 = StateSpace(plant.a - plant.b @ gain @ plant.c, plant.b, gain @ plant.c,
                         np.zeros((tau.size, tau.size)))
-        if not np.all(t0.poles().real < 0.0):
+        if not stability_of(t0.a).stable:
             continue  # the nominal loop is not stable: inf
         # beyond the band where σ_max(T0) reaches ℓ/sup‖W‖, σ_max(T0·W) < ℓ
         if id(chains) not in w_max_of:  # a trajectory's loops share their actuators
@@ -455,9 +455,10 @@ def _stability(plant: StateSpace, gain: np.ndarray, tau: np.ndarray) -> tuple[bo
     at_zero = np.linalg.svd(matrix(np.zeros(1))[0], compute_uv=False)
     if at_zero[-1] <= 1e-13 * max(at_zero[0], 1e-300):
         return False, -1  # a root at s = 0
-    points = [np.zeros(1), _pole_points(np.linalg.eigvals(a)), np.linspace(0.0, radius, 65),
+    poles = np.linalg.eigvals(a)
+    points = [np.zeros(1), _pole_points(poles), np.linspace(0.0, radius, 65),
               _turn_points(radius, tau, _STABILITY_TURN)]
-    low = np.min(np.abs(np.linalg.eigvals(a)), initial=radius)
+    low = np.min(np.abs(poles), initial=radius)
     points.append(np.geomspace(max(low, 1e-6 * radius) * 1e-3, radius, _LOG_POINTS))
     omega = np.unique(np.clip(np.concatenate(points), 0.0, radius))
     angles = angle(omega)
@@ -540,7 +541,7 @@ def _figure_grid(top: float, poles: np.ndarray, tau: np.ndarray,
 
 def _peaks(function, grids, values: np.ndarray, beyond: float) -> list[SingularValuePeak]:
     """Each member's largest of ``values`` (its grid's run), refined between its grid
-    neighbours by golden-section search on log ω (on ω next to 0), all members in step;
+    neighbours by :func:`~raclab.mimo._mu.frequency_maximum`, all members in step;
     at least ``beyond``, the bound of the function beyond the band the grids cover (then at
     ω = inf: never optimistic). ``function(members, ω)`` evaluates at one ω per member."""
     bests, maxima = run_maxima(values, [grid.size for grid in grids])
@@ -550,19 +551,9 @@ def _peaks(function, grids, values: np.ndarray, beyond: float) -> list[SingularV
         low = np.array([grids[g][bests[g] - 1] if bests[g] else 0.0 for g in inner])
         high = np.array([grids[g][bests[g] + 1] if math.isfinite(grids[g][bests[g] + 1])
                          else 10.0 * max(frequency[g], 1.0) for g in inner])
-        logarithmic = low > 0.0
-        with np.errstate(divide="ignore"):
-            lo = np.where(logarithmic, np.log(np.where(logarithmic, low, 1.0)), low)
-        hi = np.where(logarithmic, np.log(high), high)
-
-        def omega(x):
-            return np.where(logarithmic, np.exp(np.where(logarithmic, x, 0.0)), x)
-
-        x = golden_maximum(lambda x: function(inner, omega(x)), lo, hi,
-                           np.where(logarithmic, _REFINE_TOLERANCE, _REFINE_TOLERANCE * high))
-        found = function(inner, omega(x))
+        candidate, found = frequency_maximum(lambda w: function(inner, w), low, high)
         better = found > maxima[inner] * (1.0 + 4.0 * np.finfo(float).eps)  # a grid point wins ties
-        frequency[inner[better]], maxima[inner[better]] = omega(x)[better], found[better]
+        frequency[inner[better]], maxima[inner[better]] = candidate[better], found[better]
     outside = beyond > maxima
     frequency[outside], maxima[outside] = math.inf, beyond
     return [SingularValuePeak(float(v), float(f), math.nan) for v, f in zip(maxima, frequency)]
@@ -617,6 +608,12 @@ def _channel_response(loop_matrix: np.ndarray, c) -> np.ndarray:
     return permuted[:, 0, 0] - np.einsum("kr,kr->k", permuted[:, 0, 1:], coupling)
 
 
+def _channel_responses(loop_matrix: np.ndarray) -> np.ndarray:
+    """Every channel's L_c at each frequency, shape (K, channels)."""
+    return np.stack([_channel_response(loop_matrix, c) for c in range(loop_matrix.shape[1])],
+                    axis=1)
+
+
 def _bisected(function, low: np.ndarray, high: np.ndarray) -> np.ndarray:
     """A root of ``function`` (of an array of points) in each [low, high] where it changes
     sign, all brackets in step: bisection to the last bit (60 halvings of the bracket)."""
@@ -636,7 +633,7 @@ def _channels(batch: _Batch, grids, owner, omega, response, stable, side: str) -
     size = response.shape[1]
     finite = np.isfinite(omega)
     owner, omega, response = owner[finite], omega[finite], response[finite]
-    values = np.stack([_channel_response(response, c) for c in range(size)], axis=1)  # (K, c)
+    values = _channel_responses(response)  # (K, c)
     same = owner[:-1] == owner[1:]  # consecutive points of one member's grid
 
     def brackets(samples):

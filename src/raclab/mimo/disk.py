@@ -29,7 +29,7 @@ from .._values import ValueEquality
 from ..margins import disk_gain_interval, disk_gain_margin_db, disk_phase_margin_deg
 from ._interconnect import (checked_pair, checked_side, loop_transfer, plant_and_controller,
                             sensitivity)
-from ._mu import golden_maximum, mu_lower_bounds, mu_upper_bounds
+from ._mu import frequency_maximum, mu_lower_bounds, mu_upper_bounds
 from .hinf import singular_value_peaks
 from .stability import stability_of
 from .statespace import StateSpace, StateSpaceStack, run_maxima
@@ -235,22 +235,10 @@ def _frequency_grid(s, peak: float) -> np.ndarray:
 
 
 def _refined(m_systems, members, low, high):
-    """The maximum of the upper bound of each member between its grid neighbours: a
-    golden-section search on log ω (on ω when the interval starts at 0), all in step."""
-    logarithmic = low > 0.0
-    with np.errstate(divide="ignore"):
-        lo = np.where(logarithmic, np.log(np.where(logarithmic, low, 1.0)), low)
-        hi = np.where(logarithmic, np.log(high), high)
-    tolerance = np.where(logarithmic, 1e-12, 1e-12 * high)
-
-    def omega(x):
-        return np.where(logarithmic, np.exp(np.where(logarithmic, x, 0.0)), x)
-
-    def bound(x):
-        return mu_upper_bounds(m_systems.response(members, omega(x)))
-
-    x = golden_maximum(bound, lo, hi, tolerance)
-    return omega(x), bound(x)
+    """The maximum of the upper bound of each member between its grid neighbours, all in
+    step (:func:`~raclab.mimo._mu.frequency_maximum`)."""
+    return frequency_maximum(lambda w: mu_upper_bounds(m_systems.response(members, w)),
+                             low, high)
 
 
 def _result(at, skew, alpha_low, alpha_high, frequency, delta, stable) -> MultiloopDiskMargin:
