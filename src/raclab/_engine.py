@@ -73,7 +73,8 @@ class Structure(ValueEquality):
     actuator/sensor/reference-model states ``na``, ``ns``, ``nm``, parameters ``q`` (``q/m``
     per input: the entries of ω) and matched terms ``p``. ``actuator`` holds, per input
     channel, ``(kind, states)`` per element, and ``sensor`` ``(kind, states)`` per element
-    (of y; ``state_sensors``: one such chain per measured state of a multi-input loop);
+    (of y; ``state_sensors``: one such chain per measurement of a multi-input loop: each
+    state, or each of its ``observed_outputs`` outputs when it runs on an observer);
     ``plant_terms`` and ``control_terms`` ``(term, width)`` per regressor term (a name of ``loops.REGRESSOR_TERMS``). ``features`` names what some
     member uses among ``u_delay``, ``y_delay``, ``sampled``, ``rate_limit`` and
     ``law_modifications`` (beyond the leakage −σθ̂ and the box). ``nonzero`` maps each parameter array to
@@ -99,14 +100,16 @@ class Structure(ValueEquality):
     features: frozenset
     nonzero: tuple  # ((name, indices), ...)
     functions: tuple = (None, None)
-    state_sensors: tuple = ()  # a multi-input loop: (kind, states) per element, per state
+    state_sensors: tuple = ()  # a multi-input loop: (kind, states) per element, per measurement
+    observed_outputs: int = 0  # a multi-input loop on an observer: its p outputs (else 0)
 
     def key(self) -> str:
         """A hash of everything the generated source depends on."""
         parts = [repr((self.n, self.m, self.commands, self.na, self.ns, self.nm, self.q, self.p,
                        self.actuator, self.sensor, self.plant_terms, self.control_terms, self.output_feedback,
                        self.lyapunov, self.rk4, sorted(self.features),
-                       self.nonzero, self.state_sensors)), __version__, numba.__version__, _SOURCE_HASH]
+                       self.nonzero, self.state_sensors, self.observed_outputs)), __version__,
+                 numba.__version__, _SOURCE_HASH]
         parts += [_function_fingerprint(f) for f in self.functions]
         return hashlib.sha256("\n".join(parts).encode()).hexdigest()[:24]
 
@@ -347,15 +350,15 @@ class _Generator:
             for i in range(w):
                 src(f"{r_t[i]} = min({rate_max}, max(-{rate_max}, {r_t[i]}))")
 
-    def measured(self, src: _Source, rates: dict) -> list:
-        """The measured states x̃_i, each through its sensor chain (x_i itself without
+    def measured(self, src: _Source, rates: dict, signals: list) -> list:
+        """The measurements, each of ``signals`` through its sensor chain (itself without
         one); the chains' elements are the rows of ``s_par`` in order."""
         if not self.st.state_sensors:
-            return list(self.x)
+            return list(signals)
         out, at, first = [], 0, 0
         for i, elements in enumerate(self.st.state_sensors):
             width = sum(w for _, w in elements)
-            out.append(self.chain(src, elements, self.z[at:at + width], "se", self.x[i], rates,
+            out.append(self.chain(src, elements, self.z[at:at + width], "se", signals[i], rates,
                                   "s_par", first))
             at += width
             first += len(elements)
@@ -371,8 +374,16 @@ class _Generator:
         body = _Source()
         body.depth = 1
         rates: dict = {}
-        C = self.vector("C", n, "C")
-        body("y_true = " + _sum([f"{C[i]} * {self.x[i]}" for i in range(n) if i in C]))
+        outputs = st.observed_outputs
+        if outputs:  # y = C x, C p×n row-major (y_true, the first output, is what is traced)
+            C = self.vector("C", outputs * n, "C")
+            for k in range(outputs):
+                body(f"yo{k} = " + _sum([f"{C[k * n + i]} * {self.x[i]}" for i in range(n)
+                                         if k * n + i in C]))
+            body("y_true = yo0")
+        else:
+            C = self.vector("C", n, "C")
+            body("y_true = " + _sum([f"{C[i]} * {self.x[i]}" for i in range(n) if i in C]))
         y_in = "(y_in if y_buffered else y_true)" if "y_delay" in f else "y_true"
         y_chain = self.chain(body, st.sensor, self.z, "se", y_in, rates, "s_par")
         if st.output_feedback:
@@ -382,28 +393,36 @@ class _Generator:
                  "eps = y_meas - ym", "e2 = eps * eps")
             omega = ["r", "y_meas"]
         else:
-            # several inputs: PB is n×m row-major, ε_j = Σ_i e_i PB[i, j]
-            PB = self.vector("PB", n * m, "PB") if st.lyapunov else {}
-            measured = self.measured(body, rates)
-            terms = []
-            for i in range(n):
-                body(f"e{i} = {measured[i]} - {self.m[i]}")
-                terms.append(f"e{i} * e{i}")
-            body("e2 = " + _sum(terms))
+            # several inputs: PB is n×m row-major, ε_j = Σ_i e_i PB[i, j]; on an observer
+            # e is the output error ỹ − C x̂ and PB holds Eᵀ (p×m)
+            errors = outputs or n
+            PB = self.vector("PB", errors * m, "PB") if st.lyapunov else {}
+            if outputs:
+                measured = self.measured(body, rates, [f"yo{k}" for k in range(outputs)])
+                for k in range(outputs):
+                    body(f"e{k} = {measured[k]} - (" + _sum([f"{C[k * n + i]} * {self.m[i]}"
+                                                              for i in range(n) if k * n + i in C]) + ")")
+                fed_back = self.m  # the controller runs on x̂
+            else:
+                measured = self.measured(body, rates, self.x)
+                for i in range(n):
+                    body(f"e{i} = {measured[i]} - {self.m[i]}")
+                fed_back = measured
+            body("e2 = " + _sum([f"e{i} * e{i}" for i in range(errors)]))
             if st.lyapunov:
                 for j in range(m):
-                    body(f"{ch('eps', j)} = " + _sum([f"e{i} * {PB[i * m + j]}" for i in range(n)
+                    body(f"{ch('eps', j)} = " + _sum([f"e{i} * {PB[i * m + j]}" for i in range(errors)
                                                       if i * m + j in PB]))
             else:  # the first state's error (a single input: several need the Lyapunov form)
                 body(f"eps = {self.x[0]} - {self.m[0]}")
-            omega = [f"(-{v})" for v in measured] + [self.r(j) for j in range(st.commands)]
+            omega = [f"(-{v})" for v in fed_back] + [self.r(j) for j in range(st.commands)]
         names = [f"w{i}" for i in range(w)]
         sampled = "sampled" in f
         # a continuous controller is evaluated at every stage: no branch
         with (body.block("if control:") if sampled else _Indent(_Source())):
             if not st.output_feedback:
                 phi = self.regressor(body, st.control_terms, "control", "ctrl_map", "ctrl_map",
-                                     measured)
+                                     fed_back)
                 omega += [f"(-{v})" for v in phi]
             for i in range(w):
                 body(f"w{i} = {omega[i]}")
@@ -454,10 +473,13 @@ class _Generator:
             rates[self.x[i]] = " + ".join(terms)
         Am = self.matrix("Am", nm, nm, "Am")
         Bm = self.vector("Bm", nm * k, "Bm")
+        # the observer's gain L (n×p row-major) in the C_m slot a multi-input loop leaves free
+        L = self.vector("Cm", nm * outputs, "Cm") if outputs else {}
         for i in range(nm):
             acc = f"({_sum([f'{Am[i, j]} * {self.m[j]}' for j in range(nm) if (i, j) in Am])})"
             rates[self.m[i]] = acc + "".join(f" + {Bm[i * k + j]} * {self.r(j)}"
-                                             for j in range(k) if i * k + j in Bm)
+                                             for j in range(k) if i * k + j in Bm) + "".join(
+                f" + {L[i * outputs + j]} * e{j}" for j in range(outputs) if i * outputs + j in L)
         order = self.x + self.a + self.z + self.m + self.t
         outputs = [ch("u", j) for j in range(m)] + [ch("u_command", j) for j in range(m)]
         body(f"return ({', '.join(outputs)}, e2, y_true, " + ", ".join(

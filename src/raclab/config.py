@@ -11,8 +11,9 @@ their messages (which name their own field) are re-raised with the path in front
   and the free ``[requirements]`` table; ``Scenario.simulate()`` runs it.
 
 A plant whose ``B`` has several columns makes a multi-input scenario (a
-:class:`~raclab.loops.MultiInputLoop`: state feedback, one actuator and one input
-disturbance per input, k commands).
+:class:`~raclab.loops.MultiInputLoop`: state feedback, or with the plant's ``C`` and
+``[controller] type = "observer"`` output feedback on an observer; one actuator and one
+input disturbance per input, k commands).
 """
 
 from __future__ import annotations
@@ -30,7 +31,8 @@ from .errors import InvalidValueError, RaclabError, invalid_type, invalid_value
 from .laws import (BoxProjection, DeadZone, EModification, GradientLaw, NormBallProjection,
                    Normalization, RateLimit, SigmaModification, SwitchingSigma)
 from .loops import (REGRESSOR_TERMS, Actuator, AdaptiveLoop, FirstOrderLag, MultiInputLoop,
-                    MultiInputPlant, MultiInputReferenceModel, OutputFeedback, Plant,
+                    MultiInputPlant, MultiInputReferenceModel, OutputFeedback, OutputObserver,
+                    Plant, lavretsky_wise_observer,
                     ReferenceModel, Regressor, SecondOrderMode, Sensor, StateFeedback,
                     StateSpaceDynamics, TransportDelay)
 from .signals import (BandLimitedNoise, Constant, Sampled, Signal, Sinusoids, SquareWave, Step,
@@ -268,9 +270,11 @@ def _scenario(loop, settings, name, description, mapping, part, source) -> Scena
                     requirements=requirements, source=source)
 
 
-# keys a multi-input scenario cannot have: its controller is continuous state feedback (its
-# sensors are per measured state, [[sensor]])
+# keys a multi-input scenario cannot have: its controller is continuous (its sensors are per
+# measurement, [[sensor]])
 _SINGLE_INPUT_ONLY = ("output_disturbance", "noise")
+# the observer of [controller] type = "observer": its gains, or their Lavretsky-Wise design
+_OBSERVER_GAINS, _OBSERVER_DESIGN = ("L", "E"), ("nu", "q0", "r0", "eta")
 
 
 def _multi_input_loop(mapping, plant: MultiInputPlant, part) -> MultiInputLoop:
@@ -279,12 +283,24 @@ def _multi_input_loop(mapping, plant: MultiInputPlant, part) -> MultiInputLoop:
     for key in _SINGLE_INPUT_ONLY:
         if key in mapping:
             raise invalid_value(key, f"none in a multi-input scenario (plant.B has {m} "
-                                "columns: state feedback, the state measured)", f"a '{key}' key")
+                                "columns: its measurements' sensors are [[sensor]] tables)",
+                                f"a '{key}' key")
     reference_model = part(_multi_input_reference_model, "reference_model", mapping["reference_model"])
     controller = _table("controller", mapping["controller"], "[controller]")
-    _check_keys("controller", controller, ("type",), ("regressor", "linear_map"),
-                "the [controller] of a multi-input scenario")
-    _choice("controller.type", controller["type"], ("state",))
+    _check_keys("controller", controller, ("type",), ("regressor", "linear_map")
+                + _OBSERVER_GAINS + _OBSERVER_DESIGN, "the [controller] of a multi-input scenario")
+    kind = _choice("controller.type", controller["type"], ("state", "observer"))
+    observer = None
+    if kind == "observer":
+        observer = _observer("controller", controller, plant)
+    elif plant.C is not None:
+        raise invalid_value("controller.type", f'"observer" (plant.C: the plant measures '
+                            f"{plant.outputs} outputs, not its state)", kind)
+    else:
+        for key in _OBSERVER_GAINS + _OBSERVER_DESIGN:
+            if key in controller:
+                raise invalid_value(f"controller.{key}", 'none for type = "state" (an '
+                                    'observer\'s key: type = "observer")', f"a '{key}' key")
     regressor = _regressor("controller", controller) if (
         "regressor" in controller or "linear_map" in controller) else plant.regressor
     law, law_paths = part(_law, "law", mapping["law"])
@@ -302,10 +318,36 @@ def _multi_input_loop(mapping, plant: MultiInputPlant, part) -> MultiInputLoop:
     if "x0" in mapping:
         initial["x0"] = _vector("x0", mapping["x0"])
     return _build("", MultiInputLoop, plant=plant, reference_model=reference_model, law=law,
-                  regressor=regressor, actuators=actuators, sensors=sensors, **signals,
-                  **initial, rename={"gamma": "law.gamma", "references": "reference",
-                                     "input_disturbances": "input_disturbance",
-                                     "actuators": "actuator", "sensors": "sensor", **law_paths})
+                  regressor=regressor, actuators=actuators, sensors=sensors, observer=observer,
+                  **signals, **initial,
+                  rename={"gamma": "law.gamma", "references": "reference",
+                          "input_disturbances": "input_disturbance", "actuators": "actuator",
+                          "sensors": "sensor", "observer.gain": "controller.L",
+                          "observer.error_gain": "controller.E", **law_paths})
+
+
+def _observer(path, table, plant: MultiInputPlant) -> OutputObserver:
+    """The observer of ``[controller] type = "observer"``: L and E, or ν (and Q_0, R_0, η)
+    of the Lavretsky-Wise design."""
+    given = [key for key in _OBSERVER_GAINS if key in table]
+    design = [key for key in _OBSERVER_DESIGN if key in table]
+    if given and design:
+        raise invalid_value(_join(path, design[0]), "none beside L and E (the gains are given, "
+                            "or designed from nu)", f"a '{design[0]}' key")
+    if given:
+        _check_keys(path, {k: table[k] for k in given}, _OBSERVER_GAINS, (),
+                    "an observer given by its gains")
+        return _build(path, OutputObserver, _matrix(_join(path, "L"), table["L"]),
+                      _matrix(_join(path, "E"), table["E"]),
+                      rename={"observer.gain": "L", "observer.error_gain": "E"})
+    _check_keys(path, {k: table[k] for k in design}, ("nu",), _OBSERVER_DESIGN[1:],
+                "an observer designed by lavretsky_wise_observer")
+    kwargs = {key: _matrix(_join(path, key), table[key]) for key in ("q0", "r0") if key in table}
+    if "eta" in table:
+        kwargs["eta"] = _number(_join(path, "eta"), table["eta"])
+    # its errors name the plant (top level) or a design key (of the [controller])
+    return _build("", lavretsky_wise_observer, plant, nu=_number(_join(path, "nu"), table["nu"]),
+                  **kwargs, rename={key: _join(path, key) for key in _OBSERVER_DESIGN})
 
 
 def _per_channel_tables(mapping, key: str, parse, part):
@@ -389,7 +431,7 @@ def _plant(path, value) -> Plant:
 def _multi_input_plant(path, table) -> MultiInputPlant:
     """A plant whose B has several columns (one per input)."""
     _check_keys(path, table, ("A", "B"), ("input_effectiveness", "regressor", "linear_map",
-                                          "theta_star", "command_input"),
+                                          "theta_star", "command_input", "C"),
                 "a multi-input [plant] (B with several columns)")
     kwargs = {}
     if "input_effectiveness" in table:
@@ -399,6 +441,8 @@ def _multi_input_plant(path, table) -> MultiInputPlant:
         kwargs["theta_star"] = _matrix(f"{path}.theta_star", table["theta_star"])
     if "command_input" in table:
         kwargs["command_input"] = _columns(f"{path}.command_input", table["command_input"])
+    if "C" in table:
+        kwargs["C"] = _matrix(f"{path}.C", table["C"])
     return _build(path, MultiInputPlant, _matrix(f"{path}.A", table["A"]),
                   _matrix(f"{path}.B", table["B"]), regressor=_regressor(path, table), **kwargs)
 

@@ -419,7 +419,7 @@ def mimo_figures_of(parts, t_final: float = math.nan, *, figures=None,
     for loop, t, theta in parts:
         rows = range(start, start + len(theta))
         start += len(theta)
-        width = loop.inputs if at == "input" else loop.plant.order
+        width = loop.inputs if at == "input" else loop.outputs
 
         def over_channels(name):
             if channels is missing:
@@ -476,6 +476,12 @@ def _rational_analyses(frozen, needs, at) -> list[tuple]:
 def _delayed_analyses(frozen, needs, at) -> list[tuple]:
     """:func:`_rational_analyses` of loops with input delays (:mod:`raclab.mimo.delayed`):
     the delays at the plant input, and in ρ's weights W_j = G_a,j·e^{-sτ_j} − 1."""
+    for loop, _ in frozen:
+        if at == "output" and loop.has_observer:  # K̄ closes the loop at x̂, not at ỹ
+            raise invalid_value("at", '"input" for a loop with input delays and an observer '
+                                "(the delayed analysis takes a static gain, which the "
+                                "observer's K(s) is only at the plant input)", at)
+    # the static form: K̄ on the plant to what it multiplies (x̃, or the observer's x̂)
     pairs = [(loop.rational_frozen_plant, loop.frozen_gain(row)) for loop, row in frozen]
     delays = [loop.input_delays_s for loop, _ in frozen]
     margins = delayed_mimo_margins_of(pairs, delays, at=at, figures=needs)
@@ -484,7 +490,7 @@ def _delayed_analyses(frozen, needs, at) -> list[tuple]:
     if "rho" in needs:
         nominal = [loop.frozen_pair(row, true=False) for loop, row in frozen]
         rho = np.array(delayed_small_gain_indices(
-            [(plant, gain) for (plant, _), (_, gain) in zip(nominal, pairs)],
+            [(loop.nominal_plant, gain) for (loop, _), (_, gain) in zip(frozen, pairs)],
             [(loop.actuator_chains, loop.input_delays_s) for loop, _ in frozen]))
         rho_o = _sensor_indices(frozen, nominal, rho)
     return [(m.closed_loop_stable, m.loops, m.disk_margin,

@@ -67,10 +67,13 @@ class SimResult(Plottable, ValueEquality):
     t : ndarray (T,)
         Times of the decimated trace.
     error_norm, control : ndarray (B, T)
-        ‖e‖ (|e| for output feedback) and the applied u; for a multi-input loop ``control``
-        is (B, T, m), one column per input.
+        ‖e‖ (|e| for output feedback; ‖ỹ − C x̂‖ for a multi-input loop on an observer)
+        and the applied u; for a multi-input loop ``control`` is (B, T, m), one column per
+        input.
     theta_hat : ndarray (B, T, q)
     x, x_m : ndarray (B, T, n), (B, T, n_m)
+        The plant's and the reference model's states (the observer's x̂ for a multi-input
+        loop on an observer).
     metrics : dict of ndarray (B,)
         ``METRICS``: RMS and max tracking error, RMS and max |u|, the fraction of steps in
         saturation, RMS and max ‖θ̂'‖, RMS and max of δu = (θ̂ − θ̄)ᵀω (spec section 5).
@@ -203,7 +206,12 @@ def _batch_key(loop) -> tuple:
             ctrl and ctrl.terms, ctrl and id(ctrl.function),
             tuple(_chain_tables(actuator)[0] for actuator in loop.actuators),
             _chain_tables(loop.sensor)[0], _state_sensor_tables(loop), loop.law.error,
-            loop.parameter_count)
+            loop.parameter_count, _observed_outputs(loop))
+
+
+def _observed_outputs(loop) -> int:
+    """p of a multi-input loop on an observer, else 0."""
+    return loop.outputs if isinstance(loop, MultiInputLoop) and loop.has_observer else 0
 
 
 def _per_state_sensors(loop) -> bool:
@@ -211,14 +219,14 @@ def _per_state_sensors(loop) -> bool:
 
 
 def _sensor_chains(loop) -> tuple:
-    """The chains whose states the kernel's sensor block holds: each measured state's (a
+    """The chains whose states the kernel's sensor block holds: each measurement's (a
     multi-input loop with sensor dynamics), else the sensor of y (none for several inputs)."""
     return loop.sensors if _per_state_sensors(loop) else (loop.sensor,)
 
 
 def _state_sensor_tables(loop) -> tuple:
-    """The (kind, states) of each measured state's sensor elements (a multi-input loop
-    with sensor dynamics; () otherwise)."""
+    """The (kind, states) of each measurement's sensor elements (a multi-input loop with
+    sensor dynamics; () otherwise)."""
     if not _per_state_sensors(loop):
         return ()
     return tuple(_chain_tables(sensor)[0] for sensor in loop.sensors)
@@ -352,14 +360,16 @@ def simulate(loops, *, t_final: float, dt: float, method: str = "euler",
     ctrl_regressor = first.control_regressor
     compiled_laws = [loop.law.compiled(q) for loop in batch]
     # a multi-input loop: the matrices row-major, entry (i, j) at i·m + j (B, PB n×m; Θ* p×m;
-    # B_c, B_m n×k: k commands); the state is measured, so no output row (C, C_m) enters
+    # B_c, B_m n×k: k commands); its state is measured, so no output row (C, C_m) enters,
+    # or, on an observer, C is p×n, C_m holds L (n×p) and PB holds Eᵀ (p×m)
     measured = isinstance(first, AdaptiveLoop)
+    observed = _observed_outputs(first)
     packed = dict(
         s0=s0, A=stack(lambda loop: loop.plant.A),
         BL=stack(lambda loop: (loop.plant.B * loop.plant.input_effectiveness).ravel()),
         Bd=stack(lambda loop: loop.plant.B.ravel()),
         Bc=stack(lambda loop: loop.command_input.ravel() if not measured else np.zeros(n)),
-        C=stack(lambda loop: loop.plant.C.ravel() if measured else np.zeros(n)),
+        C=stack(lambda loop: loop.plant.C.ravel() if measured or observed else np.zeros(n)),
         theta_star=stack(lambda loop: loop.plant.theta_star).reshape(len(batch), -1),
         plant_map=stack(lambda loop: _linear_map(loop.plant.regressor, n)),
         ctrl_map=stack(lambda loop: _linear_map(loop.control_regressor, n))
@@ -372,12 +382,13 @@ def simulate(loops, *, t_final: float, dt: float, method: str = "euler",
                     ).reshape(len(batch), -1, _MAX_ELEMENT_PARAMS),
         Am=stack(lambda loop: loop.reference_model.A),
         Bm=stack(lambda loop: loop.reference_model.B.ravel()),
-        Cm=stack(lambda loop: loop.reference_model.C.ravel() if measured else np.zeros(nm)),
+        Cm=stack(lambda loop: loop.reference_model.C.ravel() if measured else
+                 loop.observer.gain.ravel() if observed else np.zeros(nm)),
         law=np.array([c[0] for c in compiled_laws]),
         # one Γ_j per column of θ̂, stacked by rows (m = 1: Γ itself)
         gamma=stack(lambda loop: loop.law.column_gammas(w, m).reshape(m * w, w)),
-        PB=stack(lambda loop: loop.lyapunov_pb().ravel() if loop.law.error == "lyapunov"
-                 else np.zeros(n)),
+        PB=stack(lambda loop: loop.observer.error_gain.T.ravel() if observed else
+                 loop.lyapunov_pb().ravel() if loop.law.error == "lyapunov" else np.zeros(n)),
         u_max=stack(lambda loop: [chain.u_max for chain in loop.actuators]),
         sample_steps=sampling, u_delay=u_delays, y_delay=y_delays,
         rate_limit=stack(lambda loop: [chain.rate_limit for chain in loop.actuators]),
@@ -466,7 +477,7 @@ def _engine_structure(first, packed: dict, actuator, sensor, method: str, m: int
             "A", "BL", "Bd", "Bc", "C", "theta_star", "plant_map", "ctrl_map", "Am", "Bm", "Cm", "PB",
             "excursion_weights")),
         functions=(first.plant.regressor.function, ctrl.function if ctrl is not None else None),
-        state_sensors=state_sensors)
+        state_sensors=state_sensors, observed_outputs=_observed_outputs(first))
 
 
 class _Memo:

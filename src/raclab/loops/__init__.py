@@ -29,7 +29,8 @@ and its frozen MIMO loop).
 
 from .adaptive_loop import AdaptiveLoop, frozen_loops
 from .controllers import OutputFeedback, StateFeedback
-from .multi_input import MultiInputLoop, MultiInputPlant, MultiInputReferenceModel
+from .multi_input import (MultiInputLoop, MultiInputPlant, MultiInputReferenceModel, OutputObserver,
+                          lavretsky_wise_observer)
 from .plant import REGRESSOR_TERMS, Plant, ReferenceModel, Regressor
 from .unmodeled import (Actuator, FirstOrderLag, SecondOrderMode, Sensor, StateSpaceDynamics,
                         TransportDelay)
@@ -37,4 +38,5 @@ from .unmodeled import (Actuator, FirstOrderLag, SecondOrderMode, Sensor, StateS
 __all__ = ["Plant", "Regressor", "FirstOrderLag", "SecondOrderMode", "StateSpaceDynamics",
            "TransportDelay", "Actuator", "Sensor", "ReferenceModel", "StateFeedback",
            "OutputFeedback", "AdaptiveLoop", "frozen_loops", "REGRESSOR_TERMS",
-           "MultiInputPlant", "MultiInputReferenceModel", "MultiInputLoop"]
+           "MultiInputPlant", "MultiInputReferenceModel", "MultiInputLoop",
+           "OutputObserver", "lavretsky_wise_observer"]

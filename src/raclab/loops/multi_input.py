@@ -8,6 +8,17 @@ frozen loops as MIMO state space (the plant input broken, for :mod:`raclab.mimo`
     u = −K̂_xᵀx̃ + K̂_rᵀr − Θ̂ᵀφ(x̃) = Θ̂_allᵀω,  ω = [−x̃, r, −φ(x̃)]
     Θ̂_all' = −Γ ω εᵀ,  ε = B_sᵀ P e,  B_s = B·sgn(Λ),  e = x̃ − x_m   (plus modifications)
 
+A plant that measures p outputs y = C x instead of its state runs the controller on an
+observer (:class:`OutputObserver`): the reference model corrected by the output error,
+
+    ỹ_k = G_s,k(s)·y_k                                 one sensor per measured output
+    x̂' = A_m x̂ + B_m r + L(ỹ − C x̂)                   (x_m of the run is x̂)
+    u = Θ̂_allᵀω,  ω = [−x̂, r, −φ(x̂)],  Θ̂_all' = −Γ ω εᵀ,  ε = E(ỹ − C x̂)
+
+the output-feedback MRAC of Lavretsky & Wise (2013, ch. 14; Lavretsky, IEEE TAC 57(6),
+2012), whose L and E :func:`lavretsky_wise_observer` designs. Its frozen controller is
+dynamic, K(s) = K̄(sI − A_m + LC)⁻¹L from ỹ to u.
+
 B_c (zero by default) carries commands that enter the plant directly, as the integral of
 the tracking error of an integral-augmented plant does (x_e' = r − z; Lavretsky & Wise 2013,
 ch. 10). θ̂ is Θ̂_all (n + k + p rows, one column per input) flattened column by column: the
@@ -28,23 +39,26 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._validate import real_number
 from .._values import ValueEquality
 from ..errors import invalid_type, invalid_value
 from ..laws import GradientLaw
 from ..signals import Constant, Signal, as_signal
-from ._checks import hurwitz, lyapunov_p, matrix, square
+from ._checks import hurwitz, lyapunov_p, matrix, positive, square
 from .plant import Regressor, _StateMatrix
 from .unmodeled import (Actuator, FirstOrderLag, SecondOrderMode, Sensor, TransportDelay,
                         element_modes)
 
-__all__ = ["MultiInputPlant", "MultiInputReferenceModel", "MultiInputLoop"]
+__all__ = ["MultiInputPlant", "MultiInputReferenceModel", "MultiInputLoop", "OutputObserver",
+           "lavretsky_wise_observer"]
 
 _NO_ACTUATOR, _NO_SENSOR = Actuator(), Sensor()
 
 
 @dataclass(frozen=True, eq=False)
 class MultiInputPlant(_StateMatrix, ValueEquality):
-    """x' = A x + B(Λ(u + Θ*ᵀφ(x)) + d_in) + B_c r with m inputs; the state is measured.
+    """x' = A x + B(Λ(u + Θ*ᵀφ(x)) + d_in) + B_c r with m inputs; its state is measured,
+    or p outputs y = C x.
 
     Parameters
     ----------
@@ -59,14 +73,17 @@ class MultiInputPlant(_StateMatrix, ValueEquality):
         Θ*, p×m: its true coefficients, one column per input (zeros by default).
     command_input : array_like, optional
         B_c, n×k: how the k commands enter the plant directly (none by default).
+    C : array_like, optional
+        p×n: the measured outputs y = C x when the state is not measured (a loop on such
+        a plant needs an :class:`OutputObserver`). None (the default): the state.
 
     Raises
     ------
     InvalidTypeError
         A regressor that is not a Regressor.
     InvalidValueError
-        Matrices of the wrong shapes, a B without full column rank, a zero Λ entry, or a
-        Θ* of the wrong shape.
+        Matrices of the wrong shapes, a B without full column rank, a zero Λ entry, a
+        Θ* of the wrong shape, or a C without full row rank.
     """
 
     A: np.ndarray
@@ -75,6 +92,7 @@ class MultiInputPlant(_StateMatrix, ValueEquality):
     regressor: Regressor = field(default_factory=Regressor)
     theta_star: np.ndarray | None = None
     command_input: np.ndarray | None = None
+    C: np.ndarray | None = None
 
     def __post_init__(self):
         A = square("A", self.A)
@@ -102,10 +120,26 @@ class MultiInputPlant(_StateMatrix, ValueEquality):
         if self.command_input is not None:
             object.__setattr__(self, "command_input", matrix("command_input", self.command_input,
                                                              (n, None)))
+        if self.C is not None:
+            C = matrix("C", self.C, (None, n))
+            if np.linalg.matrix_rank(C) < C.shape[0]:
+                raise invalid_value("C", "a p×n output matrix of full row rank (every output "
+                                    "measures something else)", C.tolist())
+            object.__setattr__(self, "C", C)
 
     @property
     def inputs(self) -> int:
         return self.B.shape[1]
+
+    @property
+    def outputs(self) -> int:
+        """p, the measured outputs (n when the state is measured)."""
+        return self.order if self.C is None else self.C.shape[0]
+
+    @property
+    def output_matrix(self) -> np.ndarray:
+        """C, or the identity when the state is measured."""
+        return np.eye(self.order) if self.C is None else self.C
 
     @functools.cached_property
     def effective_A(self) -> np.ndarray:
@@ -132,6 +166,114 @@ class MultiInputReferenceModel(_StateMatrix, ValueEquality):
         hurwitz("A_m", A)
         object.__setattr__(self, "A", A)
         object.__setattr__(self, "B", matrix("B_m", self.B, (A.shape[0], None)))
+
+
+@dataclass(frozen=True, eq=False)
+class OutputObserver(ValueEquality):
+    """The observer of an output-feedback multi-input loop: x̂' = A_m x̂ + B_m r + L(ỹ − C x̂)
+    (the reference model corrected by the measured outputs' error), and the law's error
+    ε = E(ỹ − C x̂) (module docstring).
+
+    Parameters
+    ----------
+    gain : array_like
+        L, n×p (n the plant order, p its measured outputs).
+    error_gain : array_like
+        E, m×p: how the output error drives each input channel's law (its rows carry
+        sgn(Λ)). :func:`lavretsky_wise_observer` designs both.
+
+    Raises
+    ------
+    InvalidValueError
+        A matrix with non-finite entries (the shapes are checked by the loop).
+    """
+
+    gain: np.ndarray
+    error_gain: np.ndarray
+
+    def __post_init__(self):
+        object.__setattr__(self, "gain", matrix("observer.gain", self.gain, (None, None)))
+        object.__setattr__(self, "error_gain", matrix("observer.error_gain", self.error_gain,
+                                                      (None, None)))
+
+
+def lavretsky_wise_observer(plant: MultiInputPlant, *, nu: float, q0=None, r0=None,
+                            eta: float = 0.0) -> OutputObserver:
+    """The observer gain L and the error gain E of the output-feedback MRAC of Lavretsky
+    & Wise (2013, sec. 14.4; Lavretsky 2012) for a plant with as many outputs as inputs.
+
+    L = P_v Cᵀ R_v⁻¹ with P_v the solution of the Riccati equation
+
+        P_v(A + ηI)ᵀ + (A + ηI)P_v − P_v Cᵀ R_v⁻¹ C P_v + Q_v = 0,
+        Q_v = Q_0 + (1 + 1/ν)·B Bᵀ,  R_v = ν/(1 + ν)·R_0,
+
+    and E = sgn(Λ)·Wᵀ R_0^{-1/2}, W the orthogonal matrix that makes Bᵀ Cᵀ R_0^{-1/2} W
+    symmetric positive definite (its polar factor). As ν → 0, P_v⁻¹B → Cᵀ R_0^{-1/2} W: the
+    output error then stands in for the unmeasured state error of the state-feedback law
+    (ε = Bᵀ P e). A plant with more outputs than inputs needs the squared-up input
+    matrix of the paper, which this design does not build (give L and E directly).
+
+    Parameters
+    ----------
+    plant : MultiInputPlant
+        With C (p = m outputs), C·B nonsingular and no transmission zero in the closed
+        right half-plane (the design's conditions).
+    nu : float
+        ν > 0: smaller is closer to the state-feedback law, with a faster observer.
+    q0, r0 : array_like, optional
+        Q_0 (n×n, symmetric, >= 0) and R_0 (p×p, symmetric, > 0); identities by default.
+    eta : float, optional
+        η >= 0: the observer's poles are left of −η (a stability margin).
+
+    Returns
+    -------
+    OutputObserver
+
+    Raises
+    ------
+    InvalidValueError
+        A plant without C or with p ≠ m, C·B singular, a transmission zero with real part
+        >= 0, or ν, η, Q_0, R_0 out of range.
+    """
+    from scipy.linalg import eigvals, solve_continuous_are, sqrtm
+
+    if not isinstance(plant, MultiInputPlant):
+        raise invalid_type("plant", "a raclab MultiInputPlant", plant)
+    n, m = plant.order, plant.inputs
+    if plant.C is None or plant.outputs != m:
+        raise invalid_value("plant.C", f"{m} measured outputs (as many as inputs)",
+                            "the state" if plant.C is None else f"{plant.outputs} outputs")
+    nu = positive("nu", nu)
+    eta = real_number("eta", eta, lambda v: v >= 0, "a finite number >= 0")
+    q0 = np.eye(n) if q0 is None else matrix("q0", q0, (n, n))
+    r0 = np.eye(m) if r0 is None else matrix("r0", r0, (m, m))
+    for name, value, low in (("q0", q0, -1e-12), ("r0", r0, 1e-300)):
+        if not np.allclose(value, value.T) or np.min(np.linalg.eigvalsh(value)) < low:
+            raise invalid_value(name, "a symmetric " + ("positive semidefinite" if low < 0
+                                                        else "positive definite") + " matrix",
+                                value.tolist())
+    A, B, C = plant.A, plant.B, plant.C
+    if np.linalg.matrix_rank(C @ B) < m:
+        raise invalid_value("plant", "C·B nonsingular (relative degree one in every output)",
+                            (C @ B).tolist())
+    pencil = np.block([[A, B], [C, np.zeros((m, m))]])
+    mass = np.zeros((n + m, n + m))
+    mass[:n, :n] = np.eye(n)
+    zeros = eigvals(pencil, mass)
+    zeros = zeros[np.isfinite(zeros)]
+    if zeros.size and np.max(zeros.real) >= 0.0:
+        raise invalid_value("plant", "no transmission zero in the closed right half-plane "
+                            "(minimum phase from u to y)",
+                            f"a zero at {complex(zeros[np.argmax(zeros.real)]):.6g}")
+    q_v = q0 + (1.0 + 1.0 / nu) * B @ B.T
+    r_v = nu / (1.0 + nu) * r0
+    p_v = solve_continuous_are((A + eta * np.eye(n)).T, C.T, q_v, r_v)
+    gain = p_v @ C.T @ np.linalg.inv(r_v)
+    r0_half = np.real(np.linalg.inv(sqrtm(r0)))
+    u, _, vh = np.linalg.svd(B.T @ C.T @ r0_half)
+    w = (u @ vh).T
+    error_gain = np.sign(plant.input_effectiveness)[:, None] * (w.T @ r0_half)
+    return OutputObserver(gain, error_gain)
 
 
 def _per_channel(name: str, value, m: int, kind, convert=None, what: str = "input") -> tuple:
@@ -175,18 +317,23 @@ class MultiInputLoop(ValueEquality):
         Θ̂_all(0), w×m (or n_θ values column by column); zeros by default.
     x0 : array_like, optional
         x(0), n values; zeros by default.
-    sensors : Sensor or sequence of n Sensor, optional
-        Each measured state's unmodeled dynamics x̃_i = G_s,i(s)·x_i (one for all states, or
-        one per state; none by default). A sensor delay is refused: the measurements of a
-        multi-input loop are not buffered.
+    sensors : Sensor or sequence of Sensor, optional
+        Each measurement's unmodeled dynamics x̃_i = G_s,i(s)·x_i (one for all, or one per
+        measured state, or per measured output with an observer; none by default). A
+        sensor delay is refused: the measurements of a multi-input loop are not buffered.
+    observer : OutputObserver, optional
+        Output feedback on the plant's p measured outputs (the plant must have C): the
+        controller and the law run on the observer's x̂ (module docstring). None (the
+        default): state feedback.
 
     Raises
     ------
     InvalidTypeError
         A part of the wrong kind.
     InvalidValueError
-        Parts that do not fit together (orders, inputs, the error form), or θ̂(0), x(0),
-        Γ or a box of the wrong size.
+        Parts that do not fit together (orders, inputs, the error form, a plant with C
+        but no observer), or θ̂(0), x(0), Γ, a box or the observer's gains of the wrong
+        size.
     """
 
     plant: MultiInputPlant
@@ -199,6 +346,7 @@ class MultiInputLoop(ValueEquality):
     theta0: np.ndarray | None = None
     x0: tuple[float, ...] | None = None
     sensors: Sensor | tuple = _NO_SENSOR
+    observer: OutputObserver | None = None
 
     # what simulate reads of every loop, fixed for this structure (the single-input sensor
     # of y; a multi-input loop's sensors are per measured state)
@@ -222,8 +370,10 @@ class MultiInputLoop(ValueEquality):
             raise invalid_value("law.error", "'lyapunov' (ε = B_sᵀPe) for a multi-input loop",
                                 self.law.error)
         object.__setattr__(self, "actuators", _per_channel("actuators", self.actuators, m, Actuator))
-        object.__setattr__(self, "sensors", _per_channel("sensors", self.sensors, n, Sensor,
-                                                         what="measured state"))
+        self._check_observer()
+        object.__setattr__(self, "sensors", _per_channel(
+            "sensors", self.sensors, self.outputs, Sensor,
+            what="measured output" if self.has_observer else "measured state"))
         for i, sensor in enumerate(self.sensors):
             if sensor.delay_s > 0:
                 raise invalid_value(f"sensors[{i}]", "no transport delay (the measurements of a "
@@ -248,6 +398,33 @@ class MultiInputLoop(ValueEquality):
         if self.law.Q is not None and self.law.Q.shape[0] != n:
             raise invalid_value("law.Q", f"a {n}x{n} matrix (the reference model's order)",
                                 f"shape {self.law.Q.shape}")
+        if self.law.Q is not None and self.has_observer:
+            raise invalid_value("law.Q", "none with an observer (its law's error is "
+                                "ε = E(ỹ − C x̂), E the observer's error_gain)", "a Q")
+
+    def _check_observer(self) -> None:
+        n, m, p = self.plant.order, self.plant.inputs, self.plant.outputs
+        if self.observer is None:
+            if self.plant.C is not None:
+                raise invalid_value("observer", f"an OutputObserver (the plant measures {p} "
+                                    "outputs y = C x, not its state)", None)
+            return
+        if not isinstance(self.observer, OutputObserver):
+            raise invalid_type("observer", "a raclab OutputObserver", self.observer)
+        for name, value, shape in (("observer.gain", self.observer.gain, (n, p)),
+                                   ("observer.error_gain", self.observer.error_gain, (m, p))):
+            if value.shape != shape:
+                raise invalid_value(name, f"a {shape[0]}×{shape[1]} matrix", f"shape {value.shape}")
+
+    @property
+    def has_observer(self) -> bool:
+        """Output feedback through an observer (else state feedback)."""
+        return self.observer is not None
+
+    @property
+    def outputs(self) -> int:
+        """The measurements the controller reads: the p outputs, or the n states."""
+        return self.plant.outputs
 
     # -- what the simulation reads -----------------------------------------------------------
     @property
@@ -298,10 +475,12 @@ class MultiInputLoop(ValueEquality):
 
     @functools.cached_property
     def linear_modes(self) -> np.ndarray:
-        """Eigenvalues of the linear parts: the modes a simulation step must follow."""
+        """Eigenvalues of the linear parts: the modes a simulation step must follow (the
+        observer's A_m − LC among them)."""
+        observer = [np.linalg.eigvals(self.observer_system.a)] if self.has_observer else []
         return np.concatenate([self.plant.eigenvalues, self.reference_model.eigenvalues,
-                               *element_modes(e for chain in self.actuators + self.sensors
-                                              for e in chain.dynamics)])
+                               *observer, *element_modes(e for chain in self.actuators + self.sensors
+                                                         for e in chain.dynamics)])
 
     @functools.cached_property
     def frozen_parameters(self) -> tuple[int, ...]:
@@ -315,7 +494,7 @@ class MultiInputLoop(ValueEquality):
 
     # -- frozen loops ------------------------------------------------------------------------
     def frozen_gain(self, theta) -> np.ndarray:
-        """K̄ (m×n, u = −K̄x in the loop): K̂_xᵀ + Θ̂ᵀ∂φ/∂x(0) at θ̄, for one θ̄ or a stack
+        """K̄ (m×n, u = −K̄x̃ in the loop, −K̄x̂ with an observer): K̂_xᵀ + Θ̂ᵀ∂φ/∂x(0) at θ̄, for one θ̄ or a stack
         (shape (..., m, n)). K̂_r is outside the loop."""
         n, m, w = self.plant.order, self.inputs, self.regressor_size
         theta = np.asarray(theta, dtype=float)
@@ -324,25 +503,50 @@ class MultiInputLoop(ValueEquality):
 
     @functools.cached_property
     def frozen_plant(self):
-        """The plant seen by the frozen controller, as a MIMO StateSpace from u (m) to x̃
-        (n): the actuator chains (block diagonal) in series with (A_eff, BΛ, I), then the
-        sensor chains when some state has one. A transport delay is refused (see
+        """The plant the frozen gain K̄ closes (u = −K̄·x̃, or −K̄·x̂), as a MIMO StateSpace
+        from u (m): the actuator chains (block diagonal) in series with (A_eff, BΛ, C),
+        then the sensor chains when some measurement has one, then, with an observer, the
+        observer from ỹ to x̂ (``observer_system``). A transport delay is refused (see
         ``rational_frozen_plant``)."""
+        self._refuse_delays()
+        return self.rational_frozen_plant
+
+    def _refuse_delays(self) -> None:
         for j, actuator in enumerate(self.actuators):
             _rational_only(actuator, f"actuators[{j}]")
-        return self.rational_frozen_plant
 
     @functools.cached_property
     def rational_frozen_plant(self):
         """``frozen_plant`` without the actuators' transport delays (``input_delays_s``),
         which :mod:`raclab.mimo.delayed` puts back at the plant input."""
+        return self._closed_by_gain(self.measured_plant)
+
+    @functools.cached_property
+    def measured_plant(self):
+        """From u to the measurements ỹ (x̃ under state feedback), the actuators' delays
+        apart: the actuator chains, (A_eff, BΛ, C), the sensor chains."""
         from ..mimo import block_diagonal, series
 
-        plant = series(self.actuator_chains, self.nominal_plant)
+        plant = series(self.actuator_chains, self._nominal_measured)
         if self.has_sensor_dynamics:
             plant = series(plant, block_diagonal([_chain_state_space(s)
                                                   for s in self.sensors]))
         return plant
+
+    @functools.cached_property
+    def observer_system(self):
+        """The observer from ỹ to x̂ without the commands: (A_m − LC, L, I, 0)."""
+        from ..mimo import StateSpace
+
+        n, gain = self.plant.order, self.observer.gain
+        return StateSpace(self.reference_model.A - gain @ self.plant.output_matrix, gain,
+                          np.eye(n), np.zeros((n, self.outputs)))
+
+    def _closed_by_gain(self, plant):
+        """``plant`` (to ỹ) followed by the observer, when there is one: to what K̄ multiplies."""
+        from ..mimo import series
+
+        return series(plant, self.observer_system) if self.has_observer else plant
 
     @functools.cached_property
     def actuator_chains(self):
@@ -362,17 +566,21 @@ class MultiInputLoop(ValueEquality):
 
     @property
     def has_sensor_dynamics(self) -> bool:
-        """Some measured state has sensor dynamics (x̃ ≠ x)."""
+        """Some measurement has sensor dynamics (x̃ ≠ x, ỹ ≠ y)."""
         return not all(sensor.is_rational_unity for sensor in self.sensors)
 
     @functools.cached_property
     def nominal_plant(self):
-        """The plant the law was designed for, without actuators or sensors: (A_eff, BΛ, I, 0)."""
+        """``frozen_plant`` of the plant the law was designed for, without actuators or
+        sensors: (A_eff, BΛ, C, 0), then the observer when there is one."""
+        return self._closed_by_gain(self._nominal_measured)
+
+    @functools.cached_property
+    def _nominal_measured(self):
         from ..mimo import StateSpace
 
-        n = self.plant.order
         return StateSpace(self.plant.effective_A, self.plant.B * self.plant.input_effectiveness,
-                          np.eye(n), np.zeros((n, self.inputs)))
+                          self.plant.output_matrix, np.zeros((self.outputs, self.inputs)))
 
     @functools.cached_property
     def multiplicative_weight(self):
@@ -383,28 +591,38 @@ class MultiInputLoop(ValueEquality):
     @functools.cached_property
     def output_multiplicative_weight(self):
         """W_o = diag(G_s,i − 1): the sensors as multiplicative uncertainty at the plant
-        output, x̃ = (I + W_o)x (0 on a state without dynamics)."""
+        output, ỹ = (I + W_o)y (0 on a measurement without dynamics)."""
         return _error_weight(self.sensors, "sensors")
 
     def frozen_pair(self, theta, *, true: bool = True):
-        """(P, K) of the frozen loop at θ̄ for :mod:`raclab.mimo`: u = −K x.
+        """(P, K) of the frozen loop at θ̄ for :mod:`raclab.mimo`: u = −K ỹ.
 
         Parameters
         ----------
         theta : array_like
             θ̄, n_θ values (column by column).
         true : bool, optional
-            P with the actuators (the true loop), or the nominal plant (no actuators).
+            P with the actuators and sensors (the true loop), or the nominal plant.
 
         Returns
         -------
         tuple of StateSpace
-            P (u to x̃) and the static gain K̄.
+            P (u to the measurements ỹ, or x̃) and the controller: the static gain K̄
+            under state feedback, K(s) = K̄(sI − A_m + LC)⁻¹L with an observer. A
+            transport delay is refused (``frozen_plant``).
         """
         from ..mimo import StateSpace
 
         gain = self.frozen_gain(theta)
-        return (self.frozen_plant if true else self.nominal_plant), StateSpace.derived(
+        plant = self._nominal_measured
+        if true:
+            self._refuse_delays()
+            plant = self.measured_plant
+        if self.has_observer:
+            observer = self.observer_system
+            return plant, StateSpace.derived(observer.a, observer.b, gain,
+                                             np.zeros((self.inputs, self.outputs)))
+        return plant, StateSpace.derived(
             np.zeros((0, 0)), np.zeros((0, gain.shape[1])), np.zeros((gain.shape[0], 0)), gain)
 
 

@@ -61,7 +61,8 @@ def _uncertainty_row(loop) -> Criterion:
             parts.append(f"|du/dt| <= {actuator.rate_limit:g}")
         if parts:
             items.append(f"input {j + 1}: " + ", ".join(parts))
-    items += [f"sensor of x[{i}]: " + ", ".join(repr(e) for e in sensor.dynamics)
+    measured = "y" if loop.has_observer else "x"
+    items += [f"sensor of {measured}[{i}]: " + ", ".join(repr(e) for e in sensor.dynamics)
               for i, sensor in enumerate(loop.sensors) if sensor.dynamics]
     disturbed = [j + 1 for j, d in enumerate(loop.input_disturbances)
                  if not (getattr(d, "value", None) == 0.0)]

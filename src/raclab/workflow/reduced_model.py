@@ -271,7 +271,7 @@ def error_model(loop, leakage: SigmaModification | None = None) -> ErrorModelFit
         if leakage is None or leakage.sigma <= 0:
             return ErrorModelFit(None, "no σ-modification: the section-7 law has leakage")
     multi_input = isinstance(loop, MultiInputLoop)
-    if not multi_input and loop.controller.kind != "state":
+    if (multi_input and loop.has_observer) or (not multi_input and loop.controller.kind != "state"):
         return ErrorModelFit(None, "output feedback is outside the section-7 error model")
     ideal = ideal_parameters(loop)
     if ideal.theta is None:
