@@ -460,3 +460,27 @@ def test_a_sweep_over_the_observer_design_is_the_scenarios_run_alone(tmp_path):
     # the slower observer (ν = 1) keeps less reserve than ν = 0.01, as the design says
     fast = a[(a["controller.nu"] == 0.01) & (a["law.gamma"] == 10.0)].iloc[0]
     assert fast["worst_disk_margin"] > row["worst_disk_margin"]
+
+
+def test_the_run_figure_and_the_report_name_the_observer():
+    """The time response draws x_m as x̂ and the law's error ‖ỹ − C x̂‖ (the recorded
+    error_norm, not x − x̂); the report's parameters table lists C, the observer's L and E
+    and the sensors of the outputs."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from raclab import plotting
+    from raclab.report._sections import loop_rows
+
+    loop = observed()
+    result = simulate(loop, t_final=0.5, dt=1e-3, record_points=50)
+    figure = plotting.time_response(result, loop=loop)
+    lines = {line.get_gid(): line for ax in figure.axes for line in ax.get_lines()}
+    assert lines["x_m[0]"].get_label() == "x̂[1]"
+    np.testing.assert_array_equal(lines["e_norm"].get_ydata(), result.error_norm[0])
+    assert "e[0]" not in lines
+    rows = {row["part"]: row["value"] for row in loop_rows(loop)}
+    assert rows["controller"].startswith("output feedback on an observer, 2 inputs")
+    assert rows["plant C (measured outputs)"] == str(C.tolist())
+    assert rows["observer L, E"].startswith(str(loop.observer.gain.tolist()))
+    assert rows["sensor of y[1]"] == "FirstOrderLag(tau=0.01)"

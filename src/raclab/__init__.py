@@ -11,8 +11,9 @@ The public API, by layer:
   ``additive_error``, ``first_order_weight``, ``small_gain_index`` → ``SmallGainIndex``
 * adaptive loops — ``raclab.loops``, ``raclab.laws``, ``raclab.signals``,
   ``raclab.simulate.simulate`` → ``SimResult``, ``frozen_trajectory`` → ``FrozenTrajectory``, ``raclab.config`` (TOML)
-* multi-input loops — ``raclab.loops.MultiInputLoop`` (state-feedback MRAC with m inputs,
-  simulated by the same engine), ``frozen_mimo_trajectory`` → ``MimoFrozenTrajectory``
+* multi-input loops — ``raclab.loops.MultiInputLoop`` (MRAC with m inputs, on the state or
+  on an observer of p outputs, simulated by the same engine), ``frozen_mimo_trajectory`` →
+  ``MimoFrozenTrajectory``
 * certificates and design — ``ultimate_bound`` → ``UltimateBound`` (spec section 7),
   ``raclab.design`` (frozen families, projection bounds), ``raclab.certificates`` (common
   Lyapunov function, slow variation, bandwidth separation), ``raclab.workflow.check`` (the

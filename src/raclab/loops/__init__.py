@@ -23,8 +23,8 @@ its standard half-sample delay approximation e^{-s·T_s/2} (``sampling_delay_s``
 
 The package: ``plant`` (the plant, its regressors, the reference model), ``unmodeled``
 (the actuator's and sensor's dynamics), ``controllers`` (the structures), ``adaptive_loop``
-(the loop and its frozen loops), ``multi_input`` (state-feedback MRAC of a plant with m inputs
-and its frozen MIMO loop).
+(the loop and its frozen loops), ``multi_input`` (MRAC of a plant with m inputs, on its state
+or on an observer of its p outputs, and its frozen MIMO loop).
 """
 
 from .adaptive_loop import AdaptiveLoop, frozen_loops

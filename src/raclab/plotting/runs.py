@@ -31,7 +31,8 @@ def time_response(result, index: int = 0, *, loop=None, u_max: float | None = No
         The loop simulated; its actuator limit ``u_max`` (one per input of a multi-input
         loop) is used when ``u_max`` is not given, and with output feedback the recorded
         |y − y_m| is drawn as the error (without a loop, e = x − x_m is drawn when x and x_m
-        have the same size).
+        have the same size); a multi-input loop on an observer has its x_m drawn as x̂ and
+        the recorded ‖ỹ − C x̂‖ as the error.
     u_max : float or sequence of float, optional
         The control limit (one per input): the intervals where some |u_j| sits at its limit
         are shaded on every panel (see :func:`saturation_intervals`). No shading when
@@ -58,11 +59,15 @@ def time_response(result, index: int = 0, *, loop=None, u_max: float | None = No
     for j in range(x.shape[1]):
         suffix = f"[{j + 1}]" if x.shape[1] > 1 else ""
         ax_x.plot(t, x[:, j], lw=1.4, label=f"x{suffix}", gid=f"x[{j}]")
+    observer = getattr(loop, "has_observer", False)  # x_m is the observer's x̂
     for j in range(x_m.shape[1]):
         suffix = f"[{j + 1}]" if x_m.shape[1] > 1 else ""
-        ax_x.plot(t, x_m[:, j], lw=1.2, ls="--", label=f"x_m{suffix}", gid=f"x_m[{j}]")
+        ax_x.plot(t, x_m[:, j], lw=1.2, ls="--", label=("x̂" if observer else "x_m") + suffix,
+                  gid=f"x_m[{j}]")
     output_feedback = getattr(getattr(loop, "controller", None), "kind", "state") != "state"
-    if x.shape[1] == x_m.shape[1] and not output_feedback:  # state feedback: e = x − x_m
+    if observer:  # the law's error, the recorded ‖ỹ − C x̂‖
+        ax_e.plot(t, result.error_norm[i], lw=1.2, label="‖ỹ − C x̂‖", gid="e_norm")
+    elif x.shape[1] == x_m.shape[1] and not output_feedback:  # state feedback: e = x − x_m
         e = x - x_m
         for j in range(e.shape[1]):
             suffix = f"[{j + 1}]" if e.shape[1] > 1 else ""

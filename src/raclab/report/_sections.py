@@ -76,15 +76,21 @@ def loop_rows(loop) -> list[dict]:
     law = loop.law
     gamma = law.gamma.tolist() if np.ndim(law.gamma) else float(law.gamma)
     if not hasattr(loop, "controller"):  # a MultiInputLoop
+        observer = loop.observer
         rows = [
             ("plant A, B", f"{loop.plant.A.tolist()}, {loop.plant.B.tolist()}"),
+            *((("plant C (measured outputs)", f"{loop.plant.C.tolist()}"),)
+              if loop.plant.C is not None else ()),
             ("plant Λ, Θ*", f"{loop.plant.input_effectiveness.tolist()}, "
                             f"{loop.plant.theta_star.tolist()}"),
             ("command input B_c", format_value(loop.command_input.tolist())),
             ("reference model A_m, B_m", f"{loop.reference_model.A.tolist()}, "
                                          f"{loop.reference_model.B.tolist()}"),
-            ("controller", f"state feedback, {loop.inputs} inputs, θ = "
+            ("controller", ("output feedback on an observer" if observer else "state feedback")
+                           + f", {loop.inputs} inputs, θ = "
                            f"[{', '.join(loop.parameter_names)}], continuous"),
+            *((("observer L, E", f"{observer.gain.tolist()}, {observer.error_gain.tolist()}"),)
+              if observer else ()),
             ("θ̂(0)", format_value(list(loop.theta0))),
             ("adaptive law", f"Γ = {format_value(gamma)} ("
                              f"{'one per column' if law.gamma.ndim == 3 else 'shared by the columns'}"
@@ -94,7 +100,7 @@ def loop_rows(loop) -> list[dict]:
                                     f"|u| <= {format_value(a.u_max)}, rate limit "
                                     f"{format_value(a.rate_limit)}")
               for j, a in enumerate(loop.actuators)),
-            *((f"sensor of x[{i}]", "; ".join(repr(e) for e in s.dynamics))
+            *((f"sensor of {'y' if observer else 'x'}[{i}]", "; ".join(repr(e) for e in s.dynamics))
               for i, s in enumerate(loop.sensors) if s.dynamics),
             ("references r(t)", "; ".join(repr(r) for r in loop.references)),
             ("input disturbances", "; ".join(repr(d) for d in loop.input_disturbances)),
