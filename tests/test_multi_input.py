@@ -423,7 +423,8 @@ def test_the_frozen_loop_carries_the_sensors_of_the_measured_states():
     (A, Λ and K̄ diagonal, B = I): each channel, at the input and at the output, has the exact
     SISO margins of k_j λ_j/(s − a_j)·G_a,j·G_s,j. Coupled: the closed-loop poles and the
     input sensitivity are python-control's of the same interconnection (its own
-    realization of each element); ρ is the actuators' alone, the sensors' W_o diag(G_s − 1)."""
+    realization of each element); ρ_i is the actuators' alone, ρ_o the sensors' (W_o =
+    diag(G_s − 1)), ρ above both."""
     import control
 
     from raclab.frozen_mimo import mimo_figures
@@ -487,9 +488,14 @@ def test_the_frozen_loop_carries_the_sensors_of_the_measured_states():
     for w, response in zip(omega, sensitivity_response(P, K, omega)):
         np.testing.assert_allclose(response, np.linalg.inv(np.eye(2) + loop_input(1j * w)),
                                    rtol=1e-9, atol=1e-12)
+    # ρ_i is the actuators' alone (the loop's ρ without sensors); ρ, the certificate of
+    # both, is the joint index, above each side's
     without = coupled()
-    rho = mimo_figures(loop, [0.0], theta).small_gain_index
-    np.testing.assert_array_equal(rho, mimo_figures(without, [0.0], theta).small_gain_index)
+    both = mimo_figures(loop, [0.0], theta)
+    np.testing.assert_array_equal(both.actuator_small_gain_index,
+                                  mimo_figures(without, [0.0], theta).small_gain_index)
+    assert both.small_gain_index[0] > max(both.actuator_small_gain_index[0],
+                                          both.sensor_small_gain_index[0])
     # no sensor dynamics: ρ_o is 0 (inf where the nominal loop is not stable, as ρ)
     unstable = np.zeros_like(theta)
     unstable[[0, 7]] = -5.0  # K̄ = −5 I: u = +5x
@@ -509,7 +515,7 @@ def test_the_workflow_lists_the_sensors_with_the_uncertainty():
 
     row = _uncertainty_row(coupled(sensors=(0.0, 0.01)))
     assert "sensor of x[1]: FirstOrderLag(tau=0.01)" in row.value and "x[0]" not in row.value
-    assert "ρ, which is the actuators' alone" in row.detail
+    assert "ρ is then the joint index of both sides" in row.detail
     assert "sensor" not in _uncertainty_row(coupled()).value
 
 

@@ -15,20 +15,28 @@ Every figure compared with a requirement is a reserve (how far from instability,
 multiloop disk margin α (its guaranteed value, the μ upper bound's), and per input channel
 the loop-at-a-time phase and gain reserves and the delay margin, each 0 at an instant whose
 frozen loop is not stable. ``peak_sensitivity`` (sup σ_max of S at the input) and the
-small-gain index ρ = sup σ_max(T0·W) are peaks: larger is worse, inf where the (nominal)
-frozen loop is not stable. ρ takes the actuators as multiplicative uncertainty at the input,
-W = diag(G_a,j − 1), around the nominal loop T0 (no actuators): ρ < 1 certifies the frozen
-loop for every such uncertainty of that size (the small-gain theorem, spec section 6). The
-actuators are where they are, so ρ is at the input whichever side the other figures are.
-Sensor dynamics are in every figure but ρ: ρ is the actuators' alone, around a nominal loop
-without sensors. The sensors' own index is ρ_o = sup σ_max(T_o0·W_o) at the plant output,
-W_o = diag(G_s,i − 1) (``sensor_small_gain_index``; 0 without sensor dynamics). Each certifies
-its side's uncertainty with the other side nominal; a joint certificate of both needs a
-structured bound, not offered yet (the true loop, with both, is in every other figure).
+small-gain indices are peaks: larger is worse, inf where the nominal frozen loop (no
+actuators, no sensors) is not stable. The actuators are multiplicative uncertainty at the
+input, W_i = diag(G_a,j − 1), the sensors at the output, W_o = diag(G_s,k − 1), whichever
+side the other figures are broken at:
 
-At the output the loop is L_o = P K̄ (n×n, of rank m): its disk margin and loop-at-a-time
-reserves are what each state measurement, or all of them at once, tolerates in gain and
-phase before the frozen loop is lost. The input is the usual place for a state-feedback
+* ``small_gain_index`` ρ, the certificate of all of them (what ``rho_max`` reads): ρ < 1
+  certifies the frozen loop for every such uncertainty of that size (the small-gain
+  theorem, spec section 6). Without sensor dynamics it is the actuators' index
+  sup σ_max(T_i0·W_i); without actuator dynamics the sensors'; with both, the joint index
+  of :mod:`raclab.mimo.joint` (inputs and outputs perturbed at once, a D-scaled norm).
+* ``actuator_small_gain_index`` ρ_i = sup σ_max(T_i0·W_i) and ``sensor_small_gain_index``
+  ρ_o = sup σ_max(T_o0·W_o): each side alone, the other nominal (0 without its dynamics);
+  ρ >= both.
+
+With actuator delays ρ_i is :func:`raclab.mimo.delayed_small_gain_indices`'s; the joint
+index of delayed actuators with sensors is not computed (NaN: not evaluated, so no
+certificate).
+
+At the output the loop is L_o = P K (n×n of rank m under state feedback; p×p on an
+observer, broken at the measured outputs): its disk margin and loop-at-a-time reserves are
+what each measurement, or all of them at once, tolerates in gain and phase before the
+frozen loop is lost. The input is the usual place for a state-feedback
 design, since the actuators' uncertainty enters there; the output side shows whether the
 feedback leans on one measurement.
 
@@ -52,7 +60,8 @@ from .errors import invalid_value
 from .frozen import Refinement, checked_loops, checked_scenario, trajectories_of
 from .loops import MultiInputLoop
 from .mimo import (closed_loop_stable, delayed_mimo_margins_of, delayed_small_gain_indices,
-                   loops_at_a_time, multiloop_disk_margins, peaks_at, small_gain_indices)
+                   joint_small_gain_indices, loops_at_a_time, multiloop_disk_margins, peaks_at,
+                   small_gain_indices)
 from .mimo.singular_value_margins import from_peaks
 from .simulate import SimResult
 
@@ -64,7 +73,8 @@ _WORST = {"disk_margin": (False, 0.0), "singular_value_phase_margin_deg": (False
           "singular_value_gain_reserve_db": (False, 0.0), "phase_reserve_deg": (False, 0.0),
           "gain_reserve_db": (False, 0.0), "delay_margin_s": (False, 0.0),
           "peak_sensitivity": (True, math.inf), "small_gain_index": (True, math.inf),
-          "sensor_small_gain_index": (True, math.inf)}
+          "sensor_small_gain_index": (True, math.inf),
+          "actuator_small_gain_index": (True, math.inf)}
 
 
 @dataclass(frozen=True, eq=False)
@@ -90,9 +100,11 @@ class MimoFrozenSummary(ValueEquality):
     worst_peak_sensitivity, worst_peak_sensitivity_at_s : float
         The largest sup σ_max(S) at the input, and when.
     worst_small_gain_index, worst_small_gain_index_at_s : float
-        The largest ρ = sup σ_max(T0·W), and when.
+        The largest ρ, the small-gain certificate of all the unmodeled dynamics, and when.
     worst_sensor_small_gain_index, worst_sensor_small_gain_index_at_s : float
         The largest ρ_o of the sensors at the output, and when.
+    worst_actuator_small_gain_index, worst_actuator_small_gain_index_at_s : float
+        The largest ρ_i of the actuators at the input, and when.
     first_frozen_unstable_at_s : float
         The first instant whose frozen loop is not stable (NaN: none).
     t_final : float
@@ -128,6 +140,8 @@ class MimoFrozenSummary(ValueEquality):
     refined: bool = False
     worst_sensor_small_gain_index: float = 0.0
     worst_sensor_small_gain_index_at_s: float = 0.0
+    worst_actuator_small_gain_index: float = 0.0
+    worst_actuator_small_gain_index_at_s: float = 0.0
 
     def to_dict(self) -> dict:
         return dict(self.__dict__)
@@ -164,11 +178,14 @@ class MimoFrozenTrajectory(Plottable, ValueEquality):
         sup σ_max of S and T, Ms and Mt of the MIMO loop (inf where the frozen loop is not
         stable).
     small_gain_index : numpy.ndarray
-        ρ = sup σ_max(T0·W) at the input, of the actuators (inf where the nominal frozen loop
-        is not stable).
+        ρ, the small-gain certificate of the actuators and the sensors together (module
+        docstring; inf where the nominal frozen loop is not stable, NaN where it is not
+        evaluated).
     sensor_small_gain_index : numpy.ndarray
         ρ_o = sup σ_max(T_o0·W_o) at the output, of the sensors (0 without sensor dynamics,
         inf where the nominal frozen loop is not stable).
+    actuator_small_gain_index : numpy.ndarray
+        ρ_i = sup σ_max(T_i0·W_i) at the input, of the actuators (0 without their dynamics).
     t_final : float
         The run's horizon in seconds.
     at : str
@@ -195,6 +212,7 @@ class MimoFrozenTrajectory(Plottable, ValueEquality):
     peak_complementary_sensitivity: np.ndarray
     small_gain_index: np.ndarray
     sensor_small_gain_index: np.ndarray
+    actuator_small_gain_index: np.ndarray
     t_final: float = math.nan
     at: str = "input"
     refined: bool = False
@@ -231,7 +249,7 @@ class MimoFrozenTrajectory(Plottable, ValueEquality):
             *worst("singular_value_gain_reserve_db"), *worst("phase_reserve_deg"), *worst("gain_reserve_db"),
             *worst("delay_margin_s"), *worst("peak_sensitivity"), *worst("small_gain_index"),
             float(self.t[unstable[0]]) if unstable.size else math.nan, self.t_final, self.at,
-            self.refined, *worst("sensor_small_gain_index"))
+            self.refined, *worst("sensor_small_gain_index"), *worst("actuator_small_gain_index"))
 
     def to_dict(self) -> dict:
         out = {name: np.asarray(value).tolist() for name, value in self.__dict__.items()
@@ -364,7 +382,8 @@ _ANALYSIS = {"disk_margin": "disk", "disk_margin_upper_bound": "disk",
              "singular_value_gain_reserve_db": "peaks", "phase_reserve_deg": "channels",
              "gain_reserve_db": "channels", "delay_margin_s": "channels",
              "peak_sensitivity": "peaks", "peak_complementary_sensitivity": "peaks",
-             "small_gain_index": "rho", "sensor_small_gain_index": "rho"}
+             "small_gain_index": "rho", "sensor_small_gain_index": "rho",
+             "actuator_small_gain_index": "rho"}
 
 
 def mimo_figures_of(parts, t_final: float = math.nan, *, figures=None,
@@ -412,7 +431,8 @@ def mimo_figures_of(parts, t_final: float = math.nan, *, figures=None,
     stable = np.array([record[0] for record in found], dtype=bool)
     channels, disks, peaks = ([record[k] for record in found] if key in needs else missing
                               for k, key in ((1, "channels"), (2, "disk"), (3, "peaks")))
-    rho, rho_o = (np.array([record[k] for record in found], dtype=float) for k in (4, 5))
+    rho, rho_o, rho_i = (np.array([record[k] for record in found], dtype=float)
+                         for k in (4, 5, 6))
     singular = [from_peaks(s_peak, t_peak, s) for (s_peak, t_peak), s in zip(peaks, stable)] \
         if "peaks" in needs else missing
     out, start = [], 0
@@ -448,13 +468,14 @@ def mimo_figures_of(parts, t_final: float = math.nan, *, figures=None,
             peak_sensitivity=of(peaks, "value", 0),
             peak_complementary_sensitivity=of(peaks, "value", 1),
             small_gain_index=rho[rows.start:rows.stop],
-            sensor_small_gain_index=rho_o[rows.start:rows.stop], t_final=float(t_final), at=at))
+            sensor_small_gain_index=rho_o[rows.start:rows.stop],
+            actuator_small_gain_index=rho_i[rows.start:rows.stop], t_final=float(t_final), at=at))
     return out
 
 
 def _rational_analyses(frozen, needs, at) -> list[tuple]:
-    """(stable, channels, disk margin, (S peak, T peak), ρ, ρ_o) of each frozen (loop, θ̄),
-    each analysis in one batch."""
+    """(stable, channels, disk margin, (S peak, T peak), ρ, ρ_o, ρ_i) of each frozen
+    (loop, θ̄), each analysis in one batch."""
     pairs = [loop.frozen_pair(row) for loop, row in frozen]
     count = len(pairs)
     missing = [None] * count
@@ -464,13 +485,14 @@ def _rational_analyses(frozen, needs, at) -> list[tuple]:
     stable = [disk.closed_loop_stable for disk in disks] if "disk" in needs else [
         closed_loop_stable(*pair).stable for pair in pairs]
     peaks = peaks_at(pairs, at) if "peaks" in needs else missing
-    rho, rho_o = np.full(count, math.nan), np.full(count, math.nan)
+    rho = rho_o = rho_i = np.full(count, math.nan)
     if "rho" in needs:
         nominal = [loop.frozen_pair(row, true=False) for loop, row in frozen]
-        rho = np.array([r.value for r in small_gain_indices(
+        rho_i = np.array([r.value for r in small_gain_indices(
             nominal, [loop.multiplicative_weight for loop, _ in frozen])])
-        rho_o = _sensor_indices(frozen, nominal, rho)
-    return list(zip(stable, channels, disks, peaks, rho, rho_o))
+        rho_o = _sensor_indices(frozen, nominal, rho_i)
+        rho = _joint_indices(frozen, nominal, rho_i, rho_o)
+    return list(zip(stable, channels, disks, peaks, rho, rho_o, rho_i))
 
 
 def _delayed_analyses(frozen, needs, at) -> list[tuple]:
@@ -486,24 +508,39 @@ def _delayed_analyses(frozen, needs, at) -> list[tuple]:
     delays = [loop.input_delays_s for loop, _ in frozen]
     margins = delayed_mimo_margins_of(pairs, delays, at=at, figures=needs)
     count = len(pairs)
-    rho, rho_o = np.full(count, math.nan), np.full(count, math.nan)
+    rho = rho_o = rho_i = np.full(count, math.nan)
     if "rho" in needs:
         nominal = [loop.frozen_pair(row, true=False) for loop, row in frozen]
-        rho = np.array(delayed_small_gain_indices(
+        rho_i = np.array(delayed_small_gain_indices(
             [(loop.nominal_plant, gain) for (loop, _), (_, gain) in zip(frozen, pairs)],
             [(loop.actuator_chains, loop.input_delays_s) for loop, _ in frozen]))
-        rho_o = _sensor_indices(frozen, nominal, rho)
+        rho_o = _sensor_indices(frozen, nominal, rho_i)
+        # the joint index of delayed actuators and sensors is not computed: not evaluated
+        rho = np.array([math.nan if loop.has_sensor_dynamics and np.isfinite(r) else r
+                        for (loop, _), r in zip(frozen, rho_i)])
     return [(m.closed_loop_stable, m.loops, m.disk_margin,
-             (m.sensitivity, m.complementary_sensitivity), r, r_o)
-            for m, r, r_o in zip(margins, rho, rho_o)]
+             (m.sensitivity, m.complementary_sensitivity), r, r_o, r_i)
+            for m, r, r_o, r_i in zip(margins, rho, rho_o, rho_i)]
 
 
-def _sensor_indices(frozen, nominal, rho) -> np.ndarray:
-    """ρ_o, the sensors' index at the output (0 without them: W_o = 0; inf with ρ where
+def _sensor_indices(frozen, nominal, rho_i) -> np.ndarray:
+    """ρ_o, the sensors' index at the output (0 without them: W_o = 0; inf with ρ_i where
     the nominal loop is not stable)."""
-    rho_o = np.where(np.isfinite(rho), 0.0, math.inf)
+    rho_o = np.where(np.isfinite(rho_i), 0.0, math.inf)
     sensed = [i for i, (loop, _) in enumerate(frozen) if loop.has_sensor_dynamics]
     rho_o[sensed] = [r.value for r in small_gain_indices(
         [nominal[i] for i in sensed], [frozen[i][0].output_multiplicative_weight
                                        for i in sensed], at="output")]
     return rho_o
+
+
+def _joint_indices(frozen, nominal, rho_i, rho_o) -> np.ndarray:
+    """ρ of rational loops: the joint index where both the actuators and the sensors have
+    dynamics; elsewhere one weight is 0 and ρ is the other side's index, exactly."""
+    rho = np.maximum(rho_i, rho_o)
+    both = [i for i, (loop, _) in enumerate(frozen) if np.isfinite(rho[i])
+            and loop.has_sensor_dynamics and loop.has_actuator_dynamics]
+    rho[both] = [r.value for r in joint_small_gain_indices(
+        [nominal[i] for i in both], [(frozen[i][0].multiplicative_weight,
+                                      frozen[i][0].output_multiplicative_weight) for i in both])]
+    return rho

@@ -565,6 +565,11 @@ class MultiInputLoop(ValueEquality):
         return any(tau > 0 for tau in self.input_delays_s)
 
     @property
+    def has_actuator_dynamics(self) -> bool:
+        """Some input channel has rational actuator dynamics (G_a,j ≠ 1, delays aside)."""
+        return not all(actuator.is_rational_unity for actuator in self.actuators)
+
+    @property
     def has_sensor_dynamics(self) -> bool:
         """Some measurement has sensor dynamics (x̃ ≠ x, ỹ ≠ y)."""
         return not all(sensor.is_rational_unity for sensor in self.sensors)

@@ -10,6 +10,8 @@ K·P, sensitivity S = (I + KP)⁻¹) or output (P·K).
 * :func:`sensitivity_peaks`, :func:`small_gain_index`: sup σ_max of S, T and T0·W by the
   Hamiltonian iteration of Boyd–Balakrishnan and Bruinsma–Steinbuch (:mod:`.hinf`), to a
   stated relative tolerance.
+* :func:`joint_small_gain_index` (:mod:`.joint`): the small-gain certificate of
+  multiplicative uncertainty at the plant input and output at once, a D-scaled H∞ norm.
 * :func:`multiloop_disk_margin`: the simultaneous disk margin of Seiler, Packard & Gahinet
   (2020), between an upper and a lower bound of μ (:mod:`.disk`);
   :func:`multiloop_disk_margins` of many loops at once, in stacked arrays.
@@ -38,6 +40,7 @@ from .delayed import (DelayedChannelMargins, DelayedLoopAtATime, DelayedMimoMarg
                       delayed_sensitivity_response, delayed_small_gain_indices)
 from .disk import MultiloopDiskMargin, multiloop_disk_margin, multiloop_disk_margins
 from .hinf import SingularValuePeak, singular_value_peak, singular_value_peaks
+from .joint import JointSmallGainIndex, joint_small_gain_index, joint_small_gain_indices
 from .loop_at_a_time import LoopAtATime, loop_at_a_time, loops_at_a_time
 from .peaks import (MimoSmallGainIndex, SensitivityPeaks, sensitivity_peaks, sensitivity_peaks_of,
                     peaks_at, sensitivity_response, small_gain_index, small_gain_indices)
@@ -53,6 +56,7 @@ __all__ = ["StateSpace", "as_state_space", "block_diagonal", "series",
            "LoopAtATime", "loop_at_a_time", "loops_at_a_time",
            "SingularValuePeak", "singular_value_peak", "singular_value_peaks",
            "SensitivityPeaks", "sensitivity_peaks", "sensitivity_peaks_of", "sensitivity_response", "MimoSmallGainIndex", "small_gain_index", "small_gain_indices", "peaks_at",
+           "JointSmallGainIndex", "joint_small_gain_index", "joint_small_gain_indices",
            "MultiloopDiskMargin", "multiloop_disk_margin", "multiloop_disk_margins",
            "mu_upper_bounds", "mu_lower_bound", "mu_lower_bounds",
            "SingularValueMargins", "singular_value_margins", "singular_value_margins_of",

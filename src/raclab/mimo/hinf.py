@@ -15,6 +15,14 @@ take γ = (1 + 2·tol)·γ_lb; the imaginary eigenvalues of H(γ) bound the inte
 no frequency exceeds γ: the peak lies in [γ_lb, (1 + 2·tol)·γ_lb]. The frequency is then
 polished by a golden-section search on σ_max, which only raises the attained value. Many
 systems (:func:`singular_value_peaks`) iterate together, in stacked arrays.
+
+H(γ) inverts R and S, singular at γ = σ_max(D): just above it the imaginary eigenvalues
+are lost to rounding (a 4-state closed loop whose peak at 6.8 rad/s is 0.2 % above
+σ_max(D) was reported at σ_max(D), the start from ω = ∞, test_mimo_joint.py). So the
+start also reads a log grid across the poles (what makes γ_lb exceed σ_max(D) wherever
+the peak does by more than the grid misses), and no level tested is below
+σ_max(D)·(1 + 1e-6): where the iteration stops at that floor, the peak's stated
+``relative_tolerance`` is widened to cover it (at most 5e-7 relative above the value).
 """
 
 from __future__ import annotations
@@ -42,6 +50,9 @@ _IMAGINARY = 1e-7
 # the iteration converges quadratically: a dozen steps are many; this cap ends a cycle
 # of rounding that keeps finding larger values by a few ulps
 _MAX_ITERATIONS = 60
+# no level tested below σ_max(D)·(1 + this), where H(γ) is too ill-conditioned to trust
+_D_GAP = 1e-6
+_START_GRID = 32  # log-spaced start points across the poles' frequencies
 
 
 @dataclass(frozen=True, eq=False)
@@ -120,16 +131,17 @@ def singular_value_peaks(systems, relative_tolerance: float = RELATIVE_TOLERANCE
         else:
             groups.setdefault((system.states, system.outputs, system.inputs), []).append(i)
     for members in groups.values():
-        for i, (value, where) in zip(members, _peaks(StateSpaceStack([systems[i] for i in members]),
-                                                      tol)):
-            found[i] = SingularValuePeak(value, where, tol)
+        for i, (value, where, certified) in zip(members, _peaks(StateSpaceStack(
+                [systems[i] for i in members]), tol)):
+            found[i] = SingularValuePeak(value, where, certified)
     return found
 
 
-def _peaks(stack: StateSpaceStack, tol: float) -> list[tuple[float, float]]:
-    """(peak, frequency) of each system of a stack: the start from ω = 0, ∞ and the
-    poles' frequencies (Bruinsma & Steinbuch's), the Hamiltonian iteration on every
-    system in step, then the polish of the last interval above the level."""
+def _peaks(stack: StateSpaceStack, tol: float) -> list[tuple[float, float, float]]:
+    """(peak, frequency, relative tolerance) of each system of a stack: the start from
+    ω = 0, ∞, the poles' frequencies (Bruinsma & Steinbuch's) and a log grid across them,
+    the Hamiltonian iteration on every system in step, then the polish of the last
+    interval above the level."""
     size = len(stack)
     d_gain = _sigma_max(stack.d)
     poles = np.linalg.eigvals(stack.a)
@@ -139,8 +151,8 @@ def _peaks(stack: StateSpaceStack, tol: float) -> list[tuple[float, float]]:
     off = np.flatnonzero(~pole_on_axis)
     peak, where = np.zeros(size), np.zeros(size)
     if off.size:
-        starts = [np.unique(np.concatenate([[0.0], np.abs(poles[g]), np.abs(poles[g].imag)]))
-                  for g in off]
+        starts = [np.unique(np.concatenate([[0.0], np.abs(poles[g]), np.abs(poles[g].imag),
+                                            _log_grid(np.abs(poles[g]))])) for g in off]
         sizes = [start.size for start in starts]
         gains = _sigma_max(stack.response(np.repeat(off, sizes), np.concatenate(starts)))
         best, peak[off] = run_maxima(gains, sizes)
@@ -148,12 +160,15 @@ def _peaks(stack: StateSpaceStack, tol: float) -> list[tuple[float, float]]:
     at_infinity = d_gain >= peak
     peak, where = np.where(at_infinity, d_gain, peak), np.where(at_infinity, math.inf, where)
     low, high = np.full(size, math.nan), np.full(size, math.nan)  # the last bracket
+    floor = d_gain * (1.0 + _D_GAP)
+    level = np.full(size, math.nan)  # the last level tested: no frequency exceeds it
     active = ~pole_on_axis & (peak > 0.0)
     for _ in range(_MAX_ITERATIONS):
         members = np.flatnonzero(active)
         if not members.size:
             break
-        crossings = _imaginary_eigenvalues(stack, members, (1.0 + 2.0 * tol) * peak[members])
+        level[members] = np.maximum((1.0 + 2.0 * tol) * peak[members], floor[members])
+        crossings = _imaginary_eigenvalues(stack, members, level[members])
         count = np.sum(np.isfinite(crossings), axis=1)
         middles = 0.5 * (crossings[:, :-1] + crossings[:, 1:])  # NaN past each row's last
         usable = np.isfinite(middles)
@@ -182,7 +197,20 @@ def _peaks(stack: StateSpaceStack, tol: float) -> list[tuple[float, float]]:
     peak[axis] = math.inf
     where[axis] = [np.min(np.abs(poles[g][on_axis[g]].imag)) for g in axis]
     where[~pole_on_axis & (peak == 0.0)] = 0.0
-    return [(float(peak[g]), float(where[g])) for g in range(size)]
+    # the guarantee: no frequency exceeds the last level tested (widened where the floor set it)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        certified = np.where(np.isfinite(level) & (peak > 0.0), np.maximum(
+            tol, 0.5 * (level / peak - 1.0)), tol)
+    return [(float(peak[g]), float(where[g]), float(certified[g])) for g in range(size)]
+
+
+def _log_grid(magnitudes: np.ndarray) -> np.ndarray:
+    """Log-spaced points from a decade below the slowest nonzero pole to a decade above
+    the fastest (none without one)."""
+    nonzero = magnitudes[magnitudes > 0.0]
+    if not nonzero.size:
+        return np.zeros(0)
+    return np.geomspace(0.1 * nonzero.min(), 10.0 * nonzero.max(), _START_GRID)
 
 
 def checked_tolerance(relative_tolerance) -> float:

@@ -71,8 +71,9 @@ def _uncertainty_row(loop) -> Criterion:
     return Criterion("uncertainty listed", "; ".join(items) or "none", "informational", True,
                      None, f"{loop.inputs} inputs; the actuators enter the frozen loop and ρ as "
                      "multiplicative uncertainty at the plant input" + (
-                         "; the sensors enter the frozen loop (every figure but ρ, which is "
-                         "the actuators' alone)" if loop.has_sensor_dynamics else ""),
+                         "; the sensors enter the frozen loop and ρ at the measurements (ρ is "
+                         "then the joint index of both sides, raclab.mimo.joint)"
+                         if loop.has_sensor_dynamics else ""),
                      "B. nonparametric uncertainty")
 
 

@@ -1,0 +1,225 @@
+"""The joint small-gain index of multiplicative uncertainty at the plant input and at its
+output at once: actuators and sensors both unmodeled.
+
+With u_p = (I + W_i Δ_i)u entering the plant and ỹ = (I + W_o Δ_o)y measured, the loop
+u = −K ỹ, y = P u_p sees the block-diagonal Δ = diag(Δ_i, Δ_o) through
+
+    M = [[−T_i W_i,    −S_i K W_o],      S_i = (I + KP)⁻¹,  T_i = I − S_i,
+         [ P S_i W_i,  −T_o W_o  ]]      T_o = PK(I + PK)⁻¹,
+
+(inputs w_i, w_o after the weights, outputs u and y). For every d > 0, D = diag(I, d·I)
+commutes with Δ, so ‖D M D⁻¹‖∞ < 1 with the nominal loop stable certifies stability for
+every stable Δ_i, Δ_o with ‖Δ_i‖∞, ‖Δ_o‖∞ <= 1 (the scaled small-gain theorem; full
+blocks, so a diagonal Δ of per-channel errors is covered too). The index is the smallest
+such norm over one constant d: each norm is exact (:func:`~raclab.mimo.singular_value_peaks`,
+the Hamiltonian iteration), and log ‖D M D⁻¹‖∞ is convex in log d (a supremum over ω of
+functions convex in it, Sezginer & Overton 1990), so a golden-section search finds the
+minimum; whatever d it stops at, the value reported is the norm at that d, a valid
+certificate. It is at least each side's own index (the diagonal blocks: ρ at the input,
+ρ_o at the output) and equals that index when the other side's weight is zero. A
+frequency-dependent D would be tighter (μ with two full blocks is its D-scaled bound);
+a constant one keeps the certificate exact and cheap.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._format import PlainFields
+from .._values import ValueEquality
+from ..errors import invalid_value
+from ._interconnect import checked_pair, plant_and_controller, series
+from ._mu import golden_maximum
+from .hinf import RELATIVE_TOLERANCE, checked_tolerance, singular_value_peaks
+from .peaks import _checked_weight
+from .stability import stability_of
+from .statespace import StateSpace, block_diagonal
+
+__all__ = ["JointSmallGainIndex", "joint_small_gain_index", "joint_small_gain_indices"]
+
+_LOG_SPAN = math.log(1e4)  # the search for d: four decades either side of the balancing d
+_LOG_TOLERANCE = 1e-4      # on log d: the norm is flat at its minimum
+
+
+@dataclass(frozen=True, eq=False)
+class JointSmallGainIndex(PlainFields, ValueEquality):
+    """inf over d of ‖D M D⁻¹‖∞: the small-gain certificate of uncertainty at the plant
+    input and output at once (module docstring).
+
+    Attributes
+    ----------
+    value : float
+        The index (inf when the nominal loop is not stable: no certificate).
+    scaling : float
+        The d of D = diag(I, d·I) it is attained at (nan without both weights).
+    frequency_rad_s : float
+        Where ‖D M D⁻¹‖ peaks at that d.
+    relative_tolerance : float
+        Of each norm, as in :class:`SingularValuePeak`.
+    nominal_stable : bool
+    """
+
+    value: float
+    scaling: float
+    frequency_rad_s: float
+    relative_tolerance: float
+    nominal_stable: bool
+
+    @property
+    def certified(self) -> bool:
+        """The index < 1 and the nominal loop stable."""
+        return self.nominal_stable and self.value < 1.0
+
+
+def joint_small_gain_index(P, K, input_weight, output_weight, *,
+                           relative_tolerance: float = RELATIVE_TOLERANCE) -> JointSmallGainIndex:
+    """The joint small-gain index of multiplicative weights at the plant input and output.
+
+    Parameters
+    ----------
+    P : StateSpace or anything :func:`as_state_space` accepts
+        The nominal plant, p × m.
+    K : StateSpace or anything :func:`as_state_space` accepts
+        The controller, m × p; negative feedback u = −K y.
+    input_weight, output_weight : StateSpace or anything :func:`as_state_space` accepts
+        W_i (m × m) and W_o (p × p), stable, full or diagonal.
+    relative_tolerance : float, optional
+        Of each H∞ norm.
+
+    Returns
+    -------
+    JointSmallGainIndex
+
+    Raises
+    ------
+    InvalidValueError
+        Weights of the wrong size or not stable, sizes that do not close a loop, an
+        ill-posed loop or a bad tolerance.
+    """
+    return joint_small_gain_indices([(P, K)], [(input_weight, output_weight)],
+                                    relative_tolerance=relative_tolerance)[0]
+
+
+def joint_small_gain_indices(loops, weights, *, relative_tolerance: float = RELATIVE_TOLERANCE
+                             ) -> list[JointSmallGainIndex]:
+    """:func:`joint_small_gain_index` of every (P, K) pair with its (W_i, W_o), the
+    searches over d of all of them run in step, each norm in one batch.
+
+    Parameters
+    ----------
+    loops : iterable of pairs
+        One (plant, controller) pair per loop.
+    weights : iterable of pairs
+        (W_i, W_o) of each loop.
+    relative_tolerance : float, optional
+
+    Returns
+    -------
+    list of JointSmallGainIndex
+        One per loop, in order.
+    """
+    tol = checked_tolerance(relative_tolerance)
+    loops, weights = list(loops), list(weights)
+    if len(weights) != len(loops):
+        raise invalid_value("weights", f"one (W_i, W_o) pair per loop ({len(loops)})",
+                            f"{len(weights)}")
+    out: list = [None] * len(loops)
+    blocks, members, checked = [], [], {}
+    for i, (pair, (w_in, w_out)) in enumerate(zip(loops, weights)):
+        plant, controller = plant_and_controller(*checked_pair(pair, f"loops[{i}]"))
+        for key, weight, size, side in ((0, w_in, plant.inputs, "input"),
+                                        (1, w_out, plant.outputs, "output")):
+            if (id(weight), key) not in checked:  # a trajectory's loops share their weights
+                checked[id(weight), key] = (weight, _checked_weight(weight, size, side))
+        w_in, w_out = checked[id(w_in), 0][1], checked[id(w_out), 1][1]
+        system = _weighted_closed_loop(plant, controller, w_in, w_out)
+        if not stability_of(system.a).stable:
+            out[i] = JointSmallGainIndex(math.inf, math.nan, math.nan, tol, False)
+            continue
+        blocks.append((system, plant.inputs, _is_zero(w_in), _is_zero(w_out)))
+        members.append(i)
+    for i, found in zip(members, _searched(blocks, tol)):
+        out[i] = found
+    return out
+
+
+def _is_zero(weight: StateSpace) -> bool:
+    return not np.any(weight.d) and not (weight.states and np.any(weight.c) and np.any(weight.b))
+
+
+def _weighted_closed_loop(plant: StateSpace, controller: StateSpace, w_in: StateSpace,
+                          w_out: StateSpace) -> StateSpace:
+    """M from (w_i, w_o) to (u, y): the closed loop with v_i = W_i w_i added to u at the
+    plant input and v_o = W_o w_o to y at the controller input."""
+    ap, bp, cp, dp = plant.a, plant.b, plant.c, plant.d
+    ak, bk, ck, dk = controller.a, controller.b, controller.c, controller.d
+    m, p = plant.inputs, plant.outputs
+    e = np.eye(m) + dk @ dp
+    if np.linalg.cond(e) * np.finfo(float).eps * m >= 1.0:
+        raise invalid_value("P, K", "a well-posed loop: I + D_K·D_P invertible", e.tolist())
+    e = np.linalg.inv(e)
+    # u = E(−D_K C_P x_P − C_K x_K − D_K D_P v_i − D_K v_o), y = C_P x_P + D_P (u + v_i)
+    u_x = e @ np.hstack([-dk @ cp, -ck])
+    u_v = e @ np.hstack([-dk @ dp, -dk])
+    y_x = np.hstack([cp, np.zeros((p, ak.shape[0]))]) + dp @ u_x
+    y_v = np.hstack([dp, np.zeros((p, p))]) + dp @ u_v
+    n_p, n_k = ap.shape[0], ak.shape[0]
+    a = np.zeros((n_p + n_k, n_p + n_k))
+    a[:n_p, :n_p] = ap
+    a[n_p:, n_p:] = ak
+    a[:n_p] += bp @ u_x
+    a[n_p:] += bk @ y_x
+    b = np.vstack([bp @ (u_v + np.hstack([np.eye(m), np.zeros((m, p))])), bk @ (y_v + np.hstack(
+        [np.zeros((p, m)), np.eye(p)]))])
+    loop = StateSpace.derived(a, b, np.vstack([u_x, y_x]), np.vstack([u_v, y_v]))
+    # the weights in front: (w_i, w_o) -> (v_i, v_o), block diagonal, then the loop
+    return series(block_diagonal([w_in, w_out]), loop)
+
+
+def _scaled_norms(systems, log_d, tol: float) -> list:
+    """‖D M D⁻¹‖∞ of each (M, m) at its log d, D = diag(I_m, d·I)."""
+    scaled = []
+    for (system, m), x in zip(systems, log_d):
+        scale = np.concatenate([np.ones(m), np.full(system.outputs - m, math.exp(x))])
+        scaled.append(StateSpace.derived(system.a, system.b / scale[None, :],
+                                         system.c * scale[:, None],
+                                         system.d * scale[:, None] / scale[None, :]))
+    return singular_value_peaks(scaled, tol)
+
+
+def _block(system: StateSpace, rows: slice, columns: slice) -> StateSpace:
+    return StateSpace.derived(system.a, system.b[:, columns], system.c[rows],
+                              system.d[rows, columns])
+
+
+def _searched(blocks, tol: float) -> list[JointSmallGainIndex]:
+    """The index of every (M, m, W_i = 0, W_o = 0): the golden-section search over log d
+    of all of them in step."""
+    out: list = [None] * len(blocks)
+    searched = []
+    for k, (system, m, zero_in, zero_out) in enumerate(blocks):
+        if zero_in or zero_out:
+            # one side without a weight: its block column is zero, and the other side's
+            # index (the diagonal block) is the limit d → 0 or d → ∞, exactly
+            side = slice(m, None) if zero_in else slice(0, m)
+            peak = singular_value_peaks([_block(system, side, side)], tol)[0]
+            out[k] = JointSmallGainIndex(peak.value, math.nan, peak.frequency_rad_s, tol, True)
+        else:
+            searched.append(k)
+    if not searched:
+        return out
+    systems = [(blocks[k][0], blocks[k][1]) for k in searched]
+    # centred on the d that balances the off-diagonal blocks' norms, ‖M12‖/d = d‖M21‖
+    off = singular_value_peaks([block for system, m in systems for block in (
+        _block(system, slice(0, m), slice(m, None)), _block(system, slice(m, None), slice(0, m)))],
+        tol)
+    centre = np.array([0.5 * math.log(max(upper.value, 1e-300) / max(lower.value, 1e-300))
+                       for upper, lower in zip(off[::2], off[1::2])])
+    best = golden_maximum(lambda x: -np.array([peak.value for peak in _scaled_norms(systems, x, tol)]),
+                          centre - _LOG_SPAN, centre + _LOG_SPAN, _LOG_TOLERANCE)
+    for k, x, peak in zip(searched, best, _scaled_norms(systems, best, tol)):
+        out[k] = JointSmallGainIndex(peak.value, math.exp(x), peak.frequency_rad_s, tol, True)
+    return out
