@@ -951,3 +951,22 @@ def test_a_single_input_loop_has_the_single_input_certificates():
     assert b.closed_loop_bandwidth_rad_s == pytest.approx(a.closed_loop_bandwidth_rad_s, rel=1e-9)
     assert b.unmodeled_bandwidth_rad_s == a.unmodeled_bandwidth_rad_s == pytest.approx(25.0)
     assert b.closed_loop_stable == a.closed_loop_stable
+
+
+def test_the_certificate_of_delayed_actuators_with_sensors_is_not_evaluated():
+    """ρ of a loop with an actuator delay and sensor dynamics (no joint index computed):
+    NaN in the frozen figures, and the workflow's ρ rows fail as "not evaluated" rather
+    than passing on the actuators alone; ρ_i and ρ_o are still there."""
+    from raclab.frozen_mimo import mimo_figures
+    from raclab.workflow._multi_input import _not_evaluated_row
+
+    loop = coupled(delay=0.02, sensors=(0.01, 0.0))
+    theta = np.array([loop.theta0 + np.r_[3.0, 0.5, 1.0, 0.0, 0.1, 0.0, 0.2, 2.5, 1.0, 0.0, 0.0, 0.2]])
+    figures = mimo_figures(loop, [0.0], theta)
+    assert np.isnan(figures.small_gain_index[0])
+    assert 0 < figures.actuator_small_gain_index[0] < 1 and 0 < figures.sensor_small_gain_index[0] < 1
+    row = _not_evaluated_row("run: worst frozen small-gain index rho", "< 1", "K")
+    assert not row.passed and row.value == "not evaluated"
+    # without the sensors the delayed ρ is the actuators' index
+    plain = mimo_figures(coupled(delay=0.02), [0.0], theta)
+    assert plain.small_gain_index[0] == plain.actuator_small_gain_index[0] > 0

@@ -484,3 +484,23 @@ def test_the_run_figure_and_the_report_name_the_observer():
     assert rows["plant C (measured outputs)"] == str(C.tolist())
     assert rows["observer L, E"].startswith(str(loop.observer.gain.tolist()))
     assert rows["sensor of y[1]"] == "FirstOrderLag(tau=0.01)"
+
+
+def test_the_certificate_covers_the_actuators_and_the_sensors_at_once():
+    """With an actuator lag and a sensor lag, ρ along a frozen trajectory is the joint
+    index of the nominal pair (P0 to ỹ, K(s)) with W_i and W_o, above each side's alone."""
+    from raclab.frozen_mimo import mimo_figures
+    from raclab.mimo import joint_small_gain_index
+
+    loop = observed(sensor_tau=0.05)
+    theta = np.array([loop.theta0, np.array(loop.theta0) * 1.2])
+    figures = mimo_figures(loop, [0.0, 1.0], theta)
+    for i, row in enumerate(theta):
+        want = joint_small_gain_index(*loop.frozen_pair(row, true=False), loop.multiplicative_weight,
+                                      loop.output_multiplicative_weight)
+        assert figures.small_gain_index[i] == want.value
+        assert want.value > max(figures.actuator_small_gain_index[i],
+                                figures.sensor_small_gain_index[i])
+    summary = figures.summary()
+    assert summary.worst_small_gain_index == figures.small_gain_index.max()
+    assert summary.worst_actuator_small_gain_index == figures.actuator_small_gain_index.max()

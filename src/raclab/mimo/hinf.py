@@ -18,8 +18,8 @@ systems (:func:`singular_value_peaks`) iterate together, in stacked arrays.
 
 H(γ) inverts R and S, singular at γ = σ_max(D): just above it the imaginary eigenvalues
 are lost to rounding (a 4-state closed loop whose peak at 6.8 rad/s is 0.2 % above
-σ_max(D) was reported at σ_max(D), the start from ω = ∞, test_mimo_joint.py). So the
-start also reads a log grid across the poles (what makes γ_lb exceed σ_max(D) wherever
+σ_max(D) was reported at σ_max(D), the start from ω = ∞, test_mimo_joint.py). So a start within 1 % of
+σ_max(D) also reads a log grid across the poles (what makes γ_lb exceed σ_max(D) wherever
 the peak does by more than the grid misses), and no level tested is below
 σ_max(D)·(1 + 1e-6): where the iteration stops at that floor, the peak's stated
 ``relative_tolerance`` is widened to cover it (at most 5e-7 relative above the value).
@@ -52,7 +52,8 @@ _IMAGINARY = 1e-7
 _MAX_ITERATIONS = 60
 # no level tested below σ_max(D)·(1 + this), where H(γ) is too ill-conditioned to trust
 _D_GAP = 1e-6
-_START_GRID = 32  # log-spaced start points across the poles' frequencies
+_START_GRID = 32  # log-spaced start points across the poles' frequencies, read by the
+_NEAR_D = 1e-2    # systems whose other starts are within this of σ_max(D)
 
 
 @dataclass(frozen=True, eq=False)
@@ -151,12 +152,23 @@ def _peaks(stack: StateSpaceStack, tol: float) -> list[tuple[float, float, float
     off = np.flatnonzero(~pole_on_axis)
     peak, where = np.zeros(size), np.zeros(size)
     if off.size:
-        starts = [np.unique(np.concatenate([[0.0], np.abs(poles[g]), np.abs(poles[g].imag),
-                                            _log_grid(np.abs(poles[g]))])) for g in off]
+        starts = [np.unique(np.concatenate([[0.0], np.abs(poles[g]), np.abs(poles[g].imag)]))
+                  for g in off]
         sizes = [start.size for start in starts]
         gains = _sigma_max(stack.response(np.repeat(off, sizes), np.concatenate(starts)))
         best, peak[off] = run_maxima(gains, sizes)
         where[off] = [start[i] for start, i in zip(starts, best)]
+        # a start near σ_max(D) leaves H(γ) ill-conditioned: those read the grid as well
+        near = np.array([g for g in off[peak[off] < (1.0 + _NEAR_D) * d_gain[off]]
+                         if np.any(np.abs(poles[g]) > 0.0)], dtype=np.int64)
+        if near.size:
+            grids = [_log_grid(np.abs(poles[g])) for g in near]
+            sizes = [grid.size for grid in grids]
+            gains = _sigma_max(stack.response(np.repeat(near, sizes), np.concatenate(grids)))
+            best, value = run_maxima(gains, sizes)
+            better = value > peak[near]
+            peak[near[better]] = value[better]
+            where[near[better]] = [grids[k][best[k]] for k in np.flatnonzero(better)]
     at_infinity = d_gain >= peak
     peak, where = np.where(at_infinity, d_gain, peak), np.where(at_infinity, math.inf, where)
     low, high = np.full(size, math.nan), np.full(size, math.nan)  # the last bracket
