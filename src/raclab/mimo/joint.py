@@ -34,7 +34,7 @@ from ..errors import invalid_value
 from ._interconnect import checked_pair, plant_and_controller, series
 from ._mu import golden_maximum
 from .hinf import RELATIVE_TOLERANCE, checked_tolerance, singular_value_peaks
-from .peaks import _checked_weight
+from .peaks import Certifying, _checked_weight
 from .stability import stability_of
 from .statespace import StateSpace, block_diagonal
 
@@ -45,7 +45,7 @@ _LOG_TOLERANCE = 1e-4      # on log d: the norm is flat at its minimum
 
 
 @dataclass(frozen=True, eq=False)
-class JointSmallGainIndex(PlainFields, ValueEquality):
+class JointSmallGainIndex(Certifying, PlainFields, ValueEquality):
     """inf over d of ‖D M D⁻¹‖∞: the small-gain certificate of uncertainty at the plant
     input and output at once (module docstring).
 
@@ -67,11 +67,6 @@ class JointSmallGainIndex(PlainFields, ValueEquality):
     frequency_rad_s: float
     relative_tolerance: float
     nominal_stable: bool
-
-    @property
-    def certified(self) -> bool:
-        """The index < 1 and the nominal loop stable."""
-        return self.nominal_stable and self.value < 1.0
 
 
 def joint_small_gain_index(P, K, input_weight, output_weight, *,

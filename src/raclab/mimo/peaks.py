@@ -165,8 +165,17 @@ def sensitivity_response(P, K, omega, *, at: str = "input") -> np.ndarray:
     return sensitivity(loop).frequency_response(omega)
 
 
+class Certifying:
+    """A small-gain index with ``value`` and ``nominal_stable``: what it certifies."""
+
+    @property
+    def certified(self) -> bool:
+        """The index < 1 and the nominal loop stable: the small-gain certificate."""
+        return self.nominal_stable and self.value < 1.0
+
+
 @dataclass(frozen=True, eq=False)
-class MimoSmallGainIndex(PlainFields, ValueEquality):
+class MimoSmallGainIndex(Certifying, PlainFields, ValueEquality):
     """ρ = sup_ω σ_max(T0(jω)·W(jω)) and the robust-stability certificate it gives.
 
     ρ < 1 with the nominal loop stable guarantees stability for every stable Δ with
@@ -192,11 +201,6 @@ class MimoSmallGainIndex(PlainFields, ValueEquality):
     frequency_rad_s: float
     relative_tolerance: float
     nominal_stable: bool
-
-    @property
-    def certified(self) -> bool:
-        """ρ < 1 and the nominal loop stable."""
-        return self.nominal_stable and self.value < 1.0
 
 
 def small_gain_index(P, K, weight, *, at: str = "input",
