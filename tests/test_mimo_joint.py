@@ -169,3 +169,13 @@ def test_a_peak_just_above_the_feedthrough_gain_is_found():
     assert peak.value == pytest.approx(dense, rel=1e-8)
     assert dense <= peak.value * (1 + 2 * peak.relative_tolerance)
     assert peak.frequency_rad_s == pytest.approx(6.79, rel=1e-2)  # a flat peak
+
+
+def test_an_unpolished_peak_keeps_its_tolerance():
+    """singular_value_peaks(polish=False), what the search over d compares: the value is
+    at most the polished one and within the stated tolerance of it."""
+    from raclab.mimo import singular_value_peaks
+
+    m = _weighted_closed_loop(PLANT, CONTROLLER, W_IN, W_OUT)
+    polished, rough = (singular_value_peaks([m], 1e-6, polish=flag)[0] for flag in (True, False))
+    assert rough.value <= polished.value <= rough.value * (1 + 2 * rough.relative_tolerance)

@@ -100,8 +100,8 @@ def singular_value_peak(system, relative_tolerance: float = RELATIVE_TOLERANCE
     return singular_value_peaks([system], relative_tolerance)[0]
 
 
-def singular_value_peaks(systems, relative_tolerance: float = RELATIVE_TOLERANCE
-                         ) -> list[SingularValuePeak]:
+def singular_value_peaks(systems, relative_tolerance: float = RELATIVE_TOLERANCE, *,
+                         polish: bool = True) -> list[SingularValuePeak]:
     """:func:`singular_value_peak` of each system, the iterations of systems of one size
     run together in stacked arrays. Each system's peak is its own, whatever the batch.
 
@@ -111,6 +111,9 @@ def singular_value_peaks(systems, relative_tolerance: float = RELATIVE_TOLERANCE
         Each a StateSpace or anything :func:`as_state_space` accepts.
     relative_tolerance : float, optional
         The certified relative distance to each true peak, in (0, 1e-3].
+    polish : bool, optional
+        Polish each frequency by golden-section search (the value can only rise; the
+        tolerance holds either way). A search that only compares peaks skips it.
 
     Returns
     -------
@@ -133,12 +136,13 @@ def singular_value_peaks(systems, relative_tolerance: float = RELATIVE_TOLERANCE
             groups.setdefault((system.states, system.outputs, system.inputs), []).append(i)
     for members in groups.values():
         for i, (value, where, certified) in zip(members, _peaks(StateSpaceStack(
-                [systems[i] for i in members]), tol)):
+                [systems[i] for i in members]), tol, polish)):
             found[i] = SingularValuePeak(value, where, certified)
     return found
 
 
-def _peaks(stack: StateSpaceStack, tol: float) -> list[tuple[float, float, float]]:
+def _peaks(stack: StateSpaceStack, tol: float, polish: bool = True
+           ) -> list[tuple[float, float, float]]:
     """(peak, frequency, relative tolerance) of each system of a stack: the start from
     ω = 0, ∞, the poles' frequencies (Bruinsma & Steinbuch's) and a log grid across them,
     the Hamiltonian iteration on every system in step, then the polish of the last
@@ -198,7 +202,7 @@ def _peaks(stack: StateSpaceStack, tol: float) -> list[tuple[float, float, float
         high[chosen] = crossings[grows, best[grows] + 1]
         active[members[~grows]] = False
     bracketed = np.flatnonzero(np.isfinite(low))
-    if bracketed.size:
+    if bracketed.size and polish:
         width = np.maximum(high[bracketed], 1e-300)
         x = golden_maximum(lambda w: _sigma_max(stack.response(bracketed, w)), low[bracketed],
                            high[bracketed], 1e-12 * width)

@@ -14,8 +14,8 @@ blocks, so a diagonal Δ of per-channel errors is covered too). The index is the
 such norm over one constant d: each norm is exact (:func:`~raclab.mimo.singular_value_peaks`,
 the Hamiltonian iteration), and log ‖D M D⁻¹‖∞ is convex in log d (a supremum over ω of
 functions convex in it, Sezginer & Overton 1990), so a golden-section search finds the
-minimum; whatever d it stops at, the value reported is the norm at that d, a valid
-certificate. It is at least each side's own index (the diagonal blocks: ρ at the input,
+minimum (comparing norms to 1e-6, d to 1 %); whatever d it stops at, the value reported
+is the norm at that d to the caller's tolerance, a valid certificate. It is at least each side's own index (the diagonal blocks: ρ at the input,
 ρ_o at the output) and equals that index when the other side's weight is zero. A
 frequency-dependent D would be tighter (μ with two full blocks is its D-scaled bound);
 a constant one keeps the certificate exact and cheap.
@@ -41,7 +41,8 @@ from .statespace import StateSpace, block_diagonal
 __all__ = ["JointSmallGainIndex", "joint_small_gain_index", "joint_small_gain_indices"]
 
 _LOG_SPAN = math.log(1e4)  # the search for d: four decades either side of the balancing d
-_LOG_TOLERANCE = 1e-4      # on log d: the norm is flat at its minimum
+_LOG_TOLERANCE = 1e-2      # on log d: the norm is flat at its minimum
+_SEARCH_TOLERANCE = 1e-6   # of the norms compared in the search (the value: the caller's)
 
 
 @dataclass(frozen=True, eq=False)
@@ -174,7 +175,7 @@ def _weighted_closed_loop(plant: StateSpace, controller: StateSpace, w_in: State
     return series(block_diagonal([w_in, w_out]), loop)
 
 
-def _scaled_norms(systems, log_d, tol: float) -> list:
+def _scaled_norms(systems, log_d, tol: float, polish: bool = True) -> list:
     """‖D M D⁻¹‖∞ of each (M, m) at its log d, D = diag(I_m, d·I)."""
     scaled = []
     for (system, m), x in zip(systems, log_d):
@@ -182,7 +183,7 @@ def _scaled_norms(systems, log_d, tol: float) -> list:
         scaled.append(StateSpace.derived(system.a, system.b / scale[None, :],
                                          system.c * scale[:, None],
                                          system.d * scale[:, None] / scale[None, :]))
-    return singular_value_peaks(scaled, tol)
+    return singular_value_peaks(scaled, tol, polish=polish)
 
 
 def _block(system: StateSpace, rows: slice, columns: slice) -> StateSpace:
@@ -213,8 +214,9 @@ def _searched(blocks, tol: float) -> list[JointSmallGainIndex]:
         tol)
     centre = np.array([0.5 * math.log(max(upper.value, 1e-300) / max(lower.value, 1e-300))
                        for upper, lower in zip(off[::2], off[1::2])])
-    best = golden_maximum(lambda x: -np.array([peak.value for peak in _scaled_norms(systems, x, tol)]),
-                          centre - _LOG_SPAN, centre + _LOG_SPAN, _LOG_TOLERANCE)
+    search = max(tol, _SEARCH_TOLERANCE)
+    best = golden_maximum(lambda x: -np.array([peak.value for peak in _scaled_norms(
+        systems, x, search, polish=False)]), centre - _LOG_SPAN, centre + _LOG_SPAN, _LOG_TOLERANCE)
     for k, x, peak in zip(searched, best, _scaled_norms(systems, best, tol)):
         out[k] = JointSmallGainIndex(peak.value, math.exp(x), peak.frequency_rad_s, tol, True)
     return out
