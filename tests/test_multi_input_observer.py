@@ -387,15 +387,18 @@ def test_an_observer_key_in_a_state_feedback_scenario_is_refused():
         parse_scenario(mapping)
 
 
-def test_raclab_check_runs_on_the_observer_scenario(capsys):
-    """The workflow's rows of an observer-based loop: the sensors of the outputs, the
-    section-7 bound declined (its error model is of state feedback), the frozen MIMO
-    rows along the run."""
+def test_raclab_check_runs_on_the_observer_scenario(capsys, tmp_path):
+    """The workflow's rows of an observer-based loop (the example, run for 4 s): the
+    sensors of the outputs, the section-7 bound declined (its error model is of state
+    feedback), the frozen MIMO rows along the run."""
     import json
 
     from raclab.cli import main
 
-    code = main(["check", "--format", "json", str(EXAMPLE)])
+    short = tmp_path / "short.toml"
+    short.write_text(EXAMPLE.read_text().replace("t_final = 20.0", "t_final = 4.0")
+                     .replace("record_points = 400", "record_points = 80"))
+    code = main(["check", "--format", "json", str(short)])
     rows = {row["name"]: row for row in json.loads(capsys.readouterr().out)["criteria"]}
     assert code in (0, 1)
     assert "sensor of y[1]: FirstOrderLag(tau=0.01)" in rows["uncertainty listed"]["value"]
