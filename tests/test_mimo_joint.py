@@ -179,3 +179,67 @@ def test_an_unpolished_peak_keeps_its_tolerance():
     m = _weighted_closed_loop(PLANT, CONTROLLER, W_IN, W_OUT)
     polished, rough = (singular_value_peaks([m], 1e-6, polish=flag)[0] for flag in (True, False))
     assert rough.value <= polished.value <= rough.value * (1 + 2 * rough.relative_tolerance)
+
+
+# -- delayed actuators -----------------------------------------------------------------------
+def lag(tau):
+    return StateSpace([[-1.0 / tau]], [[1.0 / tau]], [[1.0]], [[0.0]])
+
+
+CHAINS = block_diagonal([lag(0.05), lag(0.02)])  # W_IN = CHAINS − I
+
+
+def delayed_scaled_norm(tau, omega, d):
+    """σ_max(D M D⁻¹) on a grid with W_i = G·e^{-jωτ} − I (the definition, dense)."""
+    from raclab.mimo.joint import _weighted_closed_loop as closed
+
+    identity = [StateSpace(np.zeros((0, 0)), np.zeros((0, 2)), np.zeros((2, 0)), np.eye(2))] * 2
+    n = closed(PLANT, CONTROLLER, *identity).frequency_response(omega)
+    w = np.zeros((omega.size, 4, 4), dtype=complex)
+    w[:, :2, :2] = CHAINS.frequency_response(omega) * np.exp(
+        -1j * omega[:, None] * np.asarray(tau))[:, None, :] - np.eye(2)
+    w[:, 2:, 2:] = W_OUT.frequency_response(omega)
+    scale = np.array([1.0, 1.0, d, d])
+    return np.linalg.svd((n @ w) * scale[:, None] / scale[None, :], compute_uv=False)[:, 0]
+
+
+def test_the_delayed_index_without_delays_is_the_rational_one():
+    """Delays 0: the grid search with its bound beyond the band gives the exact rational
+    index to 0.2 %, never below it."""
+    from raclab.mimo import delayed_joint_small_gain_indices
+
+    exact = joint_small_gain_index(PLANT, CONTROLLER, W_IN, W_OUT).value
+    found = delayed_joint_small_gain_indices([(PLANT, CONTROLLER)], [(CHAINS, [0.0, 0.0], W_OUT)])[0]
+    assert exact * (1 - 1e-9) <= found <= exact * 1.002
+
+
+def test_the_delayed_index_is_the_scaled_norm_with_the_delays(monkeypatch):
+    """Delays of 10 and 30 ms: at the d the search stops at, the value is the dense grid's
+    sup of σ_max(D M D⁻¹) with the delays in W_i (not below it: never optimistic), and no d
+    of a fine grid does better; the delays raise the index; an unstable nominal loop has
+    none; a zero W_o gives the actuators' delayed index."""
+    import raclab.mimo.joint as joint
+    from raclab.mimo import delayed_joint_small_gain_indices, delayed_small_gain_indices
+
+    tau = [0.01, 0.03]
+    chosen = {}
+    search = joint.golden_maximum
+
+    def spy(*args):
+        chosen["log_d"] = search(*args)
+        return chosen["log_d"]
+
+    monkeypatch.setattr(joint, "golden_maximum", spy)
+    found = delayed_joint_small_gain_indices([(PLANT, CONTROLLER)], [(CHAINS, tau, W_OUT)])[0]
+    d = float(np.exp(chosen["log_d"][0]))
+    omega = np.geomspace(1e-3, 1e5, 40001)
+    dense = delayed_scaled_norm(tau, omega, d).max()
+    assert dense <= found * (1 + 1e-9) and found == pytest.approx(dense, rel=1e-6)
+    assert found <= min(delayed_scaled_norm(tau, omega, x).max()
+                        for x in np.geomspace(d / 2, 2 * d, 9)) * (1 + 1e-9)
+    assert found > joint_small_gain_index(PLANT, CONTROLLER, W_IN, W_OUT).value
+    assert delayed_joint_small_gain_indices([(PLANT, -np.asarray(CONTROLLER.d))],
+                                            [(CHAINS, tau, W_OUT)]) == [np.inf]
+    static = np.asarray(CONTROLLER.d)
+    assert delayed_joint_small_gain_indices([(PLANT, static)], [(CHAINS, tau, zero(2))]) == \
+        delayed_small_gain_indices([(PLANT, static)], [(CHAINS, tau)])

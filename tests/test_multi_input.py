@@ -953,20 +953,20 @@ def test_a_single_input_loop_has_the_single_input_certificates():
     assert b.closed_loop_stable == a.closed_loop_stable
 
 
-def test_the_certificate_of_delayed_actuators_with_sensors_is_not_evaluated():
-    """ρ of a loop with an actuator delay and sensor dynamics (no joint index computed):
-    NaN in the frozen figures, and the workflow's ρ rows fail as "not evaluated" rather
-    than passing on the actuators alone; ρ_i and ρ_o are still there."""
+def test_the_certificate_of_delayed_actuators_with_sensors_is_their_joint_index():
+    """ρ of a loop with an actuator delay and sensor dynamics is the delayed joint index of
+    its nominal pair with W_i = G_a·e^{-sτ} − 1 and W_o, above each side's index; without
+    the sensors it is the actuators' delayed index."""
     from raclab.frozen_mimo import mimo_figures
-    from raclab.workflow._multi_input import _not_evaluated_row
+    from raclab.mimo import delayed_joint_small_gain_indices
 
     loop = coupled(delay=0.02, sensors=(0.01, 0.0))
     theta = np.array([loop.theta0 + np.r_[3.0, 0.5, 1.0, 0.0, 0.1, 0.0, 0.2, 2.5, 1.0, 0.0, 0.0, 0.2]])
     figures = mimo_figures(loop, [0.0], theta)
-    assert np.isnan(figures.small_gain_index[0])
-    assert 0 < figures.actuator_small_gain_index[0] < 1 and 0 < figures.sensor_small_gain_index[0] < 1
-    row = _not_evaluated_row("run: worst frozen small-gain index rho", "< 1", "K")
-    assert not row.passed and row.value == "not evaluated"
-    # without the sensors the delayed ρ is the actuators' index
+    want = delayed_joint_small_gain_indices(
+        [loop.frozen_pair(theta[0], true=False)],
+        [(loop.actuator_chains, loop.input_delays_s, loop.output_multiplicative_weight)])[0]
+    assert figures.small_gain_index[0] == want
+    assert want > max(figures.actuator_small_gain_index[0], figures.sensor_small_gain_index[0]) > 0
     plain = mimo_figures(coupled(delay=0.02), [0.0], theta)
     assert plain.small_gain_index[0] == plain.actuator_small_gain_index[0] > 0

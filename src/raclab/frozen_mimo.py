@@ -29,9 +29,9 @@ side the other figures are broken at:
   ρ_o = sup σ_max(T_o0·W_o): each side alone, the other nominal (0 without its dynamics);
   ρ >= both.
 
-With actuator delays ρ_i is :func:`raclab.mimo.delayed_small_gain_indices`'s; the joint
-index of delayed actuators with sensors is not computed (NaN: not evaluated, so no
-certificate).
+With actuator delays ρ_i is :func:`raclab.mimo.delayed_small_gain_indices`'s and the
+joint index :func:`raclab.mimo.delayed_joint_small_gain_indices`'s, both searched on the
+delayed module's grid and bounded beyond its band.
 
 At the output the loop is L_o = P K (n×n of rank m under state feedback; p×p on an
 observer, broken at the measured outputs): its disk margin and loop-at-a-time reserves are
@@ -59,9 +59,9 @@ from ._values import ValueEquality
 from .errors import invalid_value
 from .frozen import Refinement, checked_loops, checked_scenario, trajectories_of
 from .loops import MultiInputLoop
-from .mimo import (closed_loop_stable, delayed_mimo_margins_of, delayed_small_gain_indices,
-                   joint_small_gain_indices, loops_at_a_time, multiloop_disk_margins, peaks_at,
-                   small_gain_indices)
+from .mimo import (closed_loop_stable, delayed_joint_small_gain_indices, delayed_mimo_margins_of,
+                   delayed_small_gain_indices, joint_small_gain_indices, loops_at_a_time,
+                   multiloop_disk_margins, peaks_at, small_gain_indices)
 from .mimo.singular_value_margins import from_peaks
 from .simulate import SimResult
 
@@ -179,8 +179,7 @@ class MimoFrozenTrajectory(Plottable, ValueEquality):
         stable).
     small_gain_index : numpy.ndarray
         ρ, the small-gain certificate of the actuators and the sensors together (module
-        docstring; inf where the nominal frozen loop is not stable, NaN where it is not
-        evaluated).
+        docstring; inf where the nominal frozen loop is not stable).
     sensor_small_gain_index : numpy.ndarray
         ρ_o = sup σ_max(T_o0·W_o) at the output, of the sensors (0 without sensor dynamics,
         inf where the nominal frozen loop is not stable).
@@ -515,9 +514,13 @@ def _delayed_analyses(frozen, needs, at) -> list[tuple]:
             [(loop.nominal_plant, gain) for (loop, _), (_, gain) in zip(frozen, pairs)],
             [(loop.actuator_chains, loop.input_delays_s) for loop, _ in frozen]))
         rho_o = _sensor_indices(frozen, nominal, rho_i)
-        # the joint index of delayed actuators and sensors is not computed: not evaluated
-        rho = np.array([math.nan if loop.has_sensor_dynamics and np.isfinite(r) else r
-                        for (loop, _), r in zip(frozen, rho_i)])
+        rho = rho_i.copy()  # the joint index where there are sensors, on the delayed grid
+        sensed = [i for i, (loop, _) in enumerate(frozen)
+                  if loop.has_sensor_dynamics and np.isfinite(rho_i[i])]
+        rho[sensed] = delayed_joint_small_gain_indices(
+            [nominal[i] for i in sensed],
+            [(frozen[i][0].actuator_chains, frozen[i][0].input_delays_s,
+              frozen[i][0].output_multiplicative_weight) for i in sensed])
     return [(m.closed_loop_stable, m.loops, m.disk_margin,
              (m.sensitivity, m.complementary_sensitivity), r, r_o, r_i)
             for m, r, r_o, r_i in zip(margins, rho, rho_o, rho_i)]

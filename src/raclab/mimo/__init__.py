@@ -40,7 +40,8 @@ from .delayed import (DelayedChannelMargins, DelayedLoopAtATime, DelayedMimoMarg
                       delayed_sensitivity_response, delayed_small_gain_indices)
 from .disk import MultiloopDiskMargin, multiloop_disk_margin, multiloop_disk_margins
 from .hinf import SingularValuePeak, singular_value_peak, singular_value_peaks
-from .joint import JointSmallGainIndex, joint_small_gain_index, joint_small_gain_indices
+from .joint import (JointSmallGainIndex, delayed_joint_small_gain_indices, joint_small_gain_index,
+                    joint_small_gain_indices)
 from .loop_at_a_time import LoopAtATime, loop_at_a_time, loops_at_a_time
 from .peaks import (MimoSmallGainIndex, SensitivityPeaks, sensitivity_peaks, sensitivity_peaks_of,
                     peaks_at, sensitivity_response, small_gain_index, small_gain_indices)
@@ -57,6 +58,7 @@ __all__ = ["StateSpace", "as_state_space", "block_diagonal", "series",
            "SingularValuePeak", "singular_value_peak", "singular_value_peaks",
            "SensitivityPeaks", "sensitivity_peaks", "sensitivity_peaks_of", "sensitivity_response", "MimoSmallGainIndex", "small_gain_index", "small_gain_indices", "peaks_at",
            "JointSmallGainIndex", "joint_small_gain_index", "joint_small_gain_indices",
+           "delayed_joint_small_gain_indices",
            "MultiloopDiskMargin", "multiloop_disk_margin", "multiloop_disk_margins",
            "mu_upper_bounds", "mu_lower_bound", "mu_lower_bounds",
            "SingularValueMargins", "singular_value_margins", "singular_value_margins_of",

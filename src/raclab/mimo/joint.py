@@ -33,12 +33,16 @@ from .._values import ValueEquality
 from ..errors import invalid_value
 from ._interconnect import checked_pair, plant_and_controller, series
 from ._mu import golden_maximum
-from .hinf import RELATIVE_TOLERANCE, checked_tolerance, singular_value_peaks
+from .delayed import (_BEYOND, _LEVEL, _band_top, _delays, _figure_grid, _peaks, _sigma_max,
+                      delayed_small_gain_indices)
+from .hinf import (RELATIVE_TOLERANCE, _imaginary_eigenvalues, checked_tolerance,
+                   singular_value_peaks)
 from .peaks import Certifying, _checked_weight
 from .stability import stability_of
-from .statespace import StateSpace, block_diagonal
+from .statespace import StateSpace, StateSpaceStack, block_diagonal
 
-__all__ = ["JointSmallGainIndex", "joint_small_gain_index", "joint_small_gain_indices"]
+__all__ = ["JointSmallGainIndex", "delayed_joint_small_gain_indices", "joint_small_gain_index",
+           "joint_small_gain_indices"]
 
 _LOG_SPAN = math.log(1e4)  # the search for d: four decades either side of the balancing d
 _LOG_TOLERANCE = 1e-2      # on log d: the norm is flat at its minimum
@@ -220,3 +224,139 @@ def _searched(blocks, tol: float) -> list[JointSmallGainIndex]:
     for k, x, peak in zip(searched, best, _scaled_norms(systems, best, tol)):
         out[k] = JointSmallGainIndex(peak.value, math.exp(x), peak.frequency_rad_s, tol, True)
     return out
+
+
+# -- actuators with transport delays ----------------------------------------------------------
+_SEARCH_POINTS = 24  # per block of M: the grid points the search over d keeps
+
+
+def delayed_joint_small_gain_indices(loops, weights) -> list[float]:
+    """The joint index of nominal loops whose input weights carry transport delays,
+    W_i = diag(G_j(s)·e^{-sτ_j} − 1), W_o rational: not rational, so the norm at each d is
+    searched on the grid of :mod:`raclab.mimo.delayed` (refined at its peak) and bounded
+    beyond its band.
+
+    Beyond the band, where σ_max(P0)·sup‖K‖ < ℓ = 1e-3, the blocks of D M D⁻¹ are bounded
+    by b = ℓ/(1 − ℓ) (T_i, T_o), (1 + b) times the peak of ‖K·W_o‖ beyond the band
+    (S_i K W_o; by bisection on the Hamiltonian's crossings) and ℓ/(sup‖K‖(1 − ℓ)) (P S_i),
+    times the weights' peaks, and σ_max of the matrix of these four bounds bounds
+    σ_max(D M D⁻¹): the value at each d is at least that bound (never optimistic on that
+    account). The search over d reads the grid points where D M D⁻¹
+    peaks at a few trial d; the value is then the whole grid's at the d found. Where W_o
+    is 0 this is :func:`~raclab.mimo.delayed_small_gain_indices`'s ρ_i.
+
+    Parameters
+    ----------
+    loops : iterable of pairs
+        (P0, K) of each nominal loop: P0 rational and strictly proper, K any controller.
+    weights : iterable of triples
+        (G, τ, W_o) of each loop: the actuators' rational parts (a diagonal m × m
+        StateSpace), their m delays, and the p × p output weight.
+
+    Returns
+    -------
+    list of float
+        One per loop (inf where the nominal loop is not stable).
+    """
+    out = []
+    for i, (pair, (chains, tau, w_out)) in enumerate(zip(loops, weights)):
+        plant, controller = plant_and_controller(*checked_pair(pair, f"loops[{i}]"))
+        m, p = plant.inputs, plant.outputs
+        tau = np.asarray(tau, dtype=float)
+        w_out = _checked_weight(w_out, p, "output")
+        if _is_zero(w_out):
+            if controller.states:
+                raise invalid_value(f"loops[{i}]: K", "a static gain where W_o is 0 (the "
+                                    "actuators' delayed index)", f"{controller.states} states")
+            out.append(delayed_small_gain_indices([(plant, controller.d)], [(chains, tau)])[0])
+            continue
+        identity = [StateSpace.derived(np.zeros((0, 0)), np.zeros((0, k)), np.zeros((k, 0)),
+                                       np.eye(k)) for k in (m, p)]
+        nominal = _weighted_closed_loop(plant, controller, *identity)
+        if not stability_of(nominal.a).stable:
+            out.append(math.inf)
+            continue
+        k_peak = singular_value_peaks([controller])[0].value
+        if k_peak == 0.0:  # no feedback: M has its (2, 1) block only, μ = 0
+            out.append(0.0)
+            continue
+        w_in_peak = 1.0 + (singular_value_peaks([chains])[0].value if chains.states else
+                           float(np.max(np.abs(chains.d))))
+        w_out_peak = singular_value_peaks([w_out])[0].value
+        top = _band_top(plant, _LEVEL / k_peak)
+        kw_peak = _peak_beyond(series(w_out, controller), top)
+        # the delays turn W_i's columns of M only where N's input columns times G are not
+        # small: beyond, the steps of 2°/τ are not needed
+        inputs = StateSpace.derived(nominal.a, nominal.b[:, :m], nominal.c, nominal.d[:, :m])
+        turning = min(top, _band_top(series(chains, inputs), _LEVEL)) if not np.any(
+            inputs.d) else top
+        grid = _figure_grid(top, np.concatenate([nominal.poles(), chains.poles(), w_out.poles()]),
+                            tau, turning)
+
+        def weighted(omega, nominal=nominal, chains=chains, tau=tau, w_out=w_out, m=m):
+            omega = np.atleast_1d(omega)
+            w = np.zeros((omega.size, m + p, m + p), dtype=complex)
+            w[:, :m, :m] = chains.frequency_response(omega) * _delays(tau, omega)[:, None, :] \
+                - np.eye(m)
+            w[:, m:, m:] = w_out.frequency_response(omega)
+            return nominal.frequency_response(omega) @ w
+
+        def tail(log_d, b=_BEYOND):
+            # σ_max of a block matrix is at most that of the matrix of its blocks' norms
+            d = math.exp(log_d)
+            bounds = np.array([[b * w_in_peak, (1.0 + b) * kw_peak / d],
+                               [d * (1.0 + b) * _LEVEL * w_in_peak / k_peak, b * w_out_peak]])
+            return float(np.linalg.svd(bounds, compute_uv=False)[0])
+
+        def scaled(matrices, log_d):
+            scale = np.concatenate([np.ones(m), np.full(p, math.exp(log_d))])
+            return matrices * scale[:, None] / scale[None, :]
+
+        values = weighted(grid)
+        blocks = [_sigma_max(values[:, rows, columns]) for rows, columns in (
+            (slice(0, m), slice(0, m)), (slice(0, m), slice(m, None)),
+            (slice(m, None), slice(0, m)), (slice(m, None), slice(m, None)))]
+        centre = 0.5 * math.log(max(blocks[1].max(), 1e-300) / max(blocks[2].max(), 1e-300))
+        # the search reads the points where a block peaks (D M D⁻¹ scales the blocks)
+        kept = values[sorted(set().union(*(np.argsort(block)[-_SEARCH_POINTS:]
+                                           for block in blocks)))]
+
+        def searched(x):
+            return np.array([max(_sigma_max(scaled(kept, float(v))).max(), tail(float(v)))
+                             for v in np.atleast_1d(x)])
+
+        best = float(golden_maximum(lambda x: -searched(x), np.array([centre - _LOG_SPAN]),
+                                    np.array([centre + _LOG_SPAN]), _LOG_TOLERANCE)[0])
+
+        def at_best(_, omega, x=best):
+            return _sigma_max(scaled(weighted(omega), x))
+
+        peak = _peaks(at_best, [grid], at_best(None, grid), float(tail(best)))[0]
+        out.append(peak.value)
+    return out
+
+
+def _peak_beyond(system: StateSpace, omega0: float) -> float:
+    """An upper bound of sup over ω >= ω0 of σ_max(system(jω)), to 1e-9 relative: the
+    global peak if it lies there, else the level, bisected, above which σ_max has no
+    crossing beyond ω0 (the Hamiltonian's imaginary eigenvalues, kept clear of σ_max(D)
+    as in :mod:`raclab.mimo.hinf`)."""
+    peak = singular_value_peaks([system])[0]
+    if peak.frequency_rad_s >= omega0 or not system.states:
+        return peak.value * (1.0 + 2.0 * peak.relative_tolerance)
+    stack = StateSpaceStack([system])
+    d_gain = float(np.linalg.svd(system.d, compute_uv=False)[0]) if system.d.size else 0.0
+    at_start = float(np.linalg.svd(system.frequency_response(omega0), compute_uv=False)[0])
+    low = max(at_start, d_gain)
+    high = peak.value * (1.0 + 2.0 * peak.relative_tolerance)
+    floor = d_gain * (1.0 + 1e-6)
+    while high - low > 1e-9 * high:
+        level = 0.5 * (low + high)
+        if level <= floor:
+            break
+        crossings = _imaginary_eigenvalues(stack, np.zeros(1, dtype=int), np.array([level]))[0]
+        if np.any(crossings[np.isfinite(crossings)] > omega0):
+            low = level
+        else:
+            high = level
+    return high

@@ -98,9 +98,6 @@ def _family_rows(ctx: Context):
     family = frozen_family(ctx.loop, lo, hi)
     rows = []
     for requirement, label, value, theta, text, ok in _family_checks(ctx, family):
-        if requirement == "small_gain_index" and _not_evaluated(value):
-            rows.append(_not_evaluated_row(label, text, step))
-            continue
         where = f"at {ctx.theta_text(theta)}" if theta is not None else ""
         if requirement == "stability":
             where = f"of {family.evaluated}" + (f"; e.g. {where}" if not ok else "")
@@ -109,20 +106,6 @@ def _family_rows(ctx: Context):
                                 "requirements) or lower Γ")
         rows.append(Criterion(label, value, text, ok, hint, where, step))
     return rows, family
-
-
-def _not_evaluated(value) -> bool:
-    return isinstance(value, float) and math.isnan(value)
-
-
-def _not_evaluated_row(label: str, text: str, step: str) -> Criterion:
-    """ρ where it is not computed (delayed actuators with sensors): no certificate."""
-    return Criterion(label, "not evaluated", text, False,
-                     "no small-gain certificate of delayed actuators together with sensor "
-                     "dynamics is computed (raclab.frozen_mimo), so this requirement cannot "
-                     "be shown met; the disk margin and the reserves carry the true loop, "
-                     "delays and sensors included",
-                     "the joint index needs a rational loop", step)
 
 
 def _along_the_run_rows(ctx: Context, result):
@@ -147,10 +130,6 @@ def _along_the_run_rows(ctx: Context, result):
         if key not in ctx.reqs:
             continue
         requirement = REGISTRY[key]
-        if key == "rho_max" and _not_evaluated(value):
-            rows.append(_not_evaluated_row(f"run: worst frozen {ROW_NAMES[key]}",
-                                           requirement.text(ctx.reqs[key]), step))
-            continue
         ok = requirement.met(value, ctx.reqs[key])
         rows.append(Criterion(f"run: worst frozen {ROW_NAMES[key]}", value,
                               requirement.text(ctx.reqs[key]), ok, None if ok else fix(at),
