@@ -241,9 +241,9 @@ def delayed_joint_small_gain_indices(loops, weights) -> list[float]:
     (S_i K W_o; by bisection on the Hamiltonian's crossings) and ℓ/(sup‖K‖(1 − ℓ)) (P S_i),
     times the weights' peaks, and σ_max of the matrix of these four bounds bounds
     σ_max(D M D⁻¹): the value at each d is at least that bound (never optimistic on that
-    account). The search over d reads the grid points where D M D⁻¹
-    peaks at a few trial d; the value is then the whole grid's at the d found. Where W_o
-    is 0 this is :func:`~raclab.mimo.delayed_small_gain_indices`'s ρ_i.
+    account). The search over d reads the grid points where a block of M peaks; the value
+    is then the whole grid's (refined) at the d found. Where W_o is 0 this is
+    :func:`~raclab.mimo.delayed_small_gain_indices`'s ρ_i.
 
     Parameters
     ----------
