@@ -25,7 +25,7 @@ from raclab.mimo import loop_at_a_time, multiloop_disk_margin, sensitivity_peaks
 from raclab.signals import Sinusoids, Step
 from raclab.simulate import simulate
 
-pytestmark = pytest.mark.xdist_group("multi_input")  # one worker: kernels compiled once
+pytestmark = pytest.mark.xdist_group("multi_input_observer")  # one worker: its kernels compiled once
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "two_output_observer.toml"
 A = np.array([[0.5, 1.0, 0.0], [0.0, -2.0, 1.0], [0.5, 0.0, -3.0]])
