@@ -431,9 +431,9 @@ def test_the_observer_recovers_the_state_feedback_margins_as_nu_tends_to_zero():
 
 
 def test_a_sweep_over_the_observer_design_is_the_scenarios_run_alone(tmp_path):
-    """A sweep of the observer example over ν (its observer's design) and Γ: chunks of 1
-    or 3 give the same bits, and a row is its scenario run alone (the frozen MIMO figures
-    of the observer-based loop along the run)."""
+    """A sweep of the observer example over ν (its observer's design): chunks of 1 or 2
+    give the same bits, and a row is its scenario run alone (the frozen MIMO figures of
+    the observer-based loop along the run)."""
     import pandas
 
     from raclab import frozen_mimo_trajectory
@@ -441,16 +441,16 @@ def test_a_sweep_over_the_observer_design_is_the_scenarios_run_alone(tmp_path):
     from raclab.config import parse_scenario
     from raclab.sweep import parse_sweep, read_results, run_sweep
 
-    spec = parse_sweep({"scenario": str(EXAMPLE), "base": {"simulation": {"t_final": 2.0}},
-                        "axes": {"controller": {"nu": {"values": [0.01, 1.0]}},
-                                 "law": {"gamma": {"values": [1.0, 10.0]}}},
+    spec = parse_sweep({"scenario": str(EXAMPLE), "base": {"simulation": {"t_final": 2.0},
+                                                           "law": {"gamma": 10.0}},
+                        "axes": {"controller": {"nu": {"values": [0.01, 0.1, 1.0]}}},
                         "frozen": {"points": 20}})
     run_sweep(spec, tmp_path / "a", chunk_size=1)
-    run_sweep(spec, tmp_path / "b", chunk_size=3)
+    run_sweep(spec, tmp_path / "b", chunk_size=2)
     a, _ = read_results(tmp_path / "a")
     b, _ = read_results(tmp_path / "b")
     pandas.testing.assert_frame_equal(a, b, check_exact=True)
-    row = a[(a["controller.nu"] == 1.0) & (a["law.gamma"] == 10.0)].iloc[0]
+    row = a[a["controller.nu"] == 1.0].iloc[0]
     mapping = read_toml(EXAMPLE, "scenario")
     mapping["simulation"] = {**mapping["simulation"], "t_final": 2.0}
     mapping["controller"] = {**mapping["controller"], "nu": 1.0}
@@ -461,7 +461,7 @@ def test_a_sweep_over_the_observer_design_is_the_scenarios_run_alone(tmp_path):
     assert row["worst_disk_margin"] == alone.worst_disk_margin
     assert row["rms_error"] == result.metrics["rms_error"][0]
     # the slower observer (ν = 1) keeps less reserve than ν = 0.01, as the design says
-    fast = a[(a["controller.nu"] == 0.01) & (a["law.gamma"] == 10.0)].iloc[0]
+    fast = a[a["controller.nu"] == 0.01].iloc[0]
     assert fast["worst_disk_margin"] > row["worst_disk_margin"]
 
 
