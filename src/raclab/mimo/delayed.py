@@ -332,11 +332,7 @@ def delayed_small_gain_indices(loops, weights) -> list[float]:
         if not stability_of(t0.a).stable:
             continue  # the nominal loop is not stable: inf
         # beyond the band where σ_max(T0) reaches ℓ/sup‖W‖, σ_max(T0·W) < ℓ
-        if id(chains) not in w_max_of:  # a trajectory's loops share their actuators
-            w_max_of[id(chains)] = (chains, 1.0 + (
-                singular_value_peaks([chains])[0].value if chains.states else
-                float(np.max(np.abs(chains.d)))))
-        w_max = w_max_of[id(chains)][1]
+        w_max = _weight_peak(chains, w_max_of)
         # the delays turn T0·W = T0·G·D − T0 only where T0·G is not small: beyond the last
         # frequency where σ_max(T0·G) reaches ℓ, T0·W is −T0 within ℓ, which turns slowly
         top = _band_top(t0, _LEVEL / w_max)
@@ -363,6 +359,16 @@ def delayed_small_gain_indices(loops, weights) -> list[float]:
         for k, peak in zip(group, _peaks(weighted, group_grids, weighted(owner, omega), _LEVEL)):
             out[members[k]] = peak.value
     return out
+
+
+def _weight_peak(chains: StateSpace, cache: dict) -> float:
+    """1 + sup_ω σ_max(G(jω)) of the actuators' rational parts G: a bound of the delayed
+    weight ‖G·D − I‖ whatever the delays D, once per ``chains`` object in ``cache`` (a
+    trajectory's loops share their actuators)."""
+    if id(chains) not in cache:
+        cache[id(chains)] = (chains, 1.0 + (singular_value_peaks([chains])[0].value
+                                            if chains.states else float(np.max(np.abs(chains.d)))))
+    return cache[id(chains)][1]
 
 
 # ---------------------------------------------------------------------------------------

@@ -17,10 +17,10 @@ polished by a golden-section search on σ_max, which only raises the attained va
 systems (:func:`singular_value_peaks`) iterate together, in stacked arrays.
 
 H(γ) inverts R and S, singular at γ = σ_max(D): just above it the imaginary eigenvalues
-are lost to rounding (a 4-state closed loop whose peak at 6.8 rad/s is 0.2 % above
-σ_max(D) was reported at σ_max(D), the start from ω = ∞, test_mimo_joint.py). So a start within 1 % of
-σ_max(D) also reads a log grid across the poles (what makes γ_lb exceed σ_max(D) wherever
-the peak does by more than the grid misses), and no level tested is below
+are lost to rounding (a closed loop whose peak at 6.8 rad/s is 0.2 % above σ_max(D) was
+reported at σ_max(D), the start from ω = ∞, test_mimo_joint.py). So a start within 1 %
+of σ_max(D) also reads a log grid across the poles (what makes γ_lb exceed σ_max(D)
+wherever the peak does by more than the grid misses), and no level tested is below
 σ_max(D)·(1 + 1e-6): where the iteration stops at that floor, the peak's stated
 ``relative_tolerance`` is widened to cover it (at most 5e-7 relative above the value).
 """

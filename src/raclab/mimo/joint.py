@@ -15,10 +15,11 @@ such norm over one constant d: each norm is exact (:func:`~raclab.mimo.singular_
 the Hamiltonian iteration), and log ‖D M D⁻¹‖∞ is convex in log d (a supremum over ω of
 functions convex in it, Sezginer & Overton 1990), so a golden-section search finds the
 minimum (comparing norms to 1e-6, d to 1 %); whatever d it stops at, the value reported
-is the norm at that d to the caller's tolerance, a valid certificate. It is at least each side's own index (the diagonal blocks: ρ at the input,
-ρ_o at the output) and equals that index when the other side's weight is zero. A
-frequency-dependent D would be tighter (μ with two full blocks is its D-scaled bound);
-a constant one keeps the certificate exact and cheap.
+is the norm at that d to the caller's tolerance, a valid certificate. It is at least each
+side's own index (the diagonal blocks: ρ at the input, ρ_o at the output) and equals that
+index when the other side's weight is zero. A frequency-dependent D would be tighter (μ
+with two full blocks is its D-scaled bound); a constant one keeps the certificate exact
+and cheap.
 """
 
 from __future__ import annotations
@@ -34,8 +35,8 @@ from ..errors import invalid_value
 from ._interconnect import checked_pair, plant_and_controller, series
 from ._mu import golden_maximum
 from .delayed import (_BEYOND, _LEVEL, _band_top, _delays, _figure_grid, _peaks, _sigma_max,
-                      delayed_small_gain_indices)
-from .hinf import (RELATIVE_TOLERANCE, _imaginary_eigenvalues, checked_tolerance,
+                      delayed_small_gain_indices, _weight_peak)
+from .hinf import (_D_GAP, RELATIVE_TOLERANCE, _imaginary_eigenvalues, checked_tolerance,
                    singular_value_peaks)
 from .peaks import Certifying, _checked_weight
 from .stability import stability_of
@@ -258,12 +259,15 @@ def delayed_joint_small_gain_indices(loops, weights) -> list[float]:
     list of float
         One per loop (inf where the nominal loop is not stable).
     """
-    out = []
+    out, w_in_peaks, outputs = [], {}, {}  # the weights' checks and peaks, once per object
     for i, (pair, (chains, tau, w_out)) in enumerate(zip(loops, weights)):
         plant, controller = plant_and_controller(*checked_pair(pair, f"loops[{i}]"))
         m, p = plant.inputs, plant.outputs
         tau = np.asarray(tau, dtype=float)
-        w_out = _checked_weight(w_out, p, "output")
+        if id(w_out) not in outputs:
+            checked = _checked_weight(w_out, p, "output")
+            outputs[id(w_out)] = (w_out, checked, singular_value_peaks([checked])[0].value)
+        _, w_out, w_out_peak = outputs[id(w_out)]
         if _is_zero(w_out):
             if controller.states:
                 raise invalid_value(f"loops[{i}]: K", "a static gain where W_o is 0 (the "
@@ -280,14 +284,12 @@ def delayed_joint_small_gain_indices(loops, weights) -> list[float]:
         if k_peak == 0.0:  # no feedback: M has its (2, 1) block only, μ = 0
             out.append(0.0)
             continue
-        w_in_peak = 1.0 + (singular_value_peaks([chains])[0].value if chains.states else
-                           float(np.max(np.abs(chains.d))))
-        w_out_peak = singular_value_peaks([w_out])[0].value
+        w_in_peak = _weight_peak(chains, w_in_peaks)
         top = _band_top(plant, _LEVEL / k_peak)
         kw_peak = _peak_beyond(series(w_out, controller), top)
         # the delays turn W_i's columns of M only where N's input columns times G are not
         # small: beyond, the steps of 2°/τ are not needed
-        inputs = StateSpace.derived(nominal.a, nominal.b[:, :m], nominal.c, nominal.d[:, :m])
+        inputs = _block(nominal, slice(None), slice(0, m))
         turning = min(top, _band_top(series(chains, inputs), _LEVEL)) if not np.any(
             inputs.d) else top
         grid = _figure_grid(top, np.concatenate([nominal.poles(), chains.poles(), w_out.poles()]),
@@ -349,7 +351,7 @@ def _peak_beyond(system: StateSpace, omega0: float) -> float:
     at_start = float(np.linalg.svd(system.frequency_response(omega0), compute_uv=False)[0])
     low = max(at_start, d_gain)
     high = peak.value * (1.0 + 2.0 * peak.relative_tolerance)
-    floor = d_gain * (1.0 + 1e-6)
+    floor = d_gain * (1.0 + _D_GAP)
     while high - low > 1e-9 * high:
         level = 0.5 * (low + high)
         if level <= floor:
