@@ -53,9 +53,15 @@ def test_at_the_matching_gains_the_plant_is_the_reference_model():
 
 
 def test_the_adaptive_augmentation_recovers_tracking_at_60_percent_effectiveness(table):
+    """The run's figures, as the engine computes them (the engine itself equals the loop
+    equations stepped independently: tests/test_engine_reference.py)."""
     baseline, adaptive = table["baseline"], table["adaptive"]
     assert baseline.status == adaptive.status == "ok"
-    assert adaptive.rms_error < baseline.rms_error / 5
+    assert baseline.rms_error == pytest.approx(0.00611668223919026, rel=1e-9)
+    assert baseline.max_error == pytest.approx(0.007596083736878473, rel=1e-9)
+    assert adaptive.rms_error == pytest.approx(0.0006816041537743392, rel=1e-9)
+    assert adaptive.max_error == pytest.approx(0.007066442245855994, rel=1e-9)
+    assert baseline.rms_error / adaptive.rms_error == pytest.approx(8.974, abs=1e-3)
     # the lost effectiveness and the actuators cost margin; adaptation keeps the frozen loop
     # stable along the run (a positive disk margin throughout)
     assert baseline.phase_margin_deg < table["published"].phase_margin_deg

@@ -69,8 +69,8 @@ def test_what_no_member_uses_is_not_in_the_kernel(monkeypatch):
     diagonal Γ has no off-diagonal products."""
     plain = _engine.source_for(_structure([loop((SigmaModification(0.1),))], monkeypatch))
     full = _engine.source_for(_structure([loop(), EVERYTHING], monkeypatch))
-    for fragment in ("u_buffers[b, 0, step % ud]", "rl * period", "is_sampled", "theta_norm",
-                     "active = abs(eps)"):
+    for fragment in ("u_buffers[b, 0, step % ud]", "rl * period", "is_sampled", "th_norm_c0",
+                     "adapting_c0 = abs("):
         assert fragment not in plain and fragment in full, fragment
     assert "gamma_0_1" not in plain and "gamma_0_0" in plain
 
@@ -171,3 +171,121 @@ def test_a_user_function_returning_a_literal_array_is_inlined_as_a_tuple():
         copy = _engine._inlined(function)
         assert isinstance(copy(x), tuple) == as_tuple
         np.testing.assert_array_equal(np.asarray(copy(x)), function(x))
+
+
+# -- the kernel key: everything a user function reads ---------------------------------------
+def _user_loop(function):
+    from raclab.loops import Regressor
+    regressor = Regressor(("function",), function=function, function_size=1)
+    return AdaptiveLoop(Plant([[0.0]], [1.0], regressor=regressor, theta_star=(1.0,)),
+                        ReferenceModel([[-2.0]], [2.0]), StateFeedback(),
+                        GradientLaw(0.0, "output"), x0=(1.0,))
+
+
+def _run_final_state(function):
+    """x at the last step's start, t = 4 − dt."""
+    return simulate(_user_loop(function), t_final=4.0, dt=1e-3, record_points=4000).x[0, -1, 0]
+
+
+def _make_scaled(k):
+    @numba.njit
+    def scaled(x):
+        return (k * x[0],)
+    return scaled
+
+
+def test_a_closure_runs_its_own_cell_values():
+    """φ(x) = k·x, k a closure cell: x' = k x, Euler x_i = (1 + k·dt)^i: each k its own
+    kernel (k = 1 and k = 0.5 once shared one)."""
+    for k in (1.0, 0.5):
+        assert _run_final_state(_make_scaled(k)) == pytest.approx((1 + 1e-3 * k) ** 3999, rel=1e-12)
+    keys = {_engine._function_fingerprint(_make_scaled(k)) for k in (1.0, 0.5)}
+    assert len(keys) == 2
+
+
+GAINS = (1.0,)
+GAIN_LIST = [1.0]
+
+
+@numba.njit
+def _tuple_scaled(x):
+    return (GAINS[0] * x[0],)
+
+
+def test_tuple_list_and_module_attribute_globals_are_in_the_key(monkeypatch):
+    """A tuple or list global and a module attribute the function loads, changed: a new
+    key, and the run follows the new value."""
+    global GAINS
+    before = _engine._function_fingerprint(_tuple_scaled)
+    GAINS = (0.5,)
+    try:
+        assert _engine._function_fingerprint(_tuple_scaled) != before
+    finally:
+        GAINS = (1.0,)
+    assert _engine._function_fingerprint(_tuple_scaled) == before
+
+    @numba.njit
+    def from_list(x):
+        return (GAIN_LIST[0] * x[0],)
+
+    first = _engine._function_fingerprint(from_list)
+    GAIN_LIST[0] = 2.0
+    try:
+        assert _engine._function_fingerprint(from_list) != first
+    finally:
+        GAIN_LIST[0] = 1.0
+
+    import types
+    settings = types.ModuleType("user_settings")
+    settings.GAIN = 1.0
+    monkeypatch.setitem(globals(), "user_settings", settings)
+
+    @numba.njit
+    def from_module(x):
+        return (user_settings.GAIN * x[0],)
+
+    first = _engine._function_fingerprint(from_module)
+    settings.GAIN = 3.0
+    assert _engine._function_fingerprint(from_module) != first
+
+
+def test_a_value_that_cannot_be_keyed_is_refused_in_one_line():
+    from raclab.errors import InvalidTypeError
+
+    table = {"gain": 1.0}
+
+    @numba.njit
+    def reads_a_dict(x):
+        return (table["gain"] * x[0],)
+
+    with pytest.raises(InvalidTypeError, match=r"reads_a_dict: table") as error:
+        _engine._function_fingerprint(reads_a_dict)
+    assert "\n" not in str(error.value)
+
+
+def test_a_function_edited_on_disk_since_import_runs_as_imported(tmp_path, monkeypatch):
+    """The kernel compiles the source file's definition only while that file still holds the
+    code that runs: after an edit the function in memory is compiled (and keyed) as it is."""
+    module_file = tmp_path / "user_phi.py"
+    module_file.write_text("import numpy as np\nimport numba\n\n\n@numba.njit\ndef phi(x):\n"
+                           "    return np.array([x[0]])\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    import importlib
+    user_phi = importlib.import_module("user_phi")
+    assert _engine._compiled_form(user_phi.phi) is not user_phi.phi.py_func  # the tuple copy
+    fresh = _engine._function_fingerprint(user_phi.phi)
+    module_file.write_text("import numpy as np\nimport numba\n\n\n@numba.njit\ndef phi(x):\n"
+                           "    return np.array([3.0 * x[0]])\n")
+    os.utime(module_file, ns=(1, 1))  # a new stamp even within the clock's resolution
+    assert _engine._compiled_form(user_phi.phi) is user_phi.phi.py_func
+    assert _engine._function_fingerprint(user_phi.phi) != fresh
+    assert _run_final_state(user_phi.phi) == pytest.approx(1.001 ** 3999, rel=1e-12)
+
+
+def test_the_suite_caches_its_kernels_by_a_hash_of_the_sources():
+    """After an edit of any source file the suite compiles afresh: numba would load a cached
+    kernel whose callee in another file changed."""
+    from conftest import _sources_hash
+    assert os.path.basename(os.environ["NUMBA_CACHE_DIR"]) == _sources_hash()
+    assert numba.config.CACHE_DIR == os.environ["NUMBA_CACHE_DIR"]
+    assert str(_engine.kernel_directory()).startswith(os.environ["NUMBA_CACHE_DIR"])

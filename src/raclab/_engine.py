@@ -26,18 +26,19 @@ from __future__ import annotations
 import ast
 import hashlib
 import importlib.util
-import inspect
 import os
 import sys
 import tempfile
-import textwrap
 import threading
+import types
 from dataclasses import dataclass
 from pathlib import Path
 
 import numba
+import numpy as np
 
 from ._values import ValueEquality
+from .errors import invalid_type, invalid_value
 from ._version import __version__
 
 __all__ = ["ARGUMENTS", "CARRY_FIELDS", "METRICS", "Structure", "kernel_directory", "kernel_for"]
@@ -54,15 +55,16 @@ ARGUMENTS = ("s0", "A", "BL", "Bd", "Bc", "C", "theta_star", "plant_map", "ctrl_
 
 # The step loop's scalars that carry over from one block of steps to the next, then the
 # held θ̂' (q) and ω (q) of a sampled controller, then each input's last u (m).
-CARRY_FIELDS = ("largest", "window", "window_row", "u_prev", "err2", "ctrl2", "max_err",
-                "max_u", "saturated", "rate2", "rate_max", "du2", "du_max", "diverged", "done",
-                "u_cmd", "phase")
+CARRY_FIELDS = ("largest", "window", "window_row", "u_prev", "err_sq_integral",
+                "u_sq_integral", "err_sq_max", "max_u", "saturated", "rate_sq_integral",
+                "rate_sq_max", "du_sq_integral", "du_max", "diverged", "done", "u_cmd", "phase")
 _C = {name: i for i, name in enumerate(CARRY_FIELDS)}
 LAG, MODE, STATE_SPACE = 0, 1, 2
 #: The run metrics a kernel computes, in the order of its metrics rows (SimResult.metrics).
 METRICS = ("rms_error", "max_error", "rms_control", "max_abs_control", "saturated_fraction",
            "parameter_rate_rms", "parameter_rate_max", "delta_u_rms", "delta_u_max")
 _METRICS = len(METRICS)
+_INLINED_STAGE_LINES = 120  # the largest stage inlined in the step loop (lines of source)
 
 
 @dataclass(frozen=True, eq=False)
@@ -114,25 +116,78 @@ class Structure(ValueEquality):
         return hashlib.sha256("\n".join(parts).encode()).hexdigest()[:24]
 
 
-def _function_fingerprint(function, depth: int = 0) -> str:
-    """The identity and code of a user function: its module and name, bytecode, constants,
-    and the globals it reads (numbers, strings and arrays by value, compiled functions it
-    calls by their own fingerprint), so that a change to any of them gets a new kernel."""
+def _function_fingerprint(function) -> str:
+    """A hash of everything a user function's kernel code depends on: its module and name,
+    the code that is compiled (its bytecode and constants, nested code included) and the
+    values it reads (closure cells, the globals and module attributes it loads: numbers,
+    strings, arrays, tuples and lists of them by value, compiled functions it calls by their
+    own fingerprint), so that a change to any of them gets a new kernel. A value that
+    cannot be hashed so is refused: a kernel keyed without it could run stale code."""
     if function is None:
         return "-"
-    py_func = function.py_func
+    return _fingerprint(function, 0)
+
+
+def _fingerprint(function, depth: int) -> str:
+    py_func = _compiled_form(function)
     code = py_func.__code__
-    parts = [f"{py_func.__module__}.{py_func.__qualname__}", code.co_code.hex(),
-             repr((code.co_consts, code.co_names))]
-    for name in code.co_names:
-        value = py_func.__globals__.get(name)
-        if isinstance(value, (bool, int, float, complex, str)):
-            parts.append(f"{name}={value!r}")
-        elif hasattr(value, "tobytes"):  # a numpy array or scalar
-            parts.append(f"{name}={value.dtype}{value.shape}:{value.tobytes().hex()}")
-        elif hasattr(value, "py_func") and depth < 8:
-            parts.append(f"{name}:{_function_fingerprint(value, depth + 1)}")
+    where = f"{py_func.__module__}.{py_func.__qualname__}"
+    parts = [where, _code_digest(code)]
+    cells = py_func.__closure__ or ()
+    for name, cell in zip(code.co_freevars, cells):
+        parts.append(f"cell {name}={_value_digest(cell.cell_contents, where, name, depth)}")
+    namespace = py_func.__globals__
+    for name in _loaded_names(code):
+        if name in namespace:
+            value = namespace[name]
+            parts.append(f"global {name}={_value_digest(value, where, name, depth)}")
+            if isinstance(value, types.ModuleType):  # the attributes it may load
+                for attribute in _loaded_names(code):
+                    if attribute in vars(value):
+                        parts.append(f"{name}.{attribute}=" + _value_digest(
+                            vars(value)[attribute], where, f"{name}.{attribute}", depth))
     return hashlib.sha256("\n".join(parts).encode()).hexdigest()
+
+
+def _loaded_names(code) -> list:
+    """The global and attribute names the code (and the code nested in it) loads."""
+    names = list(code.co_names)
+    for constant in code.co_consts:
+        if isinstance(constant, types.CodeType):
+            names += _loaded_names(constant)
+    return sorted(set(names))
+
+
+def _code_digest(code) -> str:
+    """Bytecode and constants, nested code objects by their own digest (their repr holds
+    an address, not their content)."""
+    constants = [_code_digest(c) if isinstance(c, types.CodeType) else repr(c)
+                 for c in code.co_consts]
+    return hashlib.sha256(repr((code.co_code.hex(), constants, code.co_names,
+                                code.co_varnames, code.co_freevars)).encode()).hexdigest()
+
+
+def _value_digest(value, where: str, name: str, depth: int) -> str:
+    if isinstance(value, (bool, int, float, complex, str, bytes, type(None))):
+        return repr(value)
+    if isinstance(value, np.ndarray) or isinstance(value, np.generic):
+        return f"{value.dtype}{np.shape(value)}:{np.ascontiguousarray(value).tobytes().hex()}"
+    if isinstance(value, (tuple, list)):
+        return type(value).__name__ + "(" + ",".join(
+            _value_digest(v, where, name, depth) for v in value) + ")"
+    if hasattr(value, "py_func"):  # a compiled function it calls
+        if depth >= 16:
+            raise invalid_value(f"{where}: {name}", "compiled functions nested at most 16 deep",
+                                "a deeper chain")
+        return "njit " + _fingerprint(value, depth + 1)
+    if isinstance(value, types.ModuleType):
+        return f"module {value.__name__}"
+    if isinstance(value, (types.BuiltinFunctionType, np.ufunc)) or (
+            callable(value) and getattr(value, "__module__", "") in ("math", "cmath", "numpy")):
+        return f"function {getattr(value, '__module__', '')}.{getattr(value, '__name__', '')}"
+    raise invalid_type(f"{where}: {name}", "a number, string, array, tuple or list of them, a "
+                       "module or a compiled function (a user regressor's kernel is keyed by "
+                       "the values it reads)", value)
 
 
 # ---------------------------------------------------------------------------------------
@@ -184,12 +239,17 @@ class _Generator:
         n, na, ns, nm, q = st.n, st.na, st.ns, st.nm, st.q
         self.size = n + na + ns + nm + q
         self.w = q // st.m  # the entries of ω, the parameters of one input channel
-        self.x = [f"v{i}" for i in range(n)]
-        self.a = [f"v{n + i}" for i in range(na)]
-        self.z = [f"v{n + na + i}" for i in range(ns)]
-        self.m = [f"v{n + na + ns + i}" for i in range(nm)]
-        self.t = [f"v{n + na + ns + nm + i}" for i in range(q)]
-        self.params: list[tuple[str, str]] = []  # (local name, array read in the batch function)
+        # every local's name starts with its role (see the module docstring): the plant's
+        # state x_, the actuators' xa_, the sensors' xs_, the reference model's (or the
+        # observer's) xm_, the estimates th_, their rates dth_, the errors err_, ...
+        self.x = [f"x_{i}" for i in range(n)]
+        self.a = [f"xa_{i}" for i in range(na)]
+        self.z = [f"xs_{i}" for i in range(ns)]
+        self.m = [f"xm_{i}" for i in range(nm)]
+        self.t = [f"th_{i}" for i in range(q)]
+        self.rate = [f"dth_{i}" for i in range(q)]  # θ̂', as the law leaves it
+        self.state = self.x + self.a + self.z + self.m + self.t  # the packed state, in order
+        self.params: dict[str, str] = {}  # local name -> the array entry it holds
         self.user = st.functions != (None, None)
 
     # -- parameters: a flat tuple P read once per scenario ---------------------------------
@@ -202,8 +262,12 @@ class _Generator:
         return "r" if self.st.commands == 1 else f"r_{j}"
 
     def param(self, local: str, read: str) -> str:
-        self.params.append((local, read))
-        return local
+        """The local ``p_<local>`` holding the array entry ``read`` (read once per
+        scenario); one name never holds two entries."""
+        name = f"p_{local}"
+        if self.params.setdefault(name, read) != read:
+            raise AssertionError(f"generated parameter {name} holds {self.params[name]} and {read}")
+        return name
 
     def matrix(self, name: str, rows: int, columns: int, array: str) -> dict:
         """Locals of the nonzero entries of a (rows × columns) array: (i, j) -> name."""
@@ -277,7 +341,7 @@ class _Generator:
             elif term == "linear":
                 K = self.matrix(map_name, width, n, map_array)
                 for row in range(width):
-                    name = f"{side}_lin{rows_at + row}"
+                    name = f"phi_{side}_lin_{rows_at + row}"
                     src(f"{name} = " + _sum([f"{K[row, i]} * {x[i]}" for i in range(n)
                                              if (row, i) in K]))
                     values.append(name)
@@ -285,10 +349,10 @@ class _Generator:
             else:
                 for i in range(n):
                     src(f"xw[{i}] = {x[i]}")
-                src(f"{side}_fv = _{side}_function(xw)")
+                src(f"phi_{side}_call = _{side}_function(xw)")
                 for i in range(width):
-                    src(f"{side}_f{i} = {side}_fv[{i}]")
-                    values.append(f"{side}_f{i}")
+                    src(f"phi_{side}_f_{i} = phi_{side}_call[{i}]")
+                    values.append(f"phi_{side}_f_{i}")
         return values
 
     def theta_rates(self, src: _Source, omega: list, rates: dict, eps: str, column: int) -> None:
@@ -298,57 +362,72 @@ class _Generator:
         With ``law_modifications`` among the features every modification is there, behind
         a branch on its parameter (not a kernel per combination, which would multiply
         compiles); without, the leakage −σθ̂ alone: the full law at its neutral values, to
-        the bit (a scale of 1.0 and zero terms left out)."""
-        w = self.w
-        t = self.t[column * w:(column + 1) * w]
-        r_t = [f"r_t{column * w + i}" for i in range(w)]
+        the bit (a scale of 1.0 and zero terms left out). Each stage of the rate has its
+        own name (gradient, leakage, projection, the limited ``dth_``)."""
+        w, c = self.w, column
+        t = self.t[c * w:(c + 1) * w]
+        rate = self.rate[c * w:(c + 1) * w]
+        rates.update(zip(t, rate))
         # Γ_j: rows column·w ... of the stacked gains (Γ itself for one input)
-        G = {(i - column * w, j): name for (i, j), name in
-             self.matrix("gamma", self.st.m * w, w, "gamma").items() if i // w == column}
+        G = {(i - c * w, j): name for (i, j), name in
+             self.matrix("gamma", self.st.m * w, w, "gamma").items() if i // w == c}
         full = "law_modifications" in self.st.features
         # GradientLaw.compiled's fields, in the order of laws.LAW_FIELDS (read once)
-        sigma, *others = [f"law_{f}" if column else self.param(f"law_{f}", f"law[b, {f}]")
-                          for f in range(10 if full else 1)]
+        sigma, *others = [self.param(f"law_{f}", f"law[b, {f}]") for f in range(10 if full else 1)]
         if not full:  # −σθ̂ alone: no branch on the law's fields in the step
             for i in range(w):
                 g_omega = _sum([f"{G[i, j]} * {omega[j]}" for j in range(w) if (i, j) in G])
-                src(f"{r_t[i]} = -(({g_omega}) * {eps}) - {sigma} * {t[i]}")
-                rates[t[i]] = r_t[i]
+                src(f"{rate[i]} = -(({g_omega}) * {eps}) - {sigma} * {t[i]}")
             return
         convention, sigma0, M0, nu, dead_zone, kappa, ball, tolerance, rate_max = others
-        src(f"active = abs({eps}) > {dead_zone} if {dead_zone} >= 0.0 else True",
-            "scale = 1.0", f"if {kappa} > 0.0:",
-            f"    scale = 1.0 / (1.0 + {kappa} * ({_sum([f'{v} * {v}' for v in omega])}))",
-            "theta_norm = 0.0",
-            f"if {sigma0} > 0.0 or {ball} < math.inf:",  # ‖θ̂‖ only where it is used
-            f"    theta_norm = math.sqrt({_sum([f'{v} * {v}' for v in t])})",
+        norm = f"th_norm_c{c}"
+        src(f"adapting_c{c} = abs({eps}) > {dead_zone} if {dead_zone} >= 0.0 else True",
+            f"scale_c{c} = 1.0 / (1.0 + {kappa} * ({_sum([f'{v} * {v}' for v in omega])})) "
+            f"if {kappa} > 0.0 else 1.0",
+            # ‖θ̂_j‖ only where it is used
+            f"{norm} = math.sqrt({_sum([f'{v} * {v}' for v in t])}) "
+            f"if {sigma0} > 0.0 or {ball} < math.inf else 0.0",
             # switching σ (Ioannou & Tsakalis): off below M0, linear up to 2M0, σ0 beyond
-            "sw = 0.0", f"if {sigma0} > 0.0:",
-            f"    if theta_norm > 2.0 * {M0}:", f"        sw = {sigma0}",
-            f"    elif theta_norm > {M0}:", f"        sw = {sigma0} * (theta_norm / {M0} - 1.0)",
-            f"gamma_scaled = {sigma} * {convention} + sw + {nu} * abs({eps})")
+            f"switching_c{c} = ({sigma0} if {norm} > 2.0 * {M0} else {sigma0} * ({norm} / {M0} - 1.0) "
+            f"if {norm} > {M0} else 0.0) if {sigma0} > 0.0 else 0.0",
+            f"leak_gain_c{c} = {sigma} * {convention} + switching_c{c} + {nu} * abs({eps})")
+        projected = [f"dth_projected_{c * w + i}" for i in range(w)]
         for i in range(w):
             g_omega = _sum([f"{G[i, j]} * {omega[j]}" for j in range(w) if (i, j) in G])
             g_theta = _sum([f"{G[i, j]} * {t[j]}" for j in range(w) if (i, j) in G])
-            src(f"value = -(({g_omega}) * {eps}) * scale if active else 0.0",
-                f"if {convention} == 0.0:", f"    value = value - {sigma} * {t[i]}",
-                f"{r_t[i]} = value - gamma_scaled * ({g_theta}) if gamma_scaled != 0.0 else value")
-            rates[t[i]] = r_t[i]
-        # smooth projection onto the ball (Lavretsky & Gibson), of each column
+            k = c * w + i
+            src(f"dth_gradient_{k} = -(({g_omega}) * {eps}) * scale_c{c} if adapting_c{c} else 0.0",
+                f"dth_sigma_{k} = dth_gradient_{k} - {sigma} * {t[i]} if {convention} == 0.0 "
+                f"else dth_gradient_{k}",
+                f"dth_leaky_{k} = dth_sigma_{k} - leak_gain_c{c} * ({g_theta}) if leak_gain_c{c} != 0.0 "
+                f"else dth_sigma_{k}")
+        leaky = [f"dth_leaky_{c * w + i}" for i in range(w)]
+        # smooth projection onto the ball (Lavretsky & Gibson), of each column: the rate
+        # loses its outward part where f > 0 and it points outward
+        unchanged = [f"{a} = {b}" for a, b in zip(projected, leaky)]
         with src.block(f"if {ball} < math.inf:"):
-            src(f"tmax2 = {ball} * {ball}",
-                f"f = ((1.0 + {tolerance}) * theta_norm * theta_norm - tmax2) / ({tolerance} * tmax2)")
-            with src.block("if f > 0.0:"):
+            src(f"ball2_c{c} = {ball} * {ball}",
+                f"ball_f_c{c} = ((1.0 + {tolerance}) * {norm} * {norm} - ball2_c{c}) / "
+                f"({tolerance} * ball2_c{c})")
+            with src.block(f"if ball_f_c{c} > 0.0:"):
+                grad = [f"ball_grad_{c * w + i}" for i in range(w)]
                 for i in range(w):
-                    src(f"g{i} = 2.0 * (1.0 + {tolerance}) * {t[i]} / ({tolerance} * tmax2)")
-                src("grad_dot = " + _sum([f"g{i} * {r_t[i]}" for i in range(w)]),
-                    "grad_norm2 = " + _sum([f"g{i} * g{i}" for i in range(w)]))
-                with src.block("if grad_dot > 0.0:"):
+                    src(f"{grad[i]} = 2.0 * (1.0 + {tolerance}) * {t[i]} / ({tolerance} * ball2_c{c})")
+                src(f"ball_dot_c{c} = " + _sum([f"{g} * {v}" for g, v in zip(grad, leaky)]),
+                    f"ball_norm2_c{c} = " + _sum([f"{g} * {g}" for g in grad]))
+                with src.block(f"if ball_dot_c{c} > 0.0:"):
                     for i in range(w):
-                        src(f"{r_t[i]} -= f * g{i} * grad_dot / grad_norm2")
-        with src.block(f"if {rate_max} < math.inf:"):
-            for i in range(w):
-                src(f"{r_t[i]} = min({rate_max}, max(-{rate_max}, {r_t[i]}))")
+                        src(f"{projected[i]} = {leaky[i]} - ball_f_c{c} * {grad[i]} * ball_dot_c{c} "
+                            f"/ ball_norm2_c{c}")
+                with src.block("else:"):
+                    src(*unchanged)
+            with src.block("else:"):
+                src(*unchanged)
+        with src.block("else:"):
+            src(*unchanged)
+        for i in range(w):
+            src(f"{rate[i]} = min({rate_max}, max(-{rate_max}, {projected[i]})) "
+                f"if {rate_max} < math.inf else {projected[i]}")
 
     def measured(self, src: _Source, rates: dict, signals: list) -> list:
         """The measurements, each of ``signals`` through its sensor chain (itself without
@@ -358,7 +437,7 @@ class _Generator:
         out, at, first = [], 0, 0
         for i, elements in enumerate(self.st.state_sensors):
             width = sum(w for _, w in elements)
-            out.append(self.chain(src, elements, self.z[at:at + width], "se", signals[i], rates,
+            out.append(self.chain(src, elements, self.z[at:at + width], "sx", signals[i], rates,
                                   "s_par", first))
             at += width
             first += len(elements)
@@ -378,19 +457,19 @@ class _Generator:
         if outputs:  # y = C x, C p×n row-major (y_true, the first output, is what is traced)
             C = self.vector("C", outputs * n, "C")
             for k in range(outputs):
-                body(f"yo{k} = " + _sum([f"{C[k * n + i]} * {self.x[i]}" for i in range(n)
+                body(f"y_out_{k} = " + _sum([f"{C[k * n + i]} * {self.x[i]}" for i in range(n)
                                          if k * n + i in C]))
-            body("y_true = yo0")
+            body("y_true = y_out_0")
         else:
             C = self.vector("C", n, "C")
             body("y_true = " + _sum([f"{C[i]} * {self.x[i]}" for i in range(n) if i in C]))
         y_in = "(y_in if y_buffered else y_true)" if "y_delay" in f else "y_true"
-        y_chain = self.chain(body, st.sensor, self.z, "se", y_in, rates, "s_par")
+        y_chain = self.chain(body, st.sensor, self.z, "sy", y_in, rates, "s_par")
         if st.output_feedback:
             body(f"y_meas = {y_chain} + d_out + noise")
             Cm = self.vector("Cm", nm, "Cm")
             body("ym = " + _sum([f"{Cm[i]} * {self.m[i]}" for i in range(nm) if i in Cm]),
-                 "eps = y_meas - ym", "e2 = eps * eps")
+                 "eps = y_meas - ym", "err_sq = eps * eps")
             omega = ["r", "y_meas"]
         else:
             # several inputs: PB is n×m row-major, ε_j = Σ_i e_i PB[i, j]; on an observer
@@ -398,25 +477,25 @@ class _Generator:
             errors = outputs or n
             PB = self.vector("PB", errors * m, "PB") if st.lyapunov else {}
             if outputs:
-                measured = self.measured(body, rates, [f"yo{k}" for k in range(outputs)])
+                measured = self.measured(body, rates, [f"y_out_{k}" for k in range(outputs)])
                 for k in range(outputs):
-                    body(f"e{k} = {measured[k]} - (" + _sum([f"{C[k * n + i]} * {self.m[i]}"
+                    body(f"err_{k} = {measured[k]} - (" + _sum([f"{C[k * n + i]} * {self.m[i]}"
                                                               for i in range(n) if k * n + i in C]) + ")")
                 fed_back = self.m  # the controller runs on x̂
             else:
                 measured = self.measured(body, rates, self.x)
                 for i in range(n):
-                    body(f"e{i} = {measured[i]} - {self.m[i]}")
+                    body(f"err_{i} = {measured[i]} - {self.m[i]}")
                 fed_back = measured
-            body("e2 = " + _sum([f"e{i} * e{i}" for i in range(errors)]))
+            body("err_sq = " + _sum([f"err_{i} * err_{i}" for i in range(errors)]))
             if st.lyapunov:
                 for j in range(m):
-                    body(f"{ch('eps', j)} = " + _sum([f"e{i} * {PB[i * m + j]}" for i in range(errors)
+                    body(f"{ch('eps', j)} = " + _sum([f"err_{i} * {PB[i * m + j]}" for i in range(errors)
                                                       if i * m + j in PB]))
             else:  # the first state's error (a single input: several need the Lyapunov form)
                 body(f"eps = {self.x[0]} - {self.m[0]}")
             omega = [f"(-{v})" for v in fed_back] + [self.r(j) for j in range(st.commands)]
-        names = [f"w{i}" for i in range(w)]
+        names = [f"omega_{i}" for i in range(w)]
         sampled = "sampled" in f
         # a continuous controller is evaluated at every stage: no branch
         with (body.block("if control:") if sampled else _Indent(_Source())):
@@ -425,10 +504,10 @@ class _Generator:
                                      fed_back)
                 omega += [f"(-{v})" for v in phi]
             for i in range(w):
-                body(f"w{i} = {omega[i]}")
+                body(f"{names[i]} = {omega[i]}")
             for j in range(m):
                 top, bottom = ("u_top", "u_bottom") if m == 1 else (f"u_top[{j}]", f"u_bottom[{j}]")
-                body(f"{ch('u_command', j)} = " + _sum([f"{self.t[j * w + i]} * w{i}"
+                body(f"{ch('u_command', j)} = " + _sum([f"{self.t[j * w + i]} * {names[i]}"
                                                         for i in range(w)]),
                      f"{ch('u', j)} = min({top}, max({bottom}, {ch('u_command', j)}))")
             for j in range(m):
@@ -436,8 +515,7 @@ class _Generator:
         if sampled:
             with body.block("else:"):
                 body("u_command = u_hold", "u = u_hold")
-                for i in range(q):
-                    body(f"w{i} = 0.0", f"r_t{i} = 0.0")
+                body(*(f"{v} = 0.0" for v in names + self.rate))
         u_act = []
         first = 0
         for j in range(m):  # each input channel's actuator chain, its states in order
@@ -479,18 +557,24 @@ class _Generator:
             acc = f"({_sum([f'{Am[i, j]} * {self.m[j]}' for j in range(nm) if (i, j) in Am])})"
             rates[self.m[i]] = acc + "".join(f" + {Bm[i * k + j]} * {self.r(j)}"
                                              for j in range(k) if i * k + j in Bm) + "".join(
-                f" + {L[i * outputs + j]} * e{j}" for j in range(outputs) if i * outputs + j in L)
-        order = self.x + self.a + self.z + self.m + self.t
+                f" + {L[i * outputs + j]} * err_{j}" for j in range(outputs) if i * outputs + j in L)
+        # each rate in a local of its own (d<state>): the returned tuple holds names only (a
+        # conditional expression inside a long tuple is a list numba cannot build)
+        for v in self.state[:self.size - q]:
+            body(f"d{v} = {rates.get(v, '0.0')}")
         outputs = [ch("u", j) for j in range(m)] + [ch("u_command", j) for j in range(m)]
-        body(f"return ({', '.join(outputs)}, e2, y_true, " + ", ".join(
-            [rates.get(v, "0.0") for v in order] + names) + ",)")
-        state = ", ".join(order)
+        body(f"return ({', '.join(outputs)}, err_sq, y_true, " + ", ".join(
+            [f"d{v}" for v in self.state[:self.size - q]] + self.rate + names) + ",)")
+        state = ", ".join(self.state)
         signals = ", ".join([self.r(j) for j in range(k)] + [ch("d_in", j) for j in range(m)])
-        src("@njit(inline='always', **_OPTIONS)",  # numba's IR inlining: 1.4x faster steps
+        # numba's IR inlining makes steps 1.4x faster but is slow to compile: a large stage
+        # (inlined once for Euler, four times for RK4) would compile for minutes
+        inline = len(body.lines) <= _INLINED_STAGE_LINES
+        src(f"@njit({'inline=' + repr('always') + ', ' if inline else ''}**_OPTIONS)",
             f"def _stage(S, P, {signals}, d_out, noise, u_in, y_in, u_buffered, y_buffered, "
             "u_top, u_bottom, control, u_hold" + (", xw):" if self.user else "):"),
             f"    ({state},) = S" if self.size > 1 else f"    {state} = S[0]",
-            f"    ({', '.join(p for p, _ in self.params)},) = P" if self.params else "    pass")
+            f"    ({', '.join(self.params)},) = P" if self.params else "    pass")
         return "\n".join(src.lines + body.lines) + "\n"
 
     # -- the batch function ----------------------------------------------------------------
@@ -503,7 +587,7 @@ class _Generator:
         src("@njit(nogil=True, **_OPTIONS)",
             f"def _run_batch(first, last, {', '.join(ARGUMENTS)}):")
         src.depth = 1
-        state = [f"v{i}" for i in range(size)]
+        state = self.state
         t = self.t
         t_off = size - q
         weights = sorted(self.nonzero.get("excursion_weights", ()))
@@ -512,11 +596,11 @@ class _Generator:
         with src.block("for b in range(first, last):"):
             with src.block(f"if not math.isnan(carry[b, {_C['diverged']}]):"):
                 src(f"diverged[b] = carry[b, {_C['diverged']}]", "continue")
-            src("P = (" + "".join(f"{read}, " for _, read in self.params) + ")")
-            for i in range(size):
-                src(f"v{i} = state[b, {i}]")
+            src("P = (" + "".join(f"{read}, " for read in self.params.values()) + ")")
+            for i, local in enumerate(state):
+                src(f"{local} = state[b, {i}]")
             for i in weights:
-                src(f"w_ex{i} = excursion_weights[b, {i}]", f"t0_{i} = s0[b, {t_off + i}]")
+                src(f"excursion_weight_{i} = excursion_weights[b, {i}]", f"th0_{i} = s0[b, {t_off + i}]")
             if st.m == 1:
                 src("um = u_max[b, 0]", "u_top0 = min(um, math.inf)", "u_bottom0 = max(-um, -math.inf)")
             else:  # the channels' limits as tuples, which the stage indexes
@@ -539,7 +623,8 @@ class _Generator:
             if "y_delay" in f:
                 src("yd = y_delay[b]", "y_buffered = yd > 0")
             for i in range(q):
-                src(f"lo{i} = lower[b, {i}]", f"hi{i} = upper[b, {i}]", f"tb{i} = theta_bar[b, {i}]")
+                src(f"th_lower_{i} = lower[b, {i}]", f"th_upper_{i} = upper[b, {i}]",
+                    f"th_bar_{i} = theta_bar[b, {i}]")
             src(f"k_excursion = {_METRICS + 2 * q}")  # θ̂ of the largest excursion, then its step
             low = _METRICS + 3 * q + 1  # the smallest θ̂, after the excursion
             with src.block("if start == 0:"):
@@ -548,14 +633,14 @@ class _Generator:
                         f"metrics[b, {_METRICS + 2 * q + i}] = {t[i]}")
                 src(f"metrics[b, {_METRICS + 3 * q}] = 0.0")
             for i in range(q):
-                src(f"tmax{i} = metrics[b, {_METRICS + i}]", f"tmin{i} = metrics[b, {low + i}]")
+                src(f"th_max_{i} = metrics[b, {_METRICS + i}]", f"th_min_{i} = metrics[b, {low + i}]")
             for name in CARRY_FIELDS[:_C["diverged"]] + CARRY_FIELDS[_C["diverged"] + 1:]:
                 cast = "int(" if name in ("window", "window_row", "saturated", "done", "phase") else "("
                 src(f"{name} = {cast}carry[b, {_C[name]}])")
             held = len(CARRY_FIELDS)
             if sampled:
                 for i in range(q):
-                    src(f"r_t{i} = carry[b, {held + i}]", f"w{i} = carry[b, {held + q + i}]")
+                    src(f"{self.rate[i]} = carry[b, {held + i}]", f"omega_{i} = carry[b, {held + q + i}]")
             if st.m > 1:  # each channel's last u (its rate limit's start), after the held values
                 src(*(f"u_prev_{j} = carry[b, {held + 2 * q + j}]" for j in range(st.m)))
             # the trace's next row and the step it records (the steps k·record_every)
@@ -609,28 +694,30 @@ class _Generator:
                     "u_bottom = (" + "".join(f"max(-um_{j}, u_lo_{j}), " for j in range(m)) + ")")
         else:
             src("u_top = u_top0", "u_bottom = u_bottom0")
-        src("g = 2 * (step - start)" if st.rk4 else "g = step - start")  # the signals' index
+        # the signals' index
+        src("signal_index = 2 * (step - start)" if st.rk4 else "signal_index = step - start")
         if sampled:
             src("control = phase == 0", "last = phase + 1 >= sample")
         w = self.w
-        src(f"R = {self._stage_call(state, 'g', 'control' if sampled else 'True', 'u_prev')}",
-            *(f"{ch('u', j)} = R[{j}]" for j in range(m)))
-        rate_at = 2 * m + 2  # R: u (m), u_command (m), ‖e‖², y, the rates, ω
+        omega = [f"omega_{i}" for i in range(w)]
+        src(f"stage_0 = {self._stage_call(state, 'signal_index', 'control' if sampled else 'True', 'u_prev')}",
+            *(f"{ch('u', j)} = stage_0[{j}]" for j in range(m)))
+        rate_at = 2 * m + 2  # a stage: u (m), u_command (m), ‖e‖², y, the rates, ω
         with (src.block("if control:") if sampled else _Indent(_Source())):
-            src(*(f"{ch('u_cmd', j)} = R[{m + j}]" for j in range(m)))
+            src(*(f"{ch('u_cmd', j)} = stage_0[{m + j}]" for j in range(m)))
             for i in range(q):
-                src(f"r_t{i} = R[{rate_at + t_off + i}]")
+                src(f"{self.rate[i]} = stage_0[{rate_at + t_off + i}]")
             for i in range(w):
-                src(f"w{i} = R[{rate_at + size + i}]")
+                src(f"{omega[i]} = stage_0[{rate_at + size + i}]")
         # ‖e‖²: its root only where ‖e‖ is reported
-        src(f"e2 = R[{2 * m}]", *(f"{ch('u_prev', j)} = {ch('u', j)}" for j in range(m)))
+        src(f"err_sq = stage_0[{2 * m}]", *(f"{ch('u_prev', j)} = {ch('u', j)}" for j in range(m)))
         if "u_delay" in f:
             for j in range(m):
                 with src.block(f"if {ch('u_buffered', j)}:"):
                     src(f"u_buffers[b, {j}, step % {ch('ud', j)}] = {ch('u', j)}")
         if "y_delay" in f:
             with src.block("if y_buffered:"):
-                src(f"y_buffers[b, step % yd] = R[{2 * m + 1}]")
+                src(f"y_buffers[b, step % yd] = stage_0[{2 * m + 1}]")
         self._keep_excursion(src, weights, "step")
         with src.block("while step >= window_stop:"):  # the next window (rows of -1 end them)
             src("window += 1", "window_start, window_stop = _window(win, window)")
@@ -639,7 +726,7 @@ class _Generator:
                 src(f"wtrace[window_row, {i}] = {t[i]}")
             src("window_row += 1")
         with src.block("if step == next_record:"):  # every record_every-th step
-            src("next_record += record_every", "trace[row, 0] = math.sqrt(e2)",
+            src("next_record += record_every", "trace[row, 0] = math.sqrt(err_sq)",
                 *(f"trace[row, {1 + j}] = {ch('u', j)}" for j in range(m)))
             for i in range(q):
                 src(f"trace[row, {1 + m + i}] = {t[i]}")
@@ -650,82 +737,81 @@ class _Generator:
             src("row += 1")
         # metrics at the step's start, as the spec's listing accumulates them
         # (the largest ‖e‖² and ‖θ̂'‖²: their roots, taken at the end, are the largest norms)
+        src("err_sq_integral += err_sq * dt", "if err_sq > err_sq_max:", "    err_sq_max = err_sq")
         if m == 1:
-            src("err2 += e2 * dt", "ctrl2 += u * u * dt",
-                "if e2 > max_err:", "    max_err = e2",
+            src("u_sq_integral += u * u * dt",
                 "if abs(u) > max_u:", "    max_u = abs(u)",
                 "if abs(u_cmd) > um:", "    saturated += 1",
-                "du = " + _sum([f"({t[i]} - tb{i}) * w{i}" for i in range(q)]))
+                "du = " + _sum([f"({t[i]} - th_bar_{i}) * {omega[i]}" for i in range(q)]))
         else:  # ‖u‖² and ‖δu‖, the largest |u_j|; a step saturates when some channel does
-            src("err2 += e2 * dt", "ctrl2 += (" + _sum([f"u_{j} * u_{j}" for j in range(m)]) + ") * dt",
-                "if e2 > max_err:", "    max_err = e2",
+            src("u_sq_integral += (" + _sum([f"u_{j} * u_{j}" for j in range(m)]) + ") * dt",
                 "u_abs = max(" + ", ".join(f"abs(u_{j})" for j in range(m)) + ")",
                 "if u_abs > max_u:", "    max_u = u_abs",
                 "if " + " or ".join(f"abs(u_cmd_{j}) > um_{j}" for j in range(m)) + ":",
                 "    saturated += 1",
-                *(f"du_{j} = " + _sum([f"({t[j * w + i]} - tb{j * w + i}) * w{i}" for i in range(w)])
-                  for j in range(m)),
+                *(f"du_{j} = " + _sum([f"({t[j * w + i]} - th_bar_{j * w + i}) * {omega[i]}"
+                                       for i in range(w)]) for j in range(m)),
                 "du = math.sqrt(" + _sum([f"du_{j} * du_{j}" for j in range(m)]) + ")")
-        src("rate = " + _sum([f"r_t{i} * r_t{i}" for i in range(q)]),
-            "rate2 += rate * dt", "rate_max = max(rate_max, rate)",
-            "du2 += du * du * dt", "du_max = max(du_max, abs(du))")
-        moved = state[:t_off]  # a sampled controller's θ̂ moves by its discrete law
-        rates = [f"R[{rate_at + i}]" for i in range(size)]
+        src("rate_sq = " + _sum([f"{v} * {v}" for v in self.rate]),
+            "rate_sq_integral += rate_sq * dt", "rate_sq_max = max(rate_sq_max, rate_sq)",
+            "du_sq_integral += du * du * dt", "du_max = max(du_max, abs(du))")
+        rates = [f"stage_0[{rate_at + i}]" for i in range(size)]
         if st.rk4:
             previous = rates
             stage_control = "not is_sampled" if sampled else "True"
-            for k, (weight, h) in enumerate(((0.5, "g + 1"), (0.5, "g + 1"), (1.0, "g + 2"))):
+            for k, (weight, h) in enumerate(((0.5, "signal_index + 1"), (0.5, "signal_index + 1"),
+                                             (1.0, "signal_index + 2")), start=1):
                 trial = [f"{s} + {weight} * dt * {p}" for s, p in zip(state, previous)]
                 if sampled:
                     # stages that hold the control do not read θ̂ (nor are its rates set)
                     trial[t_off:] = [f"({v} if not is_sampled else {s})"
                                      for v, s in zip(trial[t_off:], t)]
-                src(f"K{k} = {self._stage_call(trial, h, stage_control, self.ch('u', 0))}")
-                previous = [f"K{k}[{rate_at + i}]" for i in range(size)]
-            update = [f"{s} + dt / 6.0 * ({rates[i]} + 2.0 * K0[{rate_at + i}] + 2.0 * "
-                      f"K1[{rate_at + i}] + K2[{rate_at + i}])" for i, s in enumerate(state)]
+                src(f"stage_{k} = {self._stage_call(trial, h, stage_control, self.ch('u', 0))}")
+                previous = [f"stage_{k}[{rate_at + i}]" for i in range(size)]
+            update = [f"{s} + dt / 6.0 * ({rates[i]} + 2.0 * stage_1[{rate_at + i}] + 2.0 * "
+                      f"stage_2[{rate_at + i}] + stage_3[{rate_at + i}])" for i, s in enumerate(state)]
         else:
             update = [f"{s} + dt * {rates[i]}" for i, s in enumerate(state)]
-        for s, value in zip(moved, update):
+        for s, value in zip(state[:t_off], update):
             src(f"{s} = {value}")
-        if sampled:
-            with src.block("if not is_sampled:"):
-                for s, value in zip(t, update[t_off:]):
-                    src(f"{s} = {value}")
-            with src.block("if is_sampled and last:"):
-                # the discrete law, θ̂_{k+1} = θ̂_k + T_s·θ̂'(t_k), with the sample's rate
-                for i in range(q):
-                    src(f"{t[i]} += period * r_t{i}")
-            cond = "if last:"
-        else:
-            for s, value in zip(t, update[t_off:]):
-                src(f"{s} = {value}")
-            cond = None
-        clamp = _Source()
-        clamp.depth = src.depth + (1 if cond else 0)
+        # θ̂ moved (th_moved_), then clipped to the box (the upper bound, then the lower)
+        moved = [f"th_moved_{i}" for i in range(q)]
+        clipped = [f"th_clipped_{i}" for i in range(q)]
+        box = []
         for i in range(q):
-            clamp(f"{t[i]} = {t[i]} if {t[i]} < hi{i} else hi{i}",
-                  f"{t[i]} = {t[i]} if {t[i]} > lo{i} else lo{i}",
-                  f"if {t[i]} > tmax{i}:", f"    tmax{i} = {t[i]}",
-                  f"if {t[i]} < tmin{i}:", f"    tmin{i} = {t[i]}")
-        if cond:
-            src(cond)
-        src.lines.extend(clamp.lines)
+            box += [f"{clipped[i]} = {moved[i]} if {moved[i]} < th_upper_{i} else th_upper_{i}",
+                    f"{t[i]} = {clipped[i]} if {clipped[i]} > th_lower_{i} else th_lower_{i}",
+                    f"if {t[i]} > th_max_{i}:", f"    th_max_{i} = {t[i]}",
+                    f"if {t[i]} < th_min_{i}:", f"    th_min_{i} = {t[i]}"]
         if sampled:
+            # a sampled controller's θ̂ moves by its discrete law, θ̂_{k+1} = θ̂_k + T_s·θ̂'(t_k),
+            # at the sample's last step (with the sample's rate), and is clipped then
+            for i in range(q):
+                src(f"{moved[i]} = ({update[t_off + i]}) if not is_sampled else "
+                    f"({t[i]} + period * {self.rate[i]} if last else {t[i]})")
+            with src.block("if last:"):
+                src(*box)
+            with src.block("else:"):
+                src(*(f"{t[i]} = {moved[i]}" for i in range(q)))
             src("phase = 0 if last else phase + 1")
+        else:
+            src(*(f"{moved[i]} = {update[t_off + i]}" for i in range(q)), *box)
         src("done = step + 1")
         bounded = " & ".join(f"(abs({s}) <= bound)" for s in state)  # no branch per state
         with src.block(f"if not ({bounded}):"):
             src("diverged_at = done * dt", "break")
 
-    def _keep_excursion(self, src: _Source, weights: list, instant: str) -> None:
+    def _keep_excursion(self, src: _Source, weights: list, instant: str, *, last: bool = False) -> None:
         """Record θ̂ and ``instant`` (a step) where Σ w_i (θ̂_i − θ̂_i(0))² is the largest
-        so far: how far θ̂ has moved over the frozen loop's parameters."""
+        so far: how far θ̂ has moved over the frozen loop's parameters (``last``: at the
+        run's end, after which nothing reads the largest)."""
         t, q = self.t, self.st.q
-        src("excursion = " + _sum([f"w_ex{i} * ({t[i]} - t0_{i}) * ({t[i]} - t0_{i})"
-                                   for i in weights]))
-        with src.block("if excursion > largest:"):
-            src("largest = excursion")
+        excursion = "excursion_end" if last else "excursion"
+        src(f"{excursion} = " + _sum([f"excursion_weight_{i} * ({t[i]} - th0_{i}) * ({t[i]} - th0_{i})"
+                                      for i in weights]))
+        with src.block(f"if {excursion} > largest:"):
+            if not last:
+                src(f"largest = {excursion}")
             for i in range(q):
                 src(f"metrics[b, k_excursion + {i}] = {t[i]}")
             src(f"metrics[b, k_excursion + {q}] = {instant}")
@@ -737,13 +823,14 @@ class _Generator:
         for i, s in enumerate(state):
             src(f"state[b, {i}] = {s}")
         for i in range(q):
-            src(f"metrics[b, {_METRICS + i}] = tmax{i}", f"metrics[b, {_METRICS + 3 * q + 1 + i}] = tmin{i}")
+            src(f"metrics[b, {_METRICS + i}] = th_max_{i}",
+                f"metrics[b, {_METRICS + 3 * q + 1 + i}] = th_min_{i}")
         for name in CARRY_FIELDS:
             src(f"carry[b, {_C[name]}] = {'diverged_at' if name == 'diverged' else name}")
         if "sampled" in st.features:
             held = len(CARRY_FIELDS)
             for i in range(q):
-                src(f"carry[b, {held + i}] = r_t{i}", f"carry[b, {held + q + i}] = w{i}")
+                src(f"carry[b, {held + i}] = {self.rate[i]}", f"carry[b, {held + q + i}] = omega_{i}")
         if st.m > 1:
             src(*(f"carry[b, {len(CARRY_FIELDS) + 2 * q + j}] = u_prev_{j}" for j in range(st.m)))
         src("diverged[b] = diverged_at")
@@ -755,13 +842,19 @@ class _Generator:
         with src.block("for rest in range(window_row, wtrace.shape[0]):"):
             src("wtrace[rest, :] = np.nan")
         with src.block("if math.isnan(diverged_at):"):
-            self._keep_excursion(src, weights, "steps")  # the end of the run is an instant too
-        src("duration = done * dt",
-            "metrics[b, 0] = math.sqrt(err2 / duration)", "metrics[b, 1] = math.sqrt(max_err)",
-            "metrics[b, 2] = math.sqrt(ctrl2 / duration)", "metrics[b, 3] = max_u",
-            "metrics[b, 4] = saturated / max(done, 1)", "metrics[b, 5] = math.sqrt(rate2 / duration)",
-            "metrics[b, 6] = math.sqrt(rate_max)", "metrics[b, 7] = math.sqrt(du2 / duration)",
-            "metrics[b, 8] = du_max")
+            # the end of the run is an instant too
+            self._keep_excursion(src, weights, "steps", last=True)
+        src("duration = done * dt")
+        for metric, value in (("rms_error", "math.sqrt(err_sq_integral / duration)"),
+                              ("max_error", "math.sqrt(err_sq_max)"),
+                              ("rms_control", "math.sqrt(u_sq_integral / duration)"),
+                              ("max_abs_control", "max_u"),
+                              ("saturated_fraction", "saturated / max(done, 1)"),
+                              ("parameter_rate_rms", "math.sqrt(rate_sq_integral / duration)"),
+                              ("parameter_rate_max", "math.sqrt(rate_sq_max)"),
+                              ("delta_u_rms", "math.sqrt(du_sq_integral / duration)"),
+                              ("delta_u_max", "du_max")):
+            src(f"metrics[b, {METRICS.index(metric)}] = {value}")
         for i in range(q):
             src(f"metrics[b, {_METRICS + q + i}] = {t[i]} if math.isfinite({t[i]}) else np.nan")
 
@@ -786,6 +879,11 @@ class _Generator:
 
 _SOURCE_HASH = hashlib.sha256(Path(__file__).read_bytes()).hexdigest()
 _LOADED: dict = {}
+_COMPILED_FORMS: dict = {}  # (code, file, mtime, size) -> the function the kernel compiles
+# numba's SSA pass recurses once per basic block between a local's definition and its use,
+# and the kernel of a large structure has thousands (Python 3.11 runs such Python-to-Python
+# recursion without growing the C stack); set once, at import, not in the middle of a caller
+sys.setrecursionlimit(max(sys.getrecursionlimit(), 100_000))
 _LOCK = threading.Lock()
 
 
@@ -828,25 +926,64 @@ def kernel_for(structure: Structure):
 
 
 def _inlined(function):
-    """The user's function compiled to be inlined where the kernel calls it, its
-    ``return np.array([a, b, ...])`` statements returning the tuple ``(a, b, ...)``: the
-    kernel only indexes the result, and a tuple costs no allocation at every step."""
+    """The user's function compiled to be inlined where the kernel calls it."""
+    return numba.njit(inline="always", error_model="numpy")(_compiled_form(function))
+
+
+def _compiled_form(function):
+    """The Python function the kernel compiles for a user's numba function: its definition
+    read from its source file with ``return np.array([a, b, ...])`` returning the tuple
+    ``(a, b, ...)`` (the kernel only indexes the result, and a tuple costs no allocation at
+    every step), when that file still compiles to the code in memory; else the function as
+    it is (no file, a closure, a file edited since, or returns kept as arrays)."""
     py_func = function.py_func
+    code = py_func.__code__
     try:
-        tree = ast.parse(textwrap.dedent(inspect.getsource(py_func)))
-    except (OSError, TypeError, SyntaxError):  # no source to read (defined at a prompt)
-        tree = None
-    definition = tree.body[0] if tree is not None and tree.body else None
-    if isinstance(definition, ast.FunctionDef) and not py_func.__code__.co_freevars:
-        rewriter = _ArrayReturnsAsTuples()
-        rewriter.visit(definition)
-        if rewriter.rewritten and not rewriter.kept:
-            definition.decorator_list = []
-            namespace = {}
-            exec(compile(ast.fix_missing_locations(ast.Module([definition], [])),
-                         py_func.__code__.co_filename, "exec"), py_func.__globals__, namespace)
-            py_func = namespace[definition.name]
-    return numba.njit(inline="always", error_model="numpy")(py_func)
+        stat = os.stat(code.co_filename)
+    except (OSError, ValueError):  # no file (defined at a prompt)
+        return py_func
+    if code.co_freevars:  # a closure: its cells are its own, a copy would not have them
+        return py_func
+    memo = (code, code.co_filename, stat.st_mtime_ns, stat.st_size)
+    if memo not in _COMPILED_FORMS:  # the copy, or None (compiled as it is)
+        _COMPILED_FORMS[memo] = _rewritten(py_func)
+    return _COMPILED_FORMS[memo] or py_func
+
+
+def _rewritten(py_func):
+    """The function's tuple-returning copy from its file, or None."""
+    code = py_func.__code__
+    try:
+        text = Path(code.co_filename).read_text()
+        tree = ast.parse(text)
+        module = compile(text, code.co_filename, "exec", dont_inherit=True)
+    except (OSError, UnicodeDecodeError, SyntaxError, ValueError):
+        return None
+    if not any(_code_digest(c) == _code_digest(code) for c in _codes(module)):
+        return None  # the file no longer holds the function that runs
+    definition = next((node for node in ast.walk(tree) if isinstance(node, ast.FunctionDef)
+                       and node.name == code.co_name
+                       and min([node.lineno] + [d.lineno for d in node.decorator_list])
+                       == code.co_firstlineno), None)
+    if definition is None:
+        return None
+    rewriter = _ArrayReturnsAsTuples()
+    rewriter.visit(definition)
+    if not rewriter.rewritten or rewriter.kept:
+        return None
+    definition.decorator_list = []
+    namespace = {}
+    exec(compile(ast.fix_missing_locations(ast.Module([definition], [])), code.co_filename,
+                 "exec", dont_inherit=True), py_func.__globals__, namespace)
+    return namespace[definition.name]
+
+
+def _codes(code):
+    """A code object and every code object nested in it."""
+    yield code
+    for constant in code.co_consts:
+        if isinstance(constant, types.CodeType):
+            yield from _codes(constant)
 
 
 class _ArrayReturnsAsTuples(ast.NodeTransformer):
