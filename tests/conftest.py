@@ -1,10 +1,49 @@
 """Hypothesis runs the same examples every time (a suite that passes on one run passes on
 the next); HYPOTHESIS_PROFILE=explore draws new ones, to hunt for failures."""
 
+import hashlib
 import os
+import shutil
+import sys
+import time
+from pathlib import Path
 
-import pytest
-from hypothesis import settings
+
+def _sources_hash() -> str:
+    """The hash of raclab's sources .ci/run names its cache by (sha256 of the `sha256sum`
+    lines of src/**/*.py in byte order)."""
+    root = Path(__file__).resolve().parents[1]
+    files = sorted(path.relative_to(root).as_posix() for path in (root / "src").rglob("*.py"))
+    lines = "".join(f"{hashlib.sha256((root / name).read_bytes()).hexdigest()}  {name}\n"
+                    for name in files)
+    return hashlib.sha256(lines.encode()).hexdigest()[:16]
+
+
+def _cache_by_sources() -> None:
+    """numba's cache in a directory named by the sources' hash: numba keys a cached kernel
+    by its own file only, so after an edit of a callee in another file a warm cache would
+    run the old code. Set before numba is imported (it reads the variable then)."""
+    sources = _sources_hash()
+    given = os.environ.get("NUMBA_CACHE_DIR")
+    if given and Path(given).name == sources:  # already keyed (.ci/run)
+        return
+    base = Path(given) if given else Path.home() / ".cache" / "raclab-tests"
+    os.environ["NUMBA_CACHE_DIR"] = str(base / sources)
+    if "numba" in sys.modules:
+        sys.modules["numba"].config.CACHE_DIR = os.environ["NUMBA_CACHE_DIR"]
+    if not given:  # our own directory: drop caches of sources unused for a day
+        for old in base.glob("*"):
+            try:
+                if old.name != sources and time.time() - old.stat().st_mtime > 86_400:
+                    shutil.rmtree(old, ignore_errors=True)
+            except OSError:
+                pass
+
+
+_cache_by_sources()
+
+import pytest  # noqa: E402  (after the cache is set)
+from hypothesis import settings  # noqa: E402
 
 settings.register_profile("repeatable", derandomize=True)
 settings.register_profile("explore", derandomize=False)
