@@ -38,6 +38,8 @@ PLACES = {
     "_values": ("shared helpers", "the by-value key of the memos of simulate and config"),
     "_threads": ("shared helpers", "runs a batched kernel on the cores (margins, simulate)"),
     "_interrupt": ("shared helpers", "the command line's Ctrl-C handling, used by the sweep store"),
+    "_files": ("shared helpers", "writing a file whole or not at all, for every file raclab "
+                                 "writes; needs _interrupt"),
     "_format": ("shared helpers", "number formatting of text, CSV and JSON tables"),
     "_html": ("shared helpers", "HTML tables of plain values, for the results' _repr_html_"),
     "_plottable": ("shared helpers", "the results' .plot(): it reaches plotting at call time "

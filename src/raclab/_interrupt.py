@@ -6,8 +6,9 @@ leaves numba's state broken: a ``SystemError`` traceback, or a segmentation faul
 So the command line does not unwind: its handler prints the line and ends the process with
 ``os._exit``. Nothing is lost by that, by design of what raclab writes: every file (a sweep
 chunk, the ledger line, a report) is written to a temporary name and renamed, or appended
-as one whole line that a reader checks, so a file is either whole or ignored; the temporary
-files of a killed writer are removed by the next one. Dask worker processes started by the
+as one whole line that a reader checks, so a file is either whole or ignored. The handler
+removes the temporary file being written; those of a writer killed otherwise (``kill -9``)
+are removed by the next writer of a sweep store. Dask worker processes started by the
 command watch their parent and exit with it.
 
 The handler runs in the main thread between bytecodes: inside one compiled kernel call it
@@ -24,6 +25,7 @@ import sys
 _notes: list = []  # callables that say what was kept, innermost last
 _deferring = 0  # depth of the blocks an interruption waits for
 _pending = False  # an interruption came inside one
+_temporaries: set = set()  # files being written, removed by an interruption
 
 
 def install() -> None:
@@ -56,6 +58,17 @@ def deferred():
             _exit(signal.SIGINT, None)
 
 
+@contextlib.contextmanager
+def removed_if_interrupted(path):
+    """While inside, an interruption removes the file ``path`` (a temporary file being
+    written) before the process ends."""
+    _temporaries.add(os.fspath(path))
+    try:
+        yield
+    finally:
+        _temporaries.discard(os.fspath(path))
+
+
 def finish(status: int) -> None:
     """End the process with ``status`` now, output flushed: Python's own shutdown (numba's
     and llvmlite's teardown) runs with SIGINT back at its default, where a Ctrl-C would end
@@ -78,6 +91,9 @@ def _exit(signum, frame) -> None:
             text += f": {_notes[-1]()}"
         except Exception:  # the note is a courtesy; the exit must happen
             pass
+    for path in list(_temporaries):
+        with contextlib.suppress(OSError):
+            os.unlink(path)
     with contextlib.suppress(Exception):
         sys.stdout.flush()
     prefix = "\n" if sys.stderr is not None and sys.stderr.isatty() else ""

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import os
@@ -13,9 +14,10 @@ from pathlib import Path
 import numpy as np
 
 from . import _interrupt
+from ._files import replaced
 from ._format import cell, fixed6, jsonable
 from ._version import __version__
-from .errors import RaclabError, invalid_value
+from .errors import InvalidValueError, RaclabError, invalid_value
 from .lti import TransferFunction
 from .margins import CROSSOVER_FLOOR, LoopMargins, loop_margins
 from .status import RunStatus
@@ -292,13 +294,19 @@ def _write_report(args, build) -> None:
                             str(error)) from None
     for option, target, write in (("--report", args.report, report.write),
                                   ("--save-figures", args.save_figures, report.save_figures)):
-        if target is None:
-            continue
-        try:
-            write(target)
-        except OSError as error:
-            raise invalid_value(option, "a path raclab can write", f"{str(target)!r} "
-                                f"({error.strerror or error})") from None
+        if target is not None:
+            with _written(option, target):
+                write(target)
+
+
+@contextlib.contextmanager
+def _written(option: str, target):
+    """An OSError while ``option`` writes ``target``: one line naming both, and the reason."""
+    try:
+        yield
+    except OSError as error:
+        raise InvalidValueError(f"{option}: expected a path raclab can write, received "
+                                f"{str(target)!r} ({error.strerror or error})") from None
 
 
 # -- benchmark --------------------------------------------------------------------------------
@@ -700,11 +708,8 @@ def _write_singular_values(loop, path: Path) -> None:
                             str(error)) from None
     at = "output" if loop.at == "output" else "input"
     figure = singular_values(loop.plant, loop.controller, at=at)
-    try:
-        figure.savefig(path, format="png")
-    except OSError as error:
-        raise invalid_value("--plot", "a path raclab can write",
-                            f"{str(path)!r} ({error.strerror or error})") from None
+    with _written("--plot", path), replaced(path) as file:
+        figure.savefig(file, format="png")
 
 
 def _mimo_text(file, loop, margins, disks) -> str:

@@ -9,6 +9,7 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
+from .._files import replaced
 from .._values import ValueEquality
 from .._version import __version__
 from .._html import table as html_table
@@ -340,12 +341,14 @@ class Report:
         for item in self._figures:
             for fmt in formats:
                 path = target / f"{item.id}.{fmt}"
-                if fmt == "svg":
-                    if item.svg is None:
-                        item.svg = svg_text(item.figure, item.id)
-                    path.write_text(item.svg, encoding="utf-8")
-                else:
-                    item.figure.savefig(path, format=fmt, dpi=self.dpi, metadata=save_metadata(fmt))
+                if fmt == "svg" and item.svg is None:
+                    item.svg = svg_text(item.figure, item.id)
+                with replaced(path) as file:
+                    if fmt == "svg":
+                        file.write(item.svg.encode("utf-8"))
+                    else:
+                        item.figure.savefig(file, format=fmt, dpi=self.dpi,
+                                            metadata=save_metadata(fmt))
                 freeze_layout(item.figure)
                 written.append(path)
         return written
@@ -359,7 +362,8 @@ def write_report(report, path) -> Path:
     report : Report or str
         The report, or its HTML.
     path : str or path-like
-        The file to write (replaced if it exists).
+        The file to write (replaced whole if it exists: a write that fails leaves it as
+        it was).
 
     Returns
     -------
@@ -381,5 +385,6 @@ def write_report(report, path) -> Path:
     target = Path(path)
     if target.is_dir():
         raise invalid_value("path", "a file path (not a directory)", str(path))
-    target.write_text(text, encoding="utf-8")
+    with replaced(target) as file:
+        file.write(text.encode("utf-8"))
     return target
