@@ -64,8 +64,9 @@ def _resume_equals_reference(out, reference, recomputed):
 @pytest.mark.parametrize("damage", ["overwrite", "truncate", "junk", "empty"])
 def test_a_damaged_chunk_is_not_counted_and_is_recomputed(reference, tmp_path, damage):
     """A 14-byte overwrite inside a chunk (it may still parse, with other ids), a truncated,
-    junk or empty file: the checksum catches each; summary counts the other 50 rows, and
-    resume computes those 10 scenarios again and keeps the damaged file aside."""
+    junk or empty file: the checksum catches the first, the size the ledger records the
+    others; summary counts the other 50 rows, and resume computes those 10 scenarios again
+    and keeps the damaged file aside."""
     out = _copy(reference, tmp_path)
     victim = _chunks(out)[2]
     data = bytearray(victim.read_bytes())
@@ -75,7 +76,9 @@ def test_a_damaged_chunk_is_not_counted_and_is_recomputed(reference, tmp_path, d
                         "junk": b"not a parquet file", "empty": b""}[damage])
     frame, message = _read_warning(out)
     assert len(frame) == 50 and frame["scenario_id"].is_unique
-    assert victim.name in message and "checksum mismatch" in message
+    assert victim.name in message
+    assert ("checksum mismatch" if damage == "overwrite" else "size other than the ledger's") \
+        in message
     assert summarize_quietly(out).stored == 50
     _resume_equals_reference(out, reference, 10)
     assert len(list((out / "_rejected").iterdir())) == 1
@@ -154,9 +157,10 @@ def test_a_second_writer_is_refused_in_one_line(reference, tmp_path):
 def test_an_old_format_store_is_refused_clearly(reference, tmp_path):
     out = _copy(reference, tmp_path)
     manifest = out / "_manifest.json"
-    manifest.write_text(manifest.read_text().replace("raclab-sweep/2", "raclab-sweep/1"))
-    with pytest.raises(RaclabError, match="older raclab"):
-        read_results(out)
+    for old in ("raclab-sweep/1", "raclab-sweep/2"):
+        manifest.write_text(manifest.read_text().replace("raclab-sweep/3", old))
+        with pytest.raises(RaclabError, match="older raclab"):
+            read_results(out)
 
 
 def test_a_full_disk_is_one_line_and_keeps_the_store(reference, tmp_path, monkeypatch, capsys):
@@ -249,3 +253,163 @@ def test_dask_options_without_distributed_are_one_line(tmp_path, monkeypatch, ca
                  "1"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "pip install 'raclab[dask]'" in err
+
+
+# -- links and special files: the store never follows one, nor reads one ---------------------
+SPEC_TEXT = ('benchmark = "actuator-poles"\n[base]\nt_final = 1.0\n'
+             '[axes.gamma]\nrange = [1.0, 60.0]\nsamples = 60\n[sampling]\nseed = 3\n')
+
+
+def _sweep_into(out, tmp_path, capsys):
+    """`raclab sweep SPEC --out out` in-process: exit status and stderr."""
+    spec_path = tmp_path / "spec.toml"
+    spec_path.write_text(SPEC_TEXT)
+    code = main(["sweep", str(spec_path), "--out", str(out)])
+    return code, capsys.readouterr().err
+
+
+def _summary_of(out, capsys):
+    code = main(["sweep", "summary", str(out)])
+    return code, capsys.readouterr().err
+
+
+def _refused(code, err, path, what, expected="a regular file"):
+    assert code == 2 and err.count("\n") == 1, err
+    assert f"{path}: expected {expected}, received {what}" in err, err
+
+
+def test_a_lock_linked_to_a_file_outside_the_store_leaves_that_file_untouched(
+        reference, tmp_path, capsys):
+    """`ln -s ~/victim.txt DIR/_lock` then `raclab sweep ... --out DIR`: once the victim was
+    truncated to the writer's pid (exit 0); now one line, exit 2, the victim as it was."""
+    out = _copy(reference, tmp_path)
+    victim = tmp_path / "victim.txt"
+    victim.write_text("precious\n")
+    (out / "_lock").unlink()
+    (out / "_lock").symlink_to(victim)
+    code, err = _sweep_into(out, tmp_path, capsys)
+    _refused(code, err, out / "_lock", "a symbolic link")
+    assert victim.read_text() == "precious\n"
+
+
+def test_a_ledger_linked_outside_the_store_is_refused_and_its_target_kept(
+        reference, tmp_path, capsys):
+    """A torn last line in the link's target was cut by the repair; now nothing is written."""
+    out = _copy(reference, tmp_path)
+    outside = tmp_path / "outside.jsonl"
+    outside.write_bytes((out / LEDGER).read_bytes() + b'{"file": "torn')
+    before = outside.read_bytes()
+    (out / LEDGER).unlink()
+    (out / LEDGER).symlink_to(outside)
+    code, err = _sweep_into(out, tmp_path, capsys)
+    _refused(code, err, out / LEDGER, "a symbolic link")
+    assert outside.read_bytes() == before
+    _refused(*_summary_of(out, capsys), out / LEDGER, "a symbolic link")
+
+
+def test_a_rejected_directory_linked_outside_the_store_moves_nothing_out(
+        reference, tmp_path, capsys):
+    out = _copy(reference, tmp_path)
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    (out / "_rejected").symlink_to(elsewhere)
+    damaged = _chunks(out)[1]
+    damaged.write_bytes(b"junk")
+    code, err = _sweep_into(out, tmp_path, capsys)
+    _refused(code, err, out / "_rejected", "a symbolic link", "a directory")
+    assert list(elsewhere.iterdir()) == [] and damaged.read_bytes() == b"junk"
+
+
+@pytest.mark.parametrize("kind", ["link to /dev/zero", "link inside the store", "directory"])
+def test_a_chunk_that_is_not_a_regular_file_is_refused_unread(reference, tmp_path, capsys, kind):
+    """A chunk linked to /dev/zero was read until memory ran out; a link to another chunk of
+    the store, or a directory, is refused the same way."""
+    out = _copy(reference, tmp_path)
+    chunk = _chunks(out)[3]
+    chunk.unlink()
+    if kind == "directory":
+        chunk.mkdir()
+    else:
+        chunk.symlink_to("/dev/zero" if kind == "link to /dev/zero" else _chunks(out)[0])
+    what = "a directory" if kind == "directory" else "a symbolic link"
+    _refused(*_summary_of(out, capsys), chunk, what)
+    _refused(*_sweep_into(out, tmp_path, capsys), chunk, what)
+
+
+def test_a_chunk_that_is_a_fifo_is_refused_without_waiting(reference, tmp_path, capsys):
+    """A FIFO made `sweep summary` wait forever for a writer; now one line at once."""
+    import os
+    import threading
+
+    out = _copy(reference, tmp_path)
+    chunk = _chunks(out)[0]
+    chunk.unlink()
+    os.mkfifo(chunk)
+    done = {}
+    reader = threading.Thread(target=lambda: done.setdefault("code", main(
+        ["sweep", "summary", str(out)])), daemon=True)
+    reader.start()
+    reader.join(timeout=60)
+    if reader.is_alive():  # release the blocked reader before failing
+        os.close(os.open(chunk, os.O_WRONLY | os.O_NONBLOCK))
+        reader.join()
+        pytest.fail("sweep summary blocked on a FIFO")
+    _refused(done["code"], capsys.readouterr().err, chunk, "a FIFO")
+
+
+def test_a_chunk_larger_than_its_ledger_line_says_is_not_read(reference, tmp_path):
+    """A chunk grown to 1 TB (a sparse file): its size differs from the ledger's, so it is
+    left out without a byte read, and recomputed."""
+    out = _copy(reference, tmp_path)
+    chunk = _chunks(out)[4]
+    with open(chunk, "r+b") as file:
+        file.truncate(10 ** 12)
+    frame, message = _read_warning(out)
+    assert len(frame) == 50 and f"{chunk.name} (size" in message
+    _resume_equals_reference(out, reference, 10)
+
+
+def test_a_lock_hard_linked_to_a_file_outside_the_store_leaves_that_file_untouched(
+        reference, tmp_path, capsys):
+    """A hard link is a regular file: the writer would truncate it to its pid, so a control
+    file it writes is refused when another name shares it."""
+    import os
+
+    out = _copy(reference, tmp_path)
+    victim = tmp_path / "victim.txt"
+    victim.write_text("precious\n")
+    (out / "_lock").unlink()
+    os.link(victim, out / "_lock")
+    code, err = _sweep_into(out, tmp_path, capsys)
+    assert code == 2 and err.count("\n") == 1 and "1 other hard link(s)" in err, err
+    assert victim.read_text() == "precious\n"
+
+
+def test_a_forged_ledger_line_with_a_negative_size_does_not_read_the_whole_chunk(
+        reference, tmp_path):
+    """A read is bounded by the size a ledger line records: a line whose size or row count
+    is impossible is no line, and its chunk is not counted."""
+    import json
+
+    out = _copy(reference, tmp_path)
+    lines = (out / LEDGER).read_text().splitlines()
+    item = json.loads(lines[0])
+    item["bytes"] = -1
+    (out / LEDGER).write_text("\n".join([json.dumps(item), *lines[1:]]) + "\n")
+    frame, message = _read_warning(out)
+    assert len(frame) == 50 and f"{item['file']} (not in the ledger)" in message
+
+
+@pytest.mark.parametrize("name", [LEDGER, "_manifest.json"])
+def test_a_control_file_grown_beyond_its_role_is_refused_unread(reference, tmp_path, capsys,
+                                                                name):
+    """A ledger or manifest grown to 1 TB (a sparse file) was read into memory; now one line
+    naming the file and the most it may hold."""
+    out = _copy(reference, tmp_path)
+    with open(out / name, "r+b") as file:
+        file.truncate(10 ** 12)
+    code, err = _summary_of(out, capsys)
+    assert code == 2 and err.count("\n") == 1, err
+    assert f"{out / name}: expected at most" in err and "bytes, received more" in err
+    code, err = _sweep_into(out, tmp_path, capsys)
+    assert code == 2 and f"{out / name}: expected at most" in err
