@@ -369,6 +369,19 @@ def test_a_chunk_larger_than_its_ledger_line_says_is_not_read(reference, tmp_pat
     _resume_equals_reference(out, reference, 10)
 
 
+def test_the_summary_of_a_store_with_no_chunk_yet_is_a_summary(tmp_path, capsys):
+    """A Ctrl-C before the first chunk leaves a manifest and no chunk: `sweep summary` said
+    KeyError; it says 0 of N stored, and so does its report."""
+    ResultStore(tmp_path / "out", parse_sweep(SMALL)).close()
+    report = tmp_path / "summary.html"
+    assert main(["sweep", "summary", str(tmp_path / "out"), "--report", str(report)]) == 0
+    out, err = capsys.readouterr()
+    assert err == "" and "0 of 60 scenarios stored (unfinished" in out
+    assert "worst cases (scenarios that ran to the end):\n  (none)" in out
+    assert "0 of 60 scenarios stored" in report.read_text()
+    assert summarize(tmp_path / "out").stored == 0
+
+
 def test_a_lock_hard_linked_to_a_file_outside_the_store_leaves_that_file_untouched(
         reference, tmp_path, capsys):
     """A hard link is a regular file: the writer would truncate it to its pid, so a control

@@ -435,6 +435,8 @@ def sweep_report(directory, *, title: str | None = None, pareto_rows: int = 30,
     section.table(summary.pareto.sort_values("rms_error"), f"the front ({len(summary.pareto)} "
                   f"scenarios; lowest RMS error first)", max_rows=pareto_rows, id="table-pareto")
 
+    if not summary.stored:  # a run interrupted before its first chunk: nothing to draw
+        return report
     pm = most_demanding_column(frame, "phase_reserve_deg")
     rho = most_demanding_column(frame, "small_gain_index")
     section = report.section("Metrics against the swept parameters")

@@ -131,6 +131,8 @@ class SweepSummary(Plottable, ValueEquality):
             where = ", ".join(f"{k}={_short(v)}" for k, v in w.parameters.items())
             lines.append(f"  {w.metric:<{width}}  {w.value:>12.6g}  scenario {w.scenario_id}"
                          f" ({where})")
+        if not self.worst:
+            lines.append("  (none)")
         lines.append("")
         lines.append("certificate requirements met:")
         for key, spec in self.requirements.items():
@@ -173,6 +175,9 @@ def summarize(directory) -> SweepSummary:
     spec = manifest["spec"]
     parameters = tuple(spec["axes"])
     stored = len(frame)
+    if not stored:  # no chunk yet (a run interrupted before its first): no column either
+        frame = frame.reindex(columns=["scenario_id", "status", *parameters, "rms_error",
+                                       "rms_control"])
     ok = frame[frame["status"] == RunStatus.OK] if stored else frame
     diverged = frame[frame["status"] != RunStatus.OK] if stored else frame
     ranges = {name: (float(diverged[name].min()), float(diverged[name].max()))
