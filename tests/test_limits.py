@@ -29,7 +29,15 @@ def _scenario(tmp_path, change) -> str:
 
 SCENARIOS = {
     "a horizon of 1e12 steps": (
-        lambda t: t.replace("t_final = 40.0", "t_final = 1e9"), "t_final: expected at most 1e+11"),
+        lambda t: t.replace("t_final = 40.0", "t_final = 1e9"),
+        "simulation.dt: expected at most 1e+11 steps over t_final = 1e+09 s (dt >= 0.01 s, or "
+        "a shorter t_final), received 0.001"),
+    "a step of 1e-12 s": (
+        lambda t: t.replace("dt = 1e-3", "dt = 1e-12"),
+        "simulation.dt: expected at most 1e+11 steps over t_final = 40 s (dt >= 4e-10 s"),
+    "the smallest float as a step (t_final/dt overflows)": (
+        lambda t: t.replace("dt = 1e-3", "dt = 5e-324"),
+        "simulation.dt: expected at most 1e+11 steps over t_final = 40 s"),
     "a sampling period longer than the run": (
         lambda t: t.replace("t_final = 40.0", "t_final = 2.0").replace(
             'type = "output"             # u = kr r + ky y',
@@ -86,6 +94,16 @@ SWEEPS = {
     "a delay longer than the run": (
         'benchmark = "actuator-poles"\n[axes.delay_s]\nvalues = [0.0, 30.0]\n',
         "axes.delay_s: expected a delay no longer than t_final"),
+    "the smallest float as a step": (
+        'benchmark = "actuator-poles"\n[base]\ndt = 5e-324\n[axes.gamma]\nvalues = [1.0]\n',
+        "base.dt: expected at most 1e+11 steps over t_final, received 4.94066e-324 in scenario 0"),
+    "a step of 1e-12 s on an axis": (
+        'benchmark = "actuator-poles"\n[axes.dt]\nvalues = [1e-3, 1e-12]\n',
+        "axes.dt: expected at most 1e+11 steps over t_final, received 1e-12 in scenario 1"),
+    "the smallest float as a scenario's step": (
+        f'scenario = "{EXAMPLES / "rohrs_sinusoid.toml"}"\n[base]\n"simulation.dt" = 5e-324\n'
+        "[axes.law.gamma]\nvalues = [1.0]\n",
+        "base: invalid scenario: simulation.dt: expected at most 1e+11 steps over t_final"),
     "an unstable reference model": (
         'benchmark = "actuator-poles"\n[axes.am]\nvalues = [1.0, -2.0]\n',
         "axes.am: expected a stable reference model pole a_m > 0"),

@@ -37,8 +37,8 @@ from .loops import (REGRESSOR_TERMS, Actuator, AdaptiveLoop, FirstOrderLag, Mult
                     StateSpaceDynamics, TransportDelay)
 from .signals import (BandLimitedNoise, Constant, Sampled, Signal, Sinusoids, SquareWave, Step,
                       Sum)
-from .simulate import (SimResult, check_fits_run, check_sample_period, check_step,
-                       simulate as _simulate, step_count)
+from .simulate import (MAX_STEP_SCENARIOS, SimResult, check_fits_run, check_sample_period,
+                       check_step, simulate as _simulate, step_count)
 
 __all__ = ["Scenario", "SimulationSettings", "load_scenario", "parse_scenario",
            "SIGNAL_TYPES", "MODIFICATION_TYPES", "DYNAMICS_TYPES", "CONTROLLER_TYPES"]
@@ -82,6 +82,10 @@ class SimulationSettings(ValueEquality):
                                                        "a finite number > 0"))
         if self.dt > self.t_final:
             raise invalid_value("dt", f"a step no longer than t_final ({self.t_final:g} s)", self.dt)
+        if self.t_final / self.dt > MAX_STEP_SCENARIOS:  # inf for dt = 5e-324: refused here
+            raise invalid_value("dt", f"at most {MAX_STEP_SCENARIOS:.0e} steps over t_final = "
+                                f"{self.t_final:g} s (dt >= {self.t_final / MAX_STEP_SCENARIOS:.3g} "
+                                "s, or a shorter t_final)", self.dt)
         if not isinstance(self.method, str):
             raise invalid_type("method", "'euler' or 'rk4'", self.method)
         if self.method not in METHODS:

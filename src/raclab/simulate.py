@@ -609,6 +609,9 @@ def step_count(t_final: float, dt: float) -> int:
     """The steps of a run: t_final/dt, rounded when it is an integer to 1e-9 (0.7/0.1 is 7,
     not the 6 of int(0.7/0.1) = int(6.9999...)), else its floor."""
     ratio = t_final / dt
+    if not math.isfinite(ratio):  # a subnormal dt: more steps than a float holds
+        raise invalid_value("dt", f"a step giving a finite number of steps over t_final = "
+                            f"{t_final:g} s", dt)
     nearest = round(ratio)
     return int(nearest) if abs(ratio - nearest) <= 1e-9 * max(1.0, ratio) else math.floor(ratio)
 

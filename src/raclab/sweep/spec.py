@@ -37,6 +37,7 @@ from .._validate import integer
 from .._values import ValueEquality, by_value
 from ..errors import InvalidValueError, RaclabError, invalid_type, invalid_value
 from ..requirements import REGISTRY
+from ..simulate import MAX_STEP_SCENARIOS
 
 __all__ = ["Axis", "SweepSpec", "load_sweep", "parse_sweep", "BENCHMARK_PARAMETERS",
            "FROZEN_DEFAULTS"]
@@ -402,6 +403,8 @@ def _check_benchmark_pairs(spec: SweepSpec) -> None:
                               <= 1e-9 * c["sample_period_s"]))
     for ok, name, expected in (
             (c["dt"] <= c["t_final"], "dt", "a step no longer than t_final"),
+            (c["dt"] * MAX_STEP_SCENARIOS >= c["t_final"], "dt",  # t_final/dt may overflow
+             f"at most {MAX_STEP_SCENARIOS:.0e} steps over t_final"),
             (c["dt"] * fastest <= 1.0, "dt", "a forward Euler step of at most 1/|fastest mode| "
              "(the plant, reference model and actuator poles)"),
             (c["k_lower"] < c["k_upper"], "k_lower", "k_lower < k_upper"),
