@@ -172,6 +172,40 @@ def test_nothing_listening_is_one_line(tmp_path, capsys):
                      f"tcp://127.0.0.1:{_free_port()}"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "can reach" in err
+    assert not (tmp_path / "x").exists()  # the cluster is reached before the store is made
+
+
+def test_a_tls_scheduler_without_tls_files_is_one_line_and_makes_no_store(tmp_path, capsys):
+    """Without --tls-* files nor Dask's TLS configuration, Dask raised a TypeError deep inside
+    after the store was made; now one line naming the missing files, and no directory."""
+    spec_path = tmp_path / "spec.toml"
+    spec_path.write_text('benchmark = "actuator-poles"\n[axes.gamma]\nvalues = [2.0]\n')
+    assert main(["sweep", str(spec_path), "--out", str(tmp_path / "x"), "--scheduler",
+                 f"tls://127.0.0.1:{_free_port()}"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "scheduler: expected TLS files for a tls:// address: " \
+        "--tls-ca-file and --tls-cert" in err, err
+    with dask.config.set({"distributed.comm.tls.ca-file": str(tmp_path / "missing.pem"),
+                          "distributed.comm.tls.client.cert": str(tmp_path / "missing.pem")}):
+        assert main(["sweep", str(spec_path), "--out", str(tmp_path / "x"), "--scheduler",
+                     f"tls://127.0.0.1:{_free_port()}"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "readable TLS files" in err and "No such file" in err, err
+    assert not (tmp_path / "x").exists()
+
+
+@pytest.mark.parametrize("argv", [["--dask-local", "10000"],
+                                  ["--dask-local", "1", "--workers", "10000"]])
+def test_a_local_cluster_beyond_the_cores_is_refused_before_it_starts(tmp_path, capsys, argv):
+    """10,000 worker processes on a machine's few cores were accepted (and started)."""
+    spec_path = tmp_path / "spec.toml"
+    spec_path.write_text('benchmark = "actuator-poles"\n[axes.gamma]\nvalues = [2.0]\n')
+    assert main(["sweep", str(spec_path), "--out", str(tmp_path / "x"), *argv]) == 2
+    err = capsys.readouterr().err
+    cores = os.cpu_count()
+    assert err.count("\n") == 1 and f"dask_local: expected at most {cores} worker process(es) " \
+        f"× threads (--workers) on the {cores} core(s) of this machine, received " in err, err
+    assert not (tmp_path / "x").exists()
 
 
 def test_a_result_that_is_not_its_chunk_is_never_stored():

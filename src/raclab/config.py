@@ -83,9 +83,10 @@ class SimulationSettings(ValueEquality):
         if self.dt > self.t_final:
             raise invalid_value("dt", f"a step no longer than t_final ({self.t_final:g} s)", self.dt)
         if self.t_final / self.dt > MAX_STEP_SCENARIOS:  # inf for dt = 5e-324: refused here
+            least = self.t_final / MAX_STEP_SCENARIOS
             raise invalid_value("dt", f"at most {MAX_STEP_SCENARIOS:.0e} steps over t_final = "
-                                f"{self.t_final:g} s (dt >= {self.t_final / MAX_STEP_SCENARIOS:.3g} "
-                                "s, or a shorter t_final)", self.dt)
+                                f"{self.t_final:g} s (dt >= {least:.3g} s, or a shorter "
+                                "t_final)", self.dt)
         if not isinstance(self.method, str):
             raise invalid_type("method", "'euler' or 'rk4'", self.method)
         if self.method not in METHODS:

@@ -10,6 +10,7 @@ to the output directory. Either way an interrupted sweep keeps every chunk writt
 
 from __future__ import annotations
 
+import contextlib
 import gc
 import logging
 import math
@@ -135,19 +136,24 @@ def run_sweep(spec: SweepSpec, out, *, workers: int | None = None,
                             scheduler)
     if security is not None and scheduler is None:
         raise invalid_value("security", "TLS settings only with a scheduler address", security)
+    if dask_local is not None:
+        _check_local_cluster(dask_local, workers)
     start = time.perf_counter()
-    with ResultStore(out, spec) as store:
+    with contextlib.ExitStack() as stack:
+        # the cluster is reached before the store is made: one that cannot be leaves nothing
+        dask = (None if scheduler is None and dask_local is None else
+                stack.enter_context(_dask_client(scheduler, dask_local, workers, security)))
+        store = stack.enter_context(ResultStore(out, spec))
         missing = store.missing()
         already = len(store.parameters) - len(missing)
         chunks = [missing.iloc[i:i + chunk_size] for i in range(0, len(missing), chunk_size)]
         bar = _Progress(len(missing), sys.stderr.isatty() if progress is None else progress)
-        if scheduler is None and dask_local is None:
+        if dask is None:
             backend = "local"
             written = _run_local(spec, store, chunks, workers, bar)
         else:
             backend = f"dask {scheduler}" if scheduler else f"dask LocalCluster({dask_local})"
-            written = _run_dask(spec, store, chunks, scheduler, dask_local, workers, security,
-                                bar)
+            written = _run_dask(spec, store, chunks, *dask, bar)
         bar.close()
     computed = sum(written)
     return SweepRun(directory=store.directory, scenario_count=len(store.parameters),
@@ -206,52 +212,94 @@ def _evaluate_task(spec, chunk, threads):
     return evaluate(spec, chunk)
 
 
-def _run_dask(spec, store, chunks, scheduler, dask_local, workers, security, bar) -> list[int]:
+def _check_local_cluster(dask_local: int, workers: int | None) -> None:
+    """An embedded cluster's processes × threads may not exceed the machine's cores: more
+    only share them (each process costs its start-up and memory)."""
+    cores = os.cpu_count() or 1
+    threads = workers or 1
+    if dask_local * threads > cores:
+        raise invalid_value("dask_local", f"at most {cores} worker process(es) × threads "
+                            f"(--workers) on the {cores} core(s) of this machine",
+                            f"{dask_local} × {threads}")
+
+
+@contextlib.contextmanager
+def _dask_client(scheduler, dask_local, workers, security):
+    """A connected client, and the numba threads of each task; the cluster an embedded
+    one, started here and closed on leaving."""
     try:
-        from distributed import Client, LocalCluster, Security, as_completed
+        from distributed import Client, LocalCluster, Security
     except ImportError:
         raise invalid_value("dask", "dask.distributed installed (pip install 'raclab[dask]')",
                             "not installed") from None
-    cluster = None
-    written = []
-    try:
-        if dask_local is not None:
-            # one numba thread per worker unless told otherwise: the processes share the cores
-            threads = workers or 1
-            _quiet_resource_tracker()
-            import dask
-
-            # Dask's HTTP servers (health, metrics) serve nothing, on a free loopback port
-            with dask.config.set({"distributed.scheduler.http.routes": [],
-                                  "distributed.worker.http.routes": []}):
-                cluster = LocalCluster(
-                    n_workers=dask_local, threads_per_worker=1, processes=True,
-                    host="127.0.0.1", dashboard_address=None, security=Security.temporary(),
-                    scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
-                    env={"NUMBA_NUM_THREADS": str(threads)},
-                    # the workers share our stderr: after a Ctrl-C (this process ends at
-                    # once) they would log their lost connection there; their failures
-                    # reach us as task errors (KilledWorker), not as log lines
-                    silence_logs=logging.CRITICAL)
-            address, security = cluster, cluster.security
-        else:
-            threads, address = workers, scheduler
+    if scheduler is not None and scheduler.startswith("tls://"):
+        _check_tls(scheduler, security or Security())
+    with contextlib.ExitStack() as stack:
         try:
+            if dask_local is not None:
+                # one numba thread per worker unless told otherwise: the processes share
+                # the cores
+                threads = workers or 1
+                _quiet_resource_tracker()
+                import dask
+
+                # Dask's HTTP servers (health, metrics) serve nothing, on a free loopback port
+                with dask.config.set({"distributed.scheduler.http.routes": [],
+                                      "distributed.worker.http.routes": []}):
+                    cluster = stack.enter_context(LocalCluster(
+                        n_workers=dask_local, threads_per_worker=1, processes=True,
+                        host="127.0.0.1", dashboard_address=None, security=Security.temporary(),
+                        scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
+                        env={"NUMBA_NUM_THREADS": str(threads)},
+                        # the workers share our stderr: after a Ctrl-C (this process ends at
+                        # once) they would log their lost connection there; their failures
+                        # reach us as task errors (KilledWorker), not as log lines
+                        silence_logs=logging.CRITICAL))
+                address, security = cluster, cluster.security
+            else:
+                threads, address = workers, scheduler
             client = Client(address, security=security)
-        except (OSError, TimeoutError) as error:  # nothing listening, refused, TLS refused
+        except Exception as error:
+            # nothing listening, refused, TLS refused, a cluster that did not start
+            if not isinstance(error, (OSError, TimeoutError)) and \
+                    type(error).__module__.split(".")[0] != "distributed":
+                raise
             raise invalid_value("scheduler", "a Dask scheduler this process can reach",
                                 f"{scheduler or 'the local cluster'}: {_first_line(error)}"
                                 ) from None
         with client:
-            spec_future = client.scatter(spec, broadcast=True)
-            futures = {client.submit(_evaluate_task, spec_future, chunk, threads,
-                                     retries=_DASK_RETRIES, pure=False): chunk
-                       for chunk in chunks}
-            for future in as_completed(futures):
-                chunk = futures[future]
-                store.write(_checked_result(future.result(), chunk))
-                written.append(len(chunk))
-                bar.advance(len(chunk))
+            yield client, threads
+
+
+def _check_tls(scheduler: str, security) -> None:
+    """A tls:// address needs a client certificate and a CA (given, or in Dask's
+    configuration): without them Dask fails deep inside with a TypeError."""
+    try:
+        context = security.get_connection_args("client")["ssl_context"]
+    except OSError as error:  # a configured file that is missing or unreadable
+        raise invalid_value("scheduler", "readable TLS files for a tls:// address (Dask's "
+                            "distributed.comm.tls configuration)",
+                            f"{scheduler}: {error.strerror or _first_line(error)}") from None
+    if context is None:
+        raise invalid_value("scheduler", "TLS files for a tls:// address: --tls-ca-file and "
+                            "--tls-cert (or Dask's distributed.comm.tls configuration)",
+                            scheduler)
+
+
+def _run_dask(spec, store, chunks, client, threads, bar) -> list[int]:
+    from distributed import as_completed
+
+    written = []
+    try:
+        spec_future = client.scatter(spec, broadcast=True)
+        futures = {client.submit(_evaluate_task, spec_future, chunk, threads,
+                                 retries=_DASK_RETRIES, pure=False): chunk
+                   for chunk in chunks}
+        for future in as_completed(futures):
+            chunk = futures[future]
+            store.write(_checked_result(future.result(), chunk))
+            written.append(len(chunk))
+            bar.advance(len(chunk))
     except Exception as error:
         if type(error).__module__.split(".")[0] != "distributed":
             raise
@@ -260,9 +308,6 @@ def _run_dask(spec, store, chunks, scheduler, dask_local, workers, security, bar
             f"scheduler: expected a Dask cluster that runs the sweep's tasks, received "
             f"{type(error).__name__}: {_first_line(error)}; the chunks finished so far are "
             "stored, rerun to resume") from None
-    finally:
-        if cluster is not None:
-            cluster.close()
     return written
 
 
