@@ -128,7 +128,12 @@ def test_a_sweep_that_cannot_run_is_refused_before_its_store_is_made(tmp_path, c
     (["benchmark", "--am", "-2"], "am: expected a stable reference model"),
     (["benchmark", "rohrs", "--trajectory"], "--trajectory: expected an option of the rohrs"),
     (["margins", "--num", "1e6", "--den", "1 1", "--delay", "1"],
-     "expected at most 1,000,000 phase crossovers"),
+     "--delay: expected at most 1,000,000 phase crossovers"),
+    # |L| < 1 everywhere: no crossover to count, but the peaks of S would need 5e10 samples
+    # (refused before the first, once after 2,000,000 of them)
+    (["margins", "--num", "1", "--den", "1 1", "--delay", "1e9"],
+     "--delay: expected a delay the peak search can resolve: the sensitivity peaks of this "
+     "delayed loop need more than 2,000,000 frequency samples, received 'delay 1e+09 s'"),
 ])
 def test_commands_refuse_what_they_cannot_do(capsys, argv, fragment):
     assert main(argv) == 2

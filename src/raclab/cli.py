@@ -636,8 +636,15 @@ def _run_margins(args) -> int:
     fmt = _checked_format(args.format, ("table", "json"))
     if args.delay < 0:
         raise invalid_value("--delay", "a delay >= 0 s", args.delay)
-    result = loop_margins(TransferFunction(args.num, args.den, args.delay), skew=args.skew,
-                          crossover_floor=args.crossover_floor)
+    try:
+        result = loop_margins(TransferFunction(args.num, args.den, args.delay), skew=args.skew,
+                              crossover_floor=args.crossover_floor)
+    except InvalidValueError as error:  # "loop" is what the user wrote as these options
+        text = str(error)
+        if not text.startswith("loop: "):
+            raise
+        field = "--delay" if args.delay and "delay" in text else "--num/--den"
+        raise InvalidValueError(f"{field}: {text.removeprefix('loop: ')}") from None
     if fmt == "json":
         print(json.dumps(jsonable(result.to_dict()), indent=2, allow_nan=False))
     else:

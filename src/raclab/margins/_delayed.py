@@ -501,6 +501,10 @@ def _sweep(a, b, num, den, delay, step_re, step_im, alphas, betas, best, best_w)
     """Sample [a, b], keeping the largest |F_j|² (squared values) in ``best``; returns the
     number of samples. A sign change + → − of the slope between two samples is refined by
     Brent's method on the slope."""
+    if (b - a) * delay > _STEP * _MAX_SAMPLES:
+        # no step exceeds 2°/τ: more samples than allowed, so none is taken (the analysis
+        # is refused at once rather than after _MAX_SAMPLES of them)
+        return _MAX_SAMPLES + 1
     slopes = np.empty(3)
     value, d_omega = _response(num, den, delay, a)
     for j in range(3):
