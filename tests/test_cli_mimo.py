@@ -139,3 +139,41 @@ def test_plot_needs_a_png_name(tmp_path, capsys):
     """--plot refuses a name that does not end in .png before any work."""
     code, out, err = run(capsys, "mimo", EXAMPLE, "--plot", tmp_path / "sv.pdf")
     assert code == 2 and "expected a file name ending in .png" in err
+
+
+def _diagonal_plant(states: int, pole: float = -1.0) -> str:
+    """[plant] of ``states`` decoupled modes at ``pole``, one input and one output."""
+    rows = ", ".join("[" + ", ".join(str(pole) if i == j else "0" for j in range(states)) + "]"
+                     for i in range(states))
+    return (f"[plant]\nA = [{rows}]\nB = [{', '.join(['[1]'] * states)}]\n"
+            f"C = [[{', '.join(['1'] * states)}]]\n")
+
+
+@pytest.mark.parametrize("text, message", [
+    (_diagonal_plant(400) + "[controller]\nK = [[1]]\n",
+     "plant.A: expected at most 60 states in the loop; beyond, the transfer functions of its "
+     "order behind the loop-at-a-time figures lose their digits in double precision, "
+     "received '400 states'"),
+    (_diagonal_plant(55) + "[controller]\nA = " + str([[-1.0 if i == j else 0.0 for j in range(10)]
+                                                      for i in range(10)])
+     + "\nB = " + str([[1.0]] * 10) + "\nC = " + str([[1.0] * 10]) + "\n",
+     "controller.A: expected at most 60 states in the loop (the plant's and the controller's "
+     "together); beyond"),
+    ("[plant]\nA = [[0, 1e300], [-1e300, 0]]\nB = [[1, 0], [0, 1]]\nC = [[1, 0], [0, 1]]\n"
+     "[controller]\nK = [[1, 0], [0, 1]]\n",
+     "plant.A: expected a matrix of finite numbers, at most 1e+100 in magnitude, received 1e+300"),
+    (_diagonal_plant(40, -1e10) + "[controller]\nK = [[1]]\n",
+     "plant.A: expected entries of at most 3.16e+07 in magnitude in a loop of 40 states"),
+    (_diagonal_plant(1) + "[controller]\nK = [[1]]\n# " + "x" * (4 * 2 ** 20) + "\n",
+     "loop.toml: expected a MIMO loop file of at most 4,194,304 bytes, received a longer one"),
+], ids=["400 states", "65 states with the controller's", "1e300 entries", "1e10 in 40 states",
+        "a file of 4 MiB"])
+def test_a_loop_beyond_the_limits_is_refused_before_any_work(tmp_path, capsys, text, message):
+    """A 2,000-state plant worked 66 s and ran out of memory, a 400-state one printed
+    warnings, 1e300 entries ended on an internal `den`: each is refused on the field the
+    user wrote, before the analysis."""
+    path = tmp_path / "loop.toml"
+    path.write_text(text)
+    code, out, err = run(capsys, "mimo", path)
+    assert code == 2 and out == "" and err.count("\n") == 1, err
+    assert message in err, err

@@ -20,9 +20,11 @@ __all__ = ["read_toml", "parse_toml"]
 # construct left open, "reason (at end of document)".
 _AT_LINE = re.compile(r"^(.*) \(at line (\d+), column (\d+)\)$", re.S)
 _AT_END = re.compile(r"^(.*) \(at end of document\)$", re.S)
+#: The longest file read (a character device or a runaway generator would never end).
+MAX_BYTES = 256 * 2 ** 20
 
 
-def read_toml(path, what: str) -> dict:
+def read_toml(path, what: str, max_bytes: int = MAX_BYTES) -> dict:
     """Read and parse the TOML file at ``path``.
 
     Parameters
@@ -31,6 +33,8 @@ def read_toml(path, what: str) -> dict:
         The file; its name, as given, starts every error message.
     what : str
         The kind of file, for the messages: ``"scenario"``, ``"sweep"``.
+    max_bytes : int
+        The longest file accepted; a longer one is refused without reading it further.
 
     Returns
     -------
@@ -42,8 +46,9 @@ def read_toml(path, what: str) -> dict:
     InvalidTypeError
         ``path`` is not a path.
     InvalidValueError
-        The file is missing, a directory or unreadable, is not UTF-8 text (the message gives
-        the line), or is not valid TOML (see :func:`parse_toml`).
+        The file is missing, a directory or unreadable, longer than ``max_bytes``, is not
+        UTF-8 text (the message gives the line), or is not valid TOML (see
+        :func:`parse_toml`).
     """
     try:
         file = Path(path)
@@ -51,7 +56,8 @@ def read_toml(path, what: str) -> dict:
         raise invalid_type("path", f"a path to a .toml {what} file", path) from None
     label = str(path)
     try:
-        raw = file.read_bytes()
+        with open(file, "rb") as handle:
+            raw = handle.read(max_bytes + 1)
     except FileNotFoundError:
         raise InvalidValueError(f"{label}: no such {what} file") from None
     except IsADirectoryError:
@@ -60,6 +66,9 @@ def read_toml(path, what: str) -> dict:
     except OSError as error:
         raise InvalidValueError(f"{label}: cannot read the {what} file "
                                 f"({error.strerror or error})") from None
+    if len(raw) > max_bytes:
+        raise InvalidValueError(f"{label}: expected a {what} file of at most {max_bytes:,} "
+                                "bytes, received a longer one")
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as error:

@@ -18,9 +18,20 @@ from .._toml import read_toml
 from ..errors import InvalidValueError, invalid_type, invalid_value
 from .statespace import StateSpace
 
-__all__ = ["MimoFile", "load_mimo", "AT_CHOICES"]
+__all__ = ["MimoFile", "load_mimo", "AT_CHOICES", "MAX_LOOP_STATES", "MAX_ENTRY"]
 
 AT_CHOICES = ("input", "output", "both")
+#: The most states of a loop file (plant and controller together). The loop-at-a-time
+#: figures rest on transfer functions of the loop's order, whose coefficients stop
+#: representing the loop in double precision near there (random 80-state loops already
+#: depart from their realization by 3e-5, 100-state ones by 5%).
+MAX_LOOP_STATES = 60
+#: The largest magnitude of a matrix entry; and of an A entry, its power by the loop's
+#: states at most 1e300 (the scale of the characteristic polynomial's coefficients).
+MAX_ENTRY = 1e100
+_MAX_DECADES = 300
+#: The longest loop file read: a loop of MAX_LOOP_STATES takes some 100 kB.
+MAX_FILE_BYTES = 4 * 2 ** 20
 
 _TABLES = {"plant": True, "controller": True, "analysis": False}  # name -> required
 _STATE_SPACE_KEYS = ("A", "B", "C", "D")
@@ -76,7 +87,7 @@ def load_mimo(path) -> MimoFile:
     InvalidTypeError
         A value of the wrong kind (a matrix that is not a list of lists of numbers).
     """
-    document = read_toml(path, "MIMO loop")
+    document = read_toml(path, "MIMO loop", MAX_FILE_BYTES)
     _known_keys(str(path), document, tuple(_TABLES))
     for name, required in _TABLES.items():
         if required and name not in document:
@@ -84,6 +95,7 @@ def load_mimo(path) -> MimoFile:
                                     "[plant] and [controller])")
     plant = _plant(_table("plant", document["plant"]))
     controller = _controller(_table("controller", document["controller"]), plant)
+    _check_scale(plant, controller)
     analysis = _table("analysis", document.get("analysis", {}))
     _known_keys("analysis", analysis, ("skew", "at"))
     skew = _number("analysis.skew", analysis.get("skew", 0.0))
@@ -111,12 +123,14 @@ def _controller(table, plant: StateSpace) -> StateSpace:
     _known_keys("controller", table, ("K", *_STATE_SPACE_KEYS))
     _required("controller", table, ("A", "B", "C"),
               "the controller needs K (a static gain) or A, B and C")
-    return _state_space("controller", table, inputs=inputs, outputs=outputs)
+    return _state_space("controller", table, inputs=inputs, outputs=outputs,
+                        other_states=plant.states)
 
 
-def _state_space(path, table, *, inputs, outputs) -> StateSpace:
+def _state_space(path, table, *, inputs, outputs, other_states=0) -> StateSpace:
     """A, B, C and D (zeros when absent) of ``table``, each shape checked against the others
     and, when given, against the input and output counts the loop needs."""
+    _check_states(path, table["A"], other_states)
     a = _matrix(f"{path}.A", table["A"])
     states = a.shape[0]
     if a.shape[1] != states:
@@ -138,8 +152,9 @@ def _matrix(path, value, *, rows=None, columns=None) -> np.ndarray:
         for entry in row:
             if not isinstance(entry, numbers.Real) or isinstance(entry, bool):
                 raise invalid_type(path, "a matrix of numbers", entry)
-            if not math.isfinite(entry):
-                raise invalid_value(path, "a matrix of finite numbers", entry)
+            if not math.isfinite(entry) or abs(entry) > MAX_ENTRY:
+                raise invalid_value(path, f"a matrix of finite numbers, at most {MAX_ENTRY:g} "
+                                    "in magnitude", entry)
     lengths = {len(row) for row in value}
     if len(lengths) != 1 or 0 in lengths:
         raise invalid_value(path, "rows of one (nonzero) length", value)
@@ -149,6 +164,35 @@ def _matrix(path, value, *, rows=None, columns=None) -> np.ndarray:
     if columns is not None and matrix.shape[1] != columns:
         raise invalid_value(path, f"a {columns}-column matrix", _shape(matrix))
     return matrix
+
+
+def _check_states(path, rows, other_states: int) -> None:
+    """Refuse a loop of more than MAX_LOOP_STATES states from A's row count, before its
+    entries are read (``other_states``: the plant's, when this is the controller)."""
+    if not isinstance(rows, list):
+        return  # _matrix says what is wrong with it
+    states = len(rows) + other_states
+    if states > MAX_LOOP_STATES:
+        together = " (the plant's and the controller's together)" if other_states else ""
+        raise invalid_value(f"{path}.A", f"at most {MAX_LOOP_STATES} states in the loop"
+                            f"{together}; beyond, the transfer functions of its order behind "
+                            "the loop-at-a-time figures lose their digits in double precision",
+                            f"{states} states")
+
+
+def _check_scale(plant: StateSpace, controller: StateSpace) -> None:
+    """|A|max^states <= 1e300 for the loop: its characteristic polynomial must fit."""
+    states = plant.states + controller.states
+    for path, system in (("plant", plant), ("controller", controller)):
+        if not system.states:
+            continue
+        largest = float(np.max(np.abs(system.a)))
+        if largest > 1.0 and states * math.log10(largest) > _MAX_DECADES:
+            bound = 10.0 ** (_MAX_DECADES / states)
+            raise invalid_value(f"{path}.A", f"entries of at most {bound:.3g} in magnitude "
+                                f"in a loop of {states} states (the largest to the power of "
+                                "the states at most 1e300: the scale of its characteristic "
+                                "polynomial)", largest)
 
 
 def _shape(matrix: np.ndarray) -> str:
