@@ -32,14 +32,25 @@ from raclab.simulate import METRICS, simulate
 from reference_stepper import reference_run
 
 DRAWS = settings(max_examples=3, deadline=None)
+FEATURE_DRAWS = settings(max_examples=5, deadline=None)
+#: which of the run-time features a drawn loop uses (its kernel, run with a companion that
+#: uses all of them, has every one behind a branch on its parameters)
+FEATURES = st.fixed_dictionaries({
+    "modifications": st.sets(st.integers(0, 7)), "delay": st.booleans(),
+    "limits": st.booleans(), "sampled": st.booleans()})
+ALL_FEATURES = {"modifications": set(range(8)), "delay": True, "limits": True, "sampled": True}
 TRACES = (("x", "x"), ("x_m", "x_m"), ("theta_hat", "theta"), ("error_norm", "error_norm"))
 
 
-def assert_engine_is_reference(loop, t_final, dt, method="euler", bound=1e6, rtol=1e-12):
+def assert_engine_is_reference(loop, t_final, dt, method="euler", bound=1e6, rtol=1e-12,
+                               companion=None):
     """The engine's every step (x, x_m, θ̂, u, ‖e‖), end, extremes, metrics and status equal
-    the reference's to ``rtol`` of each signal's scale."""
+    the reference's to ``rtol`` of each signal's scale. With a ``companion`` of the same
+    structure the loop runs first in a batch with it: in the kernel of every feature the
+    companion uses, whichever of them the loop itself uses."""
     steps = round(t_final / dt)
-    result = simulate(loop, t_final=t_final, dt=dt, method=method, record_points=steps,
+    batch = loop if companion is None else [loop, companion]
+    result = simulate(batch, t_final=t_final, dt=dt, method=method, record_points=steps,
                       divergence_bound=bound)
     ref = reference_run(loop, t_final=t_final, dt=dt, method=method, bound=bound)
     assert result.status[0] == ref.status
@@ -73,14 +84,16 @@ def integrator_chain(n, x0, gamma=2.0):
                         GradientLaw(gamma, "lyapunov"), x0=tuple(x0))
 
 
-@pytest.mark.parametrize("n", [3, 6])  # 4 and 5: against LSODA below
+@pytest.mark.xdist_group("engine_reference_single")  # kernels shared with the LSODA checks
+@pytest.mark.parametrize("n", [3, 4, 5, 6])
 @DRAWS
 @given(x0=st.lists(st.floats(-1, 1), min_size=6, max_size=6))
 def test_chains_of_integrators_follow_the_law(n, x0):
     loop = integrator_chain(n, x0[:n])
-    assert_engine_is_reference(loop, 2.0, 1e-3)
+    assert_engine_is_reference(loop, 2.0, 1e-3, "rk4")
 
 
+@pytest.mark.xdist_group("engine_reference_single")
 def test_the_first_step_takes_the_law_of_the_docs():
     """θ̂(dt) = −dt·Γ·ω(0)·ε(0), ε = eᵀPB: by hand from the Lyapunov equation."""
     n, dt = 4, 1e-3
@@ -102,6 +115,7 @@ def non_square():
                           GradientLaw(1.0, "lyapunov"), x0=(0.1, 0.0, -0.3))
 
 
+@pytest.mark.xdist_group("engine_reference_multi")
 def test_a_non_square_input_matrix_takes_its_own_error():
     """The case a generated-name collision got wrong: θ̂'(0) = −Γ ω ε with ε = [−0.05, −0.075]
     (P = I/4), and a bounded run (LSODA's stays below 1.8)."""
@@ -112,7 +126,7 @@ def test_a_non_square_input_matrix_takes_its_own_error():
     omega = np.concatenate([-x0, [1.0, 1.0]])
     np.testing.assert_allclose(result.theta_hat[0, 1], -1e-3 * np.outer(eps, omega).ravel(),
                                rtol=1e-14)
-    ref = assert_engine_is_reference(loop, 10.0, 1e-3)
+    ref = assert_engine_is_reference(loop, 10.0, 1e-3, "rk4")
     assert ref.status == "ok" and np.abs(ref.x).max() < 1.8
 
 
@@ -123,8 +137,20 @@ EVERY_MODIFICATION = (SigmaModification(0.05, "gamma_scaled"), SwitchingSigma(0.
                       NormBallProjection(4.0, 0.2), RateLimit(20.0), BoxProjection(-3.0, 3.0))
 
 
-def multi_input_everything(seed):
-    """3 states, 3 inputs, every law modification, a lag + delay, a mode and a state-space
+def modifications(features, every=EVERY_MODIFICATION):
+    return tuple(every[i] for i in sorted(features["modifications"]))
+
+
+def limited(features, value):
+    return value if features["limits"] else math.inf
+
+
+def delayed(features, seconds):
+    return TransportDelay(seconds if features["delay"] else 0.0)
+
+
+def multi_input_everything(seed, features=ALL_FEATURES):
+    """3 states, 3 inputs, the law modifications, a lag + delay, a mode and a state-space
     block on the channels, saturation and rate limits, sensor lags and modes, B_c, every
     library regressor term, disturbances."""
     rng = np.random.default_rng(seed)
@@ -135,14 +161,14 @@ def multi_input_everything(seed):
                             command_input=0.1 * rng.normal(size=(n, m)))
     block = StateSpaceDynamics(np.array([[-30.0, 5.0], [-5.0, -30.0]]), np.array([30.0, 0.0]),
                                np.array([[1.0, 0.2]]), 0.1)
-    actuators = (Actuator((FirstOrderLag(0.02), TransportDelay(0.01)), u_max=1.2),
-                 Actuator(SecondOrderMode(40.0, 0.6), rate_limit=5.0),
-                 Actuator(block, u_max=2.0, rate_limit=30.0))
+    actuators = (Actuator((FirstOrderLag(0.02), delayed(features, 0.01)), u_max=limited(features, 1.2)),
+                 Actuator(SecondOrderMode(40.0, 0.6), rate_limit=limited(features, 5.0)),
+                 Actuator(block, u_max=limited(features, 2.0), rate_limit=limited(features, 30.0)))
     sensors = (Sensor(FirstOrderLag(0.01)), Sensor(), Sensor(SecondOrderMode(80.0, 0.7)))
     w = n + m + p
     return MultiInputLoop(
         plant, MultiInputReferenceModel(-np.diag([1.0, 2.0, 3.0]), rng.normal(size=(n, m))),
-        GradientLaw(np.diag(rng.uniform(0.5, 3.0, w)), "lyapunov", modifications=EVERY_MODIFICATION),
+        GradientLaw(np.diag(rng.uniform(0.5, 3.0, w)), "lyapunov", modifications=modifications(features)),
         regressor=REGRESSOR, actuators=actuators, sensors=sensors,
         references=(Sinusoids((1.0,), (0.7,), offset=0.5), Step(1.0, -1.0), SquareWave(0.5, 2.0)),
         input_disturbances=(0.0, 0.2, Sinusoids((0.1,), (3.0,))),
@@ -150,10 +176,11 @@ def multi_input_everything(seed):
 
 
 @pytest.mark.xdist_group("engine_reference_everything")
-@DRAWS
-@given(seed=st.integers(0, 2 ** 32 - 1))
-def test_every_multi_input_feature_steps_as_the_equations_rk4(seed):
-    assert_engine_is_reference(multi_input_everything(seed), 0.5, 1e-3, "rk4")
+@FEATURE_DRAWS
+@given(seed=st.integers(0, 2 ** 32 - 1), features=FEATURES)
+def test_every_multi_input_feature_steps_as_the_equations_rk4(seed, features):
+    assert_engine_is_reference(multi_input_everything(seed, features), 0.5, 1e-3, "rk4",
+                               companion=multi_input_everything(0))
 
 
 def observed_three_outputs(seed):
@@ -186,7 +213,7 @@ def test_an_observer_of_three_outputs_steps_as_the_equations(seed):
 
 
 # -- one input: output feedback, sampling, noise; six states with every modification -------
-def output_feedback(seed, sample_steps):
+def output_feedback(seed, features=ALL_FEATURES):
     """The Rohrs structure on a 3rd-order plant: y through a mode and a delay, noise and an
     output disturbance, a sampled controller, a lag + delay actuator with saturation and a
     rate limit, σ, switching σ, normalization, a dead zone and a box."""
@@ -197,21 +224,24 @@ def output_feedback(seed, sample_steps):
     plant = Plant(A, [0.0, 0.0, 1.0], [[k * wn * wn, 0.0, 0.0]])
     return AdaptiveLoop(
         plant, ReferenceModel([[-3.0]], [3.0], [[1.0]]), OutputFeedback(),
-        GradientLaw(1.0, "output", modifications=(
+        GradientLaw(1.0, "output", modifications=modifications(features, (
             SigmaModification(0.1), SwitchingSigma(0.5, 2.0), Normalization(0.5), DeadZone(0.005),
-            BoxProjection(-5.0, 5.0))),
-        actuator=Actuator((FirstOrderLag(0.01), TransportDelay(0.004)), u_max=3.0, rate_limit=50.0),
-        sensor=Sensor((SecondOrderMode(60.0, 0.5), TransportDelay(0.003))),
+            EModification(0.1), NormBallProjection(3.0, 0.1), RateLimit(10.0),
+            BoxProjection(-5.0, 5.0)))),
+        actuator=Actuator((FirstOrderLag(0.01), delayed(features, 0.004)),
+                          u_max=limited(features, 3.0), rate_limit=limited(features, 50.0)),
+        sensor=Sensor((SecondOrderMode(60.0, 0.5), delayed(features, 0.003))),
         reference=Sinusoids((0.3, 1.0), (2.0, 8.0), offset=1.0),
         output_disturbance=Step(0.05, 0.7), noise=BandLimitedNoise(0.01, 200.0, seed % 1000),
-        theta0=(0.5, -0.2), sample_period_s=sample_steps * 1e-3 if sample_steps else None)
+        theta0=(0.5, -0.2), sample_period_s=4e-3 if features["sampled"] else None)
 
 
 @pytest.mark.xdist_group("engine_reference_everything")
-@DRAWS
-@given(seed=st.integers(0, 2 ** 32 - 1), sample_steps=st.sampled_from([0, 1, 4]))
-def test_output_feedback_with_sampling_noise_and_delays_steps_as_the_equations_rk4(seed, sample_steps):
-    assert_engine_is_reference(output_feedback(seed, sample_steps), 2.0, 1e-3, "rk4")
+@FEATURE_DRAWS
+@given(seed=st.integers(0, 2 ** 32 - 1), features=FEATURES)
+def test_output_feedback_with_sampling_noise_and_delays_steps_as_the_equations_rk4(seed, features):
+    assert_engine_is_reference(output_feedback(seed, features), 2.0, 1e-3, "rk4",
+                               companion=output_feedback(0))
 
 
 @numba.njit
@@ -219,7 +249,7 @@ def _saturating(x):
     return np.array([math.tanh(x[0]), x[1] * x[2]])
 
 
-def six_states(seed, sample_steps):
+def six_states(seed, features=ALL_FEATURES):
     """6 states with a state-space actuator block, a delay, a rate limit and saturation,
     every modification (leakage −σθ̂), a user regressor function and a sampled controller."""
     rng = np.random.default_rng(seed)
@@ -234,20 +264,21 @@ def six_states(seed, sample_steps):
                   theta_star=tuple(rng.normal(size=n + 2) * 0.2))
     block = StateSpaceDynamics(np.array([[-40.0, 10.0], [-10.0, -40.0]]), np.array([40.0, 0.0]),
                                np.array([[1.0, 0.0]]))
-    modifications = (SigmaModification(0.02),) + EVERY_MODIFICATION[1:]
+    law = modifications(features, (SigmaModification(0.02),) + EVERY_MODIFICATION[1:])
     return AdaptiveLoop(
         plant, ReferenceModel(Am, np.eye(n)[-1] * coefficients[-1]), StateFeedback(phi),
-        GradientLaw(np.linspace(0.5, 2.0, 2 * n + 3), "lyapunov", modifications=modifications),
-        actuator=Actuator((block, TransportDelay(0.002)), u_max=5.0, rate_limit=100.0),
+        GradientLaw(np.linspace(0.5, 2.0, 2 * n + 3), "lyapunov", modifications=law),
+        actuator=Actuator((block, delayed(features, 0.002)), u_max=limited(features, 5.0),
+                          rate_limit=limited(features, 100.0)),
         reference=SquareWave(0.5, 1.0), input_disturbance=Sinusoids((0.05,), (5.0,)),
         x0=tuple(rng.uniform(-0.2, 0.2, n)),
-        sample_period_s=sample_steps * 1e-3 if sample_steps else None)
+        sample_period_s=3e-3 if features["sampled"] else None)
 
 
-@DRAWS
-@given(seed=st.integers(0, 2 ** 32 - 1), sample_steps=st.sampled_from([0, 3]))
-def test_six_states_with_every_modification_step_as_the_equations(seed, sample_steps):
-    assert_engine_is_reference(six_states(seed, sample_steps), 2.0, 1e-3)
+@FEATURE_DRAWS
+@given(seed=st.integers(0, 2 ** 32 - 1), features=FEATURES)
+def test_six_states_with_every_modification_step_as_the_equations(seed, features):
+    assert_engine_is_reference(six_states(seed, features), 2.0, 1e-3, companion=six_states(0))
 
 
 def test_a_diverging_run_stops_where_the_equations_cross_the_bound():
@@ -313,11 +344,17 @@ def random_multi_input(n, m, seed):
                           GradientLaw(2.0, "lyapunov"), x0=tuple(rng.uniform(-0.5, 0.5, n)))
 
 
+SINGLE = pytest.mark.xdist_group("engine_reference_single")
+MULTI = pytest.mark.xdist_group("engine_reference_multi")
+
+
 @pytest.mark.parametrize("loop", [
-    integrator_chain(3, [0.4, -0.3, 0.2]), integrator_chain(4, [0.4, -0.3, 0.2, 0.1]),
-    integrator_chain(5, [0.4, -0.3, 0.2, 0.1, -0.2]), non_square(),
-    random_multi_input(4, 2, 1), random_multi_input(5, 3, 2),
-], ids=["siso3", "siso4", "siso5", "mimo3x2", "mimo4x2", "mimo5x3"])
+    pytest.param(integrator_chain(3, [0.4, -0.3, 0.2]), marks=SINGLE, id="siso3"),
+    pytest.param(integrator_chain(4, [0.4, -0.3, 0.2, 0.1]), marks=SINGLE, id="siso4"),
+    pytest.param(integrator_chain(5, [0.4, -0.3, 0.2, 0.1, -0.2]), marks=SINGLE, id="siso5"),
+    pytest.param(non_square(), marks=MULTI, id="mimo3x2"),
+    pytest.param(random_multi_input(4, 2, 1), marks=MULTI, id="mimo4x2"),
+    pytest.param(random_multi_input(5, 3, 2), marks=MULTI, id="mimo5x3")])
 def test_rk4_at_small_steps_is_lsoda(loop):
     x, theta = lsoda_mrac(loop, 4.0)
     result = simulate(loop, t_final=4.0, dt=1e-3, method="rk4", record_points=4000)
@@ -351,7 +388,7 @@ def test_no_generated_local_holds_two_meanings(monkeypatch):
 
     monkeypatch.setattr("raclab.simulate.kernel_for", recording)
     loops = [integrator_chain(6, [0.1] * 6), non_square(), multi_input_everything(0),
-             observed_three_outputs(0), output_feedback(0, 4), six_states(0, 3),
+             observed_three_outputs(0), output_feedback(0), six_states(0),
              *(load_scenario(path).loop for path in EXAMPLES)]
     for loop in loops:
         for method in ("euler", "rk4"):
