@@ -397,3 +397,72 @@ def test_no_generated_local_holds_two_meanings(monkeypatch):
     assert len(sources) == 2 * len(loops) >= 2 * 12
     for source in sources:
         assert reassigned_locals(source) == []
+
+
+# -- drawn structures ----------------------------------------------------------------------
+ELEMENTS = {
+    "lag": lambda rng: FirstOrderLag(rng.uniform(0.01, 0.05)),
+    "mode": lambda rng: SecondOrderMode(rng.uniform(30.0, 60.0), rng.uniform(0.4, 0.9)),
+    "block": lambda rng: StateSpaceDynamics(np.array([[-rng.uniform(20, 40), 5.0], [-5.0, -30.0]]),
+                                            np.array([30.0, 0.0]), np.array([[1.0, 0.3]]),
+                                            rng.uniform(0.0, 0.2)),
+    "delay": lambda rng: TransportDelay(rng.choice([0.0, 0.002, 0.005])),
+}
+TERMS = ("bias", "state", "abs_state_times_state", "cube", "linear")
+
+
+@st.composite
+def structures(draw):
+    """A loop of any kind and size: one or several inputs, state or output feedback or an
+    observer, any regressor terms, chains of any elements, any modifications and limits."""
+    rng = np.random.default_rng(draw(st.integers(0, 2 ** 32 - 1)))
+    kind = draw(st.sampled_from(["state", "output", "several", "observer"]))
+    n = draw(st.integers(2 if kind == "observer" else 1, 6))
+    terms = tuple(t for t in TERMS if draw(st.booleans()))
+    regressor = Regressor(terms, linear_map=rng.normal(size=(2, n)) if "linear" in terms else None)
+    chain = lambda most, delays=True: tuple(ELEMENTS[e](rng) for e in draw(st.lists(  # noqa: E731
+        st.sampled_from(sorted(ELEMENTS) if delays else ["block", "lag", "mode"]), max_size=most)))
+    features = draw(FEATURES)
+    limits = lambda: dict(u_max=limited(features, rng.uniform(1.0, 3.0)),  # noqa: E731
+                          rate_limit=limited(features, rng.uniform(5.0, 50.0)))
+    law = GradientLaw(rng.uniform(0.5, 3.0), "output" if kind == "output" else "lyapunov",
+                      modifications=modifications(features))
+    A = rng.normal(size=(n, n)) * 0.5 - np.eye(n)
+    x0 = tuple(rng.uniform(-0.5, 0.5, n))
+    if kind in ("state", "output"):
+        p = regressor.size(n)
+        plant = Plant(A, rng.normal(size=n), rng.normal(size=(1, n)), rng.uniform(0.5, 2.0),
+                      regressor, tuple(rng.normal(size=p) * 0.3))
+        model = (ReferenceModel(-np.diag(np.linspace(1.0, 3.0, n)), rng.normal(size=n))
+                 if kind == "state" else ReferenceModel([[-2.0]], [2.0]))
+        return AdaptiveLoop(
+            plant, model, StateFeedback(regressor) if kind == "state" else OutputFeedback(), law,
+            actuator=Actuator(chain(2), **limits()),
+            sensor=Sensor(chain(2)) if kind == "output" else Sensor(),
+            reference=Sinusoids((0.5,), (rng.uniform(0.5, 3.0),), offset=0.5),
+            input_disturbance=Step(0.1, 0.1),
+            output_disturbance=Step(0.05, 0.2) if kind == "output" else 0.0,
+            noise=BandLimitedNoise(0.01, 100.0, 3) if kind == "output" else 0.0,
+            x0=x0, sample_period_s=2e-3 if features["sampled"] else None)
+    m = draw(st.integers(1, 3))
+    outputs = draw(st.integers(1, min(3, n))) if kind == "observer" else 0
+    p = regressor.size(n)
+    plant = MultiInputPlant(A, rng.normal(size=(n, m)), rng.uniform(0.5, 1.5, m) * rng.choice([-1, 1], m),
+                            regressor, rng.normal(size=(p, m)) * 0.3,
+                            C=rng.normal(size=(outputs, n)) if outputs else None)
+    return MultiInputLoop(
+        plant, MultiInputReferenceModel(-np.diag(np.linspace(1.0, 3.0, n)), rng.normal(size=(n, m))),
+        law, regressor=regressor,
+        actuators=tuple(Actuator(chain(2), **limits()) for _ in range(m)),
+        sensors=tuple(Sensor(chain(1, delays=False)) for _ in range(outputs or n)),
+        observer=OutputObserver(0.5 * rng.normal(size=(n, outputs)), rng.normal(size=(m, outputs)))
+        if outputs else None,
+        references=Sinusoids((0.5,), (1.0,), offset=0.3), input_disturbances=0.05, x0=x0)
+
+
+@pytest.mark.xdist_group("engine_reference_drawn")
+@settings(max_examples=4, deadline=None)
+@given(loop=structures(), method=st.sampled_from(["euler", "rk4"]))
+def test_drawn_structures_step_as_the_equations(loop, method):
+    """Each draw its own kernel (HYPOTHESIS_PROFILE=explore draws new ones)."""
+    assert_engine_is_reference(loop, 0.3, 1e-3, method)
