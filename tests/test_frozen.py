@@ -82,6 +82,27 @@ def test_summary_reports_worst_values_and_times(benchmark_runs):
     assert summary.worst_phase_reserve_deg == pytest.approx(62.191586129280495, rel=1e-9)
 
 
+def test_disk_margin_along_a_run_is_the_exact_disk_margin(benchmark_runs):
+    """Every instant carries the disk margin of its frozen loop, and the worst is the
+    60-digit reference's α = 1/sup|S − 1/2| at k = 10 (0.9682, the family's value)."""
+    import mp_reference
+
+    loops, result = benchmark_runs
+    trajectory = frozen_trajectory(loops[1], result, index=1)
+    assert np.all(trajectory.closed_loop_stable)
+    assert np.all(np.isfinite(trajectory.disk_margin)) and np.all(trajectory.disk_margin > 0)
+    some = slice(None, None, 97)
+    expected = loop_margins(loops[1].frozen_loop(trajectory.theta_hat[some])).disk_margin
+    np.testing.assert_array_equal(trajectory.disk_margin[some], expected)
+    summary = trajectory.summary()
+    plant_den = np.polymul(np.polymul([1, 1], [0.05, 1]), [0.02, 1])
+    reference = mp_reference.reference(np.array([10.0]), plant_den).disk_margin
+    assert summary.worst_disk_margin == pytest.approx(reference, rel=1e-9)  # both exact
+    assert round(summary.worst_disk_margin, 4) == 0.9682
+    at = np.flatnonzero(trajectory.t == summary.worst_disk_margin_at_s)[0]
+    assert trajectory.theta_hat[at, 0] == 10.0  # on the projection bound
+
+
 def test_rohrs_frozen_loop_loses_stability_at_the_routh_gain():
     """In the Rohrs sinusoid case the frozen loop turns unstable exactly when k_y < −17.03."""
     loop = rohrs.rohrs_loop("sinusoid-16.1", "plain")
@@ -209,7 +230,8 @@ def test_frozen_loops_of_many_loops_are_each_loops_own_bit_for_bit():
 
 def test_a_trajectory_keeps_the_sensitivity_margins_of_every_instant():
     """sensitivity_margins, which frozen trajectories use, gives loop_margins' figures
-    exactly for what a trajectory keeps, and leaves the peaks it does not ask NaN."""
+    exactly for what a trajectory keeps, the disk margin among them, and leaves the peak of
+    T, which it does not ask, NaN."""
     from raclab.margins import sensitivity_margins
 
     loop = rohrs.rohrs_loop("sinusoid-16.1", "plain")
@@ -217,7 +239,7 @@ def test_a_trajectory_keeps_the_sensitivity_margins_of_every_instant():
     full, kept = loop_margins(loop.frozen_loop(theta)), sensitivity_margins(loop.frozen_loop(theta))
     for name in ("phase_margin_deg", "phase_reserve_deg", "gain_margin_db", "gain_reserve_db",
                  "delay_margin_s", "peak_sensitivity", "phase_margin_frequency_rad_s",
-                 "closed_loop_stable"):
+                 "closed_loop_stable", "disk_margin", "disk_margin_frequency_rad_s"):
         np.testing.assert_array_equal(getattr(kept, name), getattr(full, name), err_msg=name)
     assert not np.all(full.closed_loop_stable) and np.any(full.closed_loop_stable)
     stable = full.closed_loop_stable

@@ -217,7 +217,10 @@ def test_along_run_frozen_columns(tmp_path):
     assert row["worst_phase_reserve_deg"] == summary.worst_phase_reserve_deg
     assert row["worst_small_gain_index"] == summary.worst_small_gain_index
     assert row["crossover_max_rad_s"] == summary.crossover_max_rad_s
+    assert row["worst_disk_margin"] == summary.worst_disk_margin > 0.0
     assert frame["first_frozen_unstable_at_s"].isna().all()
+    # every run's frozen loops are stable: each has an exact disk margin
+    assert (frame["worst_disk_margin"] > 0).all() and (frame["disk_margin_at_max_k"] > 0).all()
     # the instant of the largest k is among those along the run, and PM falls with k
     assert (frame["worst_phase_reserve_deg"] == frame["phase_reserve_deg_at_max_k"]).all()
 
@@ -249,6 +252,13 @@ def test_scenario_sweep_over_the_rohrs_mode(tmp_path):
     assert row["final_k_y"] == direct.theta_final[0, 1]
     for column in ("worst_phase_reserve_deg", "phase_margin_deg_final", "small_gain_index_final"):
         assert column in frame.columns
+    # a stable frozen loop has a disk margin, along the run and at its end; none without
+    stable = frame["first_frozen_unstable_at_s"].isna()
+    assert stable.any()
+    assert (frame.loc[stable, "worst_disk_margin"] > 0).all()
+    assert (frame.loc[~stable, "worst_disk_margin"] == 0).all()
+    final = frame["frozen_stable_final"].astype(bool)
+    assert (frame.loc[final, "disk_margin_final"] > 0).all()
 
 
 def test_summary_worst_cases_fractions_and_pareto(tmp_path):

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from raclab import loop_margins
 from raclab.cli import main
 from raclab.config import load_scenario, parse_scenario
 from raclab.design import frozen_family
@@ -180,16 +181,34 @@ def test_output_feedback_lower_bound_is_raised_to_the_phase_margin_limit():
 
 
 # -- requirements and input ------------------------------------------------------------------
-def test_requirements_argument_overrides_the_scenario():
+@pytest.fixture(scope="module")
+def overridden():
+    """The robustified scenario checked with requirements beyond its own table."""
+    return check(load_scenario(ROBUSTIFIED), requirements={
+        "pm_min_deg": 70.0, "rms_error_max": 0.1, "disk_margin_min": 0.5})
+
+
+def test_requirements_argument_overrides_the_scenario(overridden):
     """requirements= wins over [requirements], which wins over the defaults."""
-    scenario = load_scenario(ROBUSTIFIED)
-    verdict = check(scenario, requirements={"pm_min_deg": 70.0, "rms_error_max": 0.1})
+    verdict = overridden
     assert verdict.requirements["pm_min_deg"] == 70.0
     assert verdict.requirements["saturation_max"] == DEFAULT_REQUIREMENTS["saturation_max"]
     pm = verdict["family: worst phase reserve (deg)"]
     assert not pm.passed and "k_max = " in pm.hint and "binding: phase_margin" in pm.hint
     rms = verdict["simulation: RMS tracking error"]
     assert not rms.passed and "σ (now 0.15)" in rms.hint
+
+
+def test_disk_margin_requirement_reads_the_exact_disk_margins(overridden):
+    """disk_margin_min is held to the exact α over Ω (0.9682 at k = 10, the spec's
+    aggressive loop) and along the run, where the smaller gains keep more."""
+    family = overridden["family: worst disk margin alpha"]
+    run = overridden["run: worst frozen disk margin alpha"]
+    assert family.passed and run.passed
+    assert family.value == pytest.approx(0.9682, abs=5e-5)
+    loop = load_scenario(ROBUSTIFIED).loop
+    assert family.value == loop_margins(loop.frozen_loop([10.0, 0.0])).disk_margin
+    assert family.value < run.value < 2.0
 
 
 @pytest.mark.parametrize("requirements, message", [

@@ -90,9 +90,10 @@ def loop_margins(loop: TransferFunction, *, skew: float = 0.0,
 
 
 def sensitivity_margins(loop: TransferFunction) -> LoopMarginsBatch:
-    """:func:`loop_margins` of a batch without the peaks of T and the disk margins (NaN in
-    the result): the figures a frozen trajectory keeps, a third faster for rational loops
-    (frozen analysis, :mod:`raclab.frozen`, asks this for every instant)."""
+    """:func:`loop_margins` of a batch without the peak of T (NaN in the result): the
+    figures a frozen trajectory keeps, the disk margin (skew 0) among them, a sixth faster
+    for rational loops (frozen analysis, :mod:`raclab.frozen`, asks this for every
+    instant)."""
     return _margins(as_transfer_function(loop), 0.0, CROSSOVER_FLOOR, False)
 
 

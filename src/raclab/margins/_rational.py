@@ -137,7 +137,7 @@ def _rational_member(b, num, den, delay, c, gc, pm, n_gc, pc, gm, n_pc, peaks, c
     """Fill row ``b`` of the per-loop arrays (num padded to den's width).
 
     ``counts[b]`` gets (open right-half-plane, imaginary-axis closed-loop poles, well posed).
-    Without ``all_peaks`` the peaks of T and of the disk's S + c are left NaN.
+    Without ``all_peaks`` the peak of T is left NaN.
     """
     nr, ni = _poly.split_on_imaginary_axis(num[b])
     dr, di = _poly.split_on_imaginary_axis(den[b])
@@ -191,17 +191,17 @@ def _rational_member(b, num, den, delay, c, gc, pm, n_gc, pc, gm, n_pc, peaks, c
     value, x = _peak(dr, di, d_sq, cr, ci, c_sq)
     peaks[b, 0] = math.sqrt(value)
     peaks[b, 1] = math.sqrt(x)
-    if not all_peaks:
-        for j in range(2, 6):
-            peaks[b, j] = math.nan
-        return
-    value, x = _peak(nr, ni, n_sq, cr, ci, c_sq)
-    peaks[b, 2] = math.sqrt(value)
-    peaks[b, 3] = math.sqrt(x)
     sr, si = _poly.split_on_imaginary_axis((1.0 + c) * den[b] + c * num[b])
     value, x = _peak(sr, si, _poly.squared_magnitude(sr, si), cr, ci, c_sq)
     peaks[b, 4] = math.sqrt(value)
     peaks[b, 5] = math.sqrt(x)
+    if not all_peaks:
+        peaks[b, 2] = math.nan
+        peaks[b, 3] = math.nan
+        return
+    value, x = _peak(nr, ni, n_sq, cr, ci, c_sq)
+    peaks[b, 2] = math.sqrt(value)
+    peaks[b, 3] = math.sqrt(x)
 
 
 @njit(cache=True, nogil=True)

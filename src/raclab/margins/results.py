@@ -356,8 +356,7 @@ class LoopMarginsBatch(Plottable, ValueEquality):
     peak_complementary_sensitivity, peak_complementary_sensitivity_frequency_rad_s : numpy.ndarray
         Mt and where (NaN from :func:`sensitivity_margins`).
     disk_margin, disk_margin_skew, disk_margin_frequency_rad_s, disk_gain_margin_db : numpy.ndarray
-        Disk margin α, its skew σ, its frequency and its gain margin in dB (NaN from
-        :func:`sensitivity_margins`).
+        Disk margin α, its skew σ, its frequency and its gain margin in dB.
     disk_gain_interval_low, disk_gain_interval_high, disk_phase_margin_deg : numpy.ndarray
         The gain interval [γ_min, γ_max] and the phase margin the disk allows.
     closed_loop_stable, well_posed : numpy.ndarray of bool
