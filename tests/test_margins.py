@@ -395,6 +395,26 @@ def test_unstable_loop_is_flagged_not_a_reserve():
     assert m.gain_margin_lower == pytest.approx(0.08, rel=EXACT)
 
 
+def test_an_unstable_closed_loop_has_no_reserve_in_any_figure():
+    """100/((s+1)(1+0.05s)(1+0.02s)) is unstable (k > 74.97): every reserve is 0, Ms and
+    Mt count as infinite at no frequency, and the crossings stay for display; a batch
+    gives the same, delayed members included."""
+    plant = TransferFunction([1.0], np.polymul(np.polymul([1, 1], [0.05, 1]), [0.02, 1]))
+    delayed = TransferFunction(plant.num, plant.den, 0.01)
+    for loop in (100.0 * plant, 100.0 * delayed):
+        m = loop_margins(loop)
+        assert not m.closed_loop_stable and m.closed_loop_unstable_poles == 2
+        assert m.phase_reserve_deg == m.gain_reserve_db == m.delay_margin_s == 0.0
+        assert m.disk_margin == 0.0 and m.disk_gain_interval == (1.0, 1.0)
+        assert m.peak_sensitivity == m.peak_complementary_sensitivity == math.inf
+        assert math.isnan(m.peak_sensitivity_frequency_rad_s)
+        assert math.isnan(m.peak_complementary_sensitivity_frequency_rad_s)
+        assert m.phase_margin_deg < 0 and m.gain_margin_lower < 1  # the crossings, signed
+    batch = loop_margins(np.array([10.0, 100.0]) * plant)
+    assert batch.peak_sensitivity[1] == math.inf and math.isfinite(batch.peak_sensitivity[0])
+    assert batch[1] == loop_margins(100.0 * plant)
+
+
 def test_marginal_closed_loop_is_not_stable():
     """k/(s+1)^3 at k = 8 has closed-loop poles on the axis: not stable, Ms infinite."""
     m = loop_margins(TransferFunction([8.0], [1, 3, 3, 1]))

@@ -60,19 +60,26 @@ def mismatches(got, ref) -> list[str]:
     if len(got.phase_crossovers_rad_s) == len(ref.phase_crossovers):
         compare_list("gain margins", got.gain_margins, ref.gain_margins)
     compare("delay margin", got.delay_margin_s, ref.delay_margin_s)
-    compare("Ms", got.peak_sensitivity, ref.peak_sensitivity)
-    compare("Mt", got.peak_complementary_sensitivity, ref.peak_complementary_sensitivity)
     compare("disk margin", got.disk_margin, ref.disk_margin)
-    for name, ours, theirs, defined in (
-            ("Ms frequency", got.peak_sensitivity_frequency_rad_s,
-             ref.peak_sensitivity_frequency, ref.peak_sensitivity_well_defined),
-            ("Mt frequency", got.peak_complementary_sensitivity_frequency_rad_s,
-             ref.peak_complementary_sensitivity_frequency,
+    for name, ours, ours_at, theirs, theirs_at, defined in (
+            ("Ms", got.peak_sensitivity, got.peak_sensitivity_frequency_rad_s,
+             ref.peak_sensitivity, ref.peak_sensitivity_frequency,
+             ref.peak_sensitivity_well_defined),
+            ("Mt", got.peak_complementary_sensitivity,
+             got.peak_complementary_sensitivity_frequency_rad_s,
+             ref.peak_complementary_sensitivity, ref.peak_complementary_sensitivity_frequency,
              ref.peak_complementary_sensitivity_well_defined),
-            ("disk margin frequency", got.disk_margin_frequency_rad_s,
-             ref.disk_margin_frequency, ref.disk_margin_well_defined)):
-        if defined:
+            ("disk peak", 1.0 / got.disk_margin if got.disk_margin else math.inf,
+             got.disk_margin_frequency_rad_s, 1.0 / ref.disk_margin if ref.disk_margin
+             else math.inf, ref.disk_margin_frequency, ref.disk_margin_well_defined)):
+        if not ref.closed_loop_stable and ref.well_posed and not ref.axis_poles:
+            # the reference's peak is sup over the axis (finite: no pole there); a loop
+            # that is not stable has no reserve, so raclab reports it infinite, at no frequency
+            theirs, theirs_at, defined = math.inf, math.nan, True
+        if name != "disk peak":
             compare(name, ours, theirs)
+        if defined:
+            compare(f"{name} frequency", ours_at, theirs_at)
     for name, ours, theirs in (
             ("stable", bool(got.closed_loop_stable), ref.closed_loop_stable),
             ("right-half-plane poles", int(got.closed_loop_unstable_poles), ref.rhp_poles),

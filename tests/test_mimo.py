@@ -143,11 +143,15 @@ def test_a_siso_loop_as_1x1_has_every_siso_figure(plant, controller):
         assert_same_margins(loops[0], siso, 1e-9)
     assert result.stability.stable == siso.closed_loop_stable
     assert result.stability.unstable_poles == siso.closed_loop_unstable_poles
+    # the peaks to 1e-9, inf for the unstable loop (no reserve) on both sides
     peaks = result.peaks
     for peak in (peaks.input_sensitivity, peaks.output_sensitivity):
         assert peak.value == pytest.approx(siso.peak_sensitivity, rel=1e-9)
     for peak in (peaks.input_complementary_sensitivity, peaks.output_complementary_sensitivity):
         assert peak.value == pytest.approx(siso.peak_complementary_sensitivity, rel=1e-9)
+    if not siso.closed_loop_stable:
+        assert peaks.input_sensitivity.value == math.inf
+        assert math.isnan(peaks.output_complementary_sensitivity.frequency_rad_s)
     # the SISO disk margin to 1e-9 (0 for the unstable loop, as the SISO engine's)
     assert result.disk.alpha_lower_bound == pytest.approx(siso.disk_margin, rel=1e-9)
     if siso.closed_loop_stable:

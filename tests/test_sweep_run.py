@@ -293,6 +293,30 @@ def test_summary_worst_cases_fractions_and_pareto(tmp_path):
     assert "diverged: " in text and "Pareto front" in text and "all of them" in text
 
 
+def test_summary_ranks_runs_without_a_reserve_worst(tmp_path):
+    """A run whose frozen loop loses stability has no reserve (Ms inf, reserves 0) in its
+    columns and in the summary's worst cases, which do not drop it."""
+    spec = parse_sweep({"scenario": str(EXAMPLES / "rohrs_sinusoid.toml"),
+                        "base": {"simulation": {"t_final": 15.0}},
+                        "axes": {"actuator": {"dynamics": {"0": {"wn": {"values": [8.0, 40.0]},
+                                                                 "zeta": {"values": [0.3]}}}},
+                                 "law": {"gamma": {"values": [0.5, 2.0]}}},
+                        "frozen": {"points": 60}})
+    run_sweep(spec, tmp_path / "out")
+    frame, _ = read_results(tmp_path / "out")
+    ok = frame[frame["status"] == "ok"]
+    unstable = ok[~ok["frozen_stable_final"].astype(bool)]
+    assert len(unstable) and ok["frozen_stable_final"].astype(bool).any()
+    assert np.all(unstable["peak_sensitivity_final"] == np.inf)
+    assert np.all(unstable["worst_peak_sensitivity"] == np.inf)
+    assert np.all(unstable[["phase_reserve_deg_final", "disk_margin_final"]] == 0.0)
+    worst = {w.metric: w for w in summarize(tmp_path / "out").worst}
+    for column in ("peak_sensitivity_final", "worst_peak_sensitivity"):
+        assert worst[column].value == np.inf
+        assert worst[column].scenario_id in set(unstable["scenario_id"])
+    assert worst["worst_disk_margin"].value == 0.0
+
+
 def test_pareto_front_matches_brute_force():
     """pareto_front agrees with the definition on random points, ties and NaN included."""
     from raclab.sweep import pareto_front

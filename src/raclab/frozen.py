@@ -43,6 +43,7 @@ from .errors import invalid_type, invalid_value
 from .loops import AdaptiveLoop, frozen_loops
 from .lti import TransferFunction, complementary_sensitivity, stack
 from .margins import is_hurwitz, loop_margins, peak_gain, sensitivity_margins
+from .requirements import larger_is_worse, without_reserve, worst_index
 from .simulate import SimResult, simulate
 from .status import RunStatus
 from .uncertainty import neglected_delay
@@ -53,23 +54,16 @@ __all__ = ["FrozenTrajectory", "FrozenSummary", "frozen_trajectory", "frozen_tra
 #: Recorded local worsts per figure refined at the simulation's step by default.
 REFINED_CANDIDATES = 4
 
-# figure -> whether its worst is the largest; unstable instants have no reserve (the value)
-_WORST = {"phase_reserve_deg": (False, 0.0), "gain_reserve_db": (False, 0.0),
-          "delay_margin_s": (False, 0.0), "peak_sensitivity": (True, math.inf),
-          "small_gain_index": (True, math.inf), "disk_margin": (False, 0.0)}
+# the figures a summary ranks (their senses: raclab.requirements.FIGURE_SENSE)
+_FIGURES = ("phase_reserve_deg", "gain_reserve_db", "delay_margin_s", "peak_sensitivity",
+            "small_gain_index", "disk_margin")
 # the figures whose worst recorded instants the refinement locates at the step (the disk
 # margin, which moves with the phase and gain reserves, is read at the instants found)
-_REFINED = {name: _WORST[name] for name in _WORST if name != "disk_margin"}
+_REFINED = tuple(name for name in _FIGURES if name != "disk_margin")
 # the per-instant arrays of a FrozenTrajectory
 _ARRAYS = ("t", "theta_hat", "phase_margin_deg", "phase_reserve_deg", "gain_margin_db",
            "gain_reserve_db", "delay_margin_s", "peak_sensitivity", "small_gain_index",
            "phase_margin_frequency_rad_s", "closed_loop_stable", "disk_margin")
-
-
-def _worst_index(values: np.ndarray, larger_is_worse: bool) -> int:
-    """Where ``values`` is worst (NaN never is)."""
-    keyed = np.where(np.isnan(values), -np.inf if larger_is_worse else np.inf, values)
-    return int(np.argmax(keyed) if larger_is_worse else np.argmin(keyed))
 
 
 @dataclass(frozen=True, eq=False)
@@ -225,17 +219,17 @@ class FrozenTrajectory(Plottable, ValueEquality):
 
     def reserve(self, figure: str) -> np.ndarray:
         """``figure`` with the reserve convention: no reserve where the frozen loop is not
-        stable (0, or inf for Ms; ρ is already inf where the nominal loop is not)."""
-        larger_is_worse, none = _WORST[figure]
+        stable (:func:`raclab.requirements.without_reserve`; ρ is inf where the nominal
+        loop is not)."""
         values = np.asarray(getattr(self, figure), dtype=float)
         if figure == "small_gain_index":
             return values
-        return np.where(self.closed_loop_stable, values, none)
+        return np.where(self.closed_loop_stable, values, without_reserve(figure))
 
     def summary(self) -> FrozenSummary:
         def worst(figure):
             values = self.reserve(figure)
-            i = _worst_index(values, _WORST[figure][0])
+            i = worst_index(values, figure)
             return float(values[i]), float(self.t[i])
 
         unstable = np.flatnonzero(~self.closed_loop_stable)
@@ -437,15 +431,15 @@ class Refinement:
 
     Attributes
     ----------
-    figures : dict
-        The figures located: name → (larger is worse, its value where unstable).
+    figures : tuple of str
+        The figures located (their senses: :data:`raclab.requirements.FIGURE_SENSE`).
     values : callable
         (trajectory, figure) → the figure's reserve at each instant, shape (T,).
     analysed : callable
         (loops, [(t, θ̂), ...], t_final) → the trajectories of those instants, one batch.
     """
 
-    figures: dict
+    figures: tuple
     values: object
     analysed: object
 
@@ -525,9 +519,9 @@ def _refinement_steps(trajectory, result: SimResult, every: int, candidates: int
     at = np.flatnonzero(grid[where] == trajectory.t)
     ranges = []
     # every figure at once, a row each, keyed so that the worst is the least (NaN never)
-    keyed = np.array([-refinement.values(trajectory, figure)[at] if larger_is_worse
+    keyed = np.array([-refinement.values(trajectory, figure)[at] if larger_is_worse(figure)
                       else refinement.values(trajectory, figure)[at]
-                      for figure, (larger_is_worse, _) in refinement.figures.items()])
+                      for figure in refinement.figures])
     keyed[np.isnan(keyed)] = np.inf
     # local worsts of the recorded samples (plateaus included), worst first
     padded = np.full((keyed.shape[0], keyed.shape[1] + 2), np.inf)
@@ -581,11 +575,11 @@ def _near_the_worst(first, steps, coarse, stride, ranges, refinement: Refinement
     used = inside.any(axis=1)
     inside = inside[used]
     picks = []
-    for figure, (larger_is_worse, _) in refinement.figures.items():
-        # _worst_index in each window: outside it every value is +inf, so the first
+    for figure in refinement.figures:
+        # worst_index in each window: outside it every value is +inf, so the first
         # least value is the window's unless all of the window's are +inf too
         keyed = refinement.values(first, figure)
-        keyed = np.where(np.isnan(keyed), np.inf, -keyed if larger_is_worse else keyed)
+        keyed = np.where(np.isnan(keyed), np.inf, -keyed if larger_is_worse(figure) else keyed)
         best = np.argmin(np.where(inside, keyed, np.inf), axis=1)
         none_finite = ~inside[np.arange(best.size), best]
         picks.append(np.where(none_finite, np.argmax(inside, axis=1), best))

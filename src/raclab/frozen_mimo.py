@@ -63,18 +63,12 @@ from .mimo import (closed_loop_stable, delayed_joint_small_gain_indices, delayed
                    delayed_small_gain_indices, joint_small_gain_indices, loops_at_a_time,
                    multiloop_disk_margins, peaks_at, small_gain_indices)
 from .mimo.singular_value_margins import from_peaks
+from .requirements import without_reserve, worst_index
 from .simulate import SimResult
 
 __all__ = ["MimoFrozenSummary", "MimoFrozenTrajectory", "frozen_mimo_trajectory",
            "frozen_mimo_trajectories", "mimo_figures", "mimo_figures_of"]
 
-# figure: (larger is worse, its value where the frozen loop is not stable)
-_WORST = {"disk_margin": (False, 0.0), "singular_value_phase_margin_deg": (False, 0.0),
-          "singular_value_gain_reserve_db": (False, 0.0), "phase_reserve_deg": (False, 0.0),
-          "gain_reserve_db": (False, 0.0), "delay_margin_s": (False, 0.0),
-          "peak_sensitivity": (True, math.inf), "small_gain_index": (True, math.inf),
-          "sensor_small_gain_index": (True, math.inf),
-          "actuator_small_gain_index": (True, math.inf)}
 
 
 @dataclass(frozen=True, eq=False)
@@ -223,7 +217,7 @@ class MimoFrozenTrajectory(Plottable, ValueEquality):
         if figure.endswith("small_gain_index"):  # inf already where the nominal loop is not stable
             return values
         stable = self.closed_loop_stable.reshape((-1,) + (1,) * (values.ndim - 1))
-        return np.where(stable, values, _WORST[figure][1])
+        return np.where(stable, values, without_reserve(figure))
 
     def worst_channel(self, figure: str) -> np.ndarray:
         """:meth:`reserve`, of the worst channel for a per-channel figure; shape (T,)."""
@@ -235,10 +229,7 @@ class MimoFrozenTrajectory(Plottable, ValueEquality):
     def summary(self) -> MimoFrozenSummary:
         def worst(figure):
             values = self.reserve(figure)
-            larger_is_worse = _WORST[figure][0]
-            keyed = np.where(np.isnan(values), -np.inf if larger_is_worse else np.inf, values)
-            flat = int(np.argmax(keyed) if larger_is_worse else np.argmin(keyed))
-            at = np.unravel_index(flat, values.shape)
+            at = np.unravel_index(worst_index(values, figure), values.shape)
             found = (float(values[at]), float(self.t[at[0]]))
             return found + ((int(at[1]),) if values.ndim == 2 else ())
 
@@ -344,7 +335,7 @@ def _trajectories(loops, result, indices, every, at, refine) -> list[MimoFrozenT
     # ρ_o too where there are sensors (elsewhere it is 0 at every instant: nothing to locate)
     refined = _REFINED + (("sensor_small_gain_index",) if any(
         loop.has_sensor_dynamics for loop in loops) else ())
-    refinement = Refinement({name: _WORST[name] for name in refined},
+    refinement = Refinement(refined,
                             lambda trajectory, figure: trajectory.worst_channel(figure), analysed)
     return trajectories_of(loops, result, indices, every, refine, refinement)
 
@@ -452,6 +443,11 @@ def mimo_figures_of(parts, t_final: float = math.nan, *, figures=None,
             return np.array([getattr(items[i] if field is None else items[i][field], name)
                              for i in rows], dtype=float)
 
+        def peak(index):  # Ms, Mt: inf where the frozen loop is not stable
+            values = of(peaks, "value", index)
+            return np.where(stable[rows.start:rows.stop] | np.isnan(values), values,
+                            without_reserve("peak_sensitivity"))
+
         out.append(MimoFrozenTrajectory(
             t=t, theta_hat=theta, closed_loop_stable=stable[rows.start:rows.stop],
             disk_margin=of(disks, "alpha_lower_bound"),
@@ -464,8 +460,7 @@ def mimo_figures_of(parts, t_final: float = math.nan, *, figures=None,
             phase_reserve_deg=over_channels("phase_reserve_deg"),
             gain_reserve_db=over_channels("gain_reserve_db"),
             delay_margin_s=over_channels("delay_margin_s"),
-            peak_sensitivity=of(peaks, "value", 0),
-            peak_complementary_sensitivity=of(peaks, "value", 1),
+            peak_sensitivity=peak(0), peak_complementary_sensitivity=peak(1),
             small_gain_index=rho[rows.start:rows.stop],
             sensor_small_gain_index=rho_o[rows.start:rows.stop],
             actuator_small_gain_index=rho_i[rows.start:rows.stop], t_final=float(t_final), at=at))

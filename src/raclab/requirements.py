@@ -19,6 +19,11 @@ The frequency-domain requirements bound **reserve** figures of
 
 The signed phase margin (python-control's and MATLAB's convention, in (−180°, 180°]) stays
 in ``LoopMargins.phase_margin_deg`` for display and interop; a requirement never reads it.
+
+:data:`FIGURE_SENSE` is the one table of which direction is worse for every frozen figure
+raclab ranks (trajectories, families, sweeps and their summaries read it), with one
+convention for a frozen loop that is not stable: it has no reserve, so a reserve is 0 there
+and a peak (Ms, Mt, ρ) is inf (:func:`without_reserve`).
 """
 
 from __future__ import annotations
@@ -27,14 +32,47 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
+import numpy as np
+
 from ._validate import real_number
 from ._values import ValueEquality
 from .errors import InvalidValueError, invalid_type
 
-__all__ = ["Requirement", "REGISTRY", "FROZEN", "DEFAULTS", "merged", "effective_bound"]
+__all__ = ["Requirement", "REGISTRY", "FROZEN", "DEFAULTS", "merged", "effective_bound",
+           "FIGURE_SENSE", "larger_is_worse", "without_reserve", "worst_index"]
 
 # relative: a worst value that sits on its bound (rounding) still meets it
 RTOL = 1e-9
+
+#: Every frozen-loop figure and its sense: ``"min"`` for a reserve (how far from instability,
+#: >= 0: the worst is the smallest), ``"max"`` for a peak (the worst is the largest).
+FIGURE_SENSE = {
+    "phase_reserve_deg": "min", "gain_reserve_db": "min", "delay_margin_s": "min",
+    "disk_margin": "min", "singular_value_phase_margin_deg": "min",
+    "singular_value_gain_reserve_db": "min",
+    "peak_sensitivity": "max", "peak_complementary_sensitivity": "max",
+    "small_gain_index": "max", "sensor_small_gain_index": "max",
+    "actuator_small_gain_index": "max",
+}
+
+
+def larger_is_worse(figure: str) -> bool:
+    """Whether the worst of frozen ``figure`` is its largest value (a peak)."""
+    return FIGURE_SENSE[figure] == "max"
+
+
+def without_reserve(figure: str) -> float:
+    """``figure`` where the frozen loop is not stable: 0 for a reserve, inf for a peak."""
+    return math.inf if larger_is_worse(figure) else 0.0
+
+
+def worst_index(values, figure: str) -> int:
+    """Where ``values`` of frozen ``figure`` (flattened) are worst; NaN never is, and an
+    all-NaN array gives its first index."""
+    values = np.asarray(values, dtype=float).ravel()
+    worse = larger_is_worse(figure)
+    keyed = np.where(np.isnan(values), -np.inf if worse else np.inf, values)
+    return int(np.argmax(keyed) if worse else np.argmin(keyed))
 
 
 @dataclass(frozen=True, eq=False)
@@ -154,23 +192,29 @@ class Requirement(ValueEquality):
         return f"{'>=' if self.sense == 'min' else '<='} {bound:g}{unit}"
 
 
+def _frozen(key, name, figure, unit, label, expected, default, low, high, **bounds):
+    """A frozen-loop requirement: it bounds ``figure`` on the side :data:`FIGURE_SENSE`
+    says is worse."""
+    return Requirement(key, name, figure, FIGURE_SENSE[figure], unit, label, expected, default,
+                       True, low, high, **bounds)
+
+
 _ENTRIES = (
-    Requirement("pm_min_deg", "phase_margin", "phase_reserve_deg", "min", "deg", "phase reserve",
-                "a phase margin in (0, 180) degrees", 45.0, True, 0.0, 180.0),
-    Requirement("gm_min_db", "gain_margin", "gain_reserve_db", "min", "dB",
-                "gain reserve (two-sided)", "a gain margin > 0 dB", 6.0, True, 0.0, math.inf),
-    Requirement("rho_max", "small_gain_index", "small_gain_index", "max", "",
-                "small-gain index rho = sup|T0 Dm|",
-                "a small-gain bound in (0, 1] (rho < 1 is the certificate)", 1.0, True,
-                0.0, 1.0, high_open=False),
-    Requirement("ms_max", "peak_sensitivity", "peak_sensitivity", "max", "",
-                "peak sensitivity Ms", "a peak sensitivity > 1 (Ms >= 1 for strictly proper "
-                "loops)", None, True, 1.0, math.inf),
-    Requirement("delay_margin_min_s", "delay_margin", "delay_margin_s", "min", "s",
-                "delay margin", "a delay margin > 0 s", None, True, 0.0, math.inf),
-    Requirement("disk_margin_min", "disk_margin", "disk_margin", "min", "",
-                "disk margin alpha (skew 0; all input channels at once for a multi-input loop)",
-                "a disk margin > 0", None, True, 0.0, math.inf),
+    _frozen("pm_min_deg", "phase_margin", "phase_reserve_deg", "deg", "phase reserve",
+            "a phase margin in (0, 180) degrees", 45.0, 0.0, 180.0),
+    _frozen("gm_min_db", "gain_margin", "gain_reserve_db", "dB", "gain reserve (two-sided)",
+            "a gain margin > 0 dB", 6.0, 0.0, math.inf),
+    _frozen("rho_max", "small_gain_index", "small_gain_index", "",
+            "small-gain index rho = sup|T0 Dm|",
+            "a small-gain bound in (0, 1] (rho < 1 is the certificate)", 1.0, 0.0, 1.0,
+            high_open=False),
+    _frozen("ms_max", "peak_sensitivity", "peak_sensitivity", "", "peak sensitivity Ms",
+            "a peak sensitivity > 1 (Ms >= 1 for strictly proper loops)", None, 1.0, math.inf),
+    _frozen("delay_margin_min_s", "delay_margin", "delay_margin_s", "s", "delay margin",
+            "a delay margin > 0 s", None, 0.0, math.inf),
+    _frozen("disk_margin_min", "disk_margin", "disk_margin", "",
+            "disk margin alpha (skew 0; all input channels at once for a multi-input loop)",
+            "a disk margin > 0", None, 0.0, math.inf),
     Requirement("saturation_max", "saturation", "saturated_fraction", "max", "",
                 "fraction of the run saturated", "a fraction of time in [0, 1]", 0.05, False,
                 0.0, 1.0, low_open=False, high_open=False),

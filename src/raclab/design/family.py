@@ -24,6 +24,7 @@ from ..errors import invalid_type, invalid_value
 from ..frozen import small_gain_indices
 from ..loops import AdaptiveLoop, MultiInputLoop
 from ..margins import loop_margins
+from ..requirements import FIGURE_SENSE, worst_index
 from .frozen_requirements import REQUIREMENT_ENTRIES, Requirements
 
 __all__ = ["FIGURES", "MAX_LOOPS", "MIMO_MAX_LOOPS", "FamilyWorstCase", "FamilyCertificate",
@@ -31,15 +32,10 @@ __all__ = ["FIGURES", "MAX_LOOPS", "MIMO_MAX_LOOPS", "FamilyWorstCase", "FamilyC
 
 
 #: The figures of a frozen family and whether their worst value is the smallest ("min") or
-#: the largest ("max").
-FIGURES = {
-    "phase_reserve_deg": "min",
-    "gain_reserve_db": "min",
-    "delay_margin_s": "min",
-    "peak_sensitivity": "max",
-    "disk_margin": "min",
-    "small_gain_index": "max",
-}
+#: the largest ("max"), as :data:`raclab.requirements.FIGURE_SENSE` says.
+FIGURES = {name: FIGURE_SENSE[name] for name in (
+    "phase_reserve_deg", "gain_reserve_db", "delay_margin_s", "peak_sensitivity", "disk_margin",
+    "small_gain_index")}
 
 
 #: Default cap on the frozen loops one box family evaluates in its batched call.
@@ -67,11 +63,10 @@ class FigureEvaluator:
         if need_margins:
             m = loop_margins(self.loop.frozen_loop(theta))
             stable = np.asarray(m.closed_loop_stable, dtype=bool)
-            # reserves: 0 where the closed loop is not stable (Ms: inf, no reserve either)
+            # reserves are 0 and Ms inf where the closed loop is not stable (loop_margins)
             out.update(
                 phase_reserve_deg=m.phase_reserve_deg, gain_reserve_db=m.gain_reserve_db,
-                delay_margin_s=m.delay_margin_s,
-                peak_sensitivity=np.where(stable, m.peak_sensitivity, math.inf),
+                delay_margin_s=m.delay_margin_s, peak_sensitivity=m.peak_sensitivity,
                 disk_margin=m.disk_margin, closed_loop_stable=stable)
         if need_rho:
             # inf where the nominal loop is not stable (no certificate)
@@ -352,8 +347,7 @@ def frozen_family(loop, lower=None, upper=None, *, grid: int = 33, points=None,
     worst = {}
     for figure, sense in FIGURES.items():
         values = raw[figure]
-        keyed = np.where(np.isnan(values), -np.inf if sense == "max" else np.inf, values)
-        i = int(np.argmin(keyed) if sense == "min" else np.argmax(keyed))
+        i = worst_index(values, figure)
         case = FamilyWorstCase(figure, sense, float(values[i]), tuple(theta[i].tolist()))
         if refine and box is not None and free.size and math.isfinite(case.value):
             case = _refine(evaluator, case, axes, free, theta[i], i)

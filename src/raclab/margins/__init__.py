@@ -192,6 +192,12 @@ def _assemble(loop, skew, delay, gc, pm, n_gc, pc, gm, n_pc, pc_total, peaks, co
     size = gc.shape[0]
     unstable, axis, posed = counts[:, 0], counts[:, 1], counts[:, 2].astype(bool)
     stable = (unstable == 0) & (axis == 0) & posed
+    # no reserve where the closed loop is not stable: its peaks of |S|, |T| and |S + c| count
+    # as infinite (an H∞ norm of an unstable system), attained at no frequency (an axis
+    # pole's, already infinite, keeps the pole's); a peak not computed stays NaN
+    raw = peaks[:, 0::2]
+    peaks[:, 1::2] = np.where(~stable[:, None] & np.isfinite(raw), np.nan, peaks[:, 1::2])
+    peaks[:, 0::2] = np.where(~stable[:, None] & ~np.isnan(raw), np.inf, raw)
     with np.errstate(invalid="ignore", divide="ignore"):
         above = np.where(gm > 1.0, gm, np.inf)
         upper_index = np.argmin(above, axis=1)

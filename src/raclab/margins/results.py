@@ -193,9 +193,11 @@ class DiskMargin(ValueEquality):
 class LoopMargins(Plottable, ValueEquality):
     """Exact frozen-loop analysis of one loop L(s) (see the module docstring).
 
-    Margins of an unstable closed loop are not a reserve: ``closed_loop_stable`` is then
-    False, ``delay_margin_s`` and ``disk_margin`` are 0, and the gain and phase figures
-    only describe where the Nyquist curve crosses the unit circle and the real axis.
+    A closed loop that is not stable has no reserve (:mod:`raclab.requirements`):
+    ``closed_loop_stable`` is then False, the reserves, ``delay_margin_s`` and
+    ``disk_margin`` are 0, Ms and Mt are inf (at no frequency: NaN), and the conventional
+    gain and phase figures only describe where the Nyquist curve crosses the unit circle
+    and the real axis.
 
     Attributes
     ----------
@@ -236,9 +238,9 @@ class LoopMargins(Plottable, ValueEquality):
         crossovers (inf without one); 0 when the closed loop is not stable or
         |L(∞)| >= 1 (see ``high_frequency_gain``).
     peak_sensitivity, peak_sensitivity_frequency_rad_s
-        Ms = sup|S(jω)|, S = 1/(1+L).
+        Ms = sup|S(jω)|, S = 1/(1+L) (inf when the closed loop is not stable).
     peak_complementary_sensitivity, peak_complementary_sensitivity_frequency_rad_s
-        Mt = sup|T(jω)|, T = L/(1+L).
+        Mt = sup|T(jω)|, T = L/(1+L) (inf when the closed loop is not stable).
     disk_margin, disk_margin_skew, disk_margin_frequency_rad_s, disk_gain_margin_db,
     disk_gain_interval, disk_phase_margin_deg
         The disk margin α for skew σ and the gain and phase variations it guarantees:

@@ -23,7 +23,8 @@ __all__ = ["SensitivityPeaks", "sensitivity_peaks", "sensitivity_peaks_of", "sen
 
 @dataclass(frozen=True, eq=False)
 class SensitivityPeaks(PlainFields, ValueEquality):
-    """‖S‖∞ and ‖T‖∞ at the plant input and output (L∞ peaks when the loop is unstable).
+    """‖S‖∞ and ‖T‖∞ at the plant input and output (L∞ peaks when the loop is unstable;
+    :func:`~raclab.mimo.mimo_margins`, a loop's figures, reports them inf there).
 
     Attributes
     ----------

@@ -3,7 +3,8 @@ at the plant input and output, the σ_max peaks and the multiloop disk margin at
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, replace
 
 from .._plottable import Plottable
 from .._format import PlainFields
@@ -33,7 +34,8 @@ class MimoMargins(Plottable, PlainFields, ValueEquality):
     output_loops : LoopAtATime
         Each plant output broken alone, the others closed.
     peaks : SensitivityPeaks
-        sup σ_max of S and T at the input and output.
+        sup σ_max of S and T at the input and output; inf (at no frequency: NaN) when the
+        closed loop is not stable, which has no reserve (:mod:`raclab.requirements`).
     disk : MultiloopDiskMargin
         The simultaneous disk margin at the plant input.
     """
@@ -93,9 +95,20 @@ def mimo_margins_of(loops, *, skew: float = 0.0) -> list[MimoMargins]:
     """
     pairs = [plant_and_controller(*checked_pair(pair, f"loops[{i}]"))
              for i, pair in enumerate(loops)]
-    return [MimoMargins(stability=closed_loop_stable(*pair), input_loops=inputs,
-                        output_loops=outputs, peaks=peaks, disk=disk)
-            for pair, inputs, outputs, peaks, disk in zip(
-                pairs, loops_at_a_time(pairs, at="input", skew=skew),
-                loops_at_a_time(pairs, at="output", skew=skew), sensitivity_peaks_of(pairs),
-                multiloop_disk_margins(pairs, skew, at="input"))]
+    stabilities = [closed_loop_stable(*pair) for pair in pairs]
+    figures = zip(stabilities, loops_at_a_time(pairs, at="input", skew=skew),
+                  loops_at_a_time(pairs, at="output", skew=skew), sensitivity_peaks_of(pairs),
+                  multiloop_disk_margins(pairs, skew, at="input"))
+    return [MimoMargins(stability=stability, input_loops=inputs, output_loops=outputs,
+                        peaks=peaks if stability.stable else _without_reserve(peaks), disk=disk)
+            for stability, inputs, outputs, peaks, disk in figures]
+
+
+def _without_reserve(peaks: SensitivityPeaks) -> SensitivityPeaks:
+    """The peaks of a loop that is not stable: inf, as the single-input engine's Ms and Mt
+    (the H∞ norm of an unstable system), attained at no frequency."""
+    return SensitivityPeaks(*(replace(peak, value=math.inf, frequency_rad_s=math.nan)
+                              for peak in (peaks.input_sensitivity,
+                                           peaks.input_complementary_sensitivity,
+                                           peaks.output_sensitivity,
+                                           peaks.output_complementary_sensitivity)))

@@ -17,7 +17,7 @@ import numpy as np
 from .._format import jsonable
 from .._plottable import Plottable
 from .._values import ValueEquality
-from ..requirements import REGISTRY
+from ..requirements import REGISTRY, larger_is_worse
 from ..status import RunStatus
 from .store import read_results
 
@@ -34,11 +34,12 @@ _SIMULATION = {"rms_error": True, "max_error": True, "rms_control": True,
                "max_abs_control": True, "saturated_fraction": True,
                "parameter_rate_rms": True, "parameter_rate_max": True, "max_k": True,
                "max_kr": True}
-_FROZEN = {"phase_reserve_deg": False, "gain_reserve_db": False, "delay_margin_s": False,
-           "peak_sensitivity": True, "small_gain_index": True,
-           # a multi-input sweep's simultaneous reserves (every channel at once)
-           "disk_margin": False, "singular_value_phase_margin_deg": False,
-           "singular_value_gain_reserve_db": False}
+# the frozen stems (a multi-input sweep's simultaneous reserves among them) -> whether
+# larger is worse (raclab.requirements.FIGURE_SENSE)
+_FROZEN = {stem: larger_is_worse(stem) for stem in (
+    "phase_reserve_deg", "gain_reserve_db", "delay_margin_s", "peak_sensitivity",
+    "small_gain_index", "disk_margin", "singular_value_phase_margin_deg",
+    "singular_value_gain_reserve_db")}
 _SUFFIXES = ("_at_max_k", "_final")
 
 
@@ -180,17 +181,17 @@ def summarize(directory) -> SweepSummary:
 
     candidates = list(_SIMULATION.items()) + [
         (c, True) for c in frame.columns if c.startswith("max_abs_") and c not in _SIMULATION]
-    for stem, larger_is_worse in _FROZEN.items():
-        candidates += [(f"{stem}{s}", larger_is_worse) for s in _SUFFIXES]
-        candidates.append((f"worst_{stem}", larger_is_worse))
+    for stem, worse_larger in _FROZEN.items():
+        candidates += [(f"{stem}{s}", worse_larger) for s in _SUFFIXES]
+        candidates.append((f"worst_{stem}", worse_larger))
     worst = []
-    for column, larger_is_worse in candidates:
+    for column, worse_larger in candidates:
         if column not in ok.columns or not len(ok):
             continue
         values = ok[column].to_numpy(dtype=float)
-        ranked = np.where(np.isnan(values), -np.inf if larger_is_worse else np.inf, values)
-        i = int(np.argmax(ranked) if larger_is_worse else np.argmin(ranked))
-        if np.isfinite(ranked[i]):
+        ranked = np.where(np.isnan(values), -np.inf if worse_larger else np.inf, values)
+        i = int(np.argmax(ranked) if worse_larger else np.argmin(ranked))
+        if not np.isnan(values[i]):  # inf is a worst case too: a peak without a reserve
             row = ok.iloc[i]
             worst.append(SweepWorstCase(column, float(values[i]), int(row["scenario_id"]),
                                    {name: row[name].item() for name in parameters}))
