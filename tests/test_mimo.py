@@ -435,15 +435,90 @@ def test_siso_transfer_functions_match_the_frequency_response_in_any_batch():
 @pytest.mark.parametrize("a, k", [(1.0, 3.0), (0.5, 0.2), (2.0, 40.0)])
 def test_singular_value_margins_of_a_first_order_loop_are_its_closed_forms(a, k):
     """L = k/(s + a): ‖S‖∞ = 1 (as ω → ∞), ‖T‖∞ = k/(a + k) (at ω = 0), so α = 1 and
-    β = (a + k)/k: gains in [1/2, ∞) ∪ [1 − β, 1 + β] and a phase of 2·asin(max(α, β)/2)."""
+    β = (a + k)/k > α: the gains of the T interval [0, 1 + β] and a phase of
+    2·asin(max(α, β)/2)."""
     margins = mimo.singular_value_margins(([[-a]], [[1.0]], [[k]], [[0.0]]), [[1.0]])
     beta = (a + k) / k
     assert margins.alpha == pytest.approx(1.0, rel=1e-6)
     assert margins.beta == pytest.approx(beta, rel=1e-6)
-    assert margins.gain_interval[0] == pytest.approx(min(0.5, max(1.0 - beta, 0.0)), rel=1e-6, abs=1e-12)
-    assert margins.gain_margin_upper_db == math.inf
+    assert margins.gain_interval_from == "T"
+    assert margins.gain_interval[0] == 0.0
+    assert margins.gain_interval[1] == pytest.approx(1.0 + beta, rel=1e-6)
+    assert margins.gain_reserve_db == pytest.approx(20 * math.log10(1.0 + beta), rel=1e-6)
     assert margins.phase_margin_deg == pytest.approx(
         2.0 * math.degrees(math.asin(min(beta, 2.0) / 2.0)), rel=1e-6)
+
+
+def _closed_loop_abscissa(plant, controller, gains) -> float:
+    """max Re of the closed-loop poles with u_p = diag(gains)·u at the plant input, u = −K y
+    (a strictly proper plant), from the eigenvalues of the interconnection built here."""
+    P, K = mimo.as_state_space(plant), mimo.as_state_space(controller)
+    assert not np.any(P.d)
+    G = np.diag(gains)
+    top = np.hstack([P.a - P.b @ G @ K.d @ P.c, -P.b @ G @ K.c])
+    bottom = np.hstack([K.b @ P.c, K.a])
+    return float(np.max(np.linalg.eigvals(np.vstack([top, bottom])).real))
+
+
+def _gain_corners(low, high, channels, inside):
+    """Every diagonal gain with each entry at an end of [low, high], moved by the factor
+    ``inside`` towards the interval's inside (< 1: outside); a large gain for high = inf."""
+    import itertools
+
+    high = 1e4 if math.isinf(high) else high
+    return list(itertools.product([low / inside, high * inside], repeat=channels))
+
+
+def _guaranteed_loops():
+    """The satellite with K = I, the GHV lateral LQR baseline without and with its scenario's
+    uncertainty, and random stable two- and three-input loops."""
+    from raclab.benchmarks import ghv_lateral
+
+    loops = [(SATELLITE, np.eye(2))]
+    for loop in (ghv_lateral.ghv_loop(1.0, gamma=0.0, actuators=False), ghv_lateral.ghv_loop()):
+        loops.append(loop.frozen_pair(loop.theta0))
+    rng = np.random.default_rng(11)
+    while len(loops) < 9:
+        n, m = int(rng.integers(2, 5)), int(rng.integers(2, 4))
+        plant = (rng.normal(size=(n, n)), rng.normal(size=(n, m)), rng.normal(size=(m, n)),
+                 np.zeros((m, m)))
+        gain = rng.normal(size=(m, m))
+        if mimo.closed_loop_stable(plant, gain).stable:
+            loops.append((plant, gain))
+    return loops
+
+
+@pytest.mark.parametrize("index", range(9))
+def test_singular_value_gain_interval_is_a_guarantee(index):
+    """Diagonal gains at every corner of the reported interval (1e-6 inside it) keep the
+    closed loop stable; it is the S or the T interval, never their union."""
+    plant, gain = _guaranteed_loops()[index]
+    margins = mimo.singular_value_margins(plant, gain)
+    low, high = margins.gain_interval
+    a, b = margins.alpha, margins.beta
+    s_interval = (1 / (1 + a), 1 / (1 - a) if a < 1 else math.inf)
+    assert (low, high) == (s_interval if a >= b else (max(1 - b, 0.0), 1 + b))
+    assert margins.gain_reserve_db == pytest.approx(20 * math.log10(1 + max(a, b)), rel=1e-12)
+    channels = np.shape(mimo.as_state_space(plant).b)[1]
+    for corner in _gain_corners(low, high, channels, 1 - 1e-6):
+        assert _closed_loop_abscissa(plant, gain, corner) < 0, corner
+
+
+def test_singular_value_gain_interval_is_tight_on_the_satellite():
+    """The satellite with K = I has α = β = 1/‖S‖∞ = 1/‖T‖∞: just outside the interval's
+    corners (1e-3) the tightest one destabilises, and the union's (0.9005, 1.1105), the
+    interval formerly reported, has a closed-loop pole at +0.0483."""
+    margins = mimo.singular_value_margins(SATELLITE, np.eye(2))
+    assert margins.alpha == pytest.approx(margins.beta, rel=1e-12)
+    low, high = margins.gain_interval
+    outside = [_closed_loop_abscissa(SATELLITE, np.eye(2), c)
+               for c in _gain_corners(low, high, 2, 1 + 1e-3)]
+    assert max(outside) > 0
+    a, b = margins.alpha, margins.beta
+    union = (min(1 / (1 + a), 1 - b), max(1 / (1 - a), 1 + b))
+    assert union == pytest.approx((0.90050, 1.11050), abs=1e-5)
+    assert _closed_loop_abscissa(SATELLITE, np.eye(2), union) == pytest.approx(0.0483, abs=1e-4)
+    assert not (low <= union[0] and union[1] <= high)
 
 
 def test_singular_value_margins_never_exceed_the_multiloop_disk_margins():

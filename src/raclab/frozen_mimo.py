@@ -70,7 +70,6 @@ __all__ = ["MimoFrozenSummary", "MimoFrozenTrajectory", "frozen_mimo_trajectory"
            "frozen_mimo_trajectories", "mimo_figures", "mimo_figures_of"]
 
 
-
 @dataclass(frozen=True, eq=False)
 class MimoFrozenSummary(ValueEquality):
     """The worst of each frozen reserve of a multi-input run, when, and on which channel.

@@ -11,6 +11,17 @@ without losing closed-loop stability (Lavretsky & Wise, *Robust and Adaptive Con
 Aerospace Applications*, Springer 2013, the multivariable stability margins of the
 robust servomechanism LQR design; Wiese et al., AIAA JGCD 2015, quote their margins so).
 
+Each interval comes from its own argument. With gains G = diag(g_j) at the break point,
+I + L·G = (I + L + E)(I + E)⁻¹ for G = (I + E)⁻¹, nonsingular on the axis while σ_max(E) <
+σ_min(I + L) = α; and I + L·G = (I + L)(I + T·E) for G = I + E, while σ_max(E) < 1/‖T‖∞ = β.
+A G with some gains from one interval and some from the other is covered by neither
+argument, so the union of the intervals is no guarantee (the spinning satellite with K = I
+has α = β = 0.0995 and loses stability at the gains (0.9005, 1.1105), one end of each).
+The gain interval reported is therefore one of them: the one whose nearer end is farther in
+dB, S's when α >= β, else T's; its two-sided reserve is 20·log10(1 + max(α, β)). The phase
+intervals are both symmetric about 0, so the wider one, ±2·asin(max(α, β)/2), is the union
+and a guarantee.
+
 The guarantee holds for full (unstructured) perturbations; the multiloop disk margin
 (:func:`raclab.mimo.multiloop_disk_margin`, diagonal perturbations) is never smaller. Each
 figure here is a reserve: 0 (and a gain interval of [1, 1]) when the nominal loop is not
@@ -45,7 +56,9 @@ class SingularValueMargins(PlainFields, ValueEquality):
     beta : float
         min σ_min(I + L⁻¹) = 1/‖T‖∞ (0 when the loop is not stable).
     gain_interval : (float, float)
-        The simultaneous gain factors guaranteed: the union of the two intervals.
+        The simultaneous gain factors guaranteed: the S interval [1/(1 + α), 1/(1 − α)]
+        when α >= β, else the T interval [1 − β, 1 + β] (module docstring; their union is
+        not a guarantee).
     gain_margin_lower_db, gain_margin_upper_db : float
         Its ends in dB (−inf and inf: no limit).
     phase_margin_deg : float
@@ -67,6 +80,11 @@ class SingularValueMargins(PlainFields, ValueEquality):
     def gain_reserve_db(self) -> float:
         """The two-sided gain reserve in dB: the nearer end of the gain interval, >= 0."""
         return min(-self.gain_margin_lower_db, self.gain_margin_upper_db)
+
+    @property
+    def gain_interval_from(self) -> str:
+        """Which guarantee the gain interval is: ``"S"`` (α) or ``"T"`` (β)."""
+        return "S" if self.alpha >= self.beta else "T"
 
 
 def singular_value_margins(P, K, *, at: str = "input") -> SingularValueMargins:
@@ -121,8 +139,10 @@ def from_peaks(s_peak, t_peak, stable: bool, at: str = "input") -> SingularValue
         return SingularValueMargins(at, 0.0, 0.0, (1.0, 1.0), 0.0, 0.0, 0.0, False)
     # T ≡ 0 (no feedback, K = 0): every gain and phase is tolerated
     alpha, beta = (1.0 / peak.value if peak.value > 0 else math.inf for peak in (s_peak, t_peak))
-    low = min(1.0 / (1.0 + alpha), max(1.0 - beta, 0.0))
-    high = max(1.0 / (1.0 - alpha) if alpha < 1.0 else math.inf, 1.0 + beta)
+    if alpha >= beta:  # the S interval (not the union with T's: module docstring)
+        low, high = 1.0 / (1.0 + alpha), 1.0 / (1.0 - alpha) if alpha < 1.0 else math.inf
+    else:
+        low, high = max(1.0 - beta, 0.0), 1.0 + beta
     phase = 2.0 * math.degrees(math.asin(min(max(alpha, beta), 2.0) / 2.0))
     return SingularValueMargins(
         at, alpha, beta, (low, high), 20.0 * math.log10(low) if low > 0 else -math.inf,
