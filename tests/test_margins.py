@@ -599,7 +599,7 @@ def test_property_delayed_path_agrees_with_slow_reference(loop):
     # the reference brackets crossings on a fixed sample: keep to loops it can resolve
     assume(m.phase_crossovers_rad_s.size <= 40)
     # a closed-loop pole on the axis (1 + L(jω) = 0) is outside the Nyquist count: not here
-    assume(np.all(np.isfinite([m.peak_sensitivity, m.peak_complementary_sensitivity])))
+    assume(m.closed_loop_axis_poles == 0)
     assume(m.disk_margin > 0 or not m.closed_loop_stable)
     ref_crossings, ref_unstable, ref_peaks = reference_delayed(
         np.asarray(num, float), np.asarray(den, float), tau, m.gain_crossovers_rad_s)
@@ -615,6 +615,8 @@ def test_property_delayed_path_agrees_with_slow_reference(loop):
                   lambda v: v / (1 + v)))
     if m.closed_loop_stable:
         peaks.append((1 / m.disk_margin, m.disk_margin_frequency_rad_s, lambda v: 1 / (1 + v) - 0.5))
+    # an unstable closed loop has no reserve: its peaks count as infinite, at no frequency
+    assert m.closed_loop_stable or m.peak_sensitivity == m.peak_complementary_sensitivity == math.inf
     for (peak, w, fn), ref in zip(peaks, ref_peaks):
         assert peak >= ref * (1 - 1e-9)  # never lower than the reference's refined sample
         if math.isfinite(w) and w > 0:
