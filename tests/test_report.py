@@ -198,6 +198,73 @@ def test_check_report_keeps_exit_status_and_shows_the_verdict(tmp_path, capsys):
     assert all(f">{key}<" in html for key in verdict["requirements"])
 
 
+# the mass-spring-damper's K1 turns negative (L(0) < 0 at the worst instant) after 8 s
+SHORT_HORIZON = {"mass_spring_damper.toml": 8.0}
+
+
+def _shortened(tmp_path: Path, example: Path) -> Path:
+    """A shipped example with a short horizon, few recorded instants and few samples: its
+    report's figures, not its length, are what is tested."""
+    text = example.read_text()
+    t_final = SHORT_HORIZON.get(example.name, 0.5)
+    text = re.sub(r"(?m)^record_points = .*$", "", text)  # the multi-input examples' own
+    text = re.sub(r"(?m)^t_final = .*$", f"t_final = {t_final}\nrecord_points = 25", text,
+                  count=1)
+    text = re.sub(r"(?m)^simulation\.t_final = .*$", "simulation.t_final = 0.5", text)
+    text = re.sub(r"(?m)^(samples|points) = \d+", r"\1 = 2", text)
+    text = text.replace('scenario = "', f'scenario = "{EXAMPLES}/')
+    path = tmp_path / example.name
+    path.write_text(text)
+    return path
+
+
+@pytest.fixture
+def drawn(monkeypatch):
+    """The figures a report writes, each drawn by its figure function but not rendered to SVG
+    (rendering is matplotlib's, and test_simulate_report and the check reports do it): the
+    figures of every example at a fraction of the time."""
+    figures = []
+
+    def svg_text(figure, salt):
+        figures.append(figure)
+        return f'<svg id="{salt}"></svg>'
+
+    monkeypatch.setattr("raclab.report.builder.svg_text", svg_text)
+    return figures
+
+
+SCENARIO_EXAMPLES = sorted(p.name for p in EXAMPLES.glob("*.toml") if "[simulation]" in p.read_text())
+SWEEP_EXAMPLES = sorted(p.name for p in EXAMPLES.glob("sweep_*.toml"))
+
+
+@pytest.mark.parametrize("example", SCENARIO_EXAMPLES + SWEEP_EXAMPLES)
+def test_every_shipped_example_writes_its_report(example, tmp_path, capsys, drawn):
+    """`simulate --report` of every shipped scenario (the mass-spring-damper's frozen loop
+    has L(0) < 0: a phase crossover at ω = 0, formerly a math domain error) and `sweep
+    --report` of every shipped sweep write a whole report."""
+    path, report = _shortened(tmp_path, EXAMPLES / example), tmp_path / "report.html"
+    if example in SWEEP_EXAMPLES:
+        argv = ["sweep", path, "--out", tmp_path / "store", "--report", report]
+    else:
+        argv = ["simulate", path, "--report", report]
+    code, _, err = run(capsys, *argv)
+    assert code == 0 and err == "", err
+    html = report.read_text(encoding="utf-8")
+    assert html.rstrip().endswith("</html>") and EXTERNAL.search(html) is None
+    assert len(figure_ids(html)) == len(drawn) > 0
+    assert all(isinstance(figure, Figure) for figure in drawn)
+
+
+def test_check_report_of_a_loop_negative_at_zero(tmp_path, capsys, drawn):
+    """`check --report` of the mass-spring-damper, whose worst frozen loop over Ω has
+    L(0) < 0, draws its Bode and Nyquist figures."""
+    path, report = _shortened(tmp_path, EXAMPLES / "mass_spring_damper.toml"), tmp_path / "c.html"
+    code, _, err = run(capsys, "check", path, "--report", report)
+    assert code in (0, 1) and err == "", err
+    ids = set(figure_ids(report.read_text(encoding="utf-8")))
+    assert {"fig-omega-worst-bode", "fig-omega-worst-nyquist"} <= ids
+
+
 @pytest.mark.parametrize("argv, word", [
     (["benchmark", "--report", "{tmp}/missing/report.html"], "--report"),
     (["benchmark", "--report", "{tmp}/report.txt"], "--report"),

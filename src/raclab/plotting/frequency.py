@@ -119,18 +119,18 @@ def bode(loop, *, margins=None, omega=None, title: str | None = None, ax=None):
                           label=label)
     if np.isfinite(m.phase_margin_frequency_rad_s):
         wc = m.phase_margin_frequency_rad_s
-        at = float(np.interp(math.log(wc), np.log(w), phase))
+        x, at = _drawn_at(wc, w, phase)
         reference = at - m.phase_margin_deg  # the −180° − k·360° level the margin is read from
-        ax_phase.plot([wc, wc], [reference, at], color="tab:green", lw=2.0, gid="phase_margin_bar")
+        ax_phase.plot([x, x], [reference, at], color="tab:green", lw=2.0, gid="phase_margin_bar")
         ax_phase.annotate(f"PM = {format_value(m.phase_margin_deg)}° at {format_value(wc)} rad/s",
-                          xy=(wc, at), xytext=(8, 8), textcoords="offset points",
+                          xy=(x, at), xytext=(8, 8), textcoords="offset points",
                           fontsize="small", color="tab:green", gid="phase_margin")
     if np.isfinite(m.gain_margin_frequency_rad_s):
         wp = m.gain_margin_frequency_rad_s
-        at = float(np.interp(math.log(wp), np.log(w), magnitude_db))
-        ax_mag.plot([wp, wp], [at, 0.0], color="tab:orange", lw=2.0, gid="gain_margin_bar")
+        x, at = _drawn_at(wp, w, magnitude_db)
+        ax_mag.plot([x, x], [at, 0.0], color="tab:orange", lw=2.0, gid="gain_margin_bar")
         ax_mag.annotate(f"GM = {format_value(m.gain_margin_db)} dB at {format_value(wp)} rad/s",
-                        xy=(wp, at), xytext=(8, 4), textcoords="offset points",
+                        xy=(x, at), xytext=(8, 4), textcoords="offset points",
                         fontsize="small", color="tab:orange", gid="gain_margin")
     ax_mag.text(0.01, 0.03, _margins_text(m), transform=ax_mag.transAxes, fontsize="small",
                 va="bottom", family="monospace", gid="margins_summary",
@@ -144,6 +144,14 @@ def bode(loop, *, margins=None, omega=None, title: str | None = None, ax=None):
         _plain_log_axis(panel.xaxis)
         panel.grid(True, alpha=0.3)
     return figure
+
+
+def _drawn_at(frequency: float, w: np.ndarray, curve: np.ndarray) -> tuple[float, float]:
+    """Where a margin read at ``frequency`` is drawn on the log grid ``w``, and the curve
+    there: a crossing at ω = 0 (L(0) < 0 puts a phase crossover there), which a log axis
+    cannot show, at the grid's left edge (a decade below the loop's corners by default)."""
+    x = min(max(frequency, w[0]), w[-1])
+    return x, float(np.interp(math.log(x), np.log(w), curve))
 
 
 def _margins_text(m) -> str:
@@ -364,9 +372,15 @@ def small_gain(loop, theta, *, highlight=None, omega=None, title: str | None = N
 
 
 @plot.register(LoopMargins)
-def _plot_loop_margins(margins, loop, *, kind: str = "bode", ax=None):
-    """Draw ``loop`` (the L these margins are of) annotated with them: ``kind="bode"``
-    (:func:`bode`) or ``"nyquist"`` (:func:`nyquist`)."""
+def _plot_loop_margins(margins, loop=None, *, kind: str = "bode", ax=None):
+    """Draw ``loop`` (the L these margins are of; by default the one :func:`loop_margins`
+    analysed) annotated with them: ``kind="bode"`` (:func:`bode`) or ``"nyquist"``
+    (:func:`nyquist`)."""
+    if loop is None:
+        loop = margins.analysed_loop
+        if loop is None:
+            raise invalid_value("loop", "the loop L these margins are of (margins built by "
+                                "hand do not know it)", None)
     if kind == "bode":
         return bode(loop, margins=margins, ax=ax)
     if kind == "nyquist":
