@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 import subprocess
 import sys
+from pathlib import Path
 
 import matplotlib
 
@@ -24,6 +26,8 @@ from raclab.lyapunov import ultimate_bound  # noqa: E402
 from raclab.margins import disk_gain_interval  # noqa: E402
 from raclab.simulate import METRICS, SimResult, simulate  # noqa: E402
 from raclab.workflow import Criterion, Verdict  # noqa: E402
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 # L(s; k) of the spec's benchmark at the aggressive case's peak gain k = 10
 PEAK_LOOP = actuator_poles.frozen_loop(10.0, 1.0, 0.05, 0.02)[0]
@@ -343,6 +347,90 @@ def test_result_methods_plot_and_show_html():
     assert "10 more rows not shown" in batch._repr_html_()
     with pytest.raises(InvalidValueError, match="^kind:"):
         m.plot(PEAK_LOOP, kind="polar")
+
+
+def _plottable_types():
+    """Every result class with a .plot(), in the modules that define them."""
+    import raclab.benchmarks.actuator_poles  # noqa: F401
+    import raclab.frozen_mimo  # noqa: F401
+    import raclab.mimo  # noqa: F401
+    import raclab.sweep  # noqa: F401
+    import raclab.workflow  # noqa: F401
+    from raclab._plottable import Plottable
+
+    found, todo = set(), [Plottable]
+    while todo:
+        for cls in todo.pop().__subclasses__():
+            found.add(cls)
+            todo.append(cls)
+    return found
+
+
+def test_every_result_type_draws_itself_without_arguments(tmp_path):
+    """.plot() with no argument returns a Figure for every result type there is, frozen
+    loops without a reserve (Ms inf) and a loop with L(0) < 0 (a phase crossover at ω = 0)
+    among them; a type added without a case here fails."""
+    from raclab import mimo
+    from raclab.config import load_scenario
+    from raclab.frozen_mimo import mimo_figures_of
+    from raclab.sweep import parse_sweep, run_sweep, summarize
+
+    two_input = load_scenario(EXAMPLES / "two_input_coupled.toml").loop
+    theta0 = np.asarray(two_input.theta0)
+    satellite = mimo.StateSpace([[0.0, 10.0], [-10.0, 0.0]], np.eye(2),
+                                [[1.0, 10.0], [-10.0, 1.0]], np.zeros((2, 2)))
+    unstable = synthetic_trajectory([True, False, True])
+    object.__setattr__(unstable, "peak_sensitivity", np.array([1.2, math.inf, 1.4]))
+    spec = parse_sweep({"benchmark": "actuator-poles", "base": {"t_final": 0.5},
+                        "axes": {"gamma": {"values": [2.0, 5.0]}}})
+    run_sweep(spec, tmp_path / "sweep")
+    negative = TransferFunction([-0.5], [1.0, 1.0])  # L(0) = −0.5: GM 6.02 dB at ω = 0
+    assert loop_margins(negative).gain_margin_frequency_rad_s == 0.0
+    cases = {
+        SimResult: [synthetic_result(np.zeros(5))],
+        FrozenTrajectory: [synthetic_trajectory([True, True]), unstable],
+        "MimoFrozenTrajectory": mimo_figures_of([(two_input, [0.0, 1.0],
+                                                  [theta0, 0.9 * theta0])]),
+        "LoopMargins": [loop_margins(PEAK_LOOP), loop_margins(negative),
+                        loop_margins(100.0 * PEAK_LOOP)],
+        "LoopMarginsBatch": [loop_margins(actuator_poles.frozen_loop(
+            np.array([2.0, 10.0, 200.0]), 1.0, 0.05, 0.02))],
+        "Verdict": [Verdict("demo", "<dict>", (Criterion("pm", 60.0, ">= 45 deg", True),), {})],
+        "ActuatorPolesTable": [actuator_poles.run_cases(t_final=0.2)],
+        "SweepSummary": [summarize(tmp_path / "sweep")],
+        "MimoMargins": [mimo.mimo_margins(satellite, np.eye(2)),
+                        mimo.mimo_margins(satellite, -np.eye(2))],
+        "LoopAtATime": [mimo.mimo_margins(satellite, np.eye(2)).input_loops],
+    }
+    cases = {cls if isinstance(cls, str) else cls.__name__: results
+             for cls, results in cases.items()}
+    assert {cls.__name__ for cls in _plottable_types()} == set(cases)
+    for name, results in cases.items():
+        for result in results:
+            assert type(result).__name__ == name
+            assert isinstance(result.plot(), Figure), name
+    assert isinstance(loop_margins(negative).plot(kind="nyquist"), Figure)
+    assert loop_margins(100.0 * PEAK_LOOP).peak_sensitivity == math.inf
+    hand_made = dataclasses.replace(loop_margins(PEAK_LOOP))  # a copy knows no loop
+    with pytest.raises(InvalidValueError, match="^loop: expected the loop L these margins"):
+        hand_made.plot()
+
+
+def test_bode_of_a_loop_negative_at_zero_marks_the_gain_margin_at_the_left_edge():
+    """L = −0.5/(s + 1) crosses −180° at ω = 0: its gain margin (6.02 dB) is drawn from the
+    curve at the grid's first frequency (a decade below the corner) and labelled at 0 rad/s."""
+    loop = TransferFunction([-0.5], [1.0, 1.0])
+    m = loop_margins(loop)
+    ax_mag, _ = plotting.bode(loop).axes
+    curve = by_gid(ax_mag.lines, "magnitude_db")[0]
+    w, magnitude_db = curve.get_xdata(), curve.get_ydata()
+    bar = by_gid(ax_mag.lines, "gain_margin_bar")[0]
+    assert set(bar.get_xdata()) == {w[0]} and w[0] <= 0.1
+    assert list(bar.get_ydata()) == [magnitude_db[0], 0.0]
+    assert magnitude_db[0] == pytest.approx(-m.gain_margin_db, abs=0.05)  # flat below the corner
+    text = by_gid(ax_mag.texts, "gain_margin")[0].get_text()
+    assert number_after("GM =", text) == pytest.approx(m.gain_margin_db, rel=5e-6)
+    assert text.endswith("at 0 rad/s")
 
 
 def test_results_draw_through_the_drawer_registered_for_their_type():

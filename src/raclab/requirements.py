@@ -67,8 +67,20 @@ def without_reserve(figure: str) -> float:
 
 
 def worst_index(values, figure: str) -> int:
-    """Where ``values`` of frozen ``figure`` (flattened) are worst; NaN never is, and an
-    all-NaN array gives its first index."""
+    """Where ``values`` of frozen ``figure`` are worst; NaN never is.
+
+    Parameters
+    ----------
+    values : array_like
+        The figure's values (any shape: the index is into the flattened array).
+    figure : str
+        A key of :data:`FIGURE_SENSE`.
+
+    Returns
+    -------
+    int
+        The flat index of the worst value (the first of equal ones; 0 when all are NaN).
+    """
     values = np.asarray(values, dtype=float).ravel()
     worse = larger_is_worse(figure)
     keyed = np.where(np.isnan(values), -np.inf if worse else np.inf, values)

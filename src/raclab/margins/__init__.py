@@ -40,8 +40,9 @@ from ..errors import invalid_value
 from ..lti import TransferFunction, as_transfer_function
 from . import _delayed
 from ._rational import PARALLEL_MIN_LOOPS, _rational_kernel, is_hurwitz, peak_gain
-from .results import (DiskMargin, LoopMargins, LoopMarginsBatch, describe_closed_loop,
-                      disk_gain_interval, disk_gain_margin_db, disk_phase_margin_deg)
+from .results import (DiskMargin, LoopMargins, LoopMarginsBatch, analysed,
+                      describe_closed_loop, disk_gain_interval, disk_gain_margin_db,
+                      disk_phase_margin_deg)
 
 __all__ = ["LoopMargins", "LoopMarginsBatch", "DiskMargin", "loop_margins", "disk_margin",
            "sensitivity_margins", "describe_closed_loop",
@@ -249,4 +250,5 @@ def _assemble(loop, skew, delay, gc, pm, n_gc, pc, gm, n_pc, pc_total, peaks, co
         high_frequency_gain=high_frequency_gain, phase_crossover_count=pc_total, delay_s=delay,
         gain_crossovers_padded=gc, phase_margins_padded=pm, gain_crossovers_stored=n_gc,
         phase_crossovers_padded=pc, gain_margins_padded=gm, phase_crossovers_stored=n_pc)
+    analysed(loop, batch)  # what .plot() draws
     return batch if loop.is_batched else batch[0]

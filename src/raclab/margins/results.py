@@ -12,6 +12,29 @@ from .._format import plain_fields
 from .._plottable import Plottable
 from .._values import ValueEquality
 
+# the attribute (not a field) holding the loop a result is of
+_ANALYSED = "_analysed_loop"
+
+
+def analysed(loop, result):
+    """``result`` remembering the loop it is of, for its figures (``analysed_loop``).
+
+    Parameters
+    ----------
+    loop : TransferFunction or None
+        The loop (a batch for a LoopMarginsBatch); None leaves ``result`` as it is.
+    result : LoopMargins or LoopMarginsBatch
+
+    Returns
+    -------
+    LoopMargins or LoopMarginsBatch
+        ``result`` itself.
+    """
+    if loop is not None:
+        object.__setattr__(result, _ANALYSED, loop)
+    return result
+
+
 # ---------------------------------------------------------------------------------------
 # result types
 # ---------------------------------------------------------------------------------------
@@ -302,6 +325,12 @@ class LoopMargins(Plottable, ValueEquality):
         return -math.inf if self.gain_margin_lower == 0.0 else 20.0 * math.log10(self.gain_margin_lower)
 
     @property
+    def analysed_loop(self):
+        """The loop L these margins are of (what ``plot()`` draws), None when not known (a
+        LoopMargins built by hand). Not a field: it takes no part in ``==`` or ``to_dict``."""
+        return self.__dict__.get(_ANALYSED)
+
+    @property
     def closed_loop_description(self) -> str:
         """One line on the closed loop: stable, unstable, marginal or ill-posed."""
         return describe_closed_loop(self.closed_loop_stable, self.closed_loop_unstable_poles,
@@ -418,11 +447,17 @@ class LoopMarginsBatch(Plottable, ValueEquality):
     def __len__(self) -> int:
         return self.gain_margin.shape[0]
 
+    @property
+    def analysed_loop(self):
+        """The batch of loops these margins are of, None when not known (as
+        :attr:`LoopMargins.analysed_loop`)."""
+        return self.__dict__.get(_ANALYSED)
+
     def __getitem__(self, index: int) -> LoopMargins:
         n_gc = int(self.gain_crossovers_stored[index])
         n_pc = int(self.phase_crossovers_stored[index])
         values = {name: _python_scalar(getattr(self, name)[index]) for name in _SCALARS}
-        return LoopMargins(
+        margins = LoopMargins(
             gain_crossovers_rad_s=self.gain_crossovers_padded[index, :n_gc].copy(),
             phase_margins_deg=self.phase_margins_padded[index, :n_gc].copy(),
             phase_crossovers_rad_s=self.phase_crossovers_padded[index, :n_pc].copy(),
@@ -430,6 +465,9 @@ class LoopMarginsBatch(Plottable, ValueEquality):
             disk_gain_interval=(float(self.disk_gain_interval_low[index]),
                                 float(self.disk_gain_interval_high[index])),
             **values)
+        loops = self.analysed_loop
+        return analysed(loops[index] if loops is not None and loops.is_batched else loops,
+                        margins)
 
     @property
     def gain_crossovers_rad_s(self) -> list[np.ndarray]:
