@@ -167,6 +167,28 @@ def test_malformed_toml_reads_the_same_in_check_and_sweep(capsys, tmp_path, text
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.parametrize("line, message", [
+    ("pm_min = 45.0", "requirements.pm_min: unknown requirement: expected one of pm_min_deg, "),
+    ("pm_min_deg = 450", "requirements.pm_min_deg: expected a phase margin in (0, 180) "
+                         "degrees, received 450"),
+    ("rho_max = 1.5", "requirements.rho_max: expected a small-gain bound in (0, 1]"),
+])
+def test_every_command_that_reads_requirements_checks_them(capsys, tmp_path, line, message):
+    """An unknown requirement or a bound out of range in a scenario's [requirements] is one
+    line naming the field, what was expected and what came, exit 2, in `simulate`, `check`
+    and `sweep` (a sweep of the scenario) alike, before any run."""
+    text = (EXAMPLES / "rohrs_sinusoid.toml").read_text().replace("pm_min_deg = 45.0", line)
+    path = tmp_path / "scenario.toml"
+    path.write_text(text.replace("rho_max = 1.0\n", "") if "rho_max" in line else text)
+    sweep = tmp_path / "sweep.toml"
+    sweep.write_text(f'scenario = "{path}"\n[axes.law.gamma]\nvalues = [1.0, 2.0]\n')
+    for argv in (["simulate", path], ["check", path], ["sweep", sweep, "--out", tmp_path / "out"]):
+        code, out, err = run(capsys, *map(str, argv))
+        assert code == 2 and out == "", argv
+        assert err.count("\n") == 1 and message in err, (argv, err)
+    assert not (tmp_path / "out").exists()
+
+
 def test_benchmark_trajectory_json(capsys):
     """--trajectory adds the frozen summaries: the aggressive case's worst PM is at k = 10."""
     code, out, _ = run(capsys, "benchmark", "--trajectory", "--format", "json")

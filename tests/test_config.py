@@ -266,8 +266,12 @@ def test_scenario_is_frozen_and_validated():
     scenario = parse_scenario(output_loop())
     with pytest.raises(dataclasses.FrozenInstanceError):
         scenario.name = "other"
-    with pytest.raises(InvalidTypeError, match=r"^requirements\.rho: expected a finite number"):
-        Scenario(scenario.loop, scenario.simulation, requirements={"rho": "1"})
+    with pytest.raises(InvalidTypeError, match=r"^requirements\.rho_max: expected a small-gain "):
+        Scenario(scenario.loop, scenario.simulation, requirements={"rho_max": "1"})
+    with pytest.raises(InvalidValueError, match=r"^requirements\.rho: unknown requirement"):
+        Scenario(scenario.loop, scenario.simulation, requirements={"rho": 1.0})
+    with pytest.raises(InvalidTypeError, match=r"^requirements: expected a mapping"):
+        Scenario(scenario.loop, scenario.simulation, requirements=[("rho_max", 1.0)])
     with pytest.raises(InvalidValueError, match=r"^dt: expected a step no longer than t_final"):
         SimulationSettings(t_final=1.0, dt=2.0)
 
@@ -351,6 +355,12 @@ BAD = [
      "sensor", "no sensor dynamics with state feedback"),
     (_set("requirements", "pm_min_deg", "45"), InvalidTypeError, "requirements.pm_min_deg",
      "received str '45'"),
+    (_set("requirements", "pm_min", 45.0), InvalidValueError, "requirements.pm_min",
+     "unknown requirement: expected one of pm_min_deg, gm_min_db, "),
+    (_set("requirements", "pm_min_deg", 450), InvalidValueError, "requirements.pm_min_deg",
+     "expected a phase margin in (0, 180) degrees, received 450"),
+    (_set("requirements", "saturation_max", -0.1), InvalidValueError,
+     "requirements.saturation_max", "expected a fraction of time in [0, 1], received -0.1"),
     (_delete("plant"), InvalidValueError, "plant", "missing required key"),
     (_set("name", 3), InvalidTypeError, "name", "expected a string"),
 ]

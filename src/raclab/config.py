@@ -35,6 +35,7 @@ from .loops import (REGRESSOR_TERMS, Actuator, AdaptiveLoop, FirstOrderLag, Mult
                     Plant, lavretsky_wise_observer,
                     ReferenceModel, Regressor, SecondOrderMode, Sensor, StateFeedback,
                     StateSpaceDynamics, TransportDelay)
+from .requirements import checked as checked_requirements
 from .signals import (BandLimitedNoise, Constant, Sampled, Signal, Sinusoids, SquareWave, Step,
                       Sum)
 from .simulate import (SimResult, check_fits_run, check_sample_period, check_step,
@@ -133,8 +134,9 @@ class Scenario(ValueEquality):
     simulation : SimulationSettings
     name, description : str
     requirements : dict of str to float
-        The free ``[requirements]`` table (e.g. ``pm_min_deg``, ``gm_min_db``, ``rho_max``),
-        kept for the analysis workflow; raclab only checks that the values are numbers.
+        The ``[requirements]`` table (e.g. ``pm_min_deg``, ``gm_min_db``, ``rho_max``), kept
+        for the analysis workflow; every key must be a requirement of
+        :data:`raclab.requirements.REGISTRY` and every bound in its range.
     source : str
         Where the scenario came from: the file path, or ``"<dict>"``.
 
@@ -142,6 +144,8 @@ class Scenario(ValueEquality):
     ------
     InvalidTypeError
         A field of the wrong type (a loop that is not an AdaptiveLoop, ...).
+    InvalidValueError
+        An unknown requirement or a bound out of its range.
     """
 
     loop: AdaptiveLoop
@@ -159,9 +163,7 @@ class Scenario(ValueEquality):
         for name in ("name", "description", "source"):
             if not isinstance(getattr(self, name), str):
                 raise invalid_type(name, "a string", getattr(self, name))
-        if not isinstance(self.requirements, Mapping):
-            raise invalid_type("requirements", "a mapping of names to numbers", self.requirements)
-        object.__setattr__(self, "requirements", _requirements("requirements", self.requirements))
+        object.__setattr__(self, "requirements", checked_requirements(self.requirements))
 
     def simulate(self, *, theta_bar=None) -> SimResult:
         """Run the loop with the scenario's settings (see :func:`raclab.simulate.simulate`)."""
@@ -365,7 +367,7 @@ def _list(path, value) -> list:
 
 
 def _requirements_table(path, value):
-    return _requirements(path, _table(path, value, "[requirements]"))
+    return checked_requirements(_table(path, value, "[requirements]"), path)
 
 
 # -- the schema ------------------------------------------------------------------------------
@@ -581,10 +583,6 @@ def _signal_terms(path, value) -> tuple:
     if not value:
         raise invalid_value(path, "at least one signal", value)
     return tuple(_signal(f"{path}[{i}]", term) for i, term in enumerate(value))
-
-
-def _requirements(path, table) -> dict:
-    return {str(key): _number(_join(path, str(key)), value) for key, value in table.items()}
 
 
 # -- typed tables: {type: (class, required converters, optional converters)} -----------------

@@ -38,8 +38,8 @@ from ._validate import real_number
 from ._values import ValueEquality
 from .errors import InvalidValueError, invalid_type
 
-__all__ = ["Requirement", "REGISTRY", "FROZEN", "DEFAULTS", "merged", "effective_bound",
-           "FIGURE_SENSE", "larger_is_worse", "without_reserve", "worst_index"]
+__all__ = ["Requirement", "REGISTRY", "FROZEN", "DEFAULTS", "checked", "merged",
+           "effective_bound", "FIGURE_SENSE", "larger_is_worse", "without_reserve", "worst_index"]
 
 # relative: a worst value that sits on its bound (rounding) still meets it
 RTOL = 1e-9
@@ -262,11 +262,51 @@ def effective_bound(key: str, bound: float) -> float:
     return math.nextafter(1.0, 0.0) if key == "rho_max" and bound >= 1.0 else float(bound)
 
 
-def merged(*tables: Mapping | None, where: str = "requirements", keys=None) -> dict:
-    """The defaults overridden by each table in turn, every value checked.
+def checked(table: Mapping | None, where: str = "requirements", keys=None) -> dict:
+    """A ``[requirements]`` table with every key known and every bound in its range.
 
-    ``keys`` limits the accepted names (default: all of :data:`REGISTRY`); an unknown name
-    is an error that lists the known ones.
+    Every reader of a requirements table (a scenario, a sweep spec, a caller's
+    ``requirements=``) checks it here, so a typo or a bound out of range is one error that
+    names the field, whatever the command.
+
+    Parameters
+    ----------
+    table : Mapping or None
+        Requirement keys to bounds (None: empty).
+    where : str, optional
+        The table's name in messages (the field is ``where.key``).
+    keys : iterable of str, optional
+        The accepted keys (default: all of :data:`REGISTRY`).
+
+    Returns
+    -------
+    dict
+        Key to bound as a float, the table's keys only (no default added).
+
+    Raises
+    ------
+    InvalidTypeError
+        A table that is not a mapping, or a bound that is not a number.
+    InvalidValueError
+        An unknown key or a bound out of its range.
+    """
+    known = REGISTRY if keys is None else {k: REGISTRY[k] for k in keys}
+    if table is None:
+        return {}
+    if not isinstance(table, Mapping):
+        raise invalid_type(where, "a mapping of requirement names to numbers", table)
+    out = {}
+    for key, value in table.items():
+        key = str(key)
+        if key not in known:
+            raise InvalidValueError(f"{where}.{key}: unknown requirement: expected one of "
+                                    f"{', '.join(known)}, received {key!r}")
+        out[key] = known[key].checked(value, where)
+    return out
+
+
+def merged(*tables: Mapping | None, where: str = "requirements", keys=None) -> dict:
+    """The defaults overridden by each table in turn, every value checked (:func:`checked`).
 
     Parameters
     ----------
@@ -275,7 +315,8 @@ def merged(*tables: Mapping | None, where: str = "requirements", keys=None) -> d
     where : str, optional
         The tables' name in messages.
     keys : iterable of str, optional
-        The accepted keys.
+        The accepted keys (default: all of :data:`REGISTRY`); an unknown one is an error
+        that lists the known ones.
 
     Returns
     -------
@@ -292,14 +333,5 @@ def merged(*tables: Mapping | None, where: str = "requirements", keys=None) -> d
     known = REGISTRY if keys is None else {k: REGISTRY[k] for k in keys}
     out = {k: v for k, v in DEFAULTS.items() if k in known}
     for table in tables:
-        if table is None:
-            continue
-        if not isinstance(table, Mapping):
-            raise invalid_type(where, "a mapping of requirement names to numbers", table)
-        for key, value in table.items():
-            key = str(key)
-            if key not in known:
-                raise InvalidValueError(f"{where}.{key}: unknown requirement (expected one of: "
-                                        f"{', '.join(known)})")
-            out[key] = known[key].checked(value, where)
+        out.update(checked(table, where, keys))
     return out

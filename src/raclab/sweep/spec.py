@@ -36,7 +36,7 @@ from .._toml import read_toml
 from .._validate import integer
 from .._values import ValueEquality, by_value
 from ..errors import InvalidValueError, RaclabError, invalid_type, invalid_value
-from ..requirements import REGISTRY
+from ..requirements import checked as checked_requirements
 
 __all__ = ["Axis", "SweepSpec", "load_sweep", "parse_sweep", "BENCHMARK_PARAMETERS",
            "FROZEN_DEFAULTS"]
@@ -346,11 +346,9 @@ def parse_sweep(mapping, source: str = "<dict>", directory=".") -> SweepSpec:
     refine = integer("frozen.refine", refine, 0, "an integer >= 0 (recorded worsts per figure "
                      "located at the simulation's step)")
 
-    requirements = _table("requirements", mapping.get("requirements", {}))
-    _known("requirements", requirements, tuple(REGISTRY), "[requirements]")
-    requirements = {key: REGISTRY[key].checked(value) for key, value in requirements.items()}
-    if scenario is not None and not requirements:
-        requirements = dict(scenario.get("requirements", {}))
+    requirements = checked_requirements(_table("requirements", mapping.get("requirements", {})))
+    if scenario is not None and not requirements:  # the scenario's own (checked as it was read)
+        requirements = checked_requirements(scenario.get("requirements", {}))
 
     spec = SweepSpec(benchmark=benchmark, scenario=scenario, base=base, axes=axes, seed=seed,
                      frozen_along_run=along_run, frozen_points=points, frozen_refine=refine,
