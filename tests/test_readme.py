@@ -148,3 +148,24 @@ def test_text_excerpts_are_what_the_commands_print(command, excerpt, workdir):
         assert found is not None, f"not printed by `{command}` (after line {position}):\n" + \
             "\n".join(run)
         position = found + len(run)
+
+
+def test_the_no_reserve_table_is_the_figure_senses():
+    """The README's table of which direction is worse lists every figure of
+    raclab.requirements.FIGURE_SENSE with its sense, and the value a frozen loop that is not
+    stable gets is without_reserve's."""
+    from raclab.requirements import FIGURE_SENSE, without_reserve
+
+    rows = {}
+    for line in README.splitlines():
+        cells = [cell.strip() for cell in line.strip().strip("|").split("|")]
+        if len(cells) == 3 and cells[1] in ("smaller", "larger"):
+            for name in re.findall(r"`([a-z_]+)`", cells[0]):
+                rows[name] = (cells[1], cells[2])
+    for prefix in ("sensor_", "actuator_"):  # written as prefixes of small_gain_index
+        rows[f"{prefix}small_gain_index"] = rows["small_gain_index"]
+    rows = {name: row for name, row in rows.items() if not name.endswith("_")}
+    assert set(rows) == set(FIGURE_SENSE)
+    for name, (worse, value) in rows.items():
+        assert worse == ("smaller" if FIGURE_SENSE[name] == "min" else "larger"), name
+        assert value.startswith("inf" if without_reserve(name) == float("inf") else "0"), name
