@@ -170,6 +170,74 @@ def test_from_parametric_matched_term_builds_a_linear_regressor():
                                atol=1e-14)
 
 
+@pytest.mark.parametrize("terms, linear_map, redundant", [
+    (("state",), None, "'state'"), (("linear",), [[2.0, 3.0]], "'linear'"),
+    (("bias", "state", "cube", "linear"), [[1.0, 0.0]], "'state' and 'linear'"),
+    (("bias", "abs_state_times_state", "cube"), None, None)])
+def test_a_regressor_term_linear_in_x_next_to_state_feedback_is_one_warning(
+        terms, linear_map, redundant, recwarn):
+    """u = −K̂x − Θ̂ᵀφ(x) with a term of φ linear in x ('state', 'linear': a parametric plant's
+    A_i) gives K̂ and Θ̂ the same signal: one RedundantParametersWarning naming the field and
+    the terms, single- and multi-input; nonlinear terms and output feedback say nothing."""
+    from raclab.errors import RedundantParametersWarning
+    from raclab.loops import MultiInputLoop, MultiInputPlant, MultiInputReferenceModel
+
+    regressor = Regressor(terms, linear_map)
+    plant = Plant(A0, B2)
+    reference = ReferenceModel([[0.0, 1.0], [-4.0, -4.0]], [0.0, 4.0])
+    law = GradientLaw(1.0, "lyapunov")
+    AdaptiveLoop(plant, reference, StateFeedback(regressor), law)
+    MultiInputLoop(MultiInputPlant(A0, [[0.0], [1.0]]), MultiInputReferenceModel(
+        reference.A, [[0.0], [4.0]]), law, regressor=regressor)
+    AdaptiveLoop(plant, ReferenceModel([[-1.0]], [1.0]), OutputFeedback(), GradientLaw(1.0))
+    warned = [w for w in recwarn if issubclass(w.category, RedundantParametersWarning)]
+    if redundant is None:
+        assert not warned
+        return
+    assert len(warned) == 2 and all(w.filename == __file__ for w in warned)  # the caller's line
+    text = str(warned[0].message)
+    assert text.startswith(f"controller.regressor: the {redundant} term is linear in x")
+    assert "\n" not in text and "regressor = []" in text
+
+
+def test_a_parametric_plant_warns_once_through_the_cli(tmp_path, capsys):
+    """`raclab check` of a parametric plant under state feedback prints the warning as one
+    line before its own output (here: the one-line error of a bad requirement, exit 2)."""
+    from raclab.cli import main
+
+    path = tmp_path / "parametric.toml"
+    path.write_text(PARAMETRIC_SCENARIO + "[requirements]\npm_min_deg = 450\n")
+    assert main(["check", str(path)]) == 2
+    lines = capsys.readouterr().err.splitlines()
+    assert len(lines) == 2 and lines[0].startswith("raclab: warning: controller.regressor: ")
+    assert lines[1].startswith("raclab: error: requirements.pm_min_deg: ")
+
+
+PARAMETRIC_SCENARIO = """
+theta0 = [0.0, 0.0, 0.0, 0.0, 0.0]   # [K (2), k_r, Theta (2)]
+[simulation]
+t_final = 1.0
+dt = 1e-3
+[plant]
+A0 = [[0.0, 1.0], [0.0, 0.0]]
+A_terms = [[[0.0, 0.0], [1.0, 0.0]], [[0.0, 0.0], [0.0, 1.0]]]
+theta_star = [-1.0, -0.5]
+B = [0.0, 1.0]
+[reference_model]
+A = [[0.0, 1.0], [-4.0, -4.0]]
+B = [0.0, 4.0]
+[controller]
+type = "state"
+[law]
+gamma = 1.0
+error = "lyapunov"
+[reference]
+type = "step"
+time = 0.0
+after = 1.0
+"""
+
+
 def test_from_parametric_transfer_function_is_that_of_the_full_matrix():
     """P(s) of the parametric plant is C(sI − A0 − Σθ*_i A_i)⁻¹B in closed form.
 

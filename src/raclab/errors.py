@@ -15,6 +15,11 @@ class InvalidTypeError(RaclabError, TypeError):
     """An argument has a type raclab cannot use."""
 
 
+class RedundantParametersWarning(UserWarning):
+    """Two adapted parameters multiply the same signal: they adapt together, and only their
+    sum acts on the loop (a regressor term linear in x next to the state feedback K̂x)."""
+
+
 def invalid_value(name: str, expected: str, received: object) -> InvalidValueError:
     """Build the standard message: ``name: expected ..., received ...``.
 

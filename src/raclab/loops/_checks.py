@@ -2,10 +2,15 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 from .._validate import real_number
-from ..errors import invalid_type, invalid_value
+from ..errors import RedundantParametersWarning, invalid_type, invalid_value
+
+# the regressor terms linear in x: their Θ̂ entries multiply what the state feedback's K̂ does
+_LINEAR_TERMS = ("state", "linear")
 
 
 def matrix(name: str, value, shape: tuple[int | None, int | None]) -> np.ndarray:
@@ -55,3 +60,16 @@ def hurwitz(name: str, A: np.ndarray) -> None:
     if worst >= 0:
         raise invalid_value(name, "a Hurwitz matrix (every eigenvalue with negative real part)",
                             f"an eigenvalue with real part {worst:g}")
+
+
+def warn_redundant(regressor) -> None:
+    """One line when the state-feedback controller's regressor has a term linear in x: its
+    Θ̂ entries and K̂ then multiply the same signal, adapt together and act only through
+    their sum K̂ + Θ̂ᵀ∂φ/∂x (a parametric plant's A_i become such a 'linear' term)."""
+    linear = [term for term in regressor.terms if term in _LINEAR_TERMS]
+    if linear:
+        warnings.warn(RedundantParametersWarning(
+            f"controller.regressor: the {' and '.join(repr(t) for t in linear)} term is linear "
+            "in x, as the state feedback K̂x is: its Θ̂ entries and K̂ multiply the same signal, "
+            "adapt together and act only through their sum (set regressor = [] under "
+            "[controller] for K̂ alone)"), stacklevel=4)

@@ -14,7 +14,7 @@ from ..errors import invalid_type, invalid_value
 from ..laws import GradientLaw
 from ..lti import TransferFunction, polymul_stack, right_aligned, stack
 from ..signals import Constant, Signal, as_signal
-from ._checks import lyapunov_p
+from ._checks import lyapunov_p, warn_redundant
 from .controllers import OutputFeedback, StateFeedback
 from .plant import Plant, ReferenceModel
 from .unmodeled import Actuator, Sensor, element_modes
@@ -96,6 +96,7 @@ class AdaptiveLoop(ValueEquality):
             if self.sensor.dynamics:
                 raise invalid_value("sensor", "no sensor dynamics with state feedback (the state "
                                     "is measured directly)", self.sensor.dynamics)
+            warn_redundant(self.controller.regressor)
         q = self.controller.parameter_count(n)
         theta0 = np.zeros(q) if self.theta0 is None else np.atleast_1d(np.asarray(self.theta0, dtype=float))
         if theta0.shape != (q,) or not np.isfinite(theta0).all():

@@ -44,7 +44,7 @@ from .._values import ValueEquality
 from ..errors import invalid_type, invalid_value
 from ..laws import GradientLaw
 from ..signals import Constant, Signal, as_signal
-from ._checks import hurwitz, lyapunov_p, matrix, positive, square
+from ._checks import hurwitz, lyapunov_p, matrix, positive, square, warn_redundant
 from .plant import Regressor, _StateMatrix
 from .unmodeled import (Actuator, FirstOrderLag, SecondOrderMode, Sensor, TransportDelay,
                         element_modes)
@@ -371,6 +371,7 @@ class MultiInputLoop(ValueEquality):
                                 self.law.error)
         object.__setattr__(self, "actuators", _per_channel("actuators", self.actuators, m, Actuator))
         self._check_observer()
+        warn_redundant(self.regressor)
         object.__setattr__(self, "sensors", _per_channel(
             "sensors", self.sensors, self.outputs, Sensor,
             what="measured output" if self.has_observer else "measured state"))
