@@ -337,9 +337,12 @@ def test_the_frozen_trajectory_is_the_mimo_analysis_of_each_instant():
     summary = trajectory.summary()
     assert summary.first_frozen_unstable_at_s == 0.0
     assert summary.worst_disk_margin == 0.0  # an unstable frozen loop has no reserve
+    assert summary.worst_peak_sensitivity == np.inf and summary.worst_peak_sensitivity_at_s == 0.0
     stable = trajectory.closed_loop_stable
     late = trajectory.reserve("phase_reserve_deg")[stable]
     assert late.min() >= 0 and np.all(trajectory.reserve("disk_margin")[~stable] == 0)
+    assert np.all(trajectory.peak_sensitivity[~stable] == np.inf)
+    assert np.all(np.isfinite(trajectory.peak_complementary_sensitivity[stable]))
 
 
 def test_the_refinement_locates_the_worst_mimo_instants_at_the_step():
