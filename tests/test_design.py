@@ -195,8 +195,10 @@ def test_rohrs_family_reports_instability():
     assert family.any_unstable and family.unstable_count > 0
     assert family.unstable_example[1] < ROHRS_CRITICAL_KY
     assert "not reserves" in family.note
-    # unstable members are zero reserve
+    # unstable members are zero reserve, and an infinite peak
     assert family["phase_reserve_deg"].value == 0.0 and family["disk_margin"].value == 0.0
+    assert family["peak_sensitivity"].value == np.inf
+    assert family["peak_sensitivity"].theta[1] < ROHRS_CRITICAL_KY
 
 
 def test_rohrs_family_inside_routh_bound_is_stable():
