@@ -23,9 +23,13 @@ def table():
 
 def test_the_published_baseline_margins_are_reproduced(table):
     """GM [−6.5, 161] dB and PM 60° at the plant input, as the paper prints them (to its
-    0.1 dB and 1°); its upper limit is a finite grid's value of an infinite one."""
+    0.1 dB and 1°): its −6.5 dB is the union of the S and T intervals (1 − β), which is no
+    guarantee; the guaranteed interval is the S one, [1/(1 + α), ∞) = [−6.02 dB, ∞) with
+    α = 1 (LQR). Its upper limit is a finite grid's value of an infinite one."""
     published = table["published"]
-    assert published.gain_margin_lower_db == pytest.approx(ghv_lateral.PUBLISHED["gain_margin_lower_db"], abs=0.05)
+    assert published.union_gain_margin_lower_db == pytest.approx(
+        ghv_lateral.PUBLISHED["gain_margin_lower_db"], abs=0.05)
+    assert published.gain_margin_lower_db == pytest.approx(20 * math.log10(0.5), abs=1e-6)
     assert published.phase_margin_deg == pytest.approx(ghv_lateral.PUBLISHED["phase_margin_deg"], abs=0.5)
     assert published.gain_margin_upper_db == math.inf > ghv_lateral.PUBLISHED["gain_margin_upper_db"]
 
@@ -84,5 +88,5 @@ def test_the_cli_runs_it(capsys):
 
     assert main(["benchmark", "ghv-lateral", "--dt", "0.002"]) == 0
     out = capsys.readouterr().out
-    assert "Wiese" in out and "published" in out and "-6.52" in out
+    assert "Wiese" in out and "published" in out and "-6.52" in out and "-6.02" in out
     assert main(["benchmark", "ghv-lateral", "--gamma", "3"]) == 2

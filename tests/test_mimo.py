@@ -514,8 +514,7 @@ def test_singular_value_gain_interval_is_tight_on_the_satellite():
     outside = [_closed_loop_abscissa(SATELLITE, np.eye(2), c)
                for c in _gain_corners(low, high, 2, 1 + 1e-3)]
     assert max(outside) > 0
-    a, b = margins.alpha, margins.beta
-    union = (min(1 / (1 + a), 1 - b), max(1 / (1 - a), 1 + b))
+    union = margins.union_gain_interval  # kept for published figures, not a guarantee
     assert union == pytest.approx((0.90050, 1.11050), abs=1e-5)
     assert _closed_loop_abscissa(SATELLITE, np.eye(2), union) == pytest.approx(0.0483, abs=1e-4)
     assert not (low <= union[0] and union[1] <= high)

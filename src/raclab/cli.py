@@ -470,19 +470,24 @@ def _run_ghv_lateral(args, fmt: str) -> int:
               "2015): 2 inputs (aileron, rudder), LQR baseline; singular-value margins at the "
               f"plant input; published: GM [{published['gain_margin_lower_db']:g}, "
               f"{published['gain_margin_upper_db']:g}] dB, PM {published['phase_margin_deg']:g} deg")
-        print(f"{'case':11s}{'GM low dB':>10s}{'GM up dB':>10s}{'PM deg':>8s}{'rms |e|':>11s}"
-              f"{'worst disk α':>14s}{'worst PM':>10s}{'worst ρ':>9s}{'status':>8s}")
+        print(f"{'case':11s}{'GM low dB':>10s}{'GM up dB':>10s}{'PM deg':>8s}{'union low':>11s}"
+              f"{'rms |e|':>11s}{'worst disk α':>14s}{'worst PM':>10s}{'worst ρ':>9s}"
+              f"{'status':>8s}")
         for row in table.rows:
             rms = "-" if math.isnan(row.rms_error) else f"{row.rms_error:.3e}"  # not run
             print(f"{row.case:11s}{row.gain_margin_lower_db:10.2f}{row.gain_margin_upper_db:10.2f}"
-                  f"{row.phase_margin_deg:8.2f}{rms:>11s}{row.worst_disk_margin:14.4f}"
-                  f"{row.worst_phase_margin_deg:10.2f}{row.worst_small_gain_index:9.3f}{row.status:>8s}")
+                  f"{row.phase_margin_deg:8.2f}{row.union_gain_margin_lower_db:11.2f}{rms:>11s}"
+                  f"{row.worst_disk_margin:14.4f}{row.worst_phase_margin_deg:10.2f}"
+                  f"{row.worst_small_gain_index:9.3f}{row.status:>8s}")
         print("\npublished: the paper's design (Λ = I, no actuator), analysed frozen (its plant "
               "follows the model exactly: nothing to run). baseline and adaptive: "
               f"Λ = {ghv_lateral.EFFECTIVENESS:g}·I and actuators ω_n = {ghv_lateral.ACTUATOR.wn:g} "
               f"rad/s, ζ = {ghv_lateral.ACTUATOR.zeta:g} (the paper's scenario); adaptive: "
               f"raclab's state-feedback MRAC, Γ = {ghv_lateral.GAMMA:g}, 45° bank command. The "
-              "worst figures are of the frozen loop along each run.")
+              "worst figures are of the frozen loop along each run. GM low/up: the guaranteed "
+              "interval (the S or the T interval); union low: the lower end of their union, "
+              "the paper's form, which is no guarantee (gains from both ends at once can "
+              "destabilise).")
     return 0
 
 

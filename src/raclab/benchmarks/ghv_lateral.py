@@ -13,7 +13,9 @@ subsystem and its Appendix B: Mach 6, 80,000 ft). The data below are the paper's
 * its published margins at the plant input, the singular-value margins of Lavretsky & Wise:
   gain margin [−6.5, 161] dB and phase margin 60° (the upper limit is infinite for this
   design, α = 1/‖S‖∞ >= 1 as for every LQR loop with R = ρI; 161 dB is the paper's
-  frequency grid's value);
+  frequency grid's value). The −6.5 dB is the lower end of the union of the S and T
+  intervals (1 − β, with β = 1/‖T‖∞ = 0.528), which is no guarantee; the guaranteed
+  interval, the S interval here, is [−6.02 dB, ∞) (:mod:`raclab.mimo.singular_value_margins`);
 * the uncertainty of its scenario: 60 % control effectiveness on every surface (Λ = 0.6 I),
   and second-order actuators with ω_n = 150 rad/s, ζ = 0.7.
 
@@ -118,7 +120,10 @@ class GhvLateralRow(ValueEquality):
         ``"published"`` (the paper's design: Λ = I, no actuator, the baseline alone),
         ``"baseline"`` (Λ = 0.6, actuators, Γ = 0) or ``"adaptive"`` (the same, Γ = GAMMA).
     gain_margin_lower_db, gain_margin_upper_db, phase_margin_deg : float
-        The singular-value margins of the frozen loop at θ̂(0) (upper: inf, none).
+        The guaranteed singular-value margins of the frozen loop at θ̂(0) (upper: inf, none).
+    union_gain_margin_lower_db : float
+        The lower end of the union of the S and T intervals, as the paper quotes it (no
+        guarantee: compared with the published −6.5 dB only).
     rms_error, max_error : float
         RMS and largest ‖x − x_m‖ over the run (NaN for the published case: not run).
     worst_disk_margin : float
@@ -137,6 +142,7 @@ class GhvLateralRow(ValueEquality):
     gain_margin_lower_db: float
     gain_margin_upper_db: float
     phase_margin_deg: float
+    union_gain_margin_lower_db: float
     rms_error: float
     max_error: float
     worst_disk_margin: float
@@ -197,6 +203,7 @@ def run(*, dt: float = DT, t_final: float = T_FINAL) -> GhvLateralTable:
         i = run_cases.index(case) if case in run_cases else None
         rows.append(GhvLateralRow(
             case, start.gain_margin_lower_db, start.gain_margin_upper_db, start.phase_margin_deg,
+            20.0 * math.log10(start.union_gain_interval[0]),
             math.nan if i is None else float(result.metrics["rms_error"][i]),
             math.nan if i is None else float(result.metrics["max_error"][i]),
             summary.worst_disk_margin, summary.worst_singular_value_phase_margin_deg,

@@ -86,6 +86,17 @@ class SingularValueMargins(PlainFields, ValueEquality):
         """Which guarantee the gain interval is: ``"S"`` (α) or ``"T"`` (β)."""
         return "S" if self.alpha >= self.beta else "T"
 
+    @property
+    def union_gain_interval(self) -> tuple[float, float]:
+        """The union of the S and T intervals, the form in which Lavretsky & Wise and the
+        papers that use their margins quote them: **not a guarantee** (module docstring),
+        kept to compare with published figures, as the signed phase margin is for display."""
+        if not self.closed_loop_stable:
+            return (1.0, 1.0)
+        a, b = self.alpha, self.beta
+        return (min(1.0 / (1.0 + a), max(1.0 - b, 0.0)),
+                max(1.0 / (1.0 - a) if a < 1.0 else math.inf, 1.0 + b))
+
 
 def singular_value_margins(P, K, *, at: str = "input") -> SingularValueMargins:
     """The singular-value margins of the loop u = −K y around y = P u.
