@@ -16,7 +16,7 @@ import pytest
 
 from raclab.benchmarks import actuator_poles
 from raclab.cli import main
-from raclab.errors import RaclabError
+from raclab.errors import InvalidValueError, RaclabError
 from raclab.sweep import (ResultStore, StoreWarning, evaluate, parse_sweep, read_results,
                           run_sweep, summarize)
 
@@ -315,6 +315,14 @@ def test_summary_ranks_runs_without_a_reserve_worst(tmp_path):
         assert worst[column].value == np.inf
         assert worst[column].scenario_id in set(unstable["scenario_id"])
     assert worst["worst_disk_margin"].value == 0.0
+    # a manifest edited by hand is held to the requirements registry like any table
+    manifest = tmp_path / "out" / "_manifest.json"
+    data = json.loads(manifest.read_text())
+    data["spec"]["requirements"] = {"pm_min": 45.0}
+    manifest.write_text(json.dumps(data))
+    with pytest.raises(InvalidValueError, match=r"_manifest\.json: spec\.requirements\.pm_min: "
+                       "unknown requirement"):
+        summarize(tmp_path / "out")
 
 
 def test_pareto_front_matches_brute_force():

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -18,8 +19,9 @@ from .._format import jsonable
 from .._plottable import Plottable
 from .._values import ValueEquality
 from ..requirements import REGISTRY, larger_is_worse
+from ..requirements import checked as checked_requirements
 from ..status import RunStatus
-from .store import read_results
+from .store import MANIFEST, read_results
 
 __all__ = ["SweepSummary", "SweepWorstCase", "summarize", "pareto_front",
            "most_demanding_column", "DEFAULT_REQUIREMENTS"]
@@ -196,7 +198,9 @@ def summarize(directory) -> SweepSummary:
             worst.append(SweepWorstCase(column, float(values[i]), int(row["scenario_id"]),
                                    {name: row[name].item() for name in parameters}))
 
-    requirements = dict(spec.get("requirements") or DEFAULT_REQUIREMENTS)
+    # checked again: a manifest is a file, and the requirements one line each like any table's
+    requirements = checked_requirements(spec.get("requirements") or DEFAULT_REQUIREMENTS,
+                                        f"{Path(directory) / MANIFEST}: spec.requirements")
     applied, meeting = {}, {}
     every = np.array(frame["status"] == RunStatus.OK, dtype=bool) if stored else np.zeros(0, dtype=bool)
     stable = _frozen_stable(frame)
