@@ -235,9 +235,13 @@ def drawn(monkeypatch):
 
 SCENARIO_EXAMPLES = sorted(p.name for p in EXAMPLES.glob("*.toml") if "[simulation]" in p.read_text())
 SWEEP_EXAMPLES = sorted(p.name for p in EXAMPLES.glob("sweep_*.toml"))
+# the multi-input examples run on the worker of their tests' group: kernels compiled once
+_GROUP = {"two_input_coupled.toml": "multi_input", "two_output_observer.toml": "multi_input_observer"}
 
 
-@pytest.mark.parametrize("example", SCENARIO_EXAMPLES + SWEEP_EXAMPLES)
+@pytest.mark.parametrize("example", [
+    pytest.param(name, marks=[pytest.mark.xdist_group(_GROUP[name])] if name in _GROUP else [])
+    for name in SCENARIO_EXAMPLES + SWEEP_EXAMPLES])
 def test_every_shipped_example_writes_its_report(example, tmp_path, capsys, drawn):
     """`simulate --report` of every shipped scenario (the mass-spring-damper's frozen loop
     has L(0) < 0: a phase crossover at ω = 0, formerly a math domain error) and `sweep
