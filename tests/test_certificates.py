@@ -222,6 +222,7 @@ def test_benchmark_wider_gain_range_has_no_cqlf_although_every_frozen_loop_is_st
     assert abs(np.linalg.det(combination)) <= 1e-9 * np.linalg.norm(combination, 2) ** 3
 
 
+@pytest.mark.filterwarnings("ignore::raclab.errors.RedundantParametersWarning")  # on purpose
 def test_nominal_state_feedback_matrix_matches_the_closed_form():
     """true=False: A + BΛ(θ*ᵀJ_φ − K̄ − Θ̄ᵀJ_φc) for a two-state plant with a matched term."""
     plant = Plant([[0.0, 1.0], [-1.0, -1.0]], [0.0, 1.0], input_effectiveness=2.0,

@@ -14,7 +14,7 @@ import pytest
 
 from raclab.config import (DYNAMICS_TYPES, MODIFICATION_TYPES, SIGNAL_TYPES, Scenario,
                            SimulationSettings, load_scenario, parse_scenario)
-from raclab.errors import InvalidTypeError, InvalidValueError
+from raclab.errors import InvalidTypeError, InvalidValueError, RedundantParametersWarning
 from raclab.laws import (BoxProjection, DeadZone, EModification, GradientLaw, NormBallProjection,
                          Normalization, RateLimit, SigmaModification, SwitchingSigma)
 from raclab.loops import (Actuator, AdaptiveLoop, FirstOrderLag, OutputFeedback, Plant,
@@ -203,6 +203,7 @@ def test_state_space_element_and_sensor_parse():
     assert loop.actuator.rate_limit == math.inf
 
 
+@pytest.mark.filterwarnings("ignore::raclab.errors.RedundantParametersWarning")  # on purpose
 def test_direct_plant_with_regressor_and_controller_default():
     """Plant keys reach Plant; a state controller cancels the plant's regressor unless told."""
     mapping = output_loop(
@@ -238,7 +239,9 @@ def test_parametric_plant_with_lyapunov_law_simulates():
         "reference": {"type": "square", "amplitude": 1.0, "period_s": 1.0},
         "requirements": {"pm_min_deg": 40, "delay_margin_min_s": 0.01},
     }
-    scenario = parse_scenario(mapping, source="mass_spring.toml")
+    # the A_i become a 'linear' term the controller adapts beside K̂: said in one warning
+    with pytest.warns(RedundantParametersWarning, match=r"^controller\.regressor: the 'linear' "):
+        scenario = parse_scenario(mapping, source="mass_spring.toml")
     plant = scenario.loop.plant
     assert plant.regressor.terms == ("linear",) and plant.input_effectiveness == 2.0
     np.testing.assert_array_equal(plant.regressor.linear_map, [[1.0, 0.0], [0.0, 1.0]])

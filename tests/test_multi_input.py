@@ -286,6 +286,7 @@ def test_the_frozen_loop_at_the_matching_gains_has_the_reference_model_poles():
                                atol=1e-12)
 
 
+@pytest.mark.filterwarnings("ignore::raclab.errors.RedundantParametersWarning")  # on purpose
 def test_the_frozen_gain_carries_the_linear_part_of_the_regressor():
     """u = −K̂_xᵀx − Θ̂ᵀφ(x) with φ = Mx: the frozen gain is K̂_xᵀ + Θ̂ᵀM."""
     M = np.array([[1.0, 2.0], [0.0, -1.0], [3.0, 0.5]])

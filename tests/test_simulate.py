@@ -312,6 +312,7 @@ def test_ideal_parameters_of_a_matched_plant_track_perfectly():
     np.testing.assert_allclose(result.theta_final[0], [1.0, 2.0, 0.7], atol=1e-12)
 
 
+@pytest.mark.filterwarnings("ignore::raclab.errors.RedundantParametersWarning")  # on purpose
 def test_ideal_parameters_of_a_parametric_plant_track_perfectly():
     """A from_parametric plant (n = 2, Lyapunov law) at its ideal parameters tracks exactly.
 
