@@ -171,8 +171,8 @@ def test_from_parametric_matched_term_builds_a_linear_regressor():
 
 
 @pytest.mark.parametrize("terms, linear_map, redundant", [
-    (("state",), None, "'state'"), (("linear",), [[2.0, 3.0]], "'linear'"),
-    (("bias", "state", "cube", "linear"), [[1.0, 0.0]], "'state' and 'linear'"),
+    (("state",), None, "'state' term is"), (("linear",), [[2.0, 3.0]], "'linear' term is"),
+    (("bias", "state", "cube", "linear"), [[1.0, 0.0]], "'state' and 'linear' terms are"),
     (("bias", "abs_state_times_state", "cube"), None, None)])
 def test_a_regressor_term_linear_in_x_next_to_state_feedback_is_one_warning(
         terms, linear_map, redundant, recwarn):
@@ -196,7 +196,7 @@ def test_a_regressor_term_linear_in_x_next_to_state_feedback_is_one_warning(
         return
     assert len(warned) == 2 and all(w.filename == __file__ for w in warned)  # the caller's line
     text = str(warned[0].message)
-    assert text.startswith(f"controller.regressor: the {redundant} term is linear in x")
+    assert text.startswith(f"controller.regressor: the {redundant} linear in x")
     assert "\n" not in text and "regressor = []" in text
 
 

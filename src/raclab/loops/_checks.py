@@ -69,7 +69,8 @@ def warn_redundant(regressor) -> None:
     linear = [term for term in regressor.terms if term in _LINEAR_TERMS]
     if linear:
         warnings.warn(RedundantParametersWarning(
-            f"controller.regressor: the {' and '.join(repr(t) for t in linear)} term is linear "
-            "in x, as the state feedback K̂x is: its Θ̂ entries and K̂ multiply the same signal, "
+            f"controller.regressor: the {' and '.join(repr(t) for t in linear)} "
+            f"{'term is' if len(linear) == 1 else 'terms are'} linear in x, as the state "
+            "feedback K̂x is: their Θ̂ entries and K̂ multiply the same signal, "
             "adapt together and act only through their sum (set regressor = [] under "
             "[controller] for K̂ alone)"), stacklevel=4)
