@@ -14,7 +14,7 @@ import pytest
 
 from raclab.config import (DYNAMICS_TYPES, MODIFICATION_TYPES, SIGNAL_TYPES, Scenario,
                            SimulationSettings, load_scenario, parse_scenario)
-from raclab.errors import InvalidTypeError, InvalidValueError
+from raclab.errors import InvalidTypeError, InvalidValueError, RedundantParametersWarning
 from raclab.laws import (BoxProjection, DeadZone, EModification, GradientLaw, NormBallProjection,
                          Normalization, RateLimit, SigmaModification, SwitchingSigma)
 from raclab.loops import (Actuator, AdaptiveLoop, FirstOrderLag, OutputFeedback, Plant,
@@ -203,6 +203,7 @@ def test_state_space_element_and_sensor_parse():
     assert loop.actuator.rate_limit == math.inf
 
 
+@pytest.mark.filterwarnings("ignore::raclab.errors.RedundantParametersWarning")  # on purpose
 def test_direct_plant_with_regressor_and_controller_default():
     """Plant keys reach Plant; a state controller cancels the plant's regressor unless told."""
     mapping = output_loop(
@@ -238,7 +239,9 @@ def test_parametric_plant_with_lyapunov_law_simulates():
         "reference": {"type": "square", "amplitude": 1.0, "period_s": 1.0},
         "requirements": {"pm_min_deg": 40, "delay_margin_min_s": 0.01},
     }
-    scenario = parse_scenario(mapping, source="mass_spring.toml")
+    # the A_i become a 'linear' term the controller adapts beside K̂: said in one warning
+    with pytest.warns(RedundantParametersWarning, match=r"^controller\.regressor: the 'linear' "):
+        scenario = parse_scenario(mapping, source="mass_spring.toml")
     plant = scenario.loop.plant
     assert plant.regressor.terms == ("linear",) and plant.input_effectiveness == 2.0
     np.testing.assert_array_equal(plant.regressor.linear_map, [[1.0, 0.0], [0.0, 1.0]])
@@ -266,8 +269,12 @@ def test_scenario_is_frozen_and_validated():
     scenario = parse_scenario(output_loop())
     with pytest.raises(dataclasses.FrozenInstanceError):
         scenario.name = "other"
-    with pytest.raises(InvalidTypeError, match=r"^requirements\.rho: expected a finite number"):
-        Scenario(scenario.loop, scenario.simulation, requirements={"rho": "1"})
+    with pytest.raises(InvalidTypeError, match=r"^requirements\.rho_max: expected a small-gain "):
+        Scenario(scenario.loop, scenario.simulation, requirements={"rho_max": "1"})
+    with pytest.raises(InvalidValueError, match=r"^requirements\.rho: unknown requirement"):
+        Scenario(scenario.loop, scenario.simulation, requirements={"rho": 1.0})
+    with pytest.raises(InvalidTypeError, match=r"^requirements: expected a mapping"):
+        Scenario(scenario.loop, scenario.simulation, requirements=[("rho_max", 1.0)])
     with pytest.raises(InvalidValueError, match=r"^dt: expected a step no longer than t_final"):
         SimulationSettings(t_final=1.0, dt=2.0)
 
@@ -351,6 +358,12 @@ BAD = [
      "sensor", "no sensor dynamics with state feedback"),
     (_set("requirements", "pm_min_deg", "45"), InvalidTypeError, "requirements.pm_min_deg",
      "received str '45'"),
+    (_set("requirements", "pm_min", 45.0), InvalidValueError, "requirements.pm_min",
+     "unknown requirement: expected one of pm_min_deg, gm_min_db, "),
+    (_set("requirements", "pm_min_deg", 450), InvalidValueError, "requirements.pm_min_deg",
+     "expected a phase margin in (0, 180) degrees, received 450"),
+    (_set("requirements", "saturation_max", -0.1), InvalidValueError,
+     "requirements.saturation_max", "expected a fraction of time in [0, 1], received -0.1"),
     (_delete("plant"), InvalidValueError, "plant", "missing required key"),
     (_set("name", 3), InvalidTypeError, "name", "expected a string"),
 ]

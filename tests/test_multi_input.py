@@ -286,6 +286,7 @@ def test_the_frozen_loop_at_the_matching_gains_has_the_reference_model_poles():
                                atol=1e-12)
 
 
+@pytest.mark.filterwarnings("ignore::raclab.errors.RedundantParametersWarning")  # on purpose
 def test_the_frozen_gain_carries_the_linear_part_of_the_regressor():
     """u = −K̂_xᵀx − Θ̂ᵀφ(x) with φ = Mx: the frozen gain is K̂_xᵀ + Θ̂ᵀM."""
     M = np.array([[1.0, 2.0], [0.0, -1.0], [3.0, 0.5]])
@@ -337,9 +338,12 @@ def test_the_frozen_trajectory_is_the_mimo_analysis_of_each_instant():
     summary = trajectory.summary()
     assert summary.first_frozen_unstable_at_s == 0.0
     assert summary.worst_disk_margin == 0.0  # an unstable frozen loop has no reserve
+    assert summary.worst_peak_sensitivity == np.inf and summary.worst_peak_sensitivity_at_s == 0.0
     stable = trajectory.closed_loop_stable
     late = trajectory.reserve("phase_reserve_deg")[stable]
     assert late.min() >= 0 and np.all(trajectory.reserve("disk_margin")[~stable] == 0)
+    assert np.all(trajectory.peak_sensitivity[~stable] == np.inf)
+    assert np.all(np.isfinite(trajectory.peak_complementary_sensitivity[stable]))
 
 
 def test_the_refinement_locates_the_worst_mimo_instants_at_the_step():

@@ -16,7 +16,7 @@ import pytest
 
 from raclab.benchmarks import actuator_poles
 from raclab.cli import main
-from raclab.errors import RaclabError
+from raclab.errors import InvalidValueError, RaclabError
 from raclab.sweep import (ResultStore, StoreWarning, evaluate, parse_sweep, read_results,
                           run_sweep, summarize)
 
@@ -217,7 +217,10 @@ def test_along_run_frozen_columns(tmp_path):
     assert row["worst_phase_reserve_deg"] == summary.worst_phase_reserve_deg
     assert row["worst_small_gain_index"] == summary.worst_small_gain_index
     assert row["crossover_max_rad_s"] == summary.crossover_max_rad_s
+    assert row["worst_disk_margin"] == summary.worst_disk_margin > 0.0
     assert frame["first_frozen_unstable_at_s"].isna().all()
+    # every run's frozen loops are stable: each has an exact disk margin
+    assert (frame["worst_disk_margin"] > 0).all() and (frame["disk_margin_at_max_k"] > 0).all()
     # the instant of the largest k is among those along the run, and PM falls with k
     assert (frame["worst_phase_reserve_deg"] == frame["phase_reserve_deg_at_max_k"]).all()
 
@@ -249,6 +252,13 @@ def test_scenario_sweep_over_the_rohrs_mode(tmp_path):
     assert row["final_k_y"] == direct.theta_final[0, 1]
     for column in ("worst_phase_reserve_deg", "phase_margin_deg_final", "small_gain_index_final"):
         assert column in frame.columns
+    # a stable frozen loop has a disk margin, along the run and at its end; none without
+    stable = frame["first_frozen_unstable_at_s"].isna()
+    assert stable.any()
+    assert (frame.loc[stable, "worst_disk_margin"] > 0).all()
+    assert (frame.loc[~stable, "worst_disk_margin"] == 0).all()
+    final = frame["frozen_stable_final"].astype(bool)
+    assert (frame.loc[final, "disk_margin_final"] > 0).all()
 
 
 def test_summary_worst_cases_fractions_and_pareto(tmp_path):
@@ -281,6 +291,38 @@ def test_summary_worst_cases_fractions_and_pareto(tmp_path):
     assert sorted(summary.pareto["scenario_id"]) == sorted(ok["scenario_id"].iloc[front])
     text = summary.to_text()
     assert "diverged: " in text and "Pareto front" in text and "all of them" in text
+
+
+def test_summary_ranks_runs_without_a_reserve_worst(tmp_path):
+    """A run whose frozen loop loses stability has no reserve (Ms inf, reserves 0) in its
+    columns and in the summary's worst cases, which do not drop it."""
+    spec = parse_sweep({"scenario": str(EXAMPLES / "rohrs_sinusoid.toml"),
+                        "base": {"simulation": {"t_final": 15.0}},
+                        "axes": {"actuator": {"dynamics": {"0": {"wn": {"values": [8.0, 40.0]},
+                                                                 "zeta": {"values": [0.3]}}}},
+                                 "law": {"gamma": {"values": [0.5, 2.0]}}},
+                        "frozen": {"points": 60}})
+    run_sweep(spec, tmp_path / "out")
+    frame, _ = read_results(tmp_path / "out")
+    ok = frame[frame["status"] == "ok"]
+    unstable = ok[~ok["frozen_stable_final"].astype(bool)]
+    assert len(unstable) and ok["frozen_stable_final"].astype(bool).any()
+    assert np.all(unstable["peak_sensitivity_final"] == np.inf)
+    assert np.all(unstable["worst_peak_sensitivity"] == np.inf)
+    assert np.all(unstable[["phase_reserve_deg_final", "disk_margin_final"]] == 0.0)
+    worst = {w.metric: w for w in summarize(tmp_path / "out").worst}
+    for column in ("peak_sensitivity_final", "worst_peak_sensitivity"):
+        assert worst[column].value == np.inf
+        assert worst[column].scenario_id in set(unstable["scenario_id"])
+    assert worst["worst_disk_margin"].value == 0.0
+    # a manifest edited by hand is held to the requirements registry like any table
+    manifest = tmp_path / "out" / "_manifest.json"
+    data = json.loads(manifest.read_text())
+    data["spec"]["requirements"] = {"pm_min": 45.0}
+    manifest.write_text(json.dumps(data))
+    with pytest.raises(InvalidValueError, match=r"_manifest\.json: spec\.requirements\.pm_min: "
+                       "unknown requirement"):
+        summarize(tmp_path / "out")
 
 
 def test_pareto_front_matches_brute_force():

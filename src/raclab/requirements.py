@@ -19,6 +19,11 @@ The frequency-domain requirements bound **reserve** figures of
 
 The signed phase margin (python-control's and MATLAB's convention, in (−180°, 180°]) stays
 in ``LoopMargins.phase_margin_deg`` for display and interop; a requirement never reads it.
+
+:data:`FIGURE_SENSE` is the one table of which direction is worse for every frozen figure
+raclab ranks (trajectories, families, sweeps and their summaries read it), with one
+convention for a frozen loop that is not stable: it has no reserve, so a reserve is 0 there
+and a peak (Ms, Mt, ρ) is inf (:func:`without_reserve`).
 """
 
 from __future__ import annotations
@@ -27,14 +32,59 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
+import numpy as np
+
 from ._validate import real_number
 from ._values import ValueEquality
 from .errors import InvalidValueError, invalid_type
 
-__all__ = ["Requirement", "REGISTRY", "FROZEN", "DEFAULTS", "merged", "effective_bound"]
+__all__ = ["Requirement", "REGISTRY", "FROZEN", "DEFAULTS", "checked", "merged",
+           "effective_bound", "FIGURE_SENSE", "larger_is_worse", "without_reserve", "worst_index"]
 
 # relative: a worst value that sits on its bound (rounding) still meets it
 RTOL = 1e-9
+
+#: Every frozen-loop figure and its sense: ``"min"`` for a reserve (how far from instability,
+#: >= 0: the worst is the smallest), ``"max"`` for a peak (the worst is the largest).
+FIGURE_SENSE = {
+    "phase_reserve_deg": "min", "gain_reserve_db": "min", "delay_margin_s": "min",
+    "disk_margin": "min", "singular_value_phase_margin_deg": "min",
+    "singular_value_gain_reserve_db": "min",
+    "peak_sensitivity": "max", "peak_complementary_sensitivity": "max",
+    "small_gain_index": "max", "sensor_small_gain_index": "max",
+    "actuator_small_gain_index": "max",
+}
+
+
+def larger_is_worse(figure: str) -> bool:
+    """Whether the worst of frozen ``figure`` is its largest value (a peak)."""
+    return FIGURE_SENSE[figure] == "max"
+
+
+def without_reserve(figure: str) -> float:
+    """``figure`` where the frozen loop is not stable: 0 for a reserve, inf for a peak."""
+    return math.inf if larger_is_worse(figure) else 0.0
+
+
+def worst_index(values, figure: str) -> int:
+    """Where ``values`` of frozen ``figure`` are worst; NaN never is.
+
+    Parameters
+    ----------
+    values : array_like
+        The figure's values (any shape: the index is into the flattened array).
+    figure : str
+        A key of :data:`FIGURE_SENSE`.
+
+    Returns
+    -------
+    int
+        The flat index of the worst value (the first of equal ones; 0 when all are NaN).
+    """
+    values = np.asarray(values, dtype=float).ravel()
+    worse = larger_is_worse(figure)
+    keyed = np.where(np.isnan(values), -np.inf if worse else np.inf, values)
+    return int(np.argmax(keyed) if worse else np.argmin(keyed))
 
 
 @dataclass(frozen=True, eq=False)
@@ -154,23 +204,29 @@ class Requirement(ValueEquality):
         return f"{'>=' if self.sense == 'min' else '<='} {bound:g}{unit}"
 
 
+def _frozen(key, name, figure, unit, label, expected, default, low, high, **bounds):
+    """A frozen-loop requirement: it bounds ``figure`` on the side :data:`FIGURE_SENSE`
+    says is worse."""
+    return Requirement(key, name, figure, FIGURE_SENSE[figure], unit, label, expected, default,
+                       True, low, high, **bounds)
+
+
 _ENTRIES = (
-    Requirement("pm_min_deg", "phase_margin", "phase_reserve_deg", "min", "deg", "phase reserve",
-                "a phase margin in (0, 180) degrees", 45.0, True, 0.0, 180.0),
-    Requirement("gm_min_db", "gain_margin", "gain_reserve_db", "min", "dB",
-                "gain reserve (two-sided)", "a gain margin > 0 dB", 6.0, True, 0.0, math.inf),
-    Requirement("rho_max", "small_gain_index", "small_gain_index", "max", "",
-                "small-gain index rho = sup|T0 Dm|",
-                "a small-gain bound in (0, 1] (rho < 1 is the certificate)", 1.0, True,
-                0.0, 1.0, high_open=False),
-    Requirement("ms_max", "peak_sensitivity", "peak_sensitivity", "max", "",
-                "peak sensitivity Ms", "a peak sensitivity > 1 (Ms >= 1 for strictly proper "
-                "loops)", None, True, 1.0, math.inf),
-    Requirement("delay_margin_min_s", "delay_margin", "delay_margin_s", "min", "s",
-                "delay margin", "a delay margin > 0 s", None, True, 0.0, math.inf),
-    Requirement("disk_margin_min", "disk_margin", "disk_margin", "min", "",
-                "disk margin alpha (skew 0; all input channels at once for a multi-input loop)",
-                "a disk margin > 0", None, True, 0.0, math.inf),
+    _frozen("pm_min_deg", "phase_margin", "phase_reserve_deg", "deg", "phase reserve",
+            "a phase margin in (0, 180) degrees", 45.0, 0.0, 180.0),
+    _frozen("gm_min_db", "gain_margin", "gain_reserve_db", "dB", "gain reserve (two-sided)",
+            "a gain margin > 0 dB", 6.0, 0.0, math.inf),
+    _frozen("rho_max", "small_gain_index", "small_gain_index", "",
+            "small-gain index rho = sup|T0 Dm|",
+            "a small-gain bound in (0, 1] (rho < 1 is the certificate)", 1.0, 0.0, 1.0,
+            high_open=False),
+    _frozen("ms_max", "peak_sensitivity", "peak_sensitivity", "", "peak sensitivity Ms",
+            "a peak sensitivity > 1 (Ms >= 1 for strictly proper loops)", None, 1.0, math.inf),
+    _frozen("delay_margin_min_s", "delay_margin", "delay_margin_s", "s", "delay margin",
+            "a delay margin > 0 s", None, 0.0, math.inf),
+    _frozen("disk_margin_min", "disk_margin", "disk_margin", "",
+            "disk margin alpha (skew 0; all input channels at once for a multi-input loop)",
+            "a disk margin > 0", None, 0.0, math.inf),
     Requirement("saturation_max", "saturation", "saturated_fraction", "max", "",
                 "fraction of the run saturated", "a fraction of time in [0, 1]", 0.05, False,
                 0.0, 1.0, low_open=False, high_open=False),
@@ -206,11 +262,51 @@ def effective_bound(key: str, bound: float) -> float:
     return math.nextafter(1.0, 0.0) if key == "rho_max" and bound >= 1.0 else float(bound)
 
 
-def merged(*tables: Mapping | None, where: str = "requirements", keys=None) -> dict:
-    """The defaults overridden by each table in turn, every value checked.
+def checked(table: Mapping | None, where: str = "requirements", keys=None) -> dict:
+    """A ``[requirements]`` table with every key known and every bound in its range.
 
-    ``keys`` limits the accepted names (default: all of :data:`REGISTRY`); an unknown name
-    is an error that lists the known ones.
+    Every reader of a requirements table (a scenario, a sweep spec, a caller's
+    ``requirements=``) checks it here, so a typo or a bound out of range is one error that
+    names the field, whatever the command.
+
+    Parameters
+    ----------
+    table : Mapping or None
+        Requirement keys to bounds (None: empty).
+    where : str, optional
+        The table's name in messages (the field is ``where.key``).
+    keys : iterable of str, optional
+        The accepted keys (default: all of :data:`REGISTRY`).
+
+    Returns
+    -------
+    dict
+        Key to bound as a float, the table's keys only (no default added).
+
+    Raises
+    ------
+    InvalidTypeError
+        A table that is not a mapping, or a bound that is not a number.
+    InvalidValueError
+        An unknown key or a bound out of its range.
+    """
+    known = REGISTRY if keys is None else {k: REGISTRY[k] for k in keys}
+    if table is None:
+        return {}
+    if not isinstance(table, Mapping):
+        raise invalid_type(where, "a mapping of requirement names to numbers", table)
+    out = {}
+    for key, value in table.items():
+        key = str(key)
+        if key not in known:
+            raise InvalidValueError(f"{where}.{key}: unknown requirement: expected one of "
+                                    f"{', '.join(known)}, received {key!r}")
+        out[key] = known[key].checked(value, where)
+    return out
+
+
+def merged(*tables: Mapping | None, where: str = "requirements", keys=None) -> dict:
+    """The defaults overridden by each table in turn, every value checked (:func:`checked`).
 
     Parameters
     ----------
@@ -219,7 +315,8 @@ def merged(*tables: Mapping | None, where: str = "requirements", keys=None) -> d
     where : str, optional
         The tables' name in messages.
     keys : iterable of str, optional
-        The accepted keys.
+        The accepted keys (default: all of :data:`REGISTRY`); an unknown one is an error
+        that lists the known ones.
 
     Returns
     -------
@@ -236,14 +333,5 @@ def merged(*tables: Mapping | None, where: str = "requirements", keys=None) -> d
     known = REGISTRY if keys is None else {k: REGISTRY[k] for k in keys}
     out = {k: v for k, v in DEFAULTS.items() if k in known}
     for table in tables:
-        if table is None:
-            continue
-        if not isinstance(table, Mapping):
-            raise invalid_type(where, "a mapping of requirement names to numbers", table)
-        for key, value in table.items():
-            key = str(key)
-            if key not in known:
-                raise InvalidValueError(f"{where}.{key}: unknown requirement (expected one of: "
-                                        f"{', '.join(known)})")
-            out[key] = known[key].checked(value, where)
+        out.update(checked(table, where, keys))
     return out

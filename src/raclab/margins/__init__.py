@@ -40,8 +40,9 @@ from ..errors import invalid_value
 from ..lti import TransferFunction, as_transfer_function
 from . import _delayed
 from ._rational import PARALLEL_MIN_LOOPS, _rational_kernel, is_hurwitz, peak_gain
-from .results import (DiskMargin, LoopMargins, LoopMarginsBatch, describe_closed_loop,
-                      disk_gain_interval, disk_gain_margin_db, disk_phase_margin_deg)
+from .results import (DiskMargin, LoopMargins, LoopMarginsBatch, analysed,
+                      describe_closed_loop, disk_gain_interval, disk_gain_margin_db,
+                      disk_phase_margin_deg)
 
 __all__ = ["LoopMargins", "LoopMarginsBatch", "DiskMargin", "loop_margins", "disk_margin",
            "sensitivity_margins", "describe_closed_loop",
@@ -90,9 +91,10 @@ def loop_margins(loop: TransferFunction, *, skew: float = 0.0,
 
 
 def sensitivity_margins(loop: TransferFunction) -> LoopMarginsBatch:
-    """:func:`loop_margins` of a batch without the peaks of T and the disk margins (NaN in
-    the result): the figures a frozen trajectory keeps, a third faster for rational loops
-    (frozen analysis, :mod:`raclab.frozen`, asks this for every instant)."""
+    """:func:`loop_margins` of a batch without the peak of T (NaN in the result): the
+    figures a frozen trajectory keeps, the disk margin (skew 0) among them, a sixth faster
+    for rational loops (frozen analysis, :mod:`raclab.frozen`, asks this for every
+    instant)."""
     return _margins(as_transfer_function(loop), 0.0, CROSSOVER_FLOOR, False)
 
 
@@ -191,6 +193,12 @@ def _assemble(loop, skew, delay, gc, pm, n_gc, pc, gm, n_pc, pc_total, peaks, co
     size = gc.shape[0]
     unstable, axis, posed = counts[:, 0], counts[:, 1], counts[:, 2].astype(bool)
     stable = (unstable == 0) & (axis == 0) & posed
+    # no reserve where the closed loop is not stable: its peaks of |S|, |T| and |S + c| count
+    # as infinite (an H∞ norm of an unstable system), attained at no frequency (an axis
+    # pole's, already infinite, keeps the pole's); a peak not computed stays NaN
+    raw = peaks[:, 0::2]
+    peaks[:, 1::2] = np.where(~stable[:, None] & np.isfinite(raw), np.nan, peaks[:, 1::2])
+    peaks[:, 0::2] = np.where(~stable[:, None] & ~np.isnan(raw), np.inf, raw)
     with np.errstate(invalid="ignore", divide="ignore"):
         above = np.where(gm > 1.0, gm, np.inf)
         upper_index = np.argmin(above, axis=1)
@@ -242,4 +250,5 @@ def _assemble(loop, skew, delay, gc, pm, n_gc, pc, gm, n_pc, pc_total, peaks, co
         high_frequency_gain=high_frequency_gain, phase_crossover_count=pc_total, delay_s=delay,
         gain_crossovers_padded=gc, phase_margins_padded=pm, gain_crossovers_stored=n_gc,
         phase_crossovers_padded=pc, gain_margins_padded=gm, phase_crossovers_stored=n_pc)
+    analysed(loop, batch)  # what .plot() draws
     return batch if loop.is_batched else batch[0]
