@@ -24,6 +24,7 @@ the source goes to a temporary directory (compiled once per process).
 from __future__ import annotations
 
 import ast
+import contextlib
 import hashlib
 import importlib.util
 import os
@@ -41,7 +42,8 @@ from ._values import ValueEquality
 from .errors import invalid_type, invalid_value
 from ._version import __version__
 
-__all__ = ["ARGUMENTS", "CARRY_FIELDS", "METRICS", "Structure", "kernel_directory", "kernel_for"]
+__all__ = ["ARGUMENTS", "CARRY_FIELDS", "METRICS", "Structure", "compiling", "kernel_directory",
+           "kernel_for"]
 
 #: The arrays and settings a kernel takes after (first, last), in order: the packed batch
 #: (one row per scenario), the signals and their group per scenario, the run's settings and
@@ -880,10 +882,9 @@ class _Generator:
 _SOURCE_HASH = hashlib.sha256(Path(__file__).read_bytes()).hexdigest()
 _LOADED: dict = {}
 _COMPILED_FORMS: dict = {}  # (code, file, mtime, size) -> the function the kernel compiles
-# numba's SSA pass recurses once per basic block between a local's definition and its use,
-# and the kernel of a large structure has thousands (Python 3.11 runs such Python-to-Python
-# recursion without growing the C stack); set once, at import, not in the middle of a caller
-sys.setrecursionlimit(max(sys.getrecursionlimit(), 100_000))
+_COMPILE_RECURSION_LIMIT = 100_000
+_RECURSION_LOCK = threading.Lock()
+_compiling = [0, 0]  # callers inside compiling(), the recursion limit before the first
 _LOCK = threading.Lock()
 
 
@@ -894,6 +895,27 @@ def kernel_directory() -> Path:
         return Path(numba_cache) / "raclab-kernels"
     base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
     return Path(base) / "raclab" / "kernels"
+
+
+@contextlib.contextmanager
+def compiling():
+    """Around a kernel's first call, which compiles it: numba's SSA pass recurses once per
+    basic block between a local's definition and its use, and the kernel of a large
+    structure has thousands. Python 3.11 runs that Python-to-Python recursion without
+    growing the C stack; the usual limit is restored after (C code recursing that deep
+    would overflow its stack instead of raising)."""
+    with _RECURSION_LOCK:
+        if _compiling[0] == 0:
+            _compiling[1] = sys.getrecursionlimit()
+            sys.setrecursionlimit(max(_compiling[1], _COMPILE_RECURSION_LIMIT))
+        _compiling[0] += 1
+    try:
+        yield
+    finally:
+        with _RECURSION_LOCK:
+            _compiling[0] -= 1
+            if _compiling[0] == 0:
+                sys.setrecursionlimit(_compiling[1])
 
 
 def source_for(structure: Structure) -> str:

@@ -34,13 +34,14 @@ run: its stages hold u and θ̂, as a sampled controller does.)
 
 from __future__ import annotations
 
+import contextlib
 import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ._engine import (ARGUMENTS, CARRY_FIELDS, LAG, METRICS, MODE, STATE_SPACE, Structure,
-                      kernel_for)
+                      compiling, kernel_for)
 from ._plottable import Plottable
 from ._threads import run_in_parts
 from ._validate import integer, real_number
@@ -409,7 +410,8 @@ def simulate(loops, *, t_final: float, dt: float, method: str = "euler",
         stop = min(steps, start + block)
         packed.update(signals=_signal_block(streams, dt, start, stop, method == "rk4"),
                       start=start, stop=stop)
-        run_in_parts(kernel, len(batch), *(packed[name] for name in ARGUMENTS))
+        with compiling() if not kernel.signatures else contextlib.nullcontext():
+            run_in_parts(kernel, len(batch), *(packed[name] for name in ARGUMENTS))
         if not np.isnan(diverged).any():
             break  # every scenario diverged: nothing left to step
     k = len(METRICS)
