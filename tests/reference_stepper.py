@@ -11,7 +11,7 @@ one loop at a time, with no code shared with the generated kernels.
     law         θ̂_j' = −Γ_j ω ε_j·[|ε_j| > dead zone]/(1 + κωᵀω) − σθ̂_j (or −σΓ_jθ̂_j)
                        − σ_s(‖θ̂_j‖)Γ_jθ̂_j − ν|ε_j|Γ_jθ̂_j, then the norm ball's smooth
                        projection, then each entry clipped to ±max_rate; the box after the
-                       update. ε = eᵀPB (single input), ε = (P B sgn Λ)ᵀe (several inputs),
+                       update. ε = (P B sgn Λ)ᵀe (state error),
                        ε = e (output error), ε = E(ỹ − C x̂) (observer).
 
 Each step: the signals at t_k; the rates of every state from the step's start (RK4: four
@@ -132,8 +132,7 @@ class _Loop:
         elif law.error == "lyapunov":
             Q = np.eye(n) if law.Q is None else law.Q
             P = solve_continuous_lyapunov(self.Am.T, -Q)
-            sign = 1.0 if self.single else np.sign(self.lam)  # the docs: eᵀPB, (P B sgn Λ)ᵀe
-            self.PB = P @ self.B * sign
+            self.PB = P @ self.B * np.sign(self.lam)  # ε = (P B sgn Λ)ᵀe
         self.lyapunov = law.error == "lyapunov"
         q = len(loop.theta0)
         self.w = q // self.m

@@ -106,6 +106,22 @@ def test_the_first_step_takes_the_law_of_the_docs():
     np.testing.assert_allclose(result.theta_hat[0, 1], -dt * 2.0 * omega * eps, rtol=1e-14)
 
 
+def test_a_negative_effectiveness_enters_the_law_by_its_sign():
+    """Λ = −1: ε = eᵀPB·sgn(Λ) adapts the right way (with eᵀPB alone the loop diverged
+    at 1.8 s); a single-input loop is its one-input multi-input twin, to the bit."""
+    A, B = np.array([[0.0, 1.0], [-1.0, 0.5]]), np.array([0.0, 1.0])
+    Am, Bm = np.array([[0.0, 1.0], [-4.0, -2.8]]), np.array([0.0, 4.0])
+    single = AdaptiveLoop(Plant(A, B, input_effectiveness=-1.0), ReferenceModel(Am, Bm),
+                          StateFeedback(), GradientLaw(5.0, "lyapunov"), x0=(0.2, 0.0))
+    ref = assert_engine_is_reference(single, 30.0, 1e-3)
+    assert ref.status == "ok" and ref.error_norm[-1] < 1e-5
+    twin = MultiInputLoop(MultiInputPlant(A, B.reshape(2, 1), [-1.0]),
+                          MultiInputReferenceModel(Am, Bm.reshape(2, 1)), GradientLaw(5.0, "lyapunov"),
+                          x0=(0.2, 0.0))
+    runs = [simulate(loop, t_final=30.0, dt=1e-3) for loop in (single, twin)]
+    np.testing.assert_array_equal(runs[0].theta_hat, runs[1].theta_hat)
+
+
 # -- several inputs ------------------------------------------------------------------------
 def non_square():
     """3 states, 2 inputs: ε = (P B sgn Λ)ᵀe with A_mᵀP + PA_m = −I."""
@@ -315,7 +331,7 @@ def lsoda_mrac(loop, t_final):
     Bm = loop.reference_model.B.reshape(n, -1)
     lam = np.atleast_1d(loop.plant.input_effectiveness)
     P = solve_continuous_lyapunov(Am.T, -np.eye(n))
-    PB = P @ B * (1.0 if single else np.sign(lam))
+    PB = P @ B * np.sign(lam)
     gamma = loop.law.gamma_matrix(n + Bm.shape[1])
     r = np.ones(Bm.shape[1])
 
@@ -431,7 +447,8 @@ def structures(draw):
     x0 = tuple(rng.uniform(-0.5, 0.5, n))
     if kind in ("state", "output"):
         p = regressor.size(n)
-        plant = Plant(A, rng.normal(size=n), rng.normal(size=(1, n)), rng.uniform(0.5, 2.0),
+        sign = -1.0 if kind == "state" and draw(st.booleans()) else 1.0  # output error: Λ > 0
+        plant = Plant(A, rng.normal(size=n), rng.normal(size=(1, n)), sign * rng.uniform(0.5, 2.0),
                       regressor, tuple(rng.normal(size=p) * 0.3))
         model = (ReferenceModel(-np.diag(np.linspace(1.0, 3.0, n)), rng.normal(size=n))
                  if kind == "state" else ReferenceModel([[-2.0]], [2.0]))

@@ -2,7 +2,7 @@
 
 The base law is the gradient / Lyapunov law
 
-    θ̂' = −Γ ω ε,      ε = e (output error)  or  ε = eᵀPB (state error, A_mᵀP + PA_m = −Q)
+    θ̂' = −Γ ω ε,      ε = e (output error)  or  ε = eᵀPB·sgn(Λ) (state error, A_mᵀP + PA_m = −Q)
 
 for u = θ̂ᵀω. Modifications add to it or constrain it (Ioannou & Sun, *Robust Adaptive
 Control*, ch. 8; the spec's sections 7 to 9):
@@ -222,7 +222,8 @@ class GradientLaw(ValueEquality):
         (m, w, w) stack with one Γ_j per column (a block-diagonal Γ: a Γ coupling the
         columns would need to commute with the unknown Λ for the Lyapunov proof).
     error : str
-        ``"output"`` (ε = e, the scalar output-error form) or ``"lyapunov"`` (ε = eᵀPB).
+        ``"output"`` (ε = e, the scalar output-error form, for a positive control
+        effectiveness Λ) or ``"lyapunov"`` (ε = eᵀPB·sgn(Λ)).
     Q : matrix, optional
         Q of the Lyapunov equation (identity by default), for ``"lyapunov"``.
     modifications : sequence

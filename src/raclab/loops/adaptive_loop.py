@@ -97,6 +97,10 @@ class AdaptiveLoop(ValueEquality):
                 raise invalid_value("sensor", "no sensor dynamics with state feedback (the state "
                                     "is measured directly)", self.sensor.dynamics)
             warn_redundant(self.controller.regressor)
+        if self.law.error == "output" and self.plant.input_effectiveness < 0:
+            raise invalid_value("plant.input_effectiveness", "> 0 with the output-error law "
+                                "(ε = e adapts for a positive effectiveness; the Lyapunov form "
+                                "ε = eᵀPB·sgn(Λ) takes its sign)", self.plant.input_effectiveness)
         q = self.controller.parameter_count(n)
         theta0 = np.zeros(q) if self.theta0 is None else np.atleast_1d(np.asarray(self.theta0, dtype=float))
         if theta0.shape != (q,) or not np.isfinite(theta0).all():
@@ -151,8 +155,10 @@ class AdaptiveLoop(ValueEquality):
         return self.reference, self.input_disturbance, self.output_disturbance, self.noise
 
     def lyapunov_pb(self) -> np.ndarray:
-        """PB with A_mᵀP + PA_m = −Q (the law's Q): the weighting of e in ε = eᵀPB."""
-        return (lyapunov_p(self.reference_model.A, self.law.Q) @ self.plant.B).ravel()
+        """PB·sgn(Λ) with A_mᵀP + PA_m = −Q (the law's Q): the weighting of e in
+        ε = eᵀPB·sgn(Λ) (the sign of the effectiveness, which the law must know)."""
+        P = lyapunov_p(self.reference_model.A, self.law.Q)
+        return (P @ self.plant.B).ravel() * np.sign(self.plant.input_effectiveness)
 
     # -- frozen loops ------------------------------------------------------------------------
     def unmodeled(self) -> TransferFunction:
