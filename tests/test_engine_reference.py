@@ -31,6 +31,8 @@ from raclab.signals import BandLimitedNoise, Sinusoids, SquareWave, Step
 from raclab.simulate import METRICS, simulate
 from reference_stepper import reference_run
 
+# the covering structures use every regressor term, the linear ones beside K̂x among them
+pytestmark = pytest.mark.filterwarnings("ignore::raclab.errors.RedundantParametersWarning")
 DRAWS = settings(max_examples=3, deadline=None)
 FEATURE_DRAWS = settings(max_examples=5, deadline=None)
 #: which of the run-time features a drawn loop uses (its kernel, run with a companion that
