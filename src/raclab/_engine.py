@@ -40,10 +40,11 @@ import numpy as np
 
 from ._values import ValueEquality
 from .errors import invalid_type, invalid_value
+from .laws import LAW_FIELDS
 from ._version import __version__
 
-__all__ = ["ARGUMENTS", "CARRY_FIELDS", "METRICS", "Structure", "compiling", "kernel_directory",
-           "kernel_for"]
+__all__ = ["ARGUMENTS", "CARRY_FIELDS", "METRICS", "Columns", "Structure", "compiling",
+           "kernel_directory", "kernel_for", "metric_columns", "trace_columns"]
 
 #: The arrays and settings a kernel takes after (first, last), in order: the packed batch
 #: (one row per scenario), the signals and their group per scenario, the run's settings and
@@ -65,7 +66,37 @@ LAG, MODE, STATE_SPACE = 0, 1, 2
 #: The run metrics a kernel computes, in the order of its metrics rows (SimResult.metrics).
 METRICS = ("rms_error", "max_error", "rms_control", "max_abs_control", "saturated_fraction",
            "parameter_rate_rms", "parameter_rate_max", "delta_u_rms", "delta_u_max")
-_METRICS = len(METRICS)
+
+
+class Columns:
+    """Named column ranges of a kernel's output rows: the generator writes by these names
+    and :mod:`raclab.simulate` reads back by them (no offset computed twice)."""
+
+    def __init__(self, *fields: tuple[str, int]):
+        self.slices, at = {}, 0
+        for name, width in fields:
+            self.slices[name] = slice(at, at + width)
+            at += width
+        self.width = at
+
+    def at(self, name: str, i: int = 0) -> int:
+        """The column of entry ``i`` of field ``name``."""
+        return self.slices[name].start + i
+
+    def __getitem__(self, name: str) -> slice:
+        return self.slices[name]
+
+
+def metric_columns(q: int) -> Columns:
+    """A metrics row: the run metrics, then per parameter the largest θ̂, the final θ̂, θ̂ of
+    the largest excursion, the step of that excursion, and the smallest θ̂."""
+    return Columns(*((name, 1) for name in METRICS), ("theta_max", q), ("theta_final", q),
+                   ("excursion_theta", q), ("excursion_step", 1), ("theta_min", q))
+
+
+def trace_columns(m: int, q: int, n: int, nm: int) -> Columns:
+    """A trace row: ‖e‖, u (m), θ̂ (q), x (n), x_m (nm)."""
+    return Columns(("error_norm", 1), ("u", m), ("theta", q), ("x", n), ("x_m", nm))
 _INLINED_STAGE_LINES = 120  # the largest stage inlined in the step loop (lines of source)
 
 
@@ -241,6 +272,7 @@ class _Generator:
         n, na, ns, nm, q = st.n, st.na, st.ns, st.nm, st.q
         self.size = n + na + ns + nm + q
         self.w = q // st.m  # the entries of ω, the parameters of one input channel
+        self.metrics = metric_columns(q)
         # every local's name starts with its role (see the module docstring): the plant's
         # state x_, the actuators' xa_, the sensors' xs_, the reference model's (or the
         # observer's) xm_, the estimates th_, their rates dth_, the errors err_, ...
@@ -374,14 +406,19 @@ class _Generator:
         G = {(i - c * w, j): name for (i, j), name in
              self.matrix("gamma", self.st.m * w, w, "gamma").items() if i // w == c}
         full = "law_modifications" in self.st.features
-        # GradientLaw.compiled's fields, in the order of laws.LAW_FIELDS (read once)
-        sigma, *others = [self.param(f"law_{f}", f"law[b, {f}]") for f in range(10 if full else 1)]
+        # GradientLaw.compiled's fields by name (read once)
+        law = {name: self.param(f"law_{name}", f"law[b, {LAW_FIELDS.index(name)}]")
+               for name in (LAW_FIELDS if full else ("sigma",))}
+        sigma = law["sigma"]
         if not full:  # −σθ̂ alone: no branch on the law's fields in the step
             for i in range(w):
                 g_omega = _sum([f"{G[i, j]} * {omega[j]}" for j in range(w) if (i, j) in G])
                 src(f"{rate[i]} = -(({g_omega}) * {eps}) - {sigma} * {t[i]}")
             return
-        convention, sigma0, M0, nu, dead_zone, kappa, ball, tolerance, rate_max = others
+        convention, sigma0, M0, nu = (law[name] for name in (
+            "sigma_gamma_scaled", "switching_sigma0", "switching_M0", "e_mod_nu"))
+        dead_zone, kappa, ball, tolerance, rate_max = (law[name] for name in (
+            "dead_zone", "normalization_kappa", "ball_max", "ball_tolerance", "rate_max"))
         norm = f"th_norm_c{c}"
         src(f"adapting_c{c} = abs({eps}) > {dead_zone} if {dead_zone} >= 0.0 else True",
             f"scale_c{c} = 1.0 / (1.0 + {kappa} * ({_sum([f'{v} * {v}' for v in omega])})) "
@@ -627,15 +664,16 @@ class _Generator:
             for i in range(q):
                 src(f"th_lower_{i} = lower[b, {i}]", f"th_upper_{i} = upper[b, {i}]",
                     f"th_bar_{i} = theta_bar[b, {i}]")
-            src(f"k_excursion = {_METRICS + 2 * q}")  # θ̂ of the largest excursion, then its step
-            low = _METRICS + 3 * q + 1  # the smallest θ̂, after the excursion
+            cols = self.metrics
             with src.block("if start == 0:"):
                 for i in range(q):
-                    src(f"metrics[b, {_METRICS + i}] = {t[i]}", f"metrics[b, {low + i}] = {t[i]}",
-                        f"metrics[b, {_METRICS + 2 * q + i}] = {t[i]}")
-                src(f"metrics[b, {_METRICS + 3 * q}] = 0.0")
+                    src(f"metrics[b, {cols.at('theta_max', i)}] = {t[i]}",
+                        f"metrics[b, {cols.at('theta_min', i)}] = {t[i]}",
+                        f"metrics[b, {cols.at('excursion_theta', i)}] = {t[i]}")
+                src(f"metrics[b, {cols.at('excursion_step')}] = 0.0")
             for i in range(q):
-                src(f"th_max_{i} = metrics[b, {_METRICS + i}]", f"th_min_{i} = metrics[b, {low + i}]")
+                src(f"th_max_{i} = metrics[b, {cols.at('theta_max', i)}]",
+                    f"th_min_{i} = metrics[b, {cols.at('theta_min', i)}]")
             for name in CARRY_FIELDS[:_C["diverged"]] + CARRY_FIELDS[_C["diverged"] + 1:]:
                 cast = "int(" if name in ("window", "window_row", "saturated", "done", "phase") else "("
                 src(f"{name} = {cast}carry[b, {_C[name]}])")
@@ -728,14 +766,12 @@ class _Generator:
                 src(f"wtrace[window_row, {i}] = {t[i]}")
             src("window_row += 1")
         with src.block("if step == next_record:"):  # every record_every-th step
-            src("next_record += record_every", "trace[row, 0] = math.sqrt(err_sq)",
-                *(f"trace[row, {1 + j}] = {ch('u', j)}" for j in range(m)))
-            for i in range(q):
-                src(f"trace[row, {1 + m + i}] = {t[i]}")
-            for i in range(n):
-                src(f"trace[row, {1 + m + q + i}] = {self.x[i]}")
-            for i in range(nm):
-                src(f"trace[row, {1 + m + q + n + i}] = {self.m[i]}")
+            cols = trace_columns(m, q, n, nm)
+            src("next_record += record_every",
+                f"trace[row, {cols.at('error_norm')}] = math.sqrt(err_sq)",
+                *(f"trace[row, {cols.at('u', j)}] = {ch('u', j)}" for j in range(m)))
+            for name, values in (("theta", t), ("x", self.x), ("x_m", self.m)):
+                src(*(f"trace[row, {cols.at(name, i)}] = {v}" for i, v in enumerate(values)))
             src("row += 1")
         # metrics at the step's start, as the spec's listing accumulates them
         # (the largest ‖e‖² and ‖θ̂'‖²: their roots, taken at the end, are the largest norms)
@@ -815,8 +851,8 @@ class _Generator:
             if not last:
                 src(f"largest = {excursion}")
             for i in range(q):
-                src(f"metrics[b, k_excursion + {i}] = {t[i]}")
-            src(f"metrics[b, k_excursion + {q}] = {instant}")
+                src(f"metrics[b, {self.metrics.at('excursion_theta', i)}] = {t[i]}")
+            src(f"metrics[b, {self.metrics.at('excursion_step')}] = {instant}")
 
     def _finish(self, src: _Source, state: list, weights: list) -> None:
         st = self.st
@@ -825,8 +861,8 @@ class _Generator:
         for i, s in enumerate(state):
             src(f"state[b, {i}] = {s}")
         for i in range(q):
-            src(f"metrics[b, {_METRICS + i}] = th_max_{i}",
-                f"metrics[b, {_METRICS + 3 * q + 1 + i}] = th_min_{i}")
+            src(f"metrics[b, {self.metrics.at('theta_max', i)}] = th_max_{i}",
+                f"metrics[b, {self.metrics.at('theta_min', i)}] = th_min_{i}")
         for name in CARRY_FIELDS:
             src(f"carry[b, {_C[name]}] = {'diverged_at' if name == 'diverged' else name}")
         if "sampled" in st.features:
@@ -856,9 +892,9 @@ class _Generator:
                               ("parameter_rate_max", "math.sqrt(rate_sq_max)"),
                               ("delta_u_rms", "math.sqrt(du_sq_integral / duration)"),
                               ("delta_u_max", "du_max")):
-            src(f"metrics[b, {METRICS.index(metric)}] = {value}")
+            src(f"metrics[b, {self.metrics.at(metric)}] = {value}")
         for i in range(q):
-            src(f"metrics[b, {_METRICS + q + i}] = {t[i]} if math.isfinite({t[i]}) else np.nan")
+            src(f"metrics[b, {self.metrics.at('theta_final', i)}] = {t[i]} if math.isfinite({t[i]}) else np.nan")
 
     def module(self) -> str:
         stage = self.stage()  # first: it collects the parameters the batch function reads

@@ -41,7 +41,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ._engine import (ARGUMENTS, CARRY_FIELDS, LAG, METRICS, MODE, STATE_SPACE, Structure,
-                      compiling, kernel_for)
+                      compiling, kernel_for, metric_columns, trace_columns)
 from ._plottable import Plottable
 from ._threads import run_in_parts
 from ._validate import integer, real_number
@@ -345,11 +345,11 @@ def simulate(loops, *, t_final: float, dt: float, method: str = "euler",
                          for loop in batch], dtype=np.int64)
     y_delays = np.array([_delay_steps(loop.sensor.delay_s, dt) for loop in batch], dtype=np.int64)
     streams, group = _signal_streams(batch)
-    columns = 1 + m + q + n + nm  # ‖e‖, u (m), θ̂, x, x_m
-    block = _check_size(len(batch), steps, len(streams), rows, columns,
+    trace_at, metric_at = trace_columns(m, q, n, nm), metric_columns(q)
+    block = _check_size(len(batch), steps, len(streams), rows, trace_at.width,
                         max(m * u_delays.max(), y_delays.max()))
-    traces = np.empty((len(batch), rows, columns))  # NaN where a run never reached
-    metrics = np.zeros((len(batch), len(METRICS) + 4 * q + 1))
+    traces = np.empty((len(batch), rows, trace_at.width))  # NaN where a run never reached
+    metrics = np.zeros((len(batch), metric_at.width))
     weights = np.zeros((len(batch), q))
     frozen_parameters = _Memo("frozen_parameters", lambda loop: (
         loop.plant, loop.regressor if isinstance(loop, MultiInputLoop) else loop.controller,
@@ -414,18 +414,19 @@ def simulate(loops, *, t_final: float, dt: float, method: str = "euler",
             run_in_parts(kernel, len(batch), *(packed[name] for name in ARGUMENTS))
         if not np.isnan(diverged).any():
             break  # every scenario diverged: nothing left to step
-    k = len(METRICS)
-    theta_max, theta_min = metrics[:, k:k + q], metrics[:, k + 3 * q + 1:]
+    theta_max, theta_min = metrics[:, metric_at["theta_max"]], metrics[:, metric_at["theta_min"]]
     return SimResult(
-        t=np.arange(rows) * record_every * dt, error_norm=traces[:, :, 0],
-        control=traces[:, :, 1] if m == 1 else traces[:, :, 1:1 + m],
-        theta_hat=traces[:, :, 1 + m:1 + m + q], x=traces[:, :, 1 + m + q:1 + m + q + n],
-        x_m=traces[:, :, 1 + m + q + n:], metrics={name: metrics[:, i] for i, name in enumerate(METRICS)},
+        t=np.arange(rows) * record_every * dt, error_norm=traces[:, :, trace_at.at("error_norm")],
+        control=traces[:, :, trace_at.at("u")] if m == 1 else traces[:, :, trace_at["u"]],
+        theta_hat=traces[:, :, trace_at["theta"]], x=traces[:, :, trace_at["x"]],
+        x_m=traces[:, :, trace_at["x_m"]],
+        metrics={name: metrics[:, metric_at.at(name)] for name in METRICS},
         theta_max_abs=np.maximum(theta_max, -theta_min),
-        theta_final=metrics[:, k + q:k + 2 * q],
+        theta_final=metrics[:, metric_at["theta_final"]],
         status=np.where(np.isnan(diverged), RunStatus.OK, RunStatus.DIVERGED), diverged_at_s=diverged,
         parameter_names=first.parameter_names, dt=float(dt), method=method,
-        excursion_theta=metrics[:, k + 2 * q:k + 3 * q], excursion_at_s=metrics[:, k + 3 * q] * dt,
+        excursion_theta=metrics[:, metric_at["excursion_theta"]],
+        excursion_at_s=metrics[:, metric_at.at("excursion_step")] * dt,
         window_steps=window_steps,
         window_theta=tuple(window_traces[i, :w.size] for i, w in enumerate(window_steps)),
         steps=steps, record_points=record_points, divergence_bound=float(divergence_bound),
