@@ -254,3 +254,17 @@ def test_one_csv_table_with_the_trajectory(capsys):
     rows = [line.split(",") for line in out.strip().splitlines()]
     at = rows[0].index("diverged_at_s")
     assert "" not in {r[at] for r in rows[1:]} and "N/A" in {r[at] for r in rows[1:]}
+
+
+@pytest.mark.parametrize("command, example, kind", [
+    ("simulate", "sweep_rohrs.toml", "sweep"), ("check", "spinning_satellite.toml", "MIMO loop"),
+    ("mimo", "two_input_coupled.toml", "scenario"), ("mimo", "sweep_actuator_poles.toml", "sweep"),
+    ("sweep", "actuator_poles_robustified.toml", "scenario")])
+def test_a_file_given_to_the_wrong_command_says_what_it_is(command, example, kind, tmp_path, capsys):
+    """One line naming the kind of file and the command that reads it; nothing written."""
+    path = EXAMPLES / example
+    extra = ["--out", str(tmp_path / "store")] if command == "sweep" else []
+    assert main([command, str(path), *extra]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"received a {kind} file (its command: raclab" in err, err
+    assert not (tmp_path / "store").exists()

@@ -529,6 +529,7 @@ def test_frozen_state_feedback_of_order_two():
     np.testing.assert_allclose(L(S_POINTS), expected, rtol=TF_RTOL)
 
 
+@pytest.mark.filterwarnings("ignore::raclab.errors.RedundantParametersWarning")  # φ = x on purpose
 def test_frozen_state_feedback_adds_the_regressor_linear_part():
     """With φ(x) = x cancelled by Θ̂, the frozen gain is K̄ + Θ̄ and θ* shifts the plant pole."""
     reg = Regressor(("state", "cube"))

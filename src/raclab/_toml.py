@@ -75,7 +75,30 @@ def read_toml(path, what: str, max_bytes: int = MAX_BYTES) -> dict:
         line = raw[:error.start].count(b"\n") + 1
         raise InvalidValueError(f"{label}: invalid TOML at line {line}: the file is not "
                                 "UTF-8 text") from None
-    return parse_toml(text, label)
+    mapping = parse_toml(text, label)
+    kind = file_kind(mapping)
+    if kind is not None and kind != what:
+        raise InvalidValueError(f"{label}: expected a {what} file, received a {kind} file "
+                                f"(its command: {FILE_COMMANDS[kind]} {label})")
+    return mapping
+
+
+#: The command that reads each kind of file.
+FILE_COMMANDS = {"scenario": "raclab simulate (or check)", "sweep": "raclab sweep",
+                 "MIMO loop": "raclab mimo"}
+
+
+def file_kind(mapping: dict) -> str | None:
+    """The kind of raclab file a parsed TOML table is, by the sections only that kind has
+    (None when none of them is there: the reader then names what is missing)."""
+    keys = set(mapping)
+    if keys & {"axes", "base", "sampling"}:
+        return "sweep"
+    if "analysis" in keys or "K" in (mapping.get("controller") or {}):
+        return "MIMO loop"
+    if keys & {"law", "reference_model", "simulation"}:
+        return "scenario"
+    return None
 
 
 def parse_toml(text: str, label: str) -> dict:
