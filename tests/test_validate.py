@@ -77,3 +77,30 @@ def test_numpy_scalars_are_accepted_where_python_numbers_are():
 def test_bad_scalars_name_their_field(build, field, error):
     with pytest.raises(error, match=f"^{field}: expected"):
         build()
+
+
+def test_errors_carry_field_expected_and_received():
+    """The parts of the message as attributes, relocated to a file's key by the scenario
+    reader, and kept across processes (a Dask worker's error is pickled)."""
+    import pickle
+
+    from raclab.config import parse_scenario
+    from raclab.errors import InvalidValueError
+    from raclab.loops import FirstOrderLag
+
+    with pytest.raises(InvalidValueError) as error:
+        FirstOrderLag(-1.0)
+    assert (error.value.field, error.value.received) == ("tau", -1.0)
+    assert str(error.value) == f"tau: expected {error.value.expected}, received -1.0"
+    copy = pickle.loads(pickle.dumps(error.value))
+    assert (copy.field, copy.expected, copy.received, str(copy)) == (
+        "tau", error.value.expected, -1.0, str(error.value))
+    import tomllib
+    from pathlib import Path
+    example = Path(__file__).resolve().parents[1] / "examples" / "actuator_poles_robustified.toml"
+    scenario = tomllib.loads(example.read_text())
+    scenario["actuator"]["dynamics"][0]["tau"] = -1.0  # FirstOrderLag's error, about the key
+    with pytest.raises(InvalidValueError) as error:
+        parse_scenario(scenario)
+    assert (error.value.field, error.value.received) == ("actuator.dynamics[0].tau", -1.0)
+    assert str(error.value).startswith("actuator.dynamics[0].tau: expected a finite number > 0")

@@ -19,7 +19,6 @@ input disturbance per input, k commands).
 from __future__ import annotations
 
 import numbers
-import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -784,9 +783,6 @@ def _column(path, value):
 
 
 # -- engine errors with the key path in front -----------------------------------------------
-_FIELD = re.compile(r"^([A-Za-z_][\w.\[\]]*): (.*)$", re.S)
-
-
 def _build(path, factory, *args, rename=None, **kwargs):
     """Call an engine constructor; its errors (``field: expected ...``) get ``path.`` in front."""
     try:
@@ -798,14 +794,11 @@ def _build(path, factory, *args, rename=None, **kwargs):
 
 
 def _located(error: RaclabError, path: str, rename: dict) -> RaclabError:
-    message = str(error)
-    match = _FIELD.match(message)
-    if match is None:
-        return type(error)(f"{path}: {message}" if path else message)
-    name, rest = match.groups()
-    head, bracket, index = name.partition("[")  # sensors[1] -> sensor[1]
-    name = rename.get(name, rename.get(head, head) + bracket + index)
-    return type(error)(f"{_join(path, name)}: {rest}")
+    """The constructor's error about its argument, as an error about the file's key."""
+    if error.field is None:
+        return error.relocated(path) if path else error
+    head, bracket, index = error.field.partition("[")  # sensors[1] -> sensor[1]
+    return error.relocated(_join(path, rename.get(error.field, rename.get(head, head) + bracket + index)))
 
 
 def _default_name(source: str) -> str:

@@ -4,7 +4,21 @@ from __future__ import annotations
 
 
 class RaclabError(Exception):
-    """Base of every error raclab raises on purpose."""
+    """Base of every error raclab raises on purpose.
+
+    ``field`` (the argument or dotted key), ``expected`` (in words) and ``received`` (the
+    value given) say what was wrong where raclab knows them, None otherwise; the message
+    then reads ``field: expected ..., received ...``.
+    """
+
+    field = expected = received = None
+
+    def relocated(self, field: str) -> "RaclabError":
+        """The same error about ``field`` (a key path in a file, say) instead of its own."""
+        if self.field is None:
+            return _with(type(self)(f"{field}: {self}"), field, None, None)
+        rest = str(self)[len(self.field) + 2:]
+        return _with(type(self)(f"{field}: {rest}"), field, self.expected, self.received)
 
 
 class InvalidValueError(RaclabError, ValueError):
@@ -37,7 +51,8 @@ def invalid_value(name: str, expected: str, received: object) -> InvalidValueErr
     InvalidValueError
         The error to raise.
     """
-    return InvalidValueError(f"{name}: expected {expected}, received {_show(received)}")
+    return _with(InvalidValueError(f"{name}: expected {expected}, received {_show(received)}"),
+                 name, expected, received)
 
 
 def invalid_type(name: str, expected: str, received: object) -> InvalidTypeError:
@@ -57,9 +72,14 @@ def invalid_type(name: str, expected: str, received: object) -> InvalidTypeError
     InvalidTypeError
         The error to raise.
     """
-    return InvalidTypeError(
-        f"{name}: expected {expected}, received {type(received).__name__} {_show(received)}"
-    )
+    return _with(InvalidTypeError(
+        f"{name}: expected {expected}, received {type(received).__name__} {_show(received)}"),
+        name, expected, received)
+
+
+def _with(error: RaclabError, field, expected, received) -> RaclabError:
+    error.field, error.expected, error.received = field, expected, received
+    return error
 
 
 def _show(value: object) -> str:
