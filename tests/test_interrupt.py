@@ -109,13 +109,19 @@ def test_a_dask_local_sweep_interrupted_is_one_line_and_leaves_no_process(tmp_pa
     process = subprocess.Popen([sys.executable, "-m", "raclab", "sweep", str(spec_path), "--out",
                                 str(tmp_path / "out"), "--chunk-size", "8", "--dask-local", "1"],
                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    time.sleep(6.0)
-    children = subprocess.run(["pgrep", "-P", str(process.pid)], capture_output=True,
-                              text=True).stdout.split()
+    # the moment: the cluster's processes run and have stored a chunk (polled, not slept:
+    # on a loaded machine a fixed wait came before the cluster did)
+    deadline, children = time.monotonic() + 240, []
+    while process.poll() is None and time.monotonic() < deadline:
+        children = subprocess.run(["pgrep", "-P", str(process.pid)], capture_output=True,
+                                  text=True).stdout.split()
+        if children and list((tmp_path / "out").glob("chunk-*")):
+            break
+        time.sleep(0.1)
+    assert process.poll() is None and children, "the cluster never started working"
     process.send_signal(signal.SIGINT)
     _, err = process.communicate(timeout=120)
-    assert _assert_one_line_130(process.returncode, err, 6.0)
-    assert children, "the cluster's processes should have been running"
+    assert _assert_one_line_130(process.returncode, err, "with the cluster working")
     deadline = time.monotonic() + 30
     while time.monotonic() < deadline and any(_alive(pid) for pid in children):
         time.sleep(0.2)
