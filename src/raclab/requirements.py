@@ -17,7 +17,7 @@ The frequency-domain requirements bound **reserve** figures of
 * ``rho_max`` — the small-gain index of a stable nominal loop (inf otherwise); ρ < 1 is
   the certificate (spec section 6), so a bound of 1 means strictly below 1.
 
-The signed phase margin (python-control's and MATLAB's convention, in (−180°, 180°]) stays
+The signed phase margin (python-control's and MATLAB's convention, in [−180°, 180°)) stays
 in ``LoopMargins.phase_margin_deg`` for display and interop; a requirement never reads it.
 
 :data:`FIGURE_SENSE` is the one table of which direction is worse for every frozen figure

@@ -289,7 +289,8 @@ def run(*, a=1.0, am=2.0, bm=2.0, tau1=0.05, tau2=0.02, dt=5.0e-4, t_final=20.0,
     tau1, tau2 : float or array_like
         Time constants (s) of the unmodelled actuator poles, > 0.
     dt, t_final : float or array_like
-        Euler step and horizon in seconds; 0 < dt <= t_final. ``int(t_final/dt)`` steps run.
+        Euler step and horizon in seconds; 0 < dt <= t_final; t_final/dt steps run
+        (:func:`raclab.simulate.step_count`).
     gamma, sigma : float or array_like
         Adaptation gain and sigma-modification rate, both >= 0.
     k_bounds : (float, float) or array_like of shape (..., 2)
