@@ -268,3 +268,13 @@ def test_a_file_given_to_the_wrong_command_says_what_it_is(command, example, kin
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and f"received a {kind} file (its command: raclab" in err, err
     assert not (tmp_path / "store").exists()
+
+
+@pytest.mark.parametrize("argv, suggestion", [
+    (["simulat", "x.toml"], "(did you mean 'simulate'?)"),
+    (["sweep", "sumary", "out"], "(did you mean 'summary'?)"),
+    (["benchmark", "rohrz"], "(did you mean 'rohrs'?)")])
+def test_a_mistyped_name_gets_the_closest_one_suggested(argv, suggestion, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.rstrip().endswith(suggestion), err

@@ -325,7 +325,6 @@ def test_the_ghv_lateral_benchmark_steps_as_the_equations():
 def lsoda_mrac(loop, t_final):
     """Plain MRAC (no unmodeled dynamics, no modification) integrated by LSODA: x' = A x +
     BΛ(Θ̂ᵀω), x_m' = A_m x_m + B_m r, Θ̂' = −Γ ω εᵀ, ε = (P B sgn Λ)ᵀ(x − x_m), r = 1."""
-    single = isinstance(loop, AdaptiveLoop)
     A, Am = loop.plant.A, loop.reference_model.A
     n = A.shape[0]
     B = loop.plant.B.reshape(n, -1)

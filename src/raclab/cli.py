@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import difflib
 import json
 import math
 import os
+import re
 import sys
 import warnings
 from pathlib import Path
@@ -32,7 +34,16 @@ class _UsageError(Exception):
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message):  # argparse would print usage and a traceback-free 2 lines
+        wrong = re.match(r".*invalid choice: '([^']*)' \(choose from (.*)\)$", message)
+        if wrong:
+            message += _did_you_mean(wrong.group(1), re.findall(r"'([^']*)'", wrong.group(2)))
         raise _UsageError(message)
+
+
+def _did_you_mean(word: str, choices) -> str:
+    """`` (did you mean 'X'?)`` for the closest of ``choices`` to a mistyped ``word``."""
+    close = difflib.get_close_matches(word, choices, n=1, cutoff=0.7)
+    return f" (did you mean {close[0]!r}?)" if close else ""
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -334,7 +345,8 @@ def _run_benchmark(args) -> int:
     from .benchmarks import actuator_poles
 
     if args.name not in BENCHMARKS:
-        raise invalid_value("benchmark", " or ".join(BENCHMARKS), args.name)
+        raise _UsageError(f"benchmark: expected {' or '.join(BENCHMARKS)}, received {args.name!r}"
+                          + _did_you_mean(args.name, BENCHMARKS))
     fmt = _checked_format(args.format, FORMATS)
     if args.name != "actuator-poles":
         given = [option for option in _ACTUATOR_POLES_OPTIONS
@@ -954,6 +966,10 @@ def _run_sweep(args) -> int:
         else:
             print(summary.to_text(pareto_rows=args.pareto_rows))
         return 0
+    hint = _did_you_mean(args.spec, ["summary"])
+    if hint and not Path(args.spec).exists():  # `raclab sweep sumary DIR`
+        raise _UsageError(f"sweep: expected a sweep spec file or 'summary', received "
+                          f"{args.spec!r}{hint}")
     if args.directory is not None:
         raise _UsageError(f"sweep: unexpected argument {args.directory!r} (the result "
                           "directory goes after --out)")
