@@ -170,12 +170,13 @@ def _fingerprint(function, depth: int) -> str:
     for name, cell in zip(code.co_freevars, cells):
         parts.append(f"cell {name}={_value_digest(cell.cell_contents, where, name, depth)}")
     namespace = py_func.__globals__
-    for name in _loaded_names(code):
+    loaded = _loaded_names(code)
+    for name in loaded:
         if name in namespace:
             value = namespace[name]
             parts.append(f"global {name}={_value_digest(value, where, name, depth)}")
             if isinstance(value, types.ModuleType):  # the attributes it may load
-                for attribute in _loaded_names(code):
+                for attribute in loaded:
                     if attribute in vars(value):
                         parts.append(f"{name}.{attribute}=" + _value_digest(
                             vars(value)[attribute], where, f"{name}.{attribute}", depth))
@@ -203,7 +204,7 @@ def _code_digest(code) -> str:
 def _value_digest(value, where: str, name: str, depth: int) -> str:
     if isinstance(value, (bool, int, float, complex, str, bytes, type(None))):
         return repr(value)
-    if isinstance(value, np.ndarray) or isinstance(value, np.generic):
+    if isinstance(value, (np.ndarray, np.generic)):
         return f"{value.dtype}{np.shape(value)}:{np.ascontiguousarray(value).tobytes().hex()}"
     if isinstance(value, (tuple, list)):
         return type(value).__name__ + "(" + ",".join(
@@ -1012,9 +1013,8 @@ def _rewritten(py_func):
     """The function's tuple-returning copy from its file, or None."""
     code = py_func.__code__
     try:
-        text = Path(code.co_filename).read_text()
-        tree = ast.parse(text)
-        module = compile(text, code.co_filename, "exec", dont_inherit=True)
+        tree = ast.parse(Path(code.co_filename).read_text())
+        module = compile(tree, code.co_filename, "exec", dont_inherit=True)
     except (OSError, UnicodeDecodeError, SyntaxError, ValueError):
         return None
     if not any(_code_digest(c) == _code_digest(code) for c in _codes(module)):

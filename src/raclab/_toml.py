@@ -94,7 +94,8 @@ def file_kind(mapping: dict) -> str | None:
     keys = set(mapping)
     if keys & {"axes", "base", "sampling"}:
         return "sweep"
-    if "analysis" in keys or "K" in (mapping.get("controller") or {}):
+    controller = mapping.get("controller")
+    if "analysis" in keys or (isinstance(controller, dict) and "K" in controller):
         return "MIMO loop"
     if keys & {"law", "reference_model", "simulation"}:
         return "scenario"
