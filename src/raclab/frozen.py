@@ -43,7 +43,7 @@ from .errors import invalid_type, invalid_value
 from .loops import AdaptiveLoop, frozen_loops
 from .lti import TransferFunction, complementary_sensitivity, stack
 from .margins import is_hurwitz, loop_margins, peak_gain, sensitivity_margins
-from .requirements import larger_is_worse, without_reserve, worst_index
+from .requirements import without_reserve, worst_first, worst_index
 from .simulate import SimResult, simulate
 from .status import RunStatus
 from .uncertainty import neglected_delay
@@ -519,10 +519,8 @@ def _refinement_steps(trajectory, result: SimResult, every: int, candidates: int
     at = np.flatnonzero(grid[where] == trajectory.t)
     ranges = []
     # every figure at once, a row each, keyed so that the worst is the least (NaN never)
-    keyed = np.array([-refinement.values(trajectory, figure)[at] if larger_is_worse(figure)
-                      else refinement.values(trajectory, figure)[at]
+    keyed = np.array([worst_first(refinement.values(trajectory, figure)[at], figure)
                       for figure in refinement.figures])
-    keyed[np.isnan(keyed)] = np.inf
     # local worsts of the recorded samples (plateaus included), worst first
     padded = np.full((keyed.shape[0], keyed.shape[1] + 2), np.inf)
     padded[:, 1:-1] = keyed
@@ -578,8 +576,7 @@ def _near_the_worst(first, steps, coarse, stride, ranges, refinement: Refinement
     for figure in refinement.figures:
         # worst_index in each window: outside it every value is +inf, so the first
         # least value is the window's unless all of the window's are +inf too
-        keyed = refinement.values(first, figure)
-        keyed = np.where(np.isnan(keyed), np.inf, -keyed if larger_is_worse(figure) else keyed)
+        keyed = worst_first(refinement.values(first, figure), figure)
         best = np.argmin(np.where(inside, keyed, np.inf), axis=1)
         none_finite = ~inside[np.arange(best.size), best]
         picks.append(np.where(none_finite, np.argmax(inside, axis=1), best))

@@ -39,7 +39,8 @@ from ._values import ValueEquality
 from .errors import InvalidValueError, invalid_type
 
 __all__ = ["Requirement", "REGISTRY", "FROZEN", "DEFAULTS", "checked", "merged",
-           "effective_bound", "FIGURE_SENSE", "larger_is_worse", "without_reserve", "worst_index"]
+           "effective_bound", "FIGURE_SENSE", "larger_is_worse", "without_reserve", "worst_first",
+           "worst_index"]
 
 # relative: a worst value that sits on its bound (rounding) still meets it
 RTOL = 1e-9
@@ -81,10 +82,27 @@ def worst_index(values, figure: str) -> int:
     int
         The flat index of the worst value (the first of equal ones; 0 when all are NaN).
     """
-    values = np.asarray(values, dtype=float).ravel()
-    worse = larger_is_worse(figure)
-    keyed = np.where(np.isnan(values), -np.inf if worse else np.inf, values)
-    return int(np.argmax(keyed) if worse else np.argmin(keyed))
+    return int(np.argmin(worst_first(np.ravel(values), figure)))
+
+
+def worst_first(values, figure: str) -> np.ndarray:
+    """``values`` of frozen ``figure`` keyed so that the worst is the least.
+
+    Parameters
+    ----------
+    values : array_like
+        The figure's values.
+    figure : str
+        A key of :data:`FIGURE_SENSE`.
+
+    Returns
+    -------
+    numpy.ndarray
+        The values negated for a peak, with NaN as +inf (never the worst).
+    """
+    values = np.asarray(values, dtype=float)
+    keyed = -values if larger_is_worse(figure) else values
+    return np.where(np.isnan(keyed), np.inf, keyed)
 
 
 @dataclass(frozen=True, eq=False)
@@ -262,6 +280,11 @@ def effective_bound(key: str, bound: float) -> float:
     return math.nextafter(1.0, 0.0) if key == "rho_max" and bound >= 1.0 else float(bound)
 
 
+def _known(keys) -> dict:
+    """The registry's entries of ``keys`` (all of them when None)."""
+    return REGISTRY if keys is None else {k: REGISTRY[k] for k in keys}
+
+
 def checked(table: Mapping | None, where: str = "requirements", keys=None) -> dict:
     """A ``[requirements]`` table with every key known and every bound in its range.
 
@@ -290,7 +313,7 @@ def checked(table: Mapping | None, where: str = "requirements", keys=None) -> di
     InvalidValueError
         An unknown key or a bound out of its range.
     """
-    known = REGISTRY if keys is None else {k: REGISTRY[k] for k in keys}
+    known = _known(keys)
     if table is None:
         return {}
     if not isinstance(table, Mapping):
@@ -330,7 +353,7 @@ def merged(*tables: Mapping | None, where: str = "requirements", keys=None) -> d
     InvalidValueError
         An unknown key or a bound out of its range.
     """
-    known = REGISTRY if keys is None else {k: REGISTRY[k] for k in keys}
+    known = _known(keys)
     out = {k: v for k, v in DEFAULTS.items() if k in known}
     for table in tables:
         out.update(checked(table, where, keys))
